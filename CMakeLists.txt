@@ -1,0 +1,102 @@
+cmake_minimum_required(VERSION 3.20)
+project(vfslam VERSION 0.1.0 LANGUAGES C)
+
+# Options: the core library needs only CXSparse; everything else is optional.
+option(VFSLAM_WITH_GEOGRAPHICLIB "Convert GPS latitude/longitude with GeographicLib (C++)" ON)
+option(VFSLAM_WITH_LCM "Build the LCM bridge, its message types and examples" ON)
+option(VFSLAM_BUILD_TESTS "Build the cmocka test suite" ON)
+option(VFSLAM_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
+
+set(CMAKE_C_STANDARD 99)
+set(CMAKE_C_STANDARD_REQUIRED ON)
+set(CMAKE_C_EXTENSIONS OFF)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+set(CMAKE_ARCHIVE_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
+set(CMAKE_LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
+
+set(VFSLAM_WARNINGS -Wall -Wextra -Wpedantic -Werror)
+if(VFSLAM_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+# --- CXSparse (Debian: libsuitesparse-dev); no CMake package, so find it by hand ---------------
+find_path(CXSPARSE_INCLUDE_DIR cs.h PATH_SUFFIXES suitesparse REQUIRED)
+find_library(CXSPARSE_LIBRARY cxsparse REQUIRED)
+add_library(vfslam_cxsparse INTERFACE)
+target_include_directories(vfslam_cxsparse INTERFACE ${CXSPARSE_INCLUDE_DIR})
+target_link_libraries(vfslam_cxsparse INTERFACE ${CXSPARSE_LIBRARY})
+
+# --- the core library, in the order data flows (STYLE.md) ------------------------------------
+add_library(vfslam STATIC
+  src/core/error.c
+  src/core/arena.c
+  src/core/graph.c
+  src/core/se2.c
+  src/core/chi2.c
+  src/equations/triangles.c
+  src/equations/weights.c
+  src/linalg/real_expand.c
+  src/linalg/qr.c
+  src/linalg/lsq.c
+  src/post/scale.c
+  src/post/frames.c
+  src/solve/seed.c
+  src/solve/decoupled.c
+  src/solve/polish.c
+  src/solve/solve.c
+  src/io/g2o_read.c
+  src/io/g2o_write.c
+)
+target_include_directories(vfslam PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:include>
+  PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
+target_compile_options(vfslam PRIVATE ${VFSLAM_WARNINGS})
+target_link_libraries(vfslam PUBLIC vfslam_cxsparse m)
+set_target_properties(vfslam PROPERTIES POSITION_INDEPENDENT_CODE ON)
+
+# --- GeographicLib adapter (C++ behind a C interface) -----------------------------------------
+if(VFSLAM_WITH_GEOGRAPHICLIB)
+  list(APPEND CMAKE_MODULE_PATH /usr/share/cmake/geographiclib)
+  find_package(GeographicLib QUIET)
+  if(GeographicLib_FOUND)
+    enable_language(CXX)
+    target_sources(vfslam PRIVATE src/geo/geo_geographiclib.cpp)
+    target_include_directories(vfslam PRIVATE ${GeographicLib_INCLUDE_DIRS})
+    target_link_libraries(vfslam PUBLIC ${GeographicLib_LIBRARIES})
+    target_compile_definitions(vfslam PUBLIC VFSLAM_HAVE_GEOGRAPHICLIB=1)
+    set_source_files_properties(src/geo/geo_geographiclib.cpp PROPERTIES COMPILE_OPTIONS "-Wall;-Wextra;-Werror")
+  else()
+    message(WARNING "GeographicLib not found: GPS fixes must be given in local east/north metres")
+    set(VFSLAM_WITH_GEOGRAPHICLIB OFF)
+  endif()
+endif()
+if(NOT VFSLAM_WITH_GEOGRAPHICLIB)
+  target_sources(vfslam PRIVATE src/geo/geo_none.c)
+endif()
+
+# --- the simulator: the project's own data, used by tests, tools, bench and the demo ---------
+add_library(vfslam_sim STATIC src/sim/sim.c)
+target_link_libraries(vfslam_sim PUBLIC vfslam)
+target_compile_options(vfslam_sim PRIVATE ${VFSLAM_WARNINGS})
+
+# --- command-line tools ---------------------------------------------------------------------
+add_library(vfslam_heapmeter STATIC tools/heap_meter.c)
+target_compile_options(vfslam_heapmeter PRIVATE ${VFSLAM_WARNINGS})
+target_include_directories(vfslam_heapmeter PUBLIC tools)
+
+add_executable(vfslam-solve tools/vfslam_solve.c)
+target_link_libraries(vfslam-solve PRIVATE vfslam vfslam_heapmeter)
+target_compile_options(vfslam-solve PRIVATE ${VFSLAM_WARNINGS})
+add_executable(vfslam-sim tools/vfslam_sim.c)
+target_link_libraries(vfslam-sim PRIVATE vfslam_sim)
+target_compile_options(vfslam-sim PRIVATE ${VFSLAM_WARNINGS})
+
+if(VFSLAM_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

@@ -1,0 +1,263 @@
+/*
+ * vfslam: a C99 pose-graph SLAM back end built on the virtual-frame linear method.
+ *
+ * The whole public surface of the core library.  Memory follows littlefs: the caller owns one
+ * arena, sized by vfslam_required_bytes(&limits); every keyframe, edge, GPS fix, the complex
+ * triplets of the paper's equations, and the solver's own scratch live in it.  Nothing on the
+ * ingestion path (vfslam_add_*) allocates.  A solve calls CSparse, which allocates its
+ * factorisation on the heap; vfslam_solve_stats reports the factor's size and DESIGN.md gives the
+ * measured peak.
+ *
+ * Errors: every function that can fail returns a negative vfslam_error; vfslam_strerror() names the
+ * code and vfslam_last_error() gives the detailed message of the last failure on a handle (which
+ * node, which field).  A rejected call changes nothing.
+ */
+#ifndef VFSLAM_VFSLAM_H
+#define VFSLAM_VFSLAM_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#define VFSLAM_VERSION_MAJOR 0
+#define VFSLAM_VERSION_MINOR 1
+#define VFSLAM_VERSION_PATCH 0
+#define VFSLAM_VERSION_STRING "0.1.0"
+
+/** Error codes: stable negative values. */
+typedef enum vfslam_error {
+    VFSLAM_OK = 0,
+    VFSLAM_ERR_INVALID_ARGUMENT = -1,  /**< NULL pointer, unknown enum value, bad config field */
+    VFSLAM_ERR_NOT_FINITE = -2,        /**< NaN or infinity in an input number */
+    VFSLAM_ERR_NOT_POSITIVE_DEFINITE = -3, /**< information matrix not symmetric positive definite */
+    VFSLAM_ERR_SELF_LOOP = -4,         /**< an edge from a node to itself */
+    VFSLAM_ERR_UNKNOWN_NODE = -5,      /**< an id that was never added as a keyframe */
+    VFSLAM_ERR_DUPLICATE_NODE = -6,    /**< a keyframe id added twice */
+    VFSLAM_ERR_CAPACITY = -7,          /**< the arena is full: max_nodes / max_edges / max_gps reached */
+    VFSLAM_ERR_BUFFER_TOO_SMALL = -8,  /**< vfslam_init: fewer bytes than vfslam_required_bytes() */
+    VFSLAM_ERR_BAD_LIMITS = -9,        /**< limits of zero, or so large that sizes overflow */
+    VFSLAM_ERR_DISCONNECTED = -10,     /**< the graph has more than one connected component */
+    VFSLAM_ERR_RANK_DEFICIENT = -11,   /**< the linear system does not determine every unknown */
+    VFSLAM_ERR_NUMERICAL = -12,        /**< a non-finite intermediate or a failed factorisation */
+    VFSLAM_ERR_OUT_OF_MEMORY = -13,    /**< CSparse could not allocate during a solve */
+    VFSLAM_ERR_NO_SOLUTION = -14,      /**< a pose asked for before one exists */
+    VFSLAM_ERR_EMPTY = -15,            /**< solve on a graph without nodes or without edges */
+    VFSLAM_ERR_PARSE = -16,            /**< malformed input file (see the message: file:line: reason) */
+    VFSLAM_ERR_IO = -17,               /**< a file could not be opened, read or written */
+    VFSLAM_ERR_BAD_GPS = -18,          /**< latitude/longitude out of range, std_m <= 0 */
+    VFSLAM_ERR_GPS_DEGENERATE = -19,   /**< GPS fixes all coincident or collinear: no frame to fit */
+    VFSLAM_ERR_NOT_AVAILABLE = -20,    /**< a feature not built into this library (e.g. GeographicLib) */
+    VFSLAM_ERR_BAD_ALIGNMENT = -21     /**< vfslam_init: buffer not aligned to 8 bytes */
+} vfslam_error;
+
+/** Where a relative pose came from; the values match the LCM edge_t constants. */
+typedef enum vfslam_sensor {
+    VFSLAM_SENSOR_ODOMETRY = 0,
+    VFSLAM_SENSOR_IMU = 1,
+    VFSLAM_SENSOR_WHEEL = 2,
+    VFSLAM_SENSOR_LIDAR = 3,
+    VFSLAM_SENSOR_CAMERA = 4,
+    VFSLAM_SENSOR_LOOP_CLOSURE = 5,
+    VFSLAM_SENSOR_COUNT = 6
+} vfslam_sensor;
+
+/** Which solver vfslam_solve() runs. */
+typedef enum vfslam_method {
+    /** ALGORITHM.md §1-4, §7: the paper's joint virtual-node solve, quartic scale, registration. */
+    VFSLAM_METHOD_SEED = 0,
+    /** §8.2: frame axes first, then metric positions with the axes fixed. */
+    VFSLAM_METHOD_DECOUPLED = 1,
+    /** §8.3: decoupled estimate polished by SE(2) Gauss-Newton to the g2o optimum. */
+    VFSLAM_METHOD_FULL = 2
+} vfslam_method;
+
+/** How each complex equation is weighted (§3 and §8.1). */
+typedef enum vfslam_weighting {
+    /** §3: one sigma^2 per transform, sigma^2 = (tr(Sigma_tt) + Sigma_thth) / 2, Sigma = Omega^-1. */
+    VFSLAM_WEIGHTS_SCALAR = 0,
+    /** §8.1: the full 3x3 covariance propagated into each equation's residual. */
+    VFSLAM_WEIGHTS_COVARIANCE = 1
+} vfslam_weighting;
+
+/** Which CSparse factorisation solves the decoupled and Gauss-Newton least-squares systems.
+ *  The seed method always uses QR, as the paper does (its system is too ill-conditioned to square). */
+typedef enum vfslam_linear_solver {
+    VFSLAM_LINEAR_QR = 0,        /**< cs_sqr / cs_qr / cs_happly / cs_usolve */
+    VFSLAM_LINEAR_CHOLESKY = 1   /**< cs_schol / cs_chol on the normal equations (faster) */
+} vfslam_linear_solver;
+
+/** Capacities of one arena. */
+typedef struct vfslam_limits {
+    uint32_t max_nodes;     /**< keyframes, >= 1 */
+    uint32_t max_edges;     /**< relative-pose edges, >= 1 */
+    uint32_t max_gps_fixes; /**< GPS fixes, may be 0 */
+} vfslam_limits;
+
+/** Solver settings; start from vfslam_config_default() and change what you need. */
+typedef struct vfslam_config {
+    vfslam_method method;        /**< default VFSLAM_METHOD_FULL */
+    vfslam_weighting weighting;  /**< default VFSLAM_WEIGHTS_COVARIANCE */
+    vfslam_linear_solver linear_solver; /**< decoupled and polish stages, default CHOLESKY */
+    /** §1 degenerate-triangle threshold, in virtual-frame units (the axes have length 1). */
+    double eps_thres;            /**< default 1e-9 */
+    int gn_max_iterations;       /**< §8.3 Gauss-Newton cap, default 20 */
+    double gn_relative_tolerance; /**< stop when chi2 falls by less than this fraction, default 1e-6 */
+} vfslam_config;
+
+/** One relative-pose measurement: the pose of `to_id` in the frame of `from_id` (g2o EDGE_SE2). */
+typedef struct vfslam_edge {
+    int64_t from_id;
+    int64_t to_id;
+    double dx, dy, dtheta;
+    /** upper triangle of the 3x3 information over (dx, dy, dtheta): I11 I12 I13 I22 I23 I33 */
+    double information[6];
+    vfslam_sensor sensor;
+} vfslam_edge;
+
+/** A pose in the map frame. */
+typedef struct vfslam_pose {
+    double x, y, theta;
+} vfslam_pose;
+
+/** Where a node's current pose came from. */
+typedef enum vfslam_pose_source {
+    VFSLAM_POSE_NONE = 0,       /**< not reachable from any solved or anchored node yet */
+    VFSLAM_POSE_PROPAGATED = 1, /**< composed along an edge from a node that had a pose */
+    VFSLAM_POSE_SOLVED = 2      /**< from the last successful solve */
+} vfslam_pose_source;
+
+/** What a solve did.  Times in milliseconds of wall clock; chi2 is the g2o objective. */
+typedef struct vfslam_solve_stats {
+    vfslam_method method;
+    uint32_t nodes, edges, gps_fixes;
+    double chi2_linear;      /**< after the linear stage (seed or decoupled) */
+    double chi2_final;       /**< after the whole method */
+    double scale;            /**< seed: the quartic's rho (1 for exact data); others: 1 */
+    int iterations;          /**< Gauss-Newton iterations (full) */
+    double ms_linear;        /**< equations, QR, scale and frames */
+    double ms_polish;        /**< Gauss-Newton */
+    double ms_total;
+    size_t qr_nnz_r;         /**< nonzeros in the largest R factor of this solve */
+    size_t qr_nnz_v;         /**< nonzeros in its Householder vectors */
+    size_t qr_bytes;         /**< bytes of that CSparse factorisation (V, R, beta, pinv, q) */
+} vfslam_solve_stats;
+
+typedef struct vfslam vfslam_t;
+
+/* --- set-up -------------------------------------------------------------------------------- */
+
+/** Fill a config with the documented defaults. */
+void vfslam_config_default(vfslam_config *config);
+
+/** Bytes an arena for these limits needs; 0 if a limit is zero or the size overflows size_t. */
+size_t vfslam_required_bytes(const vfslam_limits *limits);
+
+/**
+ * Lay the handle out in `buffer` (8-byte aligned, `bytes` >= vfslam_required_bytes(limits)).
+ * `config` may be NULL for the defaults.  Nothing is allocated; the buffer must outlive the handle.
+ * Errors: INVALID_ARGUMENT, BAD_LIMITS, BUFFER_TOO_SMALL, BAD_ALIGNMENT.
+ */
+int vfslam_init(void *buffer, size_t bytes, const vfslam_limits *limits,
+                const vfslam_config *config, vfslam_t **out);
+
+/** Replace the solver settings between solves.  Errors: INVALID_ARGUMENT. */
+int vfslam_set_config(vfslam_t *slam, const vfslam_config *config);
+
+/** The settings in force. */
+int vfslam_get_config(const vfslam_t *slam, vfslam_config *config);
+
+/* --- ingestion: O(1), allocation-free ---------------------------------------------------- */
+
+/**
+ * Add a keyframe.  The first keyframe fixes the map frame (the gauge, §4).
+ * Errors: INVALID_ARGUMENT, NOT_FINITE (timestamp), DUPLICATE_NODE, CAPACITY.
+ */
+int vfslam_add_keyframe(vfslam_t *slam, int64_t id, double timestamp);
+
+/**
+ * Add a relative-pose edge between two existing keyframes and append its two complex equations
+ * (§2) to the arena.  Errors: INVALID_ARGUMENT (NULL, sensor out of range), NOT_FINITE,
+ * NOT_POSITIVE_DEFINITE, SELF_LOOP, UNKNOWN_NODE, CAPACITY.
+ */
+int vfslam_add_edge(vfslam_t *slam, const vfslam_edge *edge);
+
+/**
+ * Add a GPS fix on an existing keyframe: WGS84 latitude/longitude in degrees, horizontal standard
+ * deviation in metres.  Errors: INVALID_ARGUMENT, NOT_FINITE, BAD_GPS, UNKNOWN_NODE, CAPACITY.
+ */
+int vfslam_add_gps(vfslam_t *slam, int64_t node_id, double latitude_deg, double longitude_deg,
+                   double std_m);
+
+/**
+ * Add a GPS fix already converted to the local east/north frame (metres, any fixed origin): the
+ * path for builds without GeographicLib and for robots that project GPS themselves.  A handle
+ * takes either geodetic or local fixes, not both.  Errors as vfslam_add_gps.
+ */
+int vfslam_add_gps_local(vfslam_t *slam, int64_t node_id, double east_m, double north_m,
+                         double std_m);
+
+/* --- solving ---------------------------------------------------------------------------- */
+
+/**
+ * Solve the whole graph with config.method.  On success every node's pose is SOLVED.  On failure
+ * (DISCONNECTED, RANK_DEFICIENT, NUMERICAL, OUT_OF_MEMORY, EMPTY) the previous poses stay
+ * readable and vfslam_last_error() names the component or node.  `stats` may be NULL.
+ */
+int vfslam_solve(vfslam_t *slam, vfslam_solve_stats *stats);
+
+/** chi2 = sum e' Omega e over all edges at the current poses (g2o convention, angle wrapped). */
+int vfslam_chi2(const vfslam_t *slam, double *chi2);
+
+/* --- read-back -------------------------------------------------------------------------- */
+
+uint32_t vfslam_node_count(const vfslam_t *slam);
+uint32_t vfslam_edge_count(const vfslam_t *slam);
+uint32_t vfslam_gps_count(const vfslam_t *slam);
+
+/** The caller's id of the node at dense index `index` (0 .. node_count-1, in order added). */
+int vfslam_node_id(const vfslam_t *slam, uint32_t index, int64_t *id);
+
+/** Dense index of a caller id.  Errors: UNKNOWN_NODE. */
+int vfslam_node_index(const vfslam_t *slam, int64_t id, uint32_t *index);
+
+/** Timestamp given with the keyframe. */
+int vfslam_node_timestamp(const vfslam_t *slam, int64_t id, double *timestamp);
+
+/**
+ * Current pose of a node and where it came from (`source` may be NULL).  Errors: UNKNOWN_NODE,
+ * NO_SOLUTION (the node has no pose yet: not solved and not reachable by propagation).
+ */
+int vfslam_get_pose(const vfslam_t *slam, int64_t id, vfslam_pose *pose,
+                    vfslam_pose_source *source);
+
+/** Edge number `index` (0 .. edge_count-1, in order added), as it was given. */
+int vfslam_get_edge(const vfslam_t *slam, uint32_t index, vfslam_edge *edge);
+
+/** A GPS fix as it was given (geodetic, or local east/north metres when `is_local`). */
+typedef struct vfslam_gps_fix {
+    int64_t node_id;
+    int is_local;            /**< 1: given by vfslam_add_gps_local (east/north valid only) */
+    double latitude_deg, longitude_deg;
+    double east_m, north_m;  /**< local frame: the first geodetic fix is the origin */
+    double std_m;
+} vfslam_gps_fix;
+
+/** GPS fix number `index` (0 .. gps_count-1). */
+int vfslam_get_gps(const vfslam_t *slam, uint32_t index, vfslam_gps_fix *fix);
+
+/* --- errors ----------------------------------------------------------------------------- */
+
+/** A fixed English name for an error code ("unknown node id", ...); never NULL. */
+const char *vfslam_strerror(int code);
+
+/** The detailed message of the last failure on this handle ("" after success); never NULL. */
+const char *vfslam_last_error(const vfslam_t *slam);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* VFSLAM_VFSLAM_H */

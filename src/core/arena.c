@@ -1,0 +1,222 @@
+/*
+ * The caller's arena: one buffer, laid out once by vfslam_init() (DESIGN.md "Arena layout").
+ *
+ *   [struct vfslam][node ids][timestamps][poses][pose sources][pose edges][id table]
+ *   [edge records][complex triplets][GPS records][solve scratch]
+ *
+ * Every region is 16-byte aligned.  The solve scratch is a bump allocator reset at the start of
+ * each solve: the solvers' own matrices and vectors live there, so the only heap a solve touches
+ * is CSparse's factorisation.
+ */
+#include <string.h>
+
+#include "core/internal.h"
+
+#define VFS_ALIGN 16u
+
+/* a + b, or SIZE_MAX on overflow (SIZE_MAX then stays SIZE_MAX) */
+static size_t add_size(size_t a, size_t b)
+{
+    return (a > SIZE_MAX - b) ? SIZE_MAX : a + b;
+}
+
+static size_t mul_size(size_t a, size_t b)
+{
+    if (a != 0 && b > SIZE_MAX / a) return SIZE_MAX;
+    return a * b;
+}
+
+static size_t align_up(size_t x)
+{
+    if (x == SIZE_MAX || x > SIZE_MAX - (VFS_ALIGN - 1)) return SIZE_MAX;
+    return (x + VFS_ALIGN - 1) & ~(size_t)(VFS_ALIGN - 1);
+}
+
+/* Power of two >= 2 * max_nodes, so probing stays short; 0 if it cannot be represented. */
+static uint32_t id_table_capacity(uint32_t max_nodes)
+{
+    uint64_t want = 2ull * max_nodes, cap = 16;
+    while (cap < want) cap <<= 1;
+    return cap > UINT32_MAX ? 0 : (uint32_t)cap;
+}
+
+/*
+ * Scratch for the largest system a solve builds (DESIGN.md "Solve scratch"): the seed system has
+ * 4 real rows and 24 nonzeros per edge; GPS adds at most 3 triangles per fix, 24 nonzeros each;
+ * Gauss-Newton adds 3 damping entries per node.  Each nonzero costs a triplet (16 B) and a CSC
+ * entry (12 B); rows and columns carry a few vectors each.
+ */
+size_t vfs_scratch_bytes(const vfslam_limits *limits)
+{
+    size_t nodes = limits->max_nodes, edges = limits->max_edges, gps = limits->max_gps_fixes;
+    size_t nnz = add_size(add_size(mul_size(24, edges), mul_size(72, gps)), mul_size(3, nodes));
+    size_t rows = add_size(add_size(mul_size(4, edges), mul_size(6, gps)), mul_size(3, nodes));
+    size_t cols = mul_size(4, nodes);
+    size_t bytes = mul_size(nnz, 28);
+    bytes = add_size(bytes, mul_size(rows, 6 * sizeof(double)));
+    bytes = add_size(bytes, mul_size(cols, 12 * sizeof(double)));
+    bytes = add_size(bytes, mul_size(nodes, 96));   /* adjacency, queues, per-node complex values */
+    bytes = add_size(bytes, mul_size(edges, 24));
+    bytes = add_size(bytes, mul_size(gps, 64));
+    return add_size(bytes, 64 * VFS_ALIGN);         /* alignment padding of the sub-allocations */
+}
+
+typedef struct layout {
+    size_t ids, times, poses, sources, pose_edges, slots, edges, triplets, gps, scratch, total;
+    size_t scratch_bytes;
+    uint32_t id_capacity;
+} layout;
+
+static int compute_layout(const vfslam_limits *lim, layout *L)
+{
+    size_t off = align_up(sizeof(struct vfslam));
+    size_t n = lim->max_nodes;
+    if (lim->max_nodes == 0 || lim->max_edges == 0) return VFSLAM_ERR_BAD_LIMITS;
+    /* dense indices and CSparse's int sizes must hold 4 * nodes and 4 * edges + rows */
+    if (lim->max_nodes > (uint32_t)(INT32_MAX / 8) || lim->max_edges > (uint32_t)(INT32_MAX / 8) ||
+        lim->max_gps_fixes > (uint32_t)(INT32_MAX / 8))
+        return VFSLAM_ERR_BAD_LIMITS;
+    L->id_capacity = id_table_capacity(lim->max_nodes);
+    if (L->id_capacity == 0) return VFSLAM_ERR_BAD_LIMITS;
+#define PLACE(field, bytes)                    \
+    do {                                       \
+        L->field = off;                        \
+        off = align_up(add_size(off, (bytes)));\
+    } while (0)
+    PLACE(ids, mul_size(n, sizeof(int64_t)));
+    PLACE(times, mul_size(n, sizeof(double)));
+    PLACE(poses, mul_size(n, sizeof(vfslam_pose)));
+    PLACE(sources, mul_size(n, sizeof(uint8_t)));
+    PLACE(pose_edges, mul_size(n, sizeof(uint32_t)));
+    PLACE(slots, mul_size(L->id_capacity, sizeof(uint32_t)));
+    PLACE(edges, mul_size(lim->max_edges, sizeof(vfs_edge_rec)));
+    PLACE(triplets, mul_size(mul_size(lim->max_edges, VFS_TRIPLETS_PER_EDGE), sizeof(vfs_ctriplet)));
+    PLACE(gps, mul_size(lim->max_gps_fixes, sizeof(vfs_gps_rec)));
+    L->scratch_bytes = vfs_scratch_bytes(lim);
+    PLACE(scratch, L->scratch_bytes);
+#undef PLACE
+    L->total = off;
+    return off == SIZE_MAX ? VFSLAM_ERR_BAD_LIMITS : VFSLAM_OK;
+}
+
+size_t vfslam_required_bytes(const vfslam_limits *limits)
+{
+    layout L;
+    if (!limits || compute_layout(limits, &L) != VFSLAM_OK) return 0;
+    return L.total;
+}
+
+void vfslam_config_default(vfslam_config *config)
+{
+    if (!config) return;
+    memset(config, 0, sizeof *config);
+    config->method = VFSLAM_METHOD_FULL;
+    config->weighting = VFSLAM_WEIGHTS_COVARIANCE;
+    config->linear_solver = VFSLAM_LINEAR_CHOLESKY;
+    config->eps_thres = 1e-9;
+    config->gn_max_iterations = 20;
+    config->gn_relative_tolerance = 1e-6;
+}
+
+static int check_config(struct vfslam *slam, const vfslam_config *c)
+{
+    if (c->method < VFSLAM_METHOD_SEED || c->method > VFSLAM_METHOD_FULL)
+        return vfs_fail(slam, VFSLAM_ERR_INVALID_ARGUMENT, "config.method %d unknown", (int)c->method);
+    if (c->weighting < VFSLAM_WEIGHTS_SCALAR || c->weighting > VFSLAM_WEIGHTS_COVARIANCE)
+        return vfs_fail(slam, VFSLAM_ERR_INVALID_ARGUMENT, "config.weighting %d unknown", (int)c->weighting);
+    if (c->linear_solver < VFSLAM_LINEAR_QR || c->linear_solver > VFSLAM_LINEAR_CHOLESKY)
+        return vfs_fail(slam, VFSLAM_ERR_INVALID_ARGUMENT, "config.linear_solver %d unknown",
+                        (int)c->linear_solver);
+    if (!(c->eps_thres >= 0.0 && c->eps_thres < 0.5))
+        return vfs_fail(slam, VFSLAM_ERR_INVALID_ARGUMENT, "config.eps_thres must be in [0, 0.5)");
+    if (c->gn_max_iterations < 0 || c->gn_max_iterations > 1000)
+        return vfs_fail(slam, VFSLAM_ERR_INVALID_ARGUMENT, "config.gn_max_iterations must be in [0, 1000]");
+    if (!(c->gn_relative_tolerance >= 0.0 && c->gn_relative_tolerance < 1.0))
+        return vfs_fail(slam, VFSLAM_ERR_INVALID_ARGUMENT, "config.gn_relative_tolerance must be in [0, 1)");
+    return VFSLAM_OK;
+}
+
+int vfslam_init(void *buffer, size_t bytes, const vfslam_limits *limits,
+                const vfslam_config *config, vfslam_t **out)
+{
+    layout L;
+    unsigned char *base = buffer;
+    struct vfslam *slam;
+    vfslam_config cfg;
+    int rc;
+    uint32_t k;
+
+    if (!buffer || !limits || !out) return VFSLAM_ERR_INVALID_ARGUMENT;
+    if (((uintptr_t)buffer & 7u) != 0) return VFSLAM_ERR_BAD_ALIGNMENT;
+    rc = compute_layout(limits, &L);
+    if (rc != VFSLAM_OK) return rc;
+    if (bytes < L.total) return VFSLAM_ERR_BUFFER_TOO_SMALL;
+    if (config) cfg = *config;
+    else vfslam_config_default(&cfg);
+    rc = check_config(NULL, &cfg);
+    if (rc != VFSLAM_OK) return rc;
+
+    /* The first region is 8-byte aligned by contract; the others are offsets from it, so the
+     * doubles inside are 8-byte aligned too, which is all C99 needs here. */
+    slam = (struct vfslam *)(void *)base;
+    memset(slam, 0, sizeof *slam);
+    slam->magic = VFS_MAGIC;
+    slam->limits = *limits;
+    slam->config = cfg;
+    slam->node_ids = (int64_t *)(void *)(base + L.ids);
+    slam->node_time = (double *)(void *)(base + L.times);
+    slam->pose = (vfslam_pose *)(void *)(base + L.poses);
+    slam->pose_source = base + L.sources;
+    slam->pose_edge = (uint32_t *)(void *)(base + L.pose_edges);
+    slam->id_slots = (uint32_t *)(void *)(base + L.slots);
+    slam->id_capacity = L.id_capacity;
+    slam->edges = (vfs_edge_rec *)(void *)(base + L.edges);
+    slam->triplets = (vfs_ctriplet *)(void *)(base + L.triplets);
+    slam->gps = (vfs_gps_rec *)(void *)(base + L.gps);
+    slam->scratch.base = base + L.scratch;
+    slam->scratch.size = L.scratch_bytes;
+    for (k = 0; k < L.id_capacity; ++k) slam->id_slots[k] = VFS_NO_INDEX;
+    *out = slam;
+    return VFSLAM_OK;
+}
+
+int vfslam_set_config(vfslam_t *slam, const vfslam_config *config)
+{
+    int rc;
+    if (!slam || slam->magic != VFS_MAGIC || !config) return VFSLAM_ERR_INVALID_ARGUMENT;
+    rc = check_config(slam, config);
+    if (rc != VFSLAM_OK) return rc;
+    if (config->eps_thres != slam->config.eps_thres) {
+        /* §2's degenerate cases depend on eps: re-derive every edge's equations (O(m), and it
+         * cannot fail: each was derived once already) */
+        uint32_t k;
+        for (k = 0; k < slam->edge_count; ++k)
+            (void)vfs_edge_equations(&slam->edges[k], k, config->eps_thres,
+                                     &slam->triplets[(size_t)k * VFS_TRIPLETS_PER_EDGE]);
+    }
+    slam->config = *config;
+    vfs_clear_error(slam);
+    return VFSLAM_OK;
+}
+
+int vfslam_get_config(const vfslam_t *slam, vfslam_config *config)
+{
+    if (!slam || slam->magic != VFS_MAGIC || !config) return VFSLAM_ERR_INVALID_ARGUMENT;
+    *config = slam->config;
+    return VFSLAM_OK;
+}
+
+void vfs_scratch_reset(vfs_scratch *s)
+{
+    s->used = 0;
+}
+
+void *vfs_scratch_alloc(vfs_scratch *s, size_t bytes)
+{
+    size_t start = align_up(s->used);
+    size_t end = add_size(start, bytes ? bytes : 1);
+    if (start == SIZE_MAX || end > s->size) return NULL;
+    s->used = end;
+    if (end > s->peak) s->peak = end;
+    return s->base + start;
+}

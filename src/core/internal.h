@@ -1,0 +1,136 @@
+/*
+ * The handle's layout inside the caller's arena, and the library-internal helpers shared between
+ * modules.  Not installed; DESIGN.md "Arena layout" describes the same thing in prose.
+ */
+#ifndef VFSLAM_INTERNAL_H
+#define VFSLAM_INTERNAL_H
+
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#include "vfslam/vfslam.h"
+
+#define VFS_NO_INDEX UINT32_MAX
+#define VFS_ERROR_MESSAGE_BYTES 256
+
+/* One complex coefficient of one equation: row `row`, unknown `col` (a virtual node). */
+typedef struct vfs_ctriplet {
+    uint32_t row;
+    uint32_t col;
+    double re, im;
+} vfs_ctriplet;
+
+/* §2: each edge owns two complex equations, each with at most three coefficients. */
+#define VFS_EQ_PER_EDGE 2
+#define VFS_TRIPLETS_PER_EQ 3
+#define VFS_TRIPLETS_PER_EDGE (VFS_EQ_PER_EDGE * VFS_TRIPLETS_PER_EQ)
+
+/* What §2 made of one of an edge's two triangles. */
+typedef enum vfs_triangle_kind {
+    VFS_TRIANGLE_REGULAR = 0,   /* p_iy - p_jv = w (p_ix - p_jv) */
+    VFS_TRIANGLE_JV_AT_IX = 1,  /* |1 - j_v| < eps: p_ix = p_jv */
+    VFS_TRIANGLE_JV_AT_IY = 2   /* |i - j_v| < eps: p_iy = p_jv */
+} vfs_triangle_kind;
+
+typedef struct vfs_edge_rec {
+    uint32_t from, to;          /* dense node indices */
+    double dx, dy, dtheta;
+    double info[6];             /* as given: I11 I12 I13 I22 I23 I33 */
+    double cov[6];              /* Sigma = info^-1, same order */
+    double sqrt_info[6];        /* upper-triangular U with U'U = info: U11 U12 U13 U22 U23 U33 */
+    double sigma2_scalar;       /* §3: (tr Sigma_tt + Sigma_thth) / 2 */
+    /* §8.1: each equation's residual covariance in i's frame, 2x2 upper triangle (xx, xy, yy) */
+    double eq_cov[VFS_EQ_PER_EDGE][3];
+    uint8_t sensor;
+    uint8_t kind[VFS_EQ_PER_EDGE];   /* vfs_triangle_kind */
+} vfs_edge_rec;
+
+typedef struct vfs_gps_rec {
+    uint32_t node;
+    uint8_t is_local;
+    double latitude_deg, longitude_deg;
+    double east_m, north_m;
+    double std_m;
+} vfs_gps_rec;
+
+/* A bump allocator over the solve scratch region of the arena. */
+typedef struct vfs_scratch {
+    unsigned char *base;
+    size_t size;
+    size_t used;
+    size_t peak;
+} vfs_scratch;
+
+struct vfslam {
+    uint32_t magic;
+    vfslam_limits limits;
+    vfslam_config config;
+
+    uint32_t node_count, edge_count, gps_count;
+
+    /* nodes, dense index order */
+    int64_t *node_ids;
+    double *node_time;
+    vfslam_pose *pose;
+    uint8_t *pose_source;       /* vfslam_pose_source */
+    uint32_t *pose_edge;        /* the edge a PROPAGATED pose came through (for roll-back) */
+
+    /* open-addressing id -> index table, capacity a power of two >= 2 * max_nodes */
+    uint32_t *id_slots;
+    uint32_t id_capacity;
+
+    vfs_edge_rec *edges;
+    vfs_ctriplet *triplets;     /* VFS_TRIPLETS_PER_EDGE per edge; unused: col = VFS_NO_INDEX */
+    vfs_gps_rec *gps;
+    int gps_mode;               /* 0 none yet, 1 geodetic, 2 local */
+    double gps_origin_lat, gps_origin_lon;
+
+    vfs_scratch scratch;
+    int has_solution;
+    vfslam_solve_stats last_stats;
+
+    char message[VFS_ERROR_MESSAGE_BYTES];
+};
+
+#define VFS_MAGIC 0x76667331u /* "vfs1" */
+
+/* error.c: set the handle's message and return `code` (printf-style). */
+int vfs_fail(struct vfslam *slam, int code, const char *fmt, ...);
+int vfs_vfail(struct vfslam *slam, int code, const char *fmt, va_list ap);
+void vfs_clear_error(struct vfslam *slam);
+
+/* graph.c */
+uint32_t vfs_find_node(const struct vfslam *slam, int64_t id); /* VFS_NO_INDEX if absent */
+
+/* A snapshot of the counts, to roll back a multi-call operation (a file load) as a whole. */
+typedef struct vfs_checkpoint {
+    uint32_t node_count, edge_count, gps_count;
+    int gps_mode;
+    double gps_origin_lat, gps_origin_lon;
+} vfs_checkpoint;
+void vfs_checkpoint_take(const struct vfslam *slam, vfs_checkpoint *cp);
+void vfs_checkpoint_restore(struct vfslam *slam, const vfs_checkpoint *cp);
+
+/* chi2.c: the g2o objective at the given poses (one per node) */
+double vfs_chi2_of(const struct vfslam *slam, const vfslam_pose *poses);
+
+/* equations/triangles.c: §2, an edge's two equations (E->kind, E->eq_cov, the triplets) */
+int vfs_edge_equations(vfs_edge_rec *E, uint32_t edge_index, double eps_thres,
+                       vfs_ctriplet *triplets);
+
+/* equations/weights.c: §3 and §8.1, the derived covariances of an edge; VFSLAM_OK or
+ * VFSLAM_ERR_NOT_POSITIVE_DEFINITE (with the pivot in *bad_pivot) */
+int vfs_edge_weights(vfs_edge_rec *E, double *bad_pivot);
+
+/* arena.c: solve scratch */
+void vfs_scratch_reset(vfs_scratch *s);
+void *vfs_scratch_alloc(vfs_scratch *s, size_t bytes); /* 16-byte aligned, NULL when full */
+size_t vfs_scratch_bytes(const vfslam_limits *limits);
+
+/* geo: WGS84 geodetic <-> local east/north about an origin (GeographicLib or unavailable). */
+int vfs_geo_available(void);
+int vfs_geo_forward(double lat0, double lon0, double lat, double lon, double *east, double *north);
+int vfs_geo_reverse(double lat0, double lon0, double east, double north, double *lat, double *lon);
+
+#endif /* VFSLAM_INTERNAL_H */

@@ -1,0 +1,61 @@
+/*
+ * §3 weights: what an edge's information matrix becomes before any equation is weighted.
+ * The propagation of the covariance into each complex equation (§8.1) sits with the equations
+ * themselves in triangles.c, since it needs the triangle's geometry.
+ */
+#include <math.h>
+
+#include "core/internal.h"
+
+/* Relative pivot floor: below it the information is numerically singular (DESIGN.md). */
+#define VFS_PD_RELATIVE_PIVOT 1e-12
+
+/* [U, Sigma, sigma2] of Omega = U'U, Sigma = Omega^-1, or NOT_POSITIVE_DEFINITE */
+int vfs_edge_weights(vfs_edge_rec *E, double *bad_pivot)
+{
+    const double *I = E->info;
+    double *U = E->sqrt_info, *S = E->cov;
+    double dmax = fmax(fabs(I[0]), fmax(fabs(I[3]), fabs(I[5])));
+    double floor_ = VFS_PD_RELATIVE_PIVOT * dmax, p;
+    double a, b, c, d, e, f; /* U^-1 = [[a b c] [0 d e] [0 0 f]] */
+    int k;
+
+    /* Cholesky, one pivot at a time, each checked before its square root */
+    p = I[0];
+    if (!(p > floor_) || !isfinite(p)) goto not_pd;
+    U[0] = sqrt(p);
+    U[1] = I[1] / U[0];
+    U[2] = I[2] / U[0];
+    p = I[3] - U[1] * U[1];
+    if (!(p > floor_) || !isfinite(p)) goto not_pd;
+    U[3] = sqrt(p);
+    U[4] = (I[4] - U[1] * U[2]) / U[3];
+    p = I[5] - U[2] * U[2] - U[4] * U[4];
+    if (!(p > floor_) || !isfinite(p)) goto not_pd;
+    U[5] = sqrt(p);
+
+    /* Sigma = U^-1 U^-T */
+    a = 1.0 / U[0];
+    d = 1.0 / U[3];
+    f = 1.0 / U[5];
+    b = -U[1] * a * d;
+    e = -U[4] * d * f;
+    c = -(U[2] * a + U[4] * b) * f;
+    S[0] = a * a + b * b + c * c;
+    S[1] = b * d + c * e;
+    S[2] = c * f;
+    S[3] = d * d + e * e;
+    S[4] = e * f;
+    S[5] = f * f;
+    for (k = 0; k < 6; ++k)
+        if (!isfinite(S[k]) || !isfinite(U[k])) { p = S[k]; goto not_pd; }
+    /* §3: one variance for the whole transform; each real component of an equation's residual
+     * carries half of tr(Sigma_tt) + Sigma_thth for a unit virtual axis (DESIGN.md) */
+    E->sigma2_scalar = 0.5 * (S[0] + S[3] + S[5]);
+    if (!(E->sigma2_scalar > 0.0) || !isfinite(E->sigma2_scalar)) { p = E->sigma2_scalar; goto not_pd; }
+    return VFSLAM_OK;
+
+not_pd:
+    *bad_pivot = p;
+    return VFSLAM_ERR_NOT_POSITIVE_DEFINITE;
+}

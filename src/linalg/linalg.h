@@ -1,0 +1,92 @@
+/*
+ * The real least-squares systems the solvers build in the arena's scratch, and the CSparse QR
+ * that solves them (ALGORITHM.md §4: a complex coefficient a + b i on the unknown x + y i becomes
+ * the block [[a, -b], [b, a]] on rows (Re, Im) and columns (x, y)).
+ */
+#ifndef VFSLAM_LINALG_H
+#define VFSLAM_LINALG_H
+
+#include <cs.h>
+
+#include "core/internal.h"
+
+/* A sparse system being assembled: entries in row order, then compressed to CSC. */
+typedef struct vfs_rsys {
+    int rows, cols, rows_cap;
+    int nnz, nnz_cap;
+    int *ti, *tj;
+    double *tx;
+    int nrhs;
+    double *rhs;        /* rows_cap x nrhs, column-major */
+    int overflow;       /* set when an add exceeded a capacity */
+    cs_di A;            /* the compressed matrix; its arrays are allocated once at init */
+    int *next;          /* compression workspace, cols + 1 */
+} vfs_rsys;
+
+int vfs_rsys_init(vfs_rsys *sys, vfs_scratch *scratch, int rows_cap, int cols, int nnz_cap, int nrhs);
+
+/* next row index; the row's rhs entries start at zero */
+int vfs_rsys_new_row(vfs_rsys *sys);
+
+/* one entry; zeros are stored too, so a pattern stays fixed across refactorisations */
+void vfs_rsys_add(vfs_rsys *sys, int row, int col, double value);
+
+/* forget the rows and entries (the capacities and arrays stay) */
+void vfs_rsys_clear(vfs_rsys *sys);
+
+/* complex coefficient (re + im i) * w on complex unknown `ccol` in complex row `crow`:
+ * real rows 2 crow, 2 crow + 1 and columns 2 ccol, 2 ccol + 1 (exact zeros of re or im skipped) */
+void vfs_rsys_add_complex(vfs_rsys *sys, int crow, int ccol, double re, double im, double w);
+
+/* sys->A = the CSC matrix of the entries (duplicates summed); no allocation */
+void vfs_rsys_compress(vfs_rsys *sys);
+
+/* the rhs column k */
+double *vfs_rsys_rhs(vfs_rsys *sys, int k);
+
+/* A QR factorisation of one sparsity pattern, reusable across numeric refactorisations. */
+typedef struct vfs_qr {
+    cs_dis *S;
+    cs_din *N;
+    int m, n;
+    double *work;        /* length S->m2, in scratch */
+    size_t nnz_v, nnz_r, bytes;
+    int rank_column;     /* on RANK_DEFICIENT: the original column of the first tiny pivot */
+} vfs_qr;
+
+/* cs_sqr (COLAMD-style ordering of A'A): errors OUT_OF_MEMORY */
+int vfs_qr_analyze(vfs_qr *qr, const cs_di *A, vfs_scratch *scratch);
+
+/* cs_qr with the analysis; RANK_DEFICIENT (rank_column set), NUMERICAL, OUT_OF_MEMORY */
+int vfs_qr_factor(vfs_qr *qr, const cs_di *A);
+
+/* x = argmin |A x - b| for one right-hand side b (length m, not modified) */
+void vfs_qr_solve(vfs_qr *qr, const double *b, double *x);
+
+void vfs_qr_free_numeric(vfs_qr *qr);
+void vfs_qr_free(vfs_qr *qr);
+
+#endif /* VFSLAM_LINALG_H */
+
+/*
+ * Least squares min |A x - b| by either backend, one interface for the solvers:
+ * QR (cs_sqr / cs_qr / cs_happly / cs_usolve: the paper's choice, robust to the ill-conditioned
+ * similar-triangle system) or Cholesky of the normal equations A'A (cs_schol / cs_chol: several
+ * times faster on the well-conditioned decoupled and Gauss-Newton systems; DESIGN.md).
+ */
+typedef struct vfs_lsq {
+    int use_cholesky;
+    vfs_qr qr;
+    cs_dis *S;           /* Cholesky: symbolic analysis of A'A */
+    cs_din *N;
+    cs_di *AT, *AtA;
+    double *work;        /* length max(m2, n) */
+    double *ywork;       /* length n */
+    size_t bytes;        /* the factor's bytes */
+    int failed_column;   /* on RANK_DEFICIENT: an original column of A, or -1 */
+} vfs_lsq;
+
+int vfs_lsq_analyze(vfs_lsq *L, int use_cholesky, const cs_di *A, vfs_scratch *scratch);
+int vfs_lsq_factor(vfs_lsq *L, const cs_di *A);
+void vfs_lsq_solve(vfs_lsq *L, const double *b, double *x);
+void vfs_lsq_free(vfs_lsq *L);

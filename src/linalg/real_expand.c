@@ -1,0 +1,104 @@
+/* §4: assembling the real expansion of the complex equations, row by row, in the scratch. */
+#include <string.h>
+
+#include "linalg/linalg.h"
+
+int vfs_rsys_init(vfs_rsys *sys, vfs_scratch *scratch, int rows_cap, int cols, int nnz_cap, int nrhs)
+{
+    size_t nz = (size_t)(nnz_cap > 0 ? nnz_cap : 1);
+    memset(sys, 0, sizeof *sys);
+    sys->cols = cols;
+    sys->rows_cap = rows_cap;
+    sys->nnz_cap = nnz_cap;
+    sys->nrhs = nrhs;
+    sys->ti = vfs_scratch_alloc(scratch, sizeof(int) * nz);
+    sys->tj = vfs_scratch_alloc(scratch, sizeof(int) * nz);
+    sys->tx = vfs_scratch_alloc(scratch, sizeof(double) * nz);
+    sys->rhs = vfs_scratch_alloc(scratch, sizeof(double) * (size_t)(rows_cap > 0 ? rows_cap : 1) *
+                                              (size_t)(nrhs > 0 ? nrhs : 1));
+    sys->A.p = vfs_scratch_alloc(scratch, sizeof(int) * (size_t)(cols + 1));
+    sys->A.i = vfs_scratch_alloc(scratch, sizeof(int) * nz);
+    sys->A.x = vfs_scratch_alloc(scratch, sizeof(double) * nz);
+    sys->next = vfs_scratch_alloc(scratch, sizeof(int) * (size_t)(cols + 1));
+    if (!sys->ti || !sys->tj || !sys->tx || !sys->rhs || !sys->A.p || !sys->A.i || !sys->A.x ||
+        !sys->next)
+        return VFSLAM_ERR_CAPACITY;
+    return VFSLAM_OK;
+}
+
+void vfs_rsys_clear(vfs_rsys *sys)
+{
+    sys->rows = 0;
+    sys->nnz = 0;
+    sys->overflow = 0;
+}
+
+double *vfs_rsys_rhs(vfs_rsys *sys, int k)
+{
+    return sys->rhs + (size_t)k * (size_t)sys->rows_cap;
+}
+
+int vfs_rsys_new_row(vfs_rsys *sys)
+{
+    int r, k;
+    if (sys->rows >= sys->rows_cap) {
+        sys->overflow = 1;
+        return sys->rows_cap - 1;
+    }
+    r = sys->rows++;
+    for (k = 0; k < sys->nrhs; ++k) vfs_rsys_rhs(sys, k)[r] = 0.0;
+    return r;
+}
+
+void vfs_rsys_add(vfs_rsys *sys, int row, int col, double value)
+{
+    if (sys->nnz >= sys->nnz_cap || col < 0 || col >= sys->cols || row < 0 || row >= sys->rows) {
+        sys->overflow = 1;
+        return;
+    }
+    sys->ti[sys->nnz] = row;
+    sys->tj[sys->nnz] = col;
+    sys->tx[sys->nnz] = value;
+    sys->nnz++;
+}
+
+void vfs_rsys_add_complex(vfs_rsys *sys, int crow, int ccol, double re, double im, double w)
+{
+    int r = 2 * crow, c = 2 * ccol;
+    if (re != 0.0) vfs_rsys_add(sys, r, c, w * re);
+    if (im != 0.0) vfs_rsys_add(sys, r + 1, c, w * im);
+    if (im != 0.0) vfs_rsys_add(sys, r, c + 1, -w * im);
+    if (re != 0.0) vfs_rsys_add(sys, r + 1, c + 1, w * re);
+}
+
+void vfs_rsys_compress(vfs_rsys *sys)
+{
+    int n = sys->cols, nz = sys->nnz, k, j, p, q;
+    int *Ap = sys->A.p, *Ai = sys->A.i, *next = sys->next;
+    double *Ax = sys->A.x;
+    /* counting sort by column; entries arrive in row order, so rows stay sorted in a column */
+    memset(Ap, 0, sizeof(int) * (size_t)(n + 1));
+    for (k = 0; k < nz; ++k) Ap[sys->tj[k] + 1]++;
+    for (j = 0; j < n; ++j) Ap[j + 1] += Ap[j];
+    memcpy(next, Ap, sizeof(int) * (size_t)(n + 1));
+    for (k = 0; k < nz; ++k) {
+        p = next[sys->tj[k]]++;
+        Ai[p] = sys->ti[k];
+        Ax[p] = sys->tx[k];
+    }
+    /* sum duplicates: the same row twice in a column is adjacent after the stable sort */
+    q = 0;
+    for (j = 0; j < n; ++j) {
+        int start = q, end = Ap[j + 1];
+        for (p = Ap[j]; p < end; ++p) {
+            if (q > start && Ai[q - 1] == Ai[p]) Ax[q - 1] += Ax[p];
+            else { Ai[q] = Ai[p]; Ax[q] = Ax[p]; ++q; }
+        }
+        Ap[j] = start;
+    }
+    Ap[n] = q;
+    sys->A.nzmax = sys->nnz_cap > 0 ? sys->nnz_cap : 1;
+    sys->A.m = sys->rows;
+    sys->A.n = n;
+    sys->A.nz = -1;
+}

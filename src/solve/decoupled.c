@@ -1,0 +1,136 @@
+/*
+ * §8.2 decoupled frames.  First the axes u_i = p_ix - p_i alone: u_j = e^{i theta_ij} u_i with
+ * u_1 = 1 (one complex unknown a node, weighted by the heading variance), normalised to headings.
+ * Then, with the headings fixed, the metric positions p_j - p_i = u_i t_ij with p_1 = 0, whitened
+ * by the translational information rotated into the global frame.  No scale is left to recover.
+ */
+#include <complex.h>
+#include <math.h>
+
+#include "solve/solve.h"
+
+/* Both stages are one factorise-and-solve with the configured backend. */
+static int solve_once(struct vfslam *slam, vfs_rsys *sys, double *x, vfslam_solve_stats *st,
+                      int per_node, const char *stage)
+{
+    return vfs_lsq_solve_once(slam, sys, slam->config.linear_solver == VFSLAM_LINEAR_CHOLESKY, x, st,
+                              per_node, stage);
+}
+
+static int solve_axes(struct vfslam *slam, double *theta, vfslam_solve_stats *st)
+{
+    uint32_t n = slam->node_count, m = slam->edge_count, k;
+    int cols = 2 * (int)(n - 1), rc;
+    vfs_rsys sys;
+    double *x;
+    rc = vfs_rsys_init(&sys, &slam->scratch, 2 * (int)m, cols, 8 * (int)m, 1);
+    x = vfs_scratch_alloc(&slam->scratch, sizeof(double) * (size_t)(cols > 0 ? cols : 1));
+    if (rc != VFSLAM_OK || !x) return vfs_fail(slam, VFSLAM_ERR_CAPACITY, "axes: scratch exhausted");
+    for (k = 0; k < m; ++k) {
+        const vfs_edge_rec *E = &slam->edges[k];
+        double c = cos(E->dtheta), s = sin(E->dtheta);
+        /* residual i e^{i theta} u_i dtheta: isotropic with the heading's variance */
+        double w = slam->config.weighting == VFSLAM_WEIGHTS_COVARIANCE ? 1.0 / sqrt(E->cov[5])
+                                                                       : 1.0 / sqrt(E->sigma2_scalar);
+        int row = vfs_rsys_new_row(&sys);
+        double *rhs = vfs_rsys_rhs(&sys, 0);
+        (void)vfs_rsys_new_row(&sys);
+        /* u_j - e^{i theta_ij} u_i = 0; the gauge u_1 = 1 moves to the right-hand side */
+        if (E->from == 0) { rhs[row] += w * c; rhs[row + 1] += w * s; }
+        if (E->to == 0) { rhs[row] -= w; }
+        if (E->from != 0) vfs_rsys_add_complex(&sys, (int)k, (int)E->from - 1, -c, -s, w);
+        if (E->to != 0) vfs_rsys_add_complex(&sys, (int)k, (int)E->to - 1, 1.0, 0.0, w);
+    }
+    rc = solve_once(slam, &sys, x, st, 2, "axes");
+    if (rc != VFSLAM_OK) return rc;
+    theta[0] = 0.0;
+    for (k = 1; k < n; ++k) {
+        double ur = x[2 * (k - 1)], ui = x[2 * (k - 1) + 1];
+        /* normalising a vanishing axis would pick an arbitrary heading */
+        if (!(hypot(ur, ui) > 1e-12) || !isfinite(ur) || !isfinite(ui))
+            return vfs_fail(slam, VFSLAM_ERR_NUMERICAL, "axes: the axis of node %lld vanished",
+                            (long long)slam->node_ids[k]);
+        theta[k] = atan2(ui, ur);
+    }
+    return VFSLAM_OK;
+}
+
+/* upper L with L'L = R Omega_tt R', Omega_tt = (Sigma_tt)^-1, R the rotation by theta */
+static void global_translation_whitener(const vfs_edge_rec *E, double theta, double L[3])
+{
+    double s00 = E->cov[0], s01 = E->cov[1], s11 = E->cov[3];
+    double det = s00 * s11 - s01 * s01;
+    double o00 = s11 / det, o01 = -s01 / det, o11 = s00 / det;
+    double c = cos(theta), s = sin(theta);
+    /* G = R O R' */
+    double a00 = c * o00 - s * o01, a01 = c * o01 - s * o11;
+    double a10 = s * o00 + c * o01, a11 = s * o01 + c * o11;
+    double g00 = a00 * c - a01 * s, g01 = a00 * s + a01 * c, g11 = a10 * s + a11 * c;
+    L[0] = sqrt(g00);
+    L[1] = g01 / L[0];
+    L[2] = sqrt(fmax(g11 - L[1] * L[1], 0.0));
+}
+
+static int solve_positions(struct vfslam *slam, const double *theta, vfslam_pose *pose,
+                           vfslam_solve_stats *st)
+{
+    uint32_t n = slam->node_count, m = slam->edge_count, k;
+    int cols = 2 * (int)(n - 1), rc, a;
+    vfs_rsys sys;
+    double *x;
+    rc = vfs_rsys_init(&sys, &slam->scratch, 2 * (int)m, cols, 8 * (int)m, 1);
+    x = vfs_scratch_alloc(&slam->scratch, sizeof(double) * (size_t)(cols > 0 ? cols : 1));
+    if (rc != VFSLAM_OK || !x) return vfs_fail(slam, VFSLAM_ERR_CAPACITY, "positions: scratch exhausted");
+    for (k = 0; k < m; ++k) {
+        const vfs_edge_rec *E = &slam->edges[k];
+        double ti = theta[E->from], c = cos(ti), s = sin(ti);
+        double gx = c * E->dx - s * E->dy, gy = s * E->dx + c * E->dy; /* u_i t_ij */
+        double L[3], Lrow[2][2];
+        int row = vfs_rsys_new_row(&sys);
+        double *rhs = vfs_rsys_rhs(&sys, 0);
+        (void)vfs_rsys_new_row(&sys);
+        if (slam->config.weighting == VFSLAM_WEIGHTS_COVARIANCE) {
+            global_translation_whitener(E, ti, L);
+        } else {
+            L[0] = L[2] = 1.0 / sqrt(E->sigma2_scalar);
+            L[1] = 0.0;
+        }
+        Lrow[0][0] = L[0]; Lrow[0][1] = L[1];
+        Lrow[1][0] = 0.0;  Lrow[1][1] = L[2];
+        /* L (p_j - p_i) = L u_i t_ij, rows in order so each column's rows stay sorted */
+        for (a = 0; a < 2; ++a) {
+            rhs[row + a] = Lrow[a][0] * gx + Lrow[a][1] * gy;
+            if (E->from != 0) {
+                vfs_rsys_add(&sys, row + a, 2 * (int)(E->from - 1), -Lrow[a][0]);
+                vfs_rsys_add(&sys, row + a, 2 * (int)(E->from - 1) + 1, -Lrow[a][1]);
+            }
+            if (E->to != 0) {
+                vfs_rsys_add(&sys, row + a, 2 * (int)(E->to - 1), Lrow[a][0]);
+                vfs_rsys_add(&sys, row + a, 2 * (int)(E->to - 1) + 1, Lrow[a][1]);
+            }
+        }
+    }
+    rc = solve_once(slam, &sys, x, st, 2, "positions");
+    if (rc != VFSLAM_OK) return rc;
+    pose[0].x = pose[0].y = 0.0;
+    pose[0].theta = theta[0];
+    for (k = 1; k < n; ++k) {
+        pose[k].x = x[2 * (k - 1)];
+        pose[k].y = x[2 * (k - 1) + 1];
+        pose[k].theta = theta[k];
+        if (!isfinite(pose[k].x) || !isfinite(pose[k].y))
+            return vfs_fail(slam, VFSLAM_ERR_NUMERICAL, "positions: node %lld came out non-finite",
+                            (long long)slam->node_ids[k]);
+    }
+    return VFSLAM_OK;
+}
+
+int vfs_solve_decoupled(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_stats *st)
+{
+    double *theta = vfs_scratch_alloc(&slam->scratch, sizeof(double) * slam->node_count);
+    int rc;
+    if (!theta) return vfs_fail(slam, VFSLAM_ERR_CAPACITY, "decoupled: scratch exhausted");
+    rc = solve_axes(slam, theta, st);
+    if (rc == VFSLAM_OK) rc = solve_positions(slam, theta, pose, st);
+    return rc;
+}

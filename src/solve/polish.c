@@ -1,0 +1,154 @@
+/*
+ * §8.3 Gauss-Newton polish on SE(2): minimise the g2o objective sum |U_k e_k|^2 (U_k'U_k = Omega_k)
+ * over additive increments of (x, y, theta) of every node but the gauge.  Each iteration solves
+ * U J dx = -U e in the least-squares sense (QR, or Cholesky of the normal equations).  A step that
+ * does not lower chi2 is retried on [U J; sqrt(lambda) D] with lambda raised tenfold
+ * (Levenberg-Marquardt, D^2 = diag(J'U'UJ)).  Each of the two patterns is analysed once (cs_sqr /
+ * cs_schol) and refactorised numerically every iteration.
+ */
+#include <math.h>
+#include <string.h>
+
+#include "core/se2.h"
+#include "solve/solve.h"
+
+#define VFS_LAMBDA_FIRST 1e-5
+#define VFS_LAMBDA_MAX 1e10
+
+/* Build the whitened Jacobian and residual at `pose`, plus the damping rows. */
+static void build_system(const struct vfslam *slam, const vfslam_pose *pose, vfs_rsys *sys,
+                         const double *damping)
+{
+    uint32_t m = slam->edge_count, n = slam->node_count, k;
+    int a, b, c;
+    double *rhs = vfs_rsys_rhs(sys, 0);
+    vfs_rsys_clear(sys);
+    for (k = 0; k < m; ++k) {
+        const vfs_edge_rec *E = &slam->edges[k];
+        const double *U = E->sqrt_info;
+        double Uf[3][3] = {{0, 0, 0}, {0, 0, 0}, {0, 0, 0}};
+        double e[3], Ji[9], Jj[9];
+        vfslam_pose z;
+        int row0;
+        z.x = E->dx; z.y = E->dy; z.theta = E->dtheta;
+        vfs_se2_edge_jacobians(pose[E->from], pose[E->to], z, e, Ji, Jj);
+        Uf[0][0] = U[0]; Uf[0][1] = U[1]; Uf[0][2] = U[2];
+        Uf[1][1] = U[3]; Uf[1][2] = U[4]; Uf[2][2] = U[5];
+        row0 = vfs_rsys_new_row(sys);
+        (void)vfs_rsys_new_row(sys);
+        (void)vfs_rsys_new_row(sys);
+        for (a = 0; a < 3; ++a) {
+            double r = 0.0;
+            for (b = a; b < 3; ++b) r += Uf[a][b] * e[b];
+            rhs[row0 + a] = -r;
+            for (c = 0; c < 3; ++c) {
+                double vi = 0.0, vj = 0.0;
+                for (b = a; b < 3; ++b) {
+                    vi += Uf[a][b] * Ji[3 * b + c];
+                    vj += Uf[a][b] * Jj[3 * b + c];
+                }
+                /* zeros are stored: the pattern must be the same every iteration */
+                if (E->from != 0) vfs_rsys_add(sys, row0 + a, 3 * (int)(E->from - 1) + c, vi);
+                if (E->to != 0) vfs_rsys_add(sys, row0 + a, 3 * (int)(E->to - 1) + c, vj);
+            }
+        }
+    }
+    for (c = 0; damping && c < 3 * (int)(n - 1); ++c) {
+        int row = vfs_rsys_new_row(sys);
+        vfs_rsys_add(sys, row, c, damping ? damping[c] : 0.0);
+    }
+}
+
+/* squared column norms of the current matrix, for Marquardt's scaling */
+static void column_scale(const cs_di *A, double *d)
+{
+    int j, p;
+    for (j = 0; j < A->n; ++j) {
+        double s = 0.0;
+        for (p = A->p[j]; p < A->p[j + 1]; ++p) s += A->x[p] * A->x[p];
+        d[j] = s > 0.0 ? s : 1.0;
+    }
+}
+
+/* Factor and solve one (plain or damped) system, analysing its pattern the first time. */
+static int step(struct vfslam *slam, vfs_lsq *L, int *analysed, vfs_rsys *sys, double *dx,
+                vfslam_solve_stats *st)
+{
+    int rc;
+    vfs_rsys_compress(sys);
+    if (sys->overflow) return VFSLAM_ERR_NUMERICAL;
+    if (!*analysed) {
+        rc = vfs_lsq_analyze(L, slam->config.linear_solver == VFSLAM_LINEAR_CHOLESKY, &sys->A,
+                             &slam->scratch);
+        if (rc != VFSLAM_OK) return rc;
+        *analysed = 1;
+    }
+    rc = vfs_lsq_factor(L, &sys->A);
+    if (rc != VFSLAM_OK) return rc;
+    vfs_note_lsq(st, L);
+    vfs_lsq_solve(L, vfs_rsys_rhs(sys, 0), dx);
+    return VFSLAM_OK;
+}
+
+int vfs_polish(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_stats *st)
+{
+    vfs_scratch *sc = &slam->scratch;
+    uint32_t n = slam->node_count, m = slam->edge_count, k;
+    int cols = 3 * (int)(n - 1), rc = VFSLAM_OK, it, j, have_plain = 0, have_damped = 0;
+    vfs_rsys sys;
+    vfs_lsq plain, damped;
+    double *dx, *colnorm, *damp, chi2, lambda = 0.0;
+    vfslam_pose *trial;
+
+    st->iterations = 0;
+    if (cols == 0 || slam->config.gn_max_iterations == 0) return VFSLAM_OK;
+    memset(&plain, 0, sizeof plain);
+    memset(&damped, 0, sizeof damped);
+    rc = vfs_rsys_init(&sys, sc, 3 * (int)m + cols, cols, 18 * (int)m + cols, 1);
+    dx = vfs_scratch_alloc(sc, sizeof(double) * (size_t)cols);
+    colnorm = vfs_scratch_alloc(sc, sizeof(double) * (size_t)cols);
+    damp = vfs_scratch_alloc(sc, sizeof(double) * (size_t)cols);
+    trial = vfs_scratch_alloc(sc, sizeof(vfslam_pose) * n);
+    if (rc != VFSLAM_OK || !dx || !colnorm || !damp || !trial)
+        return vfs_fail(slam, VFSLAM_ERR_CAPACITY, "polish: scratch exhausted");
+
+    chi2 = vfs_chi2_of(slam, pose);
+    for (it = 0; it < slam->config.gn_max_iterations;) {
+        double chi2_trial;
+        build_system(slam, pose, &sys, NULL);
+        if (lambda > 0.0) {
+            /* Levenberg-Marquardt rows sqrt(lambda) diag(J'J)^1/2 under the Jacobian */
+            vfs_rsys_compress(&sys);
+            column_scale(&sys.A, colnorm);
+            for (j = 0; j < cols; ++j) damp[j] = sqrt(lambda * colnorm[j]);
+            build_system(slam, pose, &sys, damp);
+            rc = step(slam, &damped, &have_damped, &sys, dx, st);
+        } else {
+            rc = step(slam, &plain, &have_plain, &sys, dx, st);
+        }
+        if (rc != VFSLAM_OK) break;
+        ++it;
+        memcpy(trial, pose, sizeof(vfslam_pose) * n);
+        for (k = 1; k < n; ++k) {
+            trial[k].x += dx[3 * (k - 1)];
+            trial[k].y += dx[3 * (k - 1) + 1];
+            trial[k].theta = vfs_wrap_angle(trial[k].theta + dx[3 * (k - 1) + 2]);
+        }
+        chi2_trial = vfs_chi2_of(slam, trial);
+        if (isfinite(chi2_trial) && chi2_trial <= chi2) {
+            double decrease = chi2 - chi2_trial;
+            memcpy(pose, trial, sizeof(vfslam_pose) * n);
+            chi2 = chi2_trial;
+            lambda = lambda > VFS_LAMBDA_FIRST ? lambda / 10.0 : 0.0;
+            if (decrease <= slam->config.gn_relative_tolerance * chi2) break;
+        } else {
+            lambda = lambda == 0.0 ? VFS_LAMBDA_FIRST : lambda * 10.0;
+            if (lambda > VFS_LAMBDA_MAX) break; /* no descent left: pose is a minimum */
+        }
+    }
+    st->iterations = it;
+    if (rc != VFSLAM_OK) rc = vfs_lsq_error(slam, rc, have_damped ? &damped : &plain, 3, "polish");
+    if (have_plain) vfs_lsq_free(&plain);
+    if (have_damped) vfs_lsq_free(&damped);
+    return rc;
+}

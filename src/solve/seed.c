@@ -1,0 +1,125 @@
+/*
+ * §4 "procedure 7 without GPS": the paper's joint least-squares solve over the virtual nodes.
+ * Gauge: p_1 = 0, p_1x = rho, p_1y = i rho with rho symbolic, so the solution is affine in rho:
+ * one factorisation, two right-hand sides (the constant column and the rho column).  Then rho
+ * from the quartic J1 + J2, and the headings by §7's registration.
+ */
+#include <complex.h>
+#include <math.h>
+
+#include "post/post.h"
+#include "solve/solve.h"
+
+/* §2 procedure 4: the node from its virtual nodes, p_i = (p_iy - i p_ix) / (1 - i) */
+#define NODE_OF(vy, vx) (((vy) - I * (vx)) / (1.0 - I))
+
+int vfs_solve_seed(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_stats *st)
+{
+    vfs_scratch *sc = &slam->scratch;
+    uint32_t n = slam->node_count, m = slam->edge_count, k;
+    int cols = 4 * (int)(n - 1), rc, v, t;
+    vfs_rsys sys;
+    vfs_lsq qr;
+    double *x_const, *x_rho, *theta, rho;
+    double complex *p, *px, *py, *bx, *by, *acc;
+    vfs_quartic J = {{0, 0, 0, 0, 0}};
+
+    rc = vfs_rsys_init(&sys, sc, 4 * (int)m, cols, 24 * (int)m, 2);
+    if (rc != VFSLAM_OK) return vfs_fail(slam, rc, "seed: solve scratch exhausted");
+    for (k = 0; k < m; ++k) {
+        const vfs_edge_rec *E = &slam->edges[k];
+        const vfs_ctriplet *T = &slam->triplets[(size_t)k * VFS_TRIPLETS_PER_EDGE];
+        for (v = 0; v < VFS_EQ_PER_EDGE; ++v) {
+            double w = vfs_equation_weight(slam, E, v);
+            int crow = (int)(2 * k) + v, re_row = vfs_rsys_new_row(&sys);
+            double complex fixed = 0.0;
+            (void)vfs_rsys_new_row(&sys);
+            for (t = 0; t < VFS_TRIPLETS_PER_EQ; ++t) {
+                const vfs_ctriplet *c = &T[v * VFS_TRIPLETS_PER_EQ + t];
+                if (c->col == VFS_NO_INDEX) continue;
+                if (c->col < 2) {
+                    /* the gauge node's virtual nodes: p_1x = rho, p_1y = i rho */
+                    fixed += (c->re + I * c->im) * (c->col == 0 ? 1.0 : I);
+                } else {
+                    vfs_rsys_add_complex(&sys, crow, (int)c->col - 2, c->re, c->im, w);
+                }
+            }
+            vfs_rsys_rhs(&sys, 1)[re_row] = -w * creal(fixed);
+            vfs_rsys_rhs(&sys, 1)[re_row + 1] = -w * cimag(fixed);
+        }
+    }
+    if (sys.overflow) return vfs_fail(slam, VFSLAM_ERR_NUMERICAL, "seed: system larger than planned");
+    vfs_rsys_compress(&sys);
+
+    /* the paper's solver: QR always (squaring this system would square its condition) */
+    rc = vfs_lsq_analyze(&qr, 0, &sys.A, sc);
+    if (rc == VFSLAM_OK) rc = vfs_lsq_factor(&qr, &sys.A);
+    if (rc != VFSLAM_OK) {
+        rc = vfs_lsq_error(slam, rc, &qr, 4, "seed");
+        vfs_lsq_free(&qr);
+        return rc;
+    }
+    vfs_note_lsq(st, &qr);
+    x_const = vfs_scratch_alloc(sc, sizeof(double) * (size_t)(cols > 0 ? cols : 1));
+    x_rho = vfs_scratch_alloc(sc, sizeof(double) * (size_t)(cols > 0 ? cols : 1));
+    p = vfs_scratch_alloc(sc, sizeof(double complex) * n);
+    px = vfs_scratch_alloc(sc, sizeof(double complex) * n);
+    py = vfs_scratch_alloc(sc, sizeof(double complex) * n);
+    bx = vfs_scratch_alloc(sc, sizeof(double complex) * n);
+    by = vfs_scratch_alloc(sc, sizeof(double complex) * n);
+    acc = vfs_scratch_alloc(sc, sizeof(double complex) * n);
+    theta = vfs_scratch_alloc(sc, sizeof(double) * n);
+    if (!x_const || !x_rho || !p || !px || !py || !bx || !by || !acc || !theta) {
+        vfs_lsq_free(&qr);
+        return vfs_fail(slam, VFSLAM_ERR_CAPACITY, "seed: solve scratch exhausted");
+    }
+    /* the constant column is zero without GPS; solving it anyway keeps the general affine form */
+    vfs_lsq_solve(&qr, vfs_rsys_rhs(&sys, 0), x_const);
+    vfs_lsq_solve(&qr, vfs_rsys_rhs(&sys, 1), x_rho);
+    vfs_lsq_free(&qr);
+
+    /* every virtual node as alpha rho + beta (px, py: alpha; bx, by: beta) */
+    for (k = 0; k < n; ++k) {
+        if (k == 0) {
+            px[k] = 1.0; py[k] = I; bx[k] = 0.0; by[k] = 0.0;
+        } else {
+            size_t c = 4 * (size_t)(k - 1);
+            px[k] = x_rho[c] + I * x_rho[c + 1];
+            py[k] = x_rho[c + 2] + I * x_rho[c + 3];
+            bx[k] = x_const[c] + I * x_const[c + 1];
+            by[k] = x_const[c + 2] + I * x_const[c + 3];
+        }
+    }
+    /* §4: J = J1 + J2, each |z(rho)|^2 with z affine in rho; p_i = (p_iy - i p_ix) / (1 - i) */
+    for (k = 0; k < n; ++k) {
+        double complex an = NODE_OF(py[k], px[k]), bn = NODE_OF(by[k], bx[k]);
+        vfs_quartic_add_term(&J, an - px[k], bn - bx[k], 1.0);
+        vfs_quartic_add_term(&J, an - py[k], bn - by[k], 1.0);
+    }
+    for (k = 0; k < m; ++k) {
+        const vfs_edge_rec *E = &slam->edges[k];
+        uint32_t i = E->from, j = E->to;
+        vfs_quartic_add_term(&J, NODE_OF(py[i], px[i]) - NODE_OF(py[j], px[j]),
+                             NODE_OF(by[i], bx[i]) - NODE_OF(by[j], bx[j]),
+                             E->dx * E->dx + E->dy * E->dy);
+    }
+    rc = vfs_quartic_argmin(&J, &rho);
+    if (rc != VFSLAM_OK) return vfs_fail(slam, rc, "seed: the scale quartic has no positive minimum");
+    for (k = 0; k < n; ++k) {
+        px[k] = px[k] * rho + bx[k];
+        py[k] = py[k] * rho + by[k];
+        p[k] = NODE_OF(py[k], px[k]);
+    }
+    st->scale = rho;
+    /* §7: headings by registration */
+    vfs_frame_headings(slam, p, px, py, acc, theta);
+    for (k = 0; k < n; ++k) {
+        pose[k].x = creal(p[k]);
+        pose[k].y = cimag(p[k]);
+        pose[k].theta = theta[k];
+        if (!isfinite(pose[k].x) || !isfinite(pose[k].y) || !isfinite(pose[k].theta))
+            return vfs_fail(slam, VFSLAM_ERR_NUMERICAL, "seed: node %lld came out non-finite",
+                            (long long)slam->node_ids[k]);
+    }
+    return VFSLAM_OK;
+}

@@ -1,0 +1,33 @@
+/* The three methods, each writing one pose per node into `pose` (scratch) on success. */
+#ifndef VFSLAM_SOLVE_H
+#define VFSLAM_SOLVE_H
+
+#include "core/internal.h"
+#include "linalg/linalg.h"
+
+/* Weight 1/sigma of equation v of an edge under the configured weighting (§3, §8.1). */
+double vfs_equation_weight(const struct vfslam *slam, const vfs_edge_rec *E, int v);
+
+/* Keep the largest factorisation's size in the stats. */
+void vfs_note_lsq(vfslam_solve_stats *st, const vfs_lsq *L);
+
+/* Map a factorisation failure to an error that names the node of the offending column. */
+int vfs_lsq_error(struct vfslam *slam, int rc, const vfs_lsq *L, int unknowns_per_node,
+                  const char *stage);
+
+/* Analyse, factorise and solve sys (rhs column 0) once, with `use_cholesky` or QR. */
+int vfs_lsq_solve_once(struct vfslam *slam, vfs_rsys *sys, int use_cholesky, double *x,
+                       vfslam_solve_stats *st, int unknowns_per_node, const char *stage);
+
+/* §1-4, §7: the paper's joint solve. */
+int vfs_solve_seed(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_stats *st);
+
+/* §8.2: axes, then metric positions. */
+int vfs_solve_decoupled(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_stats *st);
+
+/* §8.3: SE(2) Gauss-Newton with a Levenberg safeguard, from `pose` (updated in place). */
+int vfs_polish(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_stats *st);
+
+double vfs_now_ms(void);
+
+#endif /* VFSLAM_SOLVE_H */

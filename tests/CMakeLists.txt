@@ -1,0 +1,25 @@
+find_package(cmocka CONFIG REQUIRED)
+
+# vfslam_test(NAME source.c [LIBS ...]): one cmocka executable, one ctest entry.
+function(vfslam_test name source)
+  add_executable(${name} ${source} support/test_support.c)
+  target_link_libraries(${name} PRIVATE vfslam_sim vfslam cmocka::cmocka m ${ARGN})
+  target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/support ${PROJECT_SOURCE_DIR}/src)
+  target_compile_options(${name} PRIVATE ${VFSLAM_WARNINGS})
+  set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
+  add_test(NAME ${name} COMMAND ${name})
+  set_tests_properties(${name} PROPERTIES ENVIRONMENT
+    "VFSLAM_DATASETS=${PROJECT_SOURCE_DIR}/../shared/datasets;VFSLAM_SOURCE_DIR=${PROJECT_SOURCE_DIR};VFSLAM_BIN_DIR=${CMAKE_BINARY_DIR}/bin")
+endfunction()
+
+vfslam_test(test_ingest test_ingest.c)
+vfslam_test(test_no_malloc test_no_malloc.c vfslam_heapmeter)
+vfslam_test(test_se2 test_se2.c)
+vfslam_test(test_triangles test_triangles.c)
+vfslam_test(test_scale test_scale.c)
+vfslam_test(test_seed test_seed.c)
+vfslam_test(test_methods test_methods.c)
+vfslam_test(test_io test_io.c)
+vfslam_test(test_sim test_sim.c)
+vfslam_test(test_datasets test_datasets.c)
+vfslam_test(test_tools test_tools.c)
