@@ -37,7 +37,7 @@ typedef struct vfs_edge_rec {
     uint32_t from, to;          /* dense node indices */
     double dx, dy, dtheta;
     double info[6];             /* as given: I11 I12 I13 I22 I23 I33 */
-    double cov[6];              /* Sigma = info^-1, same order */
+    double cov[6];              /* covariance of (dx, dy, dtheta) in i's frame (weights.c), same order */
     double sqrt_info[6];        /* upper-triangular U with U'U = info: U11 U12 U13 U22 U23 U33 */
     double sigma2_scalar;       /* §3: (tr Sigma_tt + Sigma_thth) / 2 */
     /* §8.1: each equation's residual covariance in i's frame, 2x2 upper triangle (xx, xy, yy) */

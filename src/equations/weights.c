@@ -10,6 +10,22 @@
 /* Relative pivot floor: below it the information is numerically singular (DESIGN.md). */
 #define VFS_PD_RELATIVE_PIVOT 1e-12
 
+/*
+ * g2o's information is on e = t2v(Z^-1 X_i^-1 X_j): the translation noise lives in the frame of
+ * the measurement's end, rotated by dtheta from i's frame.  The equations (§2, §8.1, §8.2) need
+ * the covariance of (dx, dy, dtheta) in i's frame: Sigma_i = B Sigma B' with B = diag(R(dtheta), 1).
+ */
+static void rotate_into_from_frame(double S[6], double dtheta)
+{
+    double c = cos(dtheta), s = sin(dtheta);
+    double xx = S[0], xy = S[1], xt = S[2], yy = S[3], yt = S[4];
+    S[0] = c * c * xx - 2.0 * c * s * xy + s * s * yy;
+    S[1] = c * s * (xx - yy) + (c * c - s * s) * xy;
+    S[3] = s * s * xx + 2.0 * c * s * xy + c * c * yy;
+    S[2] = c * xt - s * yt;
+    S[4] = s * xt + c * yt;
+}
+
 /* [U, Sigma, sigma2] of Omega = U'U, Sigma = Omega^-1, or NOT_POSITIVE_DEFINITE */
 int vfs_edge_weights(vfs_edge_rec *E, double *bad_pivot)
 {
@@ -49,6 +65,7 @@ int vfs_edge_weights(vfs_edge_rec *E, double *bad_pivot)
     S[5] = f * f;
     for (k = 0; k < 6; ++k)
         if (!isfinite(S[k]) || !isfinite(U[k])) { p = S[k]; goto not_pd; }
+    rotate_into_from_frame(S, E->dtheta);
     /* §3: one variance for the whole transform; each real component of an equation's residual
      * carries half of tr(Sigma_tt) + Sigma_thth for a unit virtual axis (DESIGN.md) */
     E->sigma2_scalar = 0.5 * (S[0] + S[3] + S[5]);

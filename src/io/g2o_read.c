@@ -191,34 +191,39 @@ static int fits_int64(long long v)
 }
 
 /* A whole-token integer id. */
-static int parse_id(reader *r, const char *name, const char *tok, int64_t *out)
+static int parse_id(reader *r, const char *tag, const char *name, const char *tok, int64_t *out)
 {
     char *end;
     long long v;
     errno = 0;
     v = strtoll(tok, &end, 10);
     if (end == tok || *end != '\0')
-        return reader_fail(r, r->line, VFSLAM_ERR_PARSE, "%s '%s' is not an integer", name, tok);
+        return reader_fail(r, r->line, VFSLAM_ERR_PARSE, "%s %s: '%s' is not an integer", tag, name,
+                           tok);
     if (errno == ERANGE || !fits_int64(v))
-        return reader_fail(r, r->line, VFSLAM_ERR_PARSE, "%s '%s' is out of int64 range", name, tok);
+        return reader_fail(r, r->line, VFSLAM_ERR_PARSE, "%s %s: '%s' is out of int64 range", tag,
+                           name, tok);
     *out = (int64_t)v;
     return VFSLAM_OK;
 }
 
 /* A whole-token finite double (underflow to a subnormal or zero is accepted). */
-static int parse_real(reader *r, const char *name, const char *tok, double *out)
+static int parse_real(reader *r, const char *tag, const char *name, const char *tok,
+                      double *out)
 {
     char *end;
     double v;
     errno = 0;
     v = strtod(tok, &end);
     if (end == tok || *end != '\0')
-        return reader_fail(r, r->line, VFSLAM_ERR_PARSE, "%s '%s' is not a number", name, tok);
-    if (errno == ERANGE && isinf(v))
-        return reader_fail(r, r->line, VFSLAM_ERR_PARSE, "%s '%s' is out of double range", name,
+        return reader_fail(r, r->line, VFSLAM_ERR_PARSE, "%s %s: '%s' is not a number", tag, name,
                            tok);
+    if (errno == ERANGE && isinf(v))
+        return reader_fail(r, r->line, VFSLAM_ERR_PARSE, "%s %s: '%s' is out of double range", tag,
+                           name, tok);
     if (!isfinite(v))
-        return reader_fail(r, r->line, VFSLAM_ERR_PARSE, "%s '%s' is not finite", name, tok);
+        return reader_fail(r, r->line, VFSLAM_ERR_PARSE, "%s %s: '%s' is not finite", tag, name,
+                           tok);
     *out = v;
     return VFSLAM_OK;
 }
@@ -256,12 +261,12 @@ static int parse_line(reader *r, record *rec)
                            n == MAX_TOKENS ? n - 2 : n - 1);
     rec->kind = spec->kind;
     for (f = 0; f < spec->ids; ++f) {
-        rc = parse_id(r, spec->names[f], tok[1 + f], &rec->id[f]);
+        rc = parse_id(r, spec->tag, spec->names[f], tok[1 + f], &rec->id[f]);
         if (rc < 0)
             return rc;
     }
     for (f = spec->ids; f < spec->fields; ++f) {
-        rc = parse_real(r, spec->names[f], tok[1 + f], &raw[f]);
+        rc = parse_real(r, spec->tag, spec->names[f], tok[1 + f], &raw[f]);
         if (rc < 0)
             return rc;
     }

@@ -236,17 +236,28 @@ static int64_t steps_per_block(const vfslam_sim_config *c)
     return r < 1.0 ? 1 : (int64_t)r;
 }
 
-/* first_id + (n - 1) * stride stays inside int64. */
+/* first_id + (n - 1) * stride stays inside int64 (unsigned arithmetic: no overflow on the way). */
 static int ids_fit(int64_t first, int64_t stride, uint32_t n)
 {
-    int64_t span = (int64_t)n - 1;
+    uint64_t span = (uint64_t)n - 1, room, step;
     if (stride == 0)
         return 0;
-    if (stride > 0)
-        return span == 0 || stride <= (INT64_MAX - first) / span;
-    if (stride == INT64_MIN)
-        return span == 0 || (span == 1 && first >= 0);
-    return span == 0 || -stride <= (first - INT64_MIN) / span;
+    if (span == 0)
+        return 1;
+    if (stride > 0) {
+        room = (uint64_t)INT64_MAX - (uint64_t)first;
+        step = (uint64_t)stride;
+    } else {
+        room = (uint64_t)first - (uint64_t)INT64_MIN;
+        step = (uint64_t)0 - (uint64_t)stride;
+    }
+    return step <= room / span;
+}
+
+/* first_id + k * stride, in modular arithmetic: ids_fit() makes the result exact. */
+static int64_t node_id(const vfslam_sim_config *c, uint32_t k)
+{
+    return (int64_t)((uint64_t)c->first_id + (uint64_t)k * (uint64_t)c->id_stride);
 }
 
 static int config_valid(const vfslam_sim_config *c)
@@ -617,7 +628,7 @@ static int generate(sim_state *st, vfslam_sim_graph *g)
     if ((rc = make_hash(st)) < 0)
         return rc;
     for (k = 0; k < st->n; ++k)
-        g->ids[k] = st->c->first_id + (int64_t)k * st->c->id_stride;
+        g->ids[k] = node_id(st->c, k);
     drive(st, g);
     measure_drive(st, g);
     for (k = 0; k < st->built_count; ++k)

@@ -7,6 +7,7 @@
 #include <complex.h>
 #include <math.h>
 
+#include "core/se2.h"
 #include "solve/solve.h"
 
 /* Both stages are one factorise-and-solve with the configured backend. */
@@ -53,6 +54,40 @@ static int solve_axes(struct vfslam *slam, double *theta, vfslam_solve_stats *st
         theta[k] = atan2(ui, ur);
     }
     return VFSLAM_OK;
+}
+
+/*
+ * The normalised chordal axes are not the maximum-likelihood headings: averaging unit complex
+ * numbers around a noisy loop shrinks and bends them.  With the wrapping now fixed by the chordal
+ * estimate, the heading problem theta_j - theta_i = dtheta_ij is linear; one weighted solve of it
+ * (the heading part of the g2o objective, one real unknown a node) brings the headings to its
+ * optimum.  LAGO does the same step with a spanning tree to choose the wrapping.
+ */
+static int refine_headings(struct vfslam *slam, double *theta, vfslam_solve_stats *st)
+{
+    uint32_t n = slam->node_count, m = slam->edge_count, k;
+    int cols = (int)(n - 1), rc;
+    vfs_rsys sys;
+    double *x;
+    size_t mark = slam->scratch.used;
+    rc = vfs_rsys_init(&sys, &slam->scratch, (int)m, cols, 2 * (int)m, 1);
+    x = vfs_scratch_alloc(&slam->scratch, sizeof(double) * (size_t)(cols > 0 ? cols : 1));
+    if (rc != VFSLAM_OK || !x) return vfs_fail(slam, VFSLAM_ERR_CAPACITY, "headings: scratch exhausted");
+    for (k = 0; k < m; ++k) {
+        const vfs_edge_rec *E = &slam->edges[k];
+        double w = slam->config.weighting == VFSLAM_WEIGHTS_COVARIANCE ? 1.0 / sqrt(E->cov[5])
+                                                                       : 1.0 / sqrt(E->sigma2_scalar);
+        int row = vfs_rsys_new_row(&sys);
+        /* w (d_j - d_i) = w wrap(dtheta_ij - (theta_j - theta_i)) */
+        vfs_rsys_rhs(&sys, 0)[row] = w * vfs_wrap_angle(E->dtheta - (theta[E->to] - theta[E->from]));
+        if (E->from != 0) vfs_rsys_add(&sys, row, (int)E->from - 1, -w);
+        if (E->to != 0) vfs_rsys_add(&sys, row, (int)E->to - 1, w);
+    }
+    rc = solve_once(slam, &sys, x, st, 1, "headings");
+    if (rc == VFSLAM_OK)
+        for (k = 1; k < n; ++k) theta[k] = vfs_wrap_angle(theta[k] + x[k - 1]);
+    slam->scratch.used = mark;
+    return rc;
 }
 
 /* upper L with L'L = R Omega_tt R', Omega_tt = (Sigma_tt)^-1, R the rotation by theta */
@@ -131,6 +166,7 @@ int vfs_solve_decoupled(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_sta
     int rc;
     if (!theta) return vfs_fail(slam, VFSLAM_ERR_CAPACITY, "decoupled: scratch exhausted");
     rc = solve_axes(slam, theta, st);
+    if (rc == VFSLAM_OK) rc = refine_headings(slam, theta, st);
     if (rc == VFSLAM_OK) rc = solve_positions(slam, theta, pose, st);
     return rc;
 }

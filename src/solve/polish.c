@@ -14,6 +14,7 @@
 
 #define VFS_LAMBDA_FIRST 1e-5
 #define VFS_LAMBDA_MAX 1e10
+#define VFS_LAMBDA_LAST 1e-9
 
 /* Build the whitened Jacobian and residual at `pose`, plus the damping rows. */
 static void build_system(const struct vfslam *slam, const vfslam_pose *pose, vfs_rsys *sys,
@@ -139,7 +140,8 @@ int vfs_polish(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_stats *st)
             double decrease = chi2 - chi2_trial;
             memcpy(pose, trial, sizeof(vfslam_pose) * n);
             chi2 = chi2_trial;
-            lambda = lambda > VFS_LAMBDA_FIRST ? lambda / 10.0 : 0.0;
+            /* keep some damping while it is helping; plain Gauss-Newton once it is negligible */
+            lambda = lambda > VFS_LAMBDA_LAST ? lambda / 10.0 : 0.0;
             if (decrease <= slam->config.gn_relative_tolerance * chi2) break;
         } else {
             lambda = lambda == 0.0 ? VFS_LAMBDA_FIRST : lambda * 10.0;

@@ -7,7 +7,6 @@
 
 #include "test_support.h"
 
-#define VT_PI 3.14159265358979323846
 
 typedef struct vt_arena_header {
     size_t bytes;
@@ -106,4 +105,80 @@ const char *vt_dataset(const char *name)
     if (!f) return NULL;
     fclose(f);
     return path;
+}
+
+double vt_uniform(vt_rng *r)
+{
+    uint64_t x = r->s ? r->s : 0x9e3779b97f4a7c15ull;
+    x ^= x >> 12; x ^= x << 25; x ^= x >> 27;
+    r->s = x;
+    return (double)((x * 2685821657736338717ull) >> 11) * (1.0 / 9007199254740992.0);
+}
+
+double vt_normal(vt_rng *r)
+{
+    double u = vt_uniform(r), v = vt_uniform(r);
+    if (u < 1e-300) u = 1e-300;
+    return sqrt(-2.0 * log(u)) * cos(2.0 * VT_PI * v);
+}
+
+void vt_graph_init(vt_graph *g, uint32_t n, uint32_t mcap)
+{
+    g->n = n;
+    g->m = 0;
+    g->mcap = mcap;
+    g->ids = calloc(n, sizeof *g->ids);
+    g->truth = calloc(n, sizeof *g->truth);
+    g->edges = calloc(mcap ? mcap : 1, sizeof *g->edges);
+    assert_true(g->ids && g->truth && g->edges);
+}
+
+void vt_graph_free(vt_graph *g)
+{
+    free(g->ids);
+    free(g->truth);
+    free(g->edges);
+}
+
+void vt_graph_edge(vt_graph *g, uint32_t i, uint32_t j, double sxy, double sth, double noise, vt_rng *r)
+{
+    vfslam_pose a = g->truth[i], b = g->truth[j];
+    double c = cos(a.theta), s = sin(a.theta), dx = b.x - a.x, dy = b.y - a.y;
+    vfslam_edge *e = &g->edges[g->m];
+    assert_true(g->m < g->mcap);
+    e->from_id = g->ids[i];
+    e->to_id = g->ids[j];
+    e->dx = c * dx + s * dy + (noise > 0 ? noise * sxy * vt_normal(r) : 0.0);
+    e->dy = -s * dx + c * dy + (noise > 0 ? noise * sxy * vt_normal(r) : 0.0);
+    e->dtheta = wrap(b.theta - a.theta + (noise > 0 ? noise * sth * vt_normal(r) : 0.0));
+    vt_diag_info(e->information, 1.0 / (sxy * sxy), 1.0 / (sxy * sxy), 1.0 / (sth * sth));
+    e->sensor = (i + 1 == j) ? VFSLAM_SENSOR_ODOMETRY : VFSLAM_SENSOR_LOOP_CLOSURE;
+    g->m++;
+}
+
+vfslam_t *vt_graph_load(const vt_graph *g, const vfslam_config *cfg)
+{
+    vfslam_limits lim;
+    vfslam_t *slam;
+    uint32_t k;
+    lim.max_nodes = g->n;
+    lim.max_edges = g->m ? g->m : 1;
+    lim.max_gps_fixes = 0;
+    slam = vt_make(&lim, cfg);
+    for (k = 0; k < g->n; ++k) assert_int_equal(vfslam_add_keyframe(slam, g->ids[k], k), VFSLAM_OK);
+    for (k = 0; k < g->m; ++k) {
+        int rc = vfslam_add_edge(slam, &g->edges[k]);
+        if (rc != VFSLAM_OK) fprintf(stderr, "edge %u: %s\n", k, vfslam_last_error(slam));
+        assert_int_equal(rc, VFSLAM_OK);
+    }
+    return slam;
+}
+
+vfslam_t *vt_graph_solve(const vt_graph *g, const vfslam_config *cfg, vfslam_solve_stats *st)
+{
+    vfslam_t *slam = vt_graph_load(g, cfg);
+    int rc = vfslam_solve(slam, st);
+    if (rc != VFSLAM_OK) fprintf(stderr, "solve: %s\n", vfslam_last_error(slam));
+    assert_int_equal(rc, VFSLAM_OK);
+    return slam;
 }

@@ -11,6 +11,31 @@
 #include "vfslam/vfslam.h"
 #include "vfslam/sim.h"
 
+#define VT_PI 3.14159265358979323846
+
+/* A small deterministic generator for test data (xorshift64*), and normals (Box-Muller). */
+typedef struct vt_rng { uint64_t s; } vt_rng;
+double vt_uniform(vt_rng *r);           /* [0, 1) */
+double vt_normal(vt_rng *r);
+
+/* A graph made in the test: truth poses and edges measured from them (optionally noisy). */
+typedef struct vt_graph {
+    uint32_t n, m, mcap;
+    int64_t *ids;
+    vfslam_pose *truth;
+    vfslam_edge *edges;
+} vt_graph;
+
+void vt_graph_init(vt_graph *g, uint32_t n, uint32_t mcap);
+void vt_graph_free(vt_graph *g);
+/* Edge i -> j (node indices) with the true relative pose plus N(0, s) noise scaled by `noise`
+ * (0: exact); information diag(1/sxy^2, 1/sxy^2, 1/sth^2). */
+void vt_graph_edge(vt_graph *g, uint32_t i, uint32_t j, double sxy, double sth, double noise, vt_rng *r);
+/* Feed a graph into a fresh handle with this config (keyframes in index order, then edges). */
+vfslam_t *vt_graph_load(const vt_graph *g, const vfslam_config *cfg);
+/* vt_graph_load + solve, asserting success. */
+vfslam_t *vt_graph_solve(const vt_graph *g, const vfslam_config *cfg, vfslam_solve_stats *st);
+
 /* A handle on a heap arena of exactly vfslam_required_bytes(limits); vt_free() releases it. */
 vfslam_t *vt_make(const vfslam_limits *limits, const vfslam_config *config);
 void vt_free(vfslam_t *slam);
