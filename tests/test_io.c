@@ -15,6 +15,9 @@
 #include "vfslam/io.h"
 #include "vfslam/sim.h"
 
+/* A unit step with identity information: the tail of a well-formed EDGE_SE2 line. */
+#define UNIT " 1 0 0 1 0 0 1 0 1"
+
 static vfslam_t *make_handle(uint32_t nodes, uint32_t edges, uint32_t gps)
 {
     vfslam_limits limits;
@@ -343,10 +346,10 @@ static void test_long_lines(void **state)
 static void test_int64_ids(void **state)
 {
     const char *ok = write_text("ids.g2o",
-                                "EDGE_SE2 9223372036854775806 9223372036854775807 1 0 0 1 0 0 1 0 1\n"
-                                "EDGE_SE2 -9223372036854775808 9223372036854775807 1 0 0 1 0 0 1 0 1\n");
+                                "EDGE_SE2 9223372036854775806 9223372036854775807" UNIT "\n"
+                                "EDGE_SE2 -9223372036854775808 9223372036854775807" UNIT "\n");
     const char *bad = write_text("ids_bad.g2o",
-                                 "EDGE_SE2 9223372036854775807 9223372036854775808 1 0 0 1 0 0 1 0 1\n");
+                                 "EDGE_SE2 9223372036854775807 9223372036854775808" UNIT "\n");
     vfslam_file_report rep;
     vfslam_t *slam = make_handle(5, 5, 0);
     vfslam_edge e;
@@ -411,16 +414,15 @@ static const bad_case k_bad[] = {
 };
 
 /* Nodes 0..9, 9 edges and 2 GPS fixes already in the handle before each bad load. */
-static vfslam_t *preloaded_handle(void)
+static vfslam_t *preloaded_handle(uint32_t nodes, uint32_t edges, uint32_t gps)
 {
-    const char *path = write_text("pre.g2o",
-                                  "EDGE_SE2 0 1 1 0 0 1 0 0 1 0 1\nEDGE_SE2 1 2 1 0 0 1 0 0 1 0 1\n"
-                                  "EDGE_SE2 2 3 1 0 0 1 0 0 1 0 1\nEDGE_SE2 3 4 1 0 0 1 0 0 1 0 1\n"
-                                  "EDGE_SE2 4 5 1 0 0 1 0 0 1 0 1\nEDGE_SE2 5 6 1 0 0 1 0 0 1 0 1\n"
-                                  "EDGE_SE2 6 7 1 0 0 1 0 0 1 0 1\nEDGE_SE2 7 8 1 0 0 1 0 0 1 0 1\n"
-                                  "EDGE_SE2 8 9 1 0 0 1 0 0 1 0 1\n"
-                                  "GPS_LOCAL 0 0 0 1\nGPS_LOCAL 9 9 0 1\n");
-    vfslam_t *slam = make_handle(100, 100, 10);
+    static const char text[] =
+        "EDGE_SE2 0 1" UNIT "\nEDGE_SE2 1 2" UNIT "\nEDGE_SE2 2 3" UNIT "\n"
+        "EDGE_SE2 3 4" UNIT "\nEDGE_SE2 4 5" UNIT "\nEDGE_SE2 5 6" UNIT "\n"
+        "EDGE_SE2 6 7" UNIT "\nEDGE_SE2 7 8" UNIT "\nEDGE_SE2 8 9" UNIT "\n"
+        "GPS_LOCAL 0 0 0 1\nGPS_LOCAL 9 9 0 1\n";
+    const char *path = write_text("pre.g2o", text);
+    vfslam_t *slam = make_handle(nodes, edges, gps);
     assert_int_equal(vfslam_file_load(slam, path, NULL), VFSLAM_OK);
     return slam;
 }
@@ -461,7 +463,8 @@ static void expect_rejected(vfslam_t *slam, const char *path, long line, int cod
 
 static void test_malformed_lines(void **state)
 {
-    vfslam_t *slam = preloaded_handle();
+    vfslam_t *slam = preloaded_handle(100, 100, 10);
+    const char *good;
     size_t k;
     (void)state;
     assert_unchanged(slam);
@@ -480,9 +483,8 @@ static void test_malformed_lines(void **state)
         expect_rejected(slam, path, 4, k_bad[k].code, k_bad[k].reason);
     }
     /* the handle still takes a good file afterwards */
-    assert_int_equal(vfslam_file_load(slam, write_text("good.g2o", "EDGE_SE2 9 10 1 0 0 1 0 0 1 0 1\n"),
-                                      NULL),
-                     VFSLAM_OK);
+    good = write_text("good.g2o", "EDGE_SE2 9 10" UNIT "\n");
+    assert_int_equal(vfslam_file_load(slam, good, NULL), VFSLAM_OK);
     assert_int_equal(vfslam_node_count(slam), 11);
     assert_string_equal(vfslam_last_error(slam), "");
     free_handle(slam);
@@ -490,10 +492,11 @@ static void test_malformed_lines(void **state)
 
 static void test_nul_byte(void **state)
 {
-    static const char text[] = "EDGE_SE2 100 101 1 0 0 1 0 0 1 0 1\nEDGE_SE2 101 102 1\0 0 0 1 0 0 1 0 1\n";
-    vfslam_t *slam = preloaded_handle();
+    static const char text[] = "EDGE_SE2 100 101" UNIT "\nEDGE_SE2 101 102 1\0 0 0 1 0 0 1 0 1\n";
+    vfslam_t *slam = preloaded_handle(100, 100, 10);
     (void)state;
-    expect_rejected(slam, write_bytes("nul.g2o", text, sizeof text - 1), 2, VFSLAM_ERR_PARSE, "NUL");
+    expect_rejected(slam, write_bytes("nul.g2o", text, sizeof text - 1), 2, VFSLAM_ERR_PARSE,
+                    "NUL");
     free_handle(slam);
 }
 
@@ -501,39 +504,28 @@ static void test_nul_byte(void **state)
 static void test_capacity_rolls_back(void **state)
 {
     const char *nodes = write_text("cap_nodes.g2o",
-                                   "EDGE_SE2 100 101 1 0 0 1 0 0 1 0 1\n"
-                                   "EDGE_SE2 101 102 1 0 0 1 0 0 1 0 1\n");
+                                   "EDGE_SE2 100 101" UNIT "\nEDGE_SE2 101 102" UNIT "\n");
     char text[4096];
     size_t len = 0;
     int k;
-    vfslam_t *slam = preloaded_handle();
-    vfslam_file_report rep;
+    vfslam_t *slam = preloaded_handle(100, 100, 10);
     (void)state;
     /* 90 free node slots: ids 200..300 overflow at id 290, first seen on line 90 (289 -> 290) */
     for (k = 0; k < 100; ++k)
-        len += (size_t)snprintf(text + len, sizeof text - len, "EDGE_SE2 %d %d 1 0 0 1 0 0 1 0 1\n",
+        len += (size_t)snprintf(text + len, sizeof text - len, "EDGE_SE2 %d %d" UNIT "\n",
                                 200 + k, 201 + k);
     expect_rejected(slam, write_text("cap.g2o", text), 90, VFSLAM_ERR_CAPACITY, NULL);
     free_handle(slam);
 
-    /* edges: room for 1 more edge, the file has 2 */
-    slam = make_handle(20, 10, 2);
-    assert_int_equal(vfslam_file_load(slam, write_text("pre9.g2o",
-                                                       "EDGE_SE2 0 1 1 0 0 1 0 0 1 0 1\nEDGE_SE2 1 2 1 0 0 1 0 0 1 0 1\n"
-                                                       "EDGE_SE2 2 3 1 0 0 1 0 0 1 0 1\nEDGE_SE2 3 4 1 0 0 1 0 0 1 0 1\n"
-                                                       "EDGE_SE2 4 5 1 0 0 1 0 0 1 0 1\nEDGE_SE2 5 6 1 0 0 1 0 0 1 0 1\n"
-                                                       "EDGE_SE2 6 7 1 0 0 1 0 0 1 0 1\nEDGE_SE2 7 8 1 0 0 1 0 0 1 0 1\n"
-                                                       "EDGE_SE2 8 9 1 0 0 1 0 0 1 0 1\n"
-                                                       "GPS_LOCAL 0 0 0 1\nGPS_LOCAL 9 9 0 1\n"),
-                                      &rep),
-                     VFSLAM_OK);
+    /* edges: room for one more, the file has two; its three new nodes are rolled back too */
+    slam = preloaded_handle(20, 10, 2);
     expect_rejected(slam, nodes, 2, VFSLAM_ERR_CAPACITY, NULL);
     free_handle(slam);
 }
 
 static void test_io_errors(void **state)
 {
-    vfslam_t *slam = preloaded_handle();
+    vfslam_t *slam = preloaded_handle(100, 100, 10);
     vfslam_file_report rep;
     vfslam_limits limits;
     const char *missing = tmp_path("does-not-exist.g2o");
@@ -561,7 +553,7 @@ static void test_io_errors(void **state)
 /* write_poses_g2o writes exactly the nodes that have a pose, and the numbers read back exactly. */
 static void test_write_poses(void **state)
 {
-    vfslam_t *slam = preloaded_handle();
+    vfslam_t *slam = preloaded_handle(100, 100, 10);
     const char *out = tmp_path("poses.g2o");
     FILE *fp;
     char tag[32];

@@ -106,11 +106,12 @@ static void json_string(const char *s)
     putchar('"');
 }
 
-/* A JSON number, or null for NaN and infinities (JSON has neither). */
-static void json_real(const char *key, double v)
+/* A JSON number with `digits` significant digits, or null for NaN and infinities (JSON has
+ * neither). */
+static void json_number(const char *key, double v, int digits)
 {
     if (isfinite(v))
-        printf(",\"%s\":%.17g", key, v);
+        printf(",\"%s\":%.*g", key, digits, v);
     else
         printf(",\"%s\":null", key);
 }
@@ -124,14 +125,14 @@ static void print_stats(const options *o, const vfslam_solve_stats *st,
     printf(",\"poses\":%lu,\"edges\":%lu,\"gps\":%lu,\"method\":\"%s\",\"weights\":\"%s\"",
            (unsigned long)st->nodes, (unsigned long)st->edges, (unsigned long)st->gps_fixes,
            k_methods[o->method], k_weights[o->weighting]);
-    json_real("chi2", st->chi2_final);
-    json_real("chi2_linear", st->chi2_linear);
+    json_number("chi2", st->chi2_final, 17);
+    json_number("chi2_linear", st->chi2_linear, 17);
     printf(",\"iterations\":%d", st->iterations);
-    json_real("scale", st->scale);
-    json_real("parse_ms", parse_ms);
-    json_real("solve_ms", solve_ms);
-    json_real("ms_linear", st->ms_linear);
-    json_real("ms_polish", st->ms_polish);
+    json_number("scale", st->scale, 17);
+    json_number("parse_ms", parse_ms, 6); /* clock resolution: more digits would be noise */
+    json_number("solve_ms", solve_ms, 6);
+    json_number("ms_linear", st->ms_linear, 6);
+    json_number("ms_polish", st->ms_polish, 6);
     printf(",\"solve_heap_peak_bytes\":%lu,\"qr_bytes\":%lu,\"arena_bytes\":%lu,"
            "\"skipped_lines\":%lu}\n",
            (unsigned long)heap_peak, (unsigned long)st->qr_bytes, (unsigned long)arena_bytes,

@@ -1,7 +1,8 @@
 /*
  * vfslam file I/O: g2o and TORO pose graphs in, poses and graphs out.
  *
- * Input lines (whitespace separated, '#' starts a comment, blank lines ignored):
+ * Input lines (whitespace separated, '#' starts a comment anywhere on a line, blank lines
+ * ignored, LF or CRLF endings, any line length):
  *   EDGE_SE2   i j dx dy dtheta I11 I12 I13 I22 I23 I33      (g2o)
  *   VERTEX_SE2 id x y theta                                  (g2o; optional, in any order)
  *   EDGE2      i j dx dy dtheta I11 I12 I22 I33 I13 I23      (TORO: note its information order)
@@ -9,15 +10,26 @@
  *   GPS_FIX    id latitude_deg longitude_deg std_m           (vfslam extension, WGS84)
  *   GPS_LOCAL  id east_m north_m std_m                       (vfslam extension, local frame)
  * Any other tag is skipped and counted, not an error.  The linear methods need no initial guess,
- * so VERTEX lines only declare ids (their poses are read into the report, not used to solve).
+ * so VERTEX lines only declare ids (their poses are checked and counted, not used to solve).
+ * Ids are decimal int64; every other field is a finite double read by strtod (so the C locale's
+ * '.' decimal point), and a field must be consumed whole.  An edge's sensor is ODOMETRY when
+ * |i - j| == 1 and LOOP_CLOSURE otherwise.
  *
- * Loading adds every node id seen (VERTEX lines and edge endpoints) as a keyframe in ascending
- * id order, so the smallest id is the gauge node; then the edges in file order, then GPS fixes.
- * A malformed line fails the whole load with VFSLAM_ERR_PARSE and the message "file:line: reason";
- * the handle is left exactly as it was before the call (everything added by the load is rolled back).
+ * Loading adds every node id seen (VERTEX lines and edge endpoints) as a keyframe (timestamp 0) in
+ * ascending id order, so in an empty handle the smallest id is the gauge node; ids the handle
+ * already holds are reused, so a second file can extend a graph.  Then it adds the edges in file
+ * order, then the GPS fixes (GPS_FIX through vfslam_add_gps, GPS_LOCAL through
+ * vfslam_add_gps_local).  A malformed line (too few or too many fields, a field that is not a
+ * number, NaN or infinity, an id outside int64, a NUL byte) fails the whole load with
+ * VFSLAM_ERR_PARSE and the message "file:line: reason"; a library call that refuses a line (self
+ * loop, information not positive definite, capacity, ...) fails it with that call's code and
+ * "file:line: " + its message.  The handle is then left exactly as it was before the call
+ * (everything added by the load is rolled back) and vfslam_last_error() holds the same message.
  *
- * The readers use stdio and a temporary heap buffer for the id list: file loading is a tool-side
- * convenience, not the allocation-free ingestion path (vfslam_add_*).
+ * The readers use stdio and temporary heap buffers (the id list and the current line, read with
+ * getline): file loading is a tool-side convenience, not the allocation-free ingestion path
+ * (vfslam_add_*).  The file is read up to three times (check and collect ids, edges, GPS), so it
+ * must be seekable: a regular file, not a pipe.
  */
 #ifndef VFSLAM_IO_H
 #define VFSLAM_IO_H
@@ -42,21 +54,33 @@ typedef struct vfslam_file_report {
 /**
  * Read a file once and count what it holds, so the caller can size an arena: `limits` gets
  * max_nodes = nodes, max_edges = edges, max_gps_fixes = gps_fixes (each at least 1 except GPS).
- * Errors: INVALID_ARGUMENT, IO, PARSE (report->message says where).
+ * It checks the syntax of every line; errors only a handle can find (self loops, information
+ * matrices, GPS ranges) wait for the load.  `report` may be NULL.
+ * Errors: INVALID_ARGUMENT, IO, PARSE (report->message says where), OUT_OF_MEMORY.
  */
 int vfslam_file_scan(const char *path, vfslam_limits *limits, vfslam_file_report *report);
 
 /**
  * Load a g2o or TORO file (tags may be mixed) into a handle.  All or nothing: on any error the
- * handle holds what it held before.  Errors: INVALID_ARGUMENT, IO, PARSE, and any error of
- * vfslam_add_keyframe / vfslam_add_edge / vfslam_add_gps, with "file:line:" in the message.
+ * handle holds what it held before.  `report` may be NULL.  Errors: INVALID_ARGUMENT, IO, PARSE,
+ * OUT_OF_MEMORY, and any error of vfslam_add_keyframe / vfslam_add_edge / vfslam_add_gps /
+ * vfslam_add_gps_local, with "file:line:" in the message (for a keyframe, the first line that
+ * names its id).
  */
 int vfslam_file_load(vfslam_t *slam, const char *path, vfslam_file_report *report);
 
-/** Write "VERTEX_SE2 id x y theta" for every node that has a pose (%.17g).  Errors: IO. */
+/**
+ * Write "VERTEX_SE2 id x y theta" for every node that has a pose (solved or propagated), in node
+ * order, %.17g so that the numbers read back bit-exact.  A file that cannot be written completely
+ * is removed.  Errors: INVALID_ARGUMENT, IO.
+ */
 int vfslam_write_poses_g2o(const vfslam_t *slam, const char *path);
 
-/** Write the graph: VERTEX_SE2 (where a pose exists), EDGE_SE2, GPS_FIX lines.  Errors: IO. */
+/**
+ * Write the graph: VERTEX_SE2 (where a pose exists), then EDGE_SE2 in the order added, then
+ * GPS_FIX (geodetic fixes) or GPS_LOCAL (local fixes) lines, all %.17g: loading the file into an
+ * empty handle gives back the same edges and fixes bit for bit.  Errors: INVALID_ARGUMENT, IO.
+ */
 int vfslam_write_graph_g2o(const vfslam_t *slam, const char *path);
 
 #ifdef __cplusplus

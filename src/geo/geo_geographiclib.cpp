@@ -22,7 +22,7 @@ bool valid_latlon(double lat, double lon)
     return std::isfinite(lat) && std::isfinite(lon) && lat >= -90.0 && lat <= 90.0;
 }
 
-/* Newton-free fixed point for the surface point whose tangent-plane (x, y) is (east, north):
+/* A fixed-point iteration for the surface point whose tangent-plane (x, y) is (east, north):
  * Reverse(x, y, 0) lands h ~ d^2 / 2R above the ellipsoid, so re-solve with the z the surface
  * point really has; the error shrinks by ~d/R per pass, and five passes reach round-off for any
  * distance a robot map spans. */

@@ -237,8 +237,12 @@ static const tag_spec *find_tag(const char *tag)
     return NULL;
 }
 
-/* Parse the line in r->buf into `rec`. */
-static int parse_line(reader *r, record *rec)
+#define KIND_BIT(kind) (1u << (kind))
+#define ALL_KINDS 0xffffu
+
+/* Parse the line in r->buf into `rec`: its kind always, its fields only for the kinds in `want`
+ * (the later passes skip the families they do not add; the first pass checked every line). */
+static int parse_line(reader *r, record *rec, unsigned want)
 {
     char *tok[MAX_TOKENS];
     const tag_spec *spec;
@@ -255,11 +259,13 @@ static int parse_line(reader *r, record *rec)
         rec->kind = LINE_UNKNOWN;
         return VFSLAM_OK;
     }
+    rec->kind = spec->kind;
+    if ((want & KIND_BIT(spec->kind)) == 0)
+        return VFSLAM_OK;
     if (n - 1 != spec->fields)
         return reader_fail(r, r->line, VFSLAM_ERR_PARSE, "%s needs %d fields, found %s%d",
                            spec->tag, spec->fields, n == MAX_TOKENS ? "more than " : "",
                            n == MAX_TOKENS ? n - 2 : n - 1);
-    rec->kind = spec->kind;
     for (f = 0; f < spec->ids; ++f) {
         rc = parse_id(r, spec->tag, spec->names[f], tok[1 + f], &rec->id[f]);
         if (rc < 0)
@@ -339,7 +345,7 @@ static int pass_scan(reader *r, id_list *ids)
     int rc;
     vfslam_file_report *rep = r->report;
     while ((rc = reader_next(r)) > 0) {
-        rc = parse_line(r, &rec);
+        rc = parse_line(r, &rec, ALL_KINDS);
         if (rc < 0)
             return rc;
         switch (rec.kind) {
@@ -423,10 +429,12 @@ static int add_gps_record(reader *r, vfslam_t *slam, const record *rec)
 /* Passes 2 and 3: add every record of one family (edges or GPS) in file order. */
 static int pass_add(reader *r, vfslam_t *slam, int want_gps)
 {
+    unsigned want = want_gps ? KIND_BIT(LINE_GPS_FIX) | KIND_BIT(LINE_GPS_LOCAL)
+                             : KIND_BIT(LINE_EDGE);
     record rec;
     int rc;
     while ((rc = reader_next(r)) > 0) {
-        rc = parse_line(r, &rec);
+        rc = parse_line(r, &rec, want);
         if (rc < 0)
             return rc;
         if (!want_gps && rec.kind == LINE_EDGE)

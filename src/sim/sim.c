@@ -297,7 +297,7 @@ static int config_valid(const vfslam_sim_config *c)
 typedef struct edge_build {
     vfslam_edge e;
     uint32_t newer;
-    uint32_t seq;               /* generation order: the tie-break that keeps sorting total */
+    uint32_t seq;               /* false closures: generation order, the sort's tie-break */
     uint8_t is_false;
 } edge_build;
 
@@ -397,7 +397,8 @@ static void drive(sim_state *st, vfslam_sim_graph *g)
 
 static uint64_t cell_hash(int64_t cx, int64_t cy)
 {
-    uint64_t h = (uint64_t)cx * UINT64_C(0x9E3779B97F4A7C15) ^ (uint64_t)cy * UINT64_C(0xC2B2AE3D27D4EB4F);
+    uint64_t h = (uint64_t)cx * UINT64_C(0x9E3779B97F4A7C15) ^
+                 (uint64_t)cy * UINT64_C(0xC2B2AE3D27D4EB4F);
     return splitmix64(&h);
 }
 
@@ -419,8 +420,8 @@ static uint32_t loop_partner(const sim_state *st, const vfslam_sim_graph *g, uin
     for (ox = -1; ox <= 1; ++ox) {
         for (oy = -1; oy <= 1; ++oy) {
             uint32_t j = st->head[cell_hash(cx + ox, cy + oy) & st->mask];
-            int scanned;
-            for (scanned = 0; j != UINT32_MAX && scanned < LOOP_SCAN_CAP; ++scanned, j = st->next[j]) {
+            int seen;
+            for (seen = 0; j != UINT32_MAX && seen < LOOP_SCAN_CAP; ++seen, j = st->next[j]) {
                 double ex = g->truth[j].x - pk->x, ey = g->truth[j].y - pk->y;
                 double d2 = ex * ex + ey * ey;
                 if (k - j < gap || d2 > r2)
@@ -529,7 +530,9 @@ static int merge_edges(sim_state *st, vfslam_sim_graph *g)
         return VFSLAM_ERR_OUT_OF_MEMORY;
     for (k = 0; k < m; ++k) {
         const edge_build *src;
-        if (b == st->fake_count || (a < st->built_count && st->built[a].newer <= st->fakes[b].newer))
+        int drive_first = b == st->fake_count ||
+                          (a < st->built_count && st->built[a].newer <= st->fakes[b].newer);
+        if (drive_first)
             src = &st->built[a++];
         else
             src = &st->fakes[b++];
@@ -631,8 +634,6 @@ static int generate(sim_state *st, vfslam_sim_graph *g)
         g->ids[k] = node_id(st->c, k);
     drive(st, g);
     measure_drive(st, g);
-    for (k = 0; k < st->built_count; ++k)
-        st->built[k].seq = k;
     if ((rc = make_fakes(st, g)) < 0)
         return rc;
     if ((rc = merge_edges(st, g)) < 0)

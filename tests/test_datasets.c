@@ -1,0 +1,70 @@
+/* The public benchmarks in ../shared/datasets (never committed): sizes, and the accuracy targets
+ * of --method full (chi2 <= 1.001 x the best known).  Skipped when the files are absent. */
+#include <stdio.h>
+#include <stdlib.h>
+
+#include "test_support.h"
+#include "vfslam/io.h"
+
+typedef struct dataset {
+    const char *file;
+    uint32_t poses, edges;
+    double best_chi2;
+} dataset;
+
+static const dataset sets[] = {
+    {"intel.g2o", 1728, 2512, 45.0047},
+    {"MIT.g2o", 808, 827, 41.1633},
+    {"manhattan.g2o", 3500, 5453, 3549.04},
+    {"city10000.g2o", 10000, 20687, 511.985},
+};
+
+static vfslam_t *load(const dataset *d, vfslam_method method)
+{
+    const char *path = vt_dataset(d->file);
+    vfslam_limits lim;
+    vfslam_file_report rep;
+    vfslam_config cfg;
+    vfslam_t *slam;
+    if (!path) return NULL;
+    assert_int_equal(vfslam_file_scan(path, &lim, &rep), VFSLAM_OK);
+    assert_int_equal(rep.nodes, d->poses);
+    assert_int_equal(rep.edges, d->edges);
+    vfslam_config_default(&cfg);
+    cfg.method = method;
+    slam = vt_make(&lim, &cfg);
+    assert_int_equal(vfslam_file_load(slam, path, &rep), VFSLAM_OK);
+    assert_int_equal(vfslam_node_count(slam), d->poses);
+    assert_int_equal(vfslam_edge_count(slam), d->edges);
+    return slam;
+}
+
+static void public_sets_load_with_their_sizes_and_reach_the_best_chi2(void **state)
+{
+    size_t k;
+    int found = 0;
+    (void)state;
+    for (k = 0; k < sizeof sets / sizeof sets[0]; ++k) {
+        vfslam_solve_stats st;
+        vfslam_t *slam = load(&sets[k], VFSLAM_METHOD_FULL);
+        if (!slam) {
+            fprintf(stderr, "note: %s not found under VFSLAM_DATASETS; skipped\n", sets[k].file);
+            continue;
+        }
+        ++found;
+        assert_int_equal(vfslam_solve(slam, &st), VFSLAM_OK);
+        fprintf(stderr, "%s: chi2 %.6f (best known %.6g), linear %.4f, %d iterations\n", sets[k].file,
+                st.chi2_final, sets[k].best_chi2, st.chi2_linear, st.iterations);
+        assert_true(st.chi2_final <= 1.001 * sets[k].best_chi2);
+        vt_free(slam);
+    }
+    if (!found) skip();
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(public_sets_load_with_their_sizes_and_reach_the_best_chi2),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
