@@ -47,6 +47,8 @@ add_library(vfslam STATIC
   src/solve/seed.c
   src/solve/decoupled.c
   src/solve/polish.c
+  src/outliers/cycle.c
+  src/outliers/status.c
   src/solve/solve.c
   src/io/g2o_read.c
   src/io/g2o_write.c

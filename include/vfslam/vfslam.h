@@ -89,6 +89,20 @@ typedef enum vfslam_linear_solver {
     VFSLAM_LINEAR_CHOLESKY = 1   /**< cs_schol / cs_chol on the normal equations (faster) */
 } vfslam_linear_solver;
 
+/** §6: what the solve does with transforms that cycle consistency implicates. */
+typedef enum vfslam_outlier_mode {
+    VFSLAM_OUTLIERS_KEEP = 0,    /**< use every edge */
+    VFSLAM_OUTLIERS_REJECT = 1   /**< cycle test before the solve, chi2 test after it (default) */
+} vfslam_outlier_mode;
+
+/** When vfslam_update() solves (streaming, DESIGN.md "Streaming"). */
+typedef enum vfslam_policy {
+    VFSLAM_POLICY_ON_DEMAND = 0,        /**< only vfslam_solve() solves (default) */
+    VFSLAM_POLICY_EVERY_N_KEYFRAMES = 1,/**< every policy_every_n new keyframes */
+    VFSLAM_POLICY_LOOP_CLOSURE = 2,     /**< whenever a loop closure arrived since the last solve */
+    VFSLAM_POLICY_TIME_BUDGET = 3       /**< like LOOP_CLOSURE, the polish capped at policy_budget_ms */
+} vfslam_policy;
+
 /** Capacities of one arena. */
 typedef struct vfslam_limits {
     uint32_t max_nodes;     /**< keyframes, >= 1 */
@@ -105,6 +119,29 @@ typedef struct vfslam_config {
     double eps_thres;            /**< default 1e-9 */
     int gn_max_iterations;       /**< §8.3 Gauss-Newton cap, default 20 */
     double gn_relative_tolerance; /**< stop when chi2 falls by less than this fraction, default 1e-6 */
+
+    /* §6 outlier removal */
+    vfslam_outlier_mode outliers;     /**< default VFSLAM_OUTLIERS_REJECT */
+    double outlier_sigma2_low;        /**< §6 prior: sigma^2 below this -> p = 0.1 (default 0.01) */
+    double outlier_sigma2_high;       /**< above this -> p = 0.3, between -> 0.2 (default 0.1) */
+    double outlier_iqr_k;             /**< §6 fence [Q1 - k IQR, Q3 + k IQR], default 1.5 */
+    double outlier_chi2_reject;       /**< a closure's e'Omega e above this after the solve is
+                                           rejected; below it a cycle-rejected one is re-admitted
+                                           (default 16.27: chi2, 3 dof, p = 0.001) */
+    uint32_t outlier_max_paths;       /**< alternative paths collected per checked edge, default 12 */
+    uint32_t outlier_max_path_edges;  /**< longest alternative path searched, default 64 edges */
+
+    /* §5 GPS */
+    double gps_eps_m;                 /**< triangles with a side shorter than this are skipped, 1 m */
+    double gps_ratio_max;             /**< p_thres: longest/shortest side at a vertex, default 8 */
+    uint32_t gps_cross_draws;         /**< f_max: random draws, 0 = 20 x fixes (default) */
+    uint32_t gps_cross_triangles;     /**< Delta_req: accepted triangles, 0 = as many as fixes */
+    uint64_t gps_seed;                /**< cross-map triangle generator seed, default 1 */
+
+    /* streaming */
+    vfslam_policy policy;             /**< default VFSLAM_POLICY_ON_DEMAND */
+    uint32_t policy_every_n;          /**< EVERY_N_KEYFRAMES: N, default 10 */
+    double policy_budget_ms;          /**< TIME_BUDGET: polish time cap, default 20 ms */
 } vfslam_config;
 
 /** One relative-pose measurement: the pose of `to_id` in the frame of `from_id` (g2o EDGE_SE2). */
@@ -143,7 +180,35 @@ typedef struct vfslam_solve_stats {
     size_t qr_nnz_r;         /**< nonzeros in the largest R factor of this solve */
     size_t qr_nnz_v;         /**< nonzeros in its Householder vectors */
     size_t qr_bytes;         /**< bytes of that CSparse factorisation (V, R, beta, pinv, q) */
+    uint32_t edges_rejected; /**< §6: edges the solve left out */
+    uint32_t edges_readmitted; /**< rejected by the cycle test, re-admitted by the chi2 test */
+    int warm_start;          /**< 1: the polish started from the previous solution (streaming) */
+    int georeferenced;       /**< 1: GPS fixed the map to east/north (vfslam_get_pose_enu) */
+    double ms_outliers;      /**< time in §6 */
 } vfslam_solve_stats;
+
+/** §6: what the last solve made of an edge. */
+typedef enum vfslam_verdict {
+    VFSLAM_VERDICT_UNCHECKED = 0,      /**< not part of a solve yet */
+    VFSLAM_VERDICT_ACCEPTED = 1,       /**< used by the last solve */
+    VFSLAM_VERDICT_REJECTED_CYCLE = 2, /**< alternative paths disagree with it (§6) */
+    VFSLAM_VERDICT_REJECTED_CHI2 = 3,  /**< its chi2 against the solution failed the test */
+    VFSLAM_VERDICT_READMITTED = 4      /**< cycle-rejected, then re-admitted by the chi2 test */
+} vfslam_verdict;
+
+typedef struct vfslam_edge_status {
+    vfslam_verdict verdict;
+    double chi2;             /**< e' Omega e of the edge at the last solution (NAN before one) */
+    uint32_t paths;          /**< alternative paths compared (§6) */
+    uint32_t paths_disagreeing; /**< of those, how many fell outside the IQR fence */
+    char reason[96];         /**< one line for logs: "cycle: 6 of 7 alternative paths disagree (x, theta)" */
+} vfslam_edge_status;
+
+/** A similarity z -> scale e^{i rotation} z + (east, north): the local map frame into GPS east/north. */
+typedef struct vfslam_georef {
+    double scale, rotation, east, north;
+    double origin_lat_deg, origin_lon_deg; /**< the first geodetic fix (NAN for local fixes) */
+} vfslam_georef;
 
 typedef struct vfslam vfslam_t;
 
@@ -211,6 +276,18 @@ int vfslam_solve(vfslam_t *slam, vfslam_solve_stats *stats);
 /** chi2 = sum e' Omega e over all edges at the current poses (g2o convention, angle wrapped). */
 int vfslam_chi2(const vfslam_t *slam, double *chi2);
 
+/**
+ * Streaming: 1 when config.policy asks for a solve now (new keyframes or loop closures since the
+ * last solve), 0 otherwise (always 0 under VFSLAM_POLICY_ON_DEMAND).
+ */
+int vfslam_solve_due(const vfslam_t *slam);
+
+/**
+ * Streaming: solve if vfslam_solve_due(), reusing the previous solution as a warm start when it
+ * can (DESIGN.md "Streaming").  *solved (may be NULL) says whether it did.  Errors as vfslam_solve.
+ */
+int vfslam_update(vfslam_t *slam, int *solved, vfslam_solve_stats *stats);
+
 /* --- read-back -------------------------------------------------------------------------- */
 
 uint32_t vfslam_node_count(const vfslam_t *slam);
@@ -247,6 +324,22 @@ typedef struct vfslam_gps_fix {
 
 /** GPS fix number `index` (0 .. gps_count-1). */
 int vfslam_get_gps(const vfslam_t *slam, uint32_t index, vfslam_gps_fix *fix);
+
+/** §6: the last solve's verdict on edge `index`. */
+int vfslam_get_edge_status(const vfslam_t *slam, uint32_t index, vfslam_edge_status *status);
+
+/**
+ * §5: the similarity from the local map frame (gauge node at the origin) to GPS east/north metres,
+ * fitted after the last solve.  Errors: NO_SOLUTION (no solve with GPS yet), GPS_DEGENERATE.
+ */
+int vfslam_get_georef(const vfslam_t *slam, vfslam_georef *georef);
+
+/** A node's pose in east/north metres about the first GPS fix (heading from east, CCW). */
+int vfslam_get_pose_enu(const vfslam_t *slam, int64_t id, vfslam_pose *pose);
+
+/** A node's WGS84 latitude/longitude and heading (from east, CCW).  Errors also NOT_AVAILABLE. */
+int vfslam_get_pose_geodetic(const vfslam_t *slam, int64_t id, double *latitude_deg,
+                             double *longitude_deg, double *heading_rad);
 
 /* --- errors ----------------------------------------------------------------------------- */
 

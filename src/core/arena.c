@@ -8,6 +8,7 @@
  * each solve: the solvers' own matrices and vectors live there, so the only heap a solve touches
  * is CSparse's factorisation.
  */
+#include <math.h>
 #include <string.h>
 
 #include "core/internal.h"
@@ -62,7 +63,7 @@ size_t vfs_scratch_bytes(const vfslam_limits *limits)
 }
 
 typedef struct layout {
-    size_t ids, times, poses, sources, pose_edges, slots, edges, triplets, gps, scratch, total;
+    size_t ids, times, poses, sources, pose_edges, slots, edges, checks, triplets, gps, scratch, total;
     size_t scratch_bytes;
     uint32_t id_capacity;
 } layout;
@@ -90,6 +91,7 @@ static int compute_layout(const vfslam_limits *lim, layout *L)
     PLACE(pose_edges, mul_size(n, sizeof(uint32_t)));
     PLACE(slots, mul_size(L->id_capacity, sizeof(uint32_t)));
     PLACE(edges, mul_size(lim->max_edges, sizeof(vfs_edge_rec)));
+    PLACE(checks, mul_size(lim->max_edges, sizeof(vfs_check)));
     PLACE(triplets, mul_size(mul_size(lim->max_edges, VFS_TRIPLETS_PER_EDGE), sizeof(vfs_ctriplet)));
     PLACE(gps, mul_size(lim->max_gps_fixes, sizeof(vfs_gps_rec)));
     L->scratch_bytes = vfs_scratch_bytes(lim);
@@ -116,6 +118,19 @@ void vfslam_config_default(vfslam_config *config)
     config->eps_thres = 1e-9;
     config->gn_max_iterations = 20;
     config->gn_relative_tolerance = 1e-6;
+    config->outliers = VFSLAM_OUTLIERS_REJECT;
+    config->outlier_sigma2_low = 0.01;
+    config->outlier_sigma2_high = 0.1;
+    config->outlier_iqr_k = 1.5;
+    config->outlier_chi2_reject = 16.27;
+    config->outlier_max_paths = 12;
+    config->outlier_max_path_edges = 64;
+    config->gps_eps_m = 1.0;
+    config->gps_ratio_max = 8.0;
+    config->gps_seed = 1;
+    config->policy = VFSLAM_POLICY_ON_DEMAND;
+    config->policy_every_n = 10;
+    config->policy_budget_ms = 20.0;
 }
 
 static int check_config(struct vfslam *slam, const vfslam_config *c)
@@ -133,6 +148,26 @@ static int check_config(struct vfslam *slam, const vfslam_config *c)
         return vfs_fail(slam, VFSLAM_ERR_INVALID_ARGUMENT, "config.gn_max_iterations must be in [0, 1000]");
     if (!(c->gn_relative_tolerance >= 0.0 && c->gn_relative_tolerance < 1.0))
         return vfs_fail(slam, VFSLAM_ERR_INVALID_ARGUMENT, "config.gn_relative_tolerance must be in [0, 1)");
+    if (c->outliers < VFSLAM_OUTLIERS_KEEP || c->outliers > VFSLAM_OUTLIERS_REJECT)
+        return vfs_fail(slam, VFSLAM_ERR_INVALID_ARGUMENT, "config.outliers %d unknown", (int)c->outliers);
+    if (!(c->outlier_sigma2_low > 0.0 && c->outlier_sigma2_high >= c->outlier_sigma2_low &&
+          isfinite(c->outlier_sigma2_high)))
+        return vfs_fail(slam, VFSLAM_ERR_INVALID_ARGUMENT,
+                        "config.outlier_sigma2_low/high must satisfy 0 < low <= high < inf");
+    if (!(c->outlier_iqr_k > 0.0 && isfinite(c->outlier_iqr_k)) ||
+        !(c->outlier_chi2_reject > 0.0 && isfinite(c->outlier_chi2_reject)))
+        return vfs_fail(slam, VFSLAM_ERR_INVALID_ARGUMENT,
+                        "config.outlier_iqr_k and outlier_chi2_reject must be positive and finite");
+    if (c->outlier_max_paths < 2 || c->outlier_max_paths > 1000 || c->outlier_max_path_edges < 2 ||
+        c->outlier_max_path_edges > 100000)
+        return vfs_fail(slam, VFSLAM_ERR_INVALID_ARGUMENT,
+                        "config.outlier_max_paths in [2, 1000], outlier_max_path_edges in [2, 100000]");
+    if (!(c->gps_eps_m >= 0.0 && isfinite(c->gps_eps_m)) || !(c->gps_ratio_max >= 1.0 && isfinite(c->gps_ratio_max)))
+        return vfs_fail(slam, VFSLAM_ERR_INVALID_ARGUMENT, "config.gps_eps_m >= 0 and gps_ratio_max >= 1");
+    if (c->policy < VFSLAM_POLICY_ON_DEMAND || c->policy > VFSLAM_POLICY_TIME_BUDGET || c->policy_every_n == 0 ||
+        !(c->policy_budget_ms > 0.0 && isfinite(c->policy_budget_ms)))
+        return vfs_fail(slam, VFSLAM_ERR_INVALID_ARGUMENT,
+                        "config.policy unknown, policy_every_n == 0 or policy_budget_ms <= 0");
     return VFSLAM_OK;
 }
 
@@ -172,6 +207,7 @@ int vfslam_init(void *buffer, size_t bytes, const vfslam_limits *limits,
     slam->id_capacity = L.id_capacity;
     slam->edges = (vfs_edge_rec *)(void *)(base + L.edges);
     slam->triplets = (vfs_ctriplet *)(void *)(base + L.triplets);
+    slam->checks = (vfs_check *)(void *)(base + L.checks);
     slam->gps = (vfs_gps_rec *)(void *)(base + L.gps);
     slam->scratch.base = base + L.scratch;
     slam->scratch.size = L.scratch_bytes;
@@ -183,7 +219,8 @@ int vfslam_init(void *buffer, size_t bytes, const vfslam_limits *limits,
 int vfslam_set_config(vfslam_t *slam, const vfslam_config *config)
 {
     int rc;
-    if (!slam || slam->magic != VFS_MAGIC || !config) return VFSLAM_ERR_INVALID_ARGUMENT;
+    if (!slam || slam->magic != VFS_MAGIC) return VFSLAM_ERR_INVALID_ARGUMENT;
+    if (!config) return vfs_fail(slam, VFSLAM_ERR_INVALID_ARGUMENT, "config is NULL");
     rc = check_config(slam, config);
     if (rc != VFSLAM_OK) return rc;
     if (config->eps_thres != slam->config.eps_thres) {

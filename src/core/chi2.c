@@ -11,6 +11,7 @@ double vfs_chi2_of(const struct vfslam *slam, const vfslam_pose *poses)
     for (k = 0; k < slam->edge_count; ++k) {
         const vfs_edge_rec *E = &slam->edges[k];
         vfslam_pose z;
+        if (!vfs_edge_used(slam, k)) continue;
         double e[3];
         z.x = E->dx; z.y = E->dy; z.theta = E->dtheta;
         vfs_se2_edge_error(poses[E->from], poses[E->to], z, e);

@@ -133,7 +133,12 @@ int vfslam_add_edge(vfslam_t *slam, const vfslam_edge *edge)
         return vfs_fail(slam, rc, "edge %lld->%lld: equation coefficients are not finite",
                         (long long)edge->from_id, (long long)edge->to_id);
     slam->edges[k] = rec;
+    memset(&slam->checks[k], 0, sizeof slam->checks[k]);
     slam->edge_count = k + 1;
+    /* a streaming policy solves on loop closures: declared ones, or any edge that is not the
+     * step from the previous keyframe */
+    if (rec.sensor == VFSLAM_SENSOR_LOOP_CLOSURE || !(to == from + 1 || from == to + 1))
+        slam->closures_since_solve++;
     propagate_pose(slam, k);
     vfs_clear_error(slam);
     return VFSLAM_OK;

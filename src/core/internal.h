@@ -46,6 +46,14 @@ typedef struct vfs_edge_rec {
     uint8_t kind[VFS_EQ_PER_EDGE];   /* vfs_triangle_kind */
 } vfs_edge_rec;
 
+/* §6: the committed verdict on one edge (vfslam_get_edge_status expands it) */
+typedef struct vfs_check {
+    uint8_t verdict;            /* vfslam_verdict */
+    uint8_t components;         /* bit 0 x, bit 1 y, bit 2 theta: where the paths disagreed */
+    uint16_t paths, disagreeing;
+    float chi2;
+} vfs_check;
+
 typedef struct vfs_gps_rec {
     uint32_t node;
     uint8_t is_local;
@@ -86,14 +94,26 @@ struct vfslam {
     int gps_mode;               /* 0 none yet, 1 geodetic, 2 local */
     double gps_origin_lat, gps_origin_lon;
 
+    vfs_check *checks;          /* §6 verdict of the last solve, one per edge */
+    /* during a solve: which edges the stages use (scratch); NULL means all */
+    const uint8_t *active;
+
     vfs_scratch scratch;
     int has_solution;
+    uint32_t solved_nodes, solved_edges; /* the graph's size at the last successful solve */
+    uint32_t closures_since_solve;       /* loop closures added since then (streaming policy) */
     vfslam_solve_stats last_stats;
 
     char message[VFS_ERROR_MESSAGE_BYTES];
 };
 
 #define VFS_MAGIC 0x76667331u /* "vfs1" */
+
+/* the stages of a solve use edge k? */
+static inline int vfs_edge_used(const struct vfslam *slam, uint32_t k)
+{
+    return !slam->active || slam->active[k];
+}
 
 /* error.c: set the handle's message and return `code` (printf-style). */
 int vfs_fail(struct vfslam *slam, int code, const char *fmt, ...);

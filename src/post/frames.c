@@ -20,6 +20,7 @@ void vfs_frame_headings(const struct vfslam *slam, const double complex *p, cons
         double complex t = E->dx + I * E->dy;
         /* j seen from i is t_ij; i seen from j is the inverse transform's translation */
         double complex t_inv = -cexp(-I * E->dtheta) * t;
+        if (!vfs_edge_used(slam, k)) continue;
         acc[E->from] += (p[E->to] - p[E->from]) * conj(t);
         acc[E->to] += (p[E->from] - p[E->to]) * conj(t_inv);
     }

@@ -33,14 +33,17 @@ static int solve_axes(struct vfslam *slam, double *theta, vfslam_solve_stats *st
         /* residual i e^{i theta} u_i dtheta: isotropic with the heading's variance */
         double w = slam->config.weighting == VFSLAM_WEIGHTS_COVARIANCE ? 1.0 / sqrt(E->cov[5])
                                                                        : 1.0 / sqrt(E->sigma2_scalar);
-        int row = vfs_rsys_new_row(&sys);
+        int row, crow;
         double *rhs = vfs_rsys_rhs(&sys, 0);
+        if (!vfs_edge_used(slam, k)) continue;
+        row = vfs_rsys_new_row(&sys);
+        crow = row / 2;
         (void)vfs_rsys_new_row(&sys);
         /* u_j - e^{i theta_ij} u_i = 0; the gauge u_1 = 1 moves to the right-hand side */
         if (E->from == 0) { rhs[row] += w * c; rhs[row + 1] += w * s; }
         if (E->to == 0) { rhs[row] -= w; }
-        if (E->from != 0) vfs_rsys_add_complex(&sys, (int)k, (int)E->from - 1, -c, -s, w);
-        if (E->to != 0) vfs_rsys_add_complex(&sys, (int)k, (int)E->to - 1, 1.0, 0.0, w);
+        if (E->from != 0) vfs_rsys_add_complex(&sys, crow, (int)E->from - 1, -c, -s, w);
+        if (E->to != 0) vfs_rsys_add_complex(&sys, crow, (int)E->to - 1, 1.0, 0.0, w);
     }
     rc = solve_once(slam, &sys, x, st, 2, "axes");
     if (rc != VFSLAM_OK) return rc;
@@ -77,7 +80,9 @@ static int refine_headings(struct vfslam *slam, double *theta, vfslam_solve_stat
         const vfs_edge_rec *E = &slam->edges[k];
         double w = slam->config.weighting == VFSLAM_WEIGHTS_COVARIANCE ? 1.0 / sqrt(E->cov[5])
                                                                        : 1.0 / sqrt(E->sigma2_scalar);
-        int row = vfs_rsys_new_row(&sys);
+        int row;
+        if (!vfs_edge_used(slam, k)) continue;
+        row = vfs_rsys_new_row(&sys);
         /* w (d_j - d_i) = w wrap(dtheta_ij - (theta_j - theta_i)) */
         vfs_rsys_rhs(&sys, 0)[row] = w * vfs_wrap_angle(E->dtheta - (theta[E->to] - theta[E->from]));
         if (E->from != 0) vfs_rsys_add(&sys, row, (int)E->from - 1, -w);
@@ -121,8 +126,10 @@ static int solve_positions(struct vfslam *slam, const double *theta, vfslam_pose
         double ti = theta[E->from], c = cos(ti), s = sin(ti);
         double gx = c * E->dx - s * E->dy, gy = s * E->dx + c * E->dy; /* u_i t_ij */
         double L[3], Lrow[2][2];
-        int row = vfs_rsys_new_row(&sys);
+        int row;
         double *rhs = vfs_rsys_rhs(&sys, 0);
+        if (!vfs_edge_used(slam, k)) continue;
+        row = vfs_rsys_new_row(&sys);
         (void)vfs_rsys_new_row(&sys);
         if (slam->config.weighting == VFSLAM_WEIGHTS_COVARIANCE) {
             global_translation_whitener(E, ti, L);

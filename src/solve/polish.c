@@ -31,6 +31,7 @@ static void build_system(const struct vfslam *slam, const vfslam_pose *pose, vfs
         double e[3], Ji[9], Jj[9];
         vfslam_pose z;
         int row0;
+        if (!vfs_edge_used(slam, k)) continue;
         z.x = E->dx; z.y = E->dy; z.theta = E->dtheta;
         vfs_se2_edge_jacobians(pose[E->from], pose[E->to], z, e, Ji, Jj);
         Uf[0][0] = U[0]; Uf[0][1] = U[1]; Uf[0][2] = U[2];
@@ -91,7 +92,7 @@ static int step(struct vfslam *slam, vfs_lsq *L, int *analysed, vfs_rsys *sys, d
     return VFSLAM_OK;
 }
 
-int vfs_polish(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_stats *st)
+int vfs_polish(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_stats *st, double deadline_ms)
 {
     vfs_scratch *sc = &slam->scratch;
     uint32_t n = slam->node_count, m = slam->edge_count, k;
@@ -101,7 +102,6 @@ int vfs_polish(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_stats *st)
     double *dx, *colnorm, *damp, chi2, lambda = 0.0;
     vfslam_pose *trial;
 
-    st->iterations = 0;
     if (cols == 0 || slam->config.gn_max_iterations == 0) return VFSLAM_OK;
     memset(&plain, 0, sizeof plain);
     memset(&damped, 0, sizeof damped);
@@ -143,12 +143,13 @@ int vfs_polish(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_stats *st)
             /* keep some damping while it is helping; plain Gauss-Newton once it is negligible */
             lambda = lambda > VFS_LAMBDA_LAST ? lambda / 10.0 : 0.0;
             if (decrease <= slam->config.gn_relative_tolerance * chi2) break;
+            if (deadline_ms > 0.0 && vfs_now_ms() > deadline_ms) break; /* streaming budget */
         } else {
             lambda = lambda == 0.0 ? VFS_LAMBDA_FIRST : lambda * 10.0;
             if (lambda > VFS_LAMBDA_MAX) break; /* no descent left: pose is a minimum */
         }
     }
-    st->iterations = it;
+    st->iterations += it;
     if (rc != VFSLAM_OK) rc = vfs_lsq_error(slam, rc, have_damped ? &damped : &plain, 3, "polish");
     if (have_plain) vfs_lsq_free(&plain);
     if (have_damped) vfs_lsq_free(&damped);

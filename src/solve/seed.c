@@ -29,9 +29,10 @@ int vfs_solve_seed(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_stats *s
     for (k = 0; k < m; ++k) {
         const vfs_edge_rec *E = &slam->edges[k];
         const vfs_ctriplet *T = &slam->triplets[(size_t)k * VFS_TRIPLETS_PER_EDGE];
+        if (!vfs_edge_used(slam, k)) continue;
         for (v = 0; v < VFS_EQ_PER_EDGE; ++v) {
             double w = vfs_equation_weight(slam, E, v);
-            int crow = (int)(2 * k) + v, re_row = vfs_rsys_new_row(&sys);
+            int re_row = vfs_rsys_new_row(&sys), crow = re_row / 2;
             double complex fixed = 0.0;
             (void)vfs_rsys_new_row(&sys);
             for (t = 0; t < VFS_TRIPLETS_PER_EQ; ++t) {
@@ -99,6 +100,7 @@ int vfs_solve_seed(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_stats *s
     for (k = 0; k < m; ++k) {
         const vfs_edge_rec *E = &slam->edges[k];
         uint32_t i = E->from, j = E->to;
+        if (!vfs_edge_used(slam, k)) continue;
         vfs_quartic_add_term(&J, NODE_OF(py[i], px[i]) - NODE_OF(py[j], px[j]),
                              NODE_OF(by[i], bx[i]) - NODE_OF(by[j], bx[j]),
                              E->dx * E->dx + E->dy * E->dy);

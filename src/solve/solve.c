@@ -4,6 +4,8 @@
 #include <string.h>
 #include <time.h>
 
+#include "core/se2.h"
+#include "outliers/outliers.h"
 #include "solve/solve.h"
 
 double vfs_now_ms(void)
@@ -84,13 +86,15 @@ static int check_connected(struct vfslam *slam)
     size_t mark = slam->scratch.used;
     if (!start || !adj || !queue || !seen) return vfs_fail(slam, VFSLAM_ERR_CAPACITY, "scratch exhausted");
     memset(start, 0, sizeof(uint32_t) * (n + 1));
-    for (k = 0; k < m; ++k) { start[slam->edges[k].from + 1]++; start[slam->edges[k].to + 1]++; }
+    for (k = 0; k < m; ++k)
+        if (vfs_edge_used(slam, k)) { start[slam->edges[k].from + 1]++; start[slam->edges[k].to + 1]++; }
     for (k = 0; k < n; ++k) start[k + 1] += start[k];
     memcpy(queue, start, sizeof(uint32_t) * n); /* fill cursors */
-    for (k = 0; k < m; ++k) {
-        adj[queue[slam->edges[k].from]++] = slam->edges[k].to;
-        adj[queue[slam->edges[k].to]++] = slam->edges[k].from;
-    }
+    for (k = 0; k < m; ++k)
+        if (vfs_edge_used(slam, k)) {
+            adj[queue[slam->edges[k].from]++] = slam->edges[k].to;
+            adj[queue[slam->edges[k].to]++] = slam->edges[k].from;
+        }
     memset(seen, 0, n);
     seen[0] = 1;
     queue[tail++] = 0;
@@ -109,62 +113,183 @@ static int check_connected(struct vfslam *slam)
     return VFSLAM_OK;
 }
 
-int vfslam_solve(vfslam_t *slam, vfslam_solve_stats *stats)
+/* The linear stage, or the warm start from the previous solution when streaming allows it. */
+static int initial_estimate(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_stats *st, int warm)
+{
+    uint32_t k;
+    if (warm) {
+        for (k = 0; k < slam->node_count; ++k) pose[k] = slam->pose[k];
+        /* the gauge: the previous solution has node 0 at the origin with heading 0 */
+        return VFSLAM_OK;
+    }
+    return slam->config.method == VFSLAM_METHOD_SEED ? vfs_solve_seed(slam, pose, st)
+                                                     : vfs_solve_decoupled(slam, pose, st);
+}
+
+/*
+ * Streaming warm start (DESIGN.md "Streaming"): the polish may start from the last solution, with
+ * the keyframes added since placed by odometry, when that start is already good: the method is
+ * full, every node has a pose, and the new edges fit it (their chi2 at most 10 per new edge
+ * above the last solution's).  A long loop closed after much drift fails the test and gets the
+ * decoupled estimate, which needs no initial guess.
+ */
+static int warm_start_allowed(const struct vfslam *slam)
+{
+    uint32_t k;
+    double chi2_now, allowance;
+    if (!slam->has_solution || slam->config.method != VFSLAM_METHOD_FULL) return 0;
+    for (k = 0; k < slam->node_count; ++k)
+        if (slam->pose_source[k] == VFSLAM_POSE_NONE) return 0;
+    chi2_now = vfs_chi2_of(slam, slam->pose);
+    allowance = 10.0 * (double)(slam->edge_count - slam->solved_edges);
+    return isfinite(chi2_now) && chi2_now <= slam->last_stats.chi2_final + allowance;
+}
+
+static int solve_internal(struct vfslam *slam, vfslam_solve_stats *stats, int may_warm)
 {
     vfslam_solve_stats st;
     vfslam_pose *pose;
-    double t0, t1;
-    uint32_t n, k;
+    uint8_t *active;
+    vfs_check *checks;
+    double t0, t1, deadline = 0.0;
+    uint32_t n = slam->node_count, m = slam->edge_count, k;
     size_t pose_mark;
-    int rc;
-    if (!slam || slam->magic != VFS_MAGIC) return VFSLAM_ERR_INVALID_ARGUMENT;
-    n = slam->node_count;
+    int rc = VFSLAM_OK, warm, round;
+
     memset(&st, 0, sizeof st);
     st.method = slam->config.method;
     st.nodes = n;
-    st.edges = slam->edge_count;
+    st.edges = m;
     st.gps_fixes = slam->gps_count;
     st.scale = 1.0;
     t0 = vfs_now_ms();
     if (n == 0) return vfs_fail(slam, VFSLAM_ERR_EMPTY, "no keyframes");
+    if (n > 1 && m == 0) return vfs_fail(slam, VFSLAM_ERR_EMPTY, "%u keyframes, no edges", n);
+    warm = may_warm && warm_start_allowed(slam);
     vfs_scratch_reset(&slam->scratch);
     pose = vfs_scratch_alloc(&slam->scratch, sizeof(vfslam_pose) * n);
-    if (!pose) return vfs_fail(slam, VFSLAM_ERR_CAPACITY, "scratch exhausted");
+    active = vfs_scratch_alloc(&slam->scratch, m ? m : 1);
+    checks = vfs_scratch_alloc(&slam->scratch, sizeof(vfs_check) * (m ? m : 1));
+    if (!pose || !active || !checks) return vfs_fail(slam, VFSLAM_ERR_CAPACITY, "scratch exhausted");
+    for (k = 0; k < m; ++k) {
+        active[k] = 1;
+        memset(&checks[k], 0, sizeof checks[k]);
+        checks[k].verdict = VFSLAM_VERDICT_ACCEPTED;
+    }
     pose_mark = slam->scratch.used;
     if (n == 1) {
         /* one keyframe is its own gauge */
         pose[0].x = pose[0].y = pose[0].theta = 0.0;
-    } else {
-        if (slam->edge_count == 0) return vfs_fail(slam, VFSLAM_ERR_EMPTY, "%u keyframes, no edges", n);
-        rc = check_connected(slam);
-        if (rc != VFSLAM_OK) return rc;
-        rc = slam->config.method == VFSLAM_METHOD_SEED ? vfs_solve_seed(slam, pose, &st)
-                                                       : vfs_solve_decoupled(slam, pose, &st);
-        if (rc != VFSLAM_OK) return rc;
+        t1 = vfs_now_ms();
+        goto commit;
     }
+    if (slam->config.outliers == VFSLAM_OUTLIERS_REJECT) {
+        rc = vfs_outliers_cycle(slam, active, checks);
+        slam->scratch.used = pose_mark;
+        if (rc != VFSLAM_OK) return vfs_fail(slam, rc, "outliers: solve scratch exhausted");
+    }
+    st.ms_outliers = vfs_now_ms() - t0;
+    slam->active = active;
+    rc = check_connected(slam);
+    if (rc != VFSLAM_OK) goto fail;
+    rc = initial_estimate(slam, pose, &st, warm);
+    if (rc != VFSLAM_OK) goto fail;
     /* the linear stage's systems are dead: give their scratch to the polish */
     slam->scratch.used = pose_mark;
     t1 = vfs_now_ms();
-    st.ms_linear = t1 - t0;
+    st.ms_linear = t1 - t0 - st.ms_outliers;
     st.chi2_linear = vfs_chi2_of(slam, pose);
-    if (slam->config.method == VFSLAM_METHOD_FULL && n > 1) {
-        rc = vfs_polish(slam, pose, &st);
-        if (rc != VFSLAM_OK) return rc;
+    st.warm_start = warm;
+    if (slam->config.policy == VFSLAM_POLICY_TIME_BUDGET && may_warm)
+        deadline = t1 + slam->config.policy_budget_ms;
+    /* beyond §6: test every edge against the solution, re-admit or reject, then solve once more
+     * on the accepted set if that changed it */
+    for (round = 0; round < 2; ++round) {
+        if (slam->config.method == VFSLAM_METHOD_FULL) {
+            rc = vfs_polish(slam, pose, &st, deadline);
+            if (rc != VFSLAM_OK) goto fail;
+        }
+        if (slam->config.outliers != VFSLAM_OUTLIERS_REJECT || round == 1) break;
+        if (vfs_outliers_recheck(slam, pose, active, checks) == 0) break;
+        rc = check_connected(slam);
+        if (rc != VFSLAM_OK) goto fail;
+        if (slam->config.method != VFSLAM_METHOD_FULL) {
+            rc = initial_estimate(slam, pose, &st, 0);
+            slam->scratch.used = pose_mark;
+            if (rc != VFSLAM_OK) goto fail;
+        }
     }
     st.ms_polish = vfs_now_ms() - t1;
-    st.chi2_final = slam->config.method == VFSLAM_METHOD_FULL ? vfs_chi2_of(slam, pose) : st.chi2_linear;
-    if (!isfinite(st.chi2_final))
-        return vfs_fail(slam, VFSLAM_ERR_NUMERICAL, "chi2 of the solution is not finite");
-    /* commit: only now does the handle's state change */
+    st.chi2_final = vfs_chi2_of(slam, pose);
+    if (!isfinite(st.chi2_final)) {
+        rc = vfs_fail(slam, VFSLAM_ERR_NUMERICAL, "chi2 of the solution is not finite");
+        goto fail;
+    }
+commit:
+    /* only now does the handle's state change */
+    slam->active = NULL;
     for (k = 0; k < n; ++k) {
         slam->pose[k] = pose[k];
         slam->pose_source[k] = VFSLAM_POSE_SOLVED;
         slam->pose_edge[k] = VFS_NO_INDEX;
     }
+    for (k = 0; k < m; ++k) {
+        vfs_check *c = &checks[k];
+        if (c->verdict == VFSLAM_VERDICT_REJECTED_CYCLE || c->verdict == VFSLAM_VERDICT_REJECTED_CHI2)
+            st.edges_rejected++;
+        if (c->verdict == VFSLAM_VERDICT_READMITTED) st.edges_readmitted++;
+        if (c->verdict == VFSLAM_VERDICT_ACCEPTED || c->verdict == VFSLAM_VERDICT_READMITTED ||
+            n == 1) {
+            double e[3];
+            vfslam_pose z;
+            z.x = slam->edges[k].dx; z.y = slam->edges[k].dy; z.theta = slam->edges[k].dtheta;
+            vfs_se2_edge_error(pose[slam->edges[k].from], pose[slam->edges[k].to], z, e);
+            c->chi2 = (float)vfs_quadratic_form3(slam->edges[k].info, e);
+        }
+        slam->checks[k] = *c;
+    }
     slam->has_solution = 1;
+    slam->solved_nodes = n;
+    slam->solved_edges = m;
+    slam->closures_since_solve = 0;
     st.ms_total = vfs_now_ms() - t0;
     slam->last_stats = st;
     if (stats) *stats = st;
     vfs_clear_error(slam);
     return VFSLAM_OK;
+
+fail:
+    slam->active = NULL;
+    return rc;
+}
+
+int vfslam_solve(vfslam_t *slam, vfslam_solve_stats *stats)
+{
+    if (!slam || slam->magic != VFS_MAGIC) return VFSLAM_ERR_INVALID_ARGUMENT;
+    return solve_internal(slam, stats, 0);
+}
+
+int vfslam_solve_due(const vfslam_t *slam)
+{
+    if (!slam || slam->magic != VFS_MAGIC || slam->node_count == 0) return 0;
+    switch (slam->config.policy) {
+    case VFSLAM_POLICY_EVERY_N_KEYFRAMES:
+        return slam->node_count >= slam->solved_nodes + slam->config.policy_every_n;
+    case VFSLAM_POLICY_LOOP_CLOSURE:
+    case VFSLAM_POLICY_TIME_BUDGET:
+        return slam->closures_since_solve > 0;
+    default:
+        return 0;
+    }
+}
+
+int vfslam_update(vfslam_t *slam, int *solved, vfslam_solve_stats *stats)
+{
+    int rc;
+    if (solved) *solved = 0;
+    if (!slam || slam->magic != VFS_MAGIC) return VFSLAM_ERR_INVALID_ARGUMENT;
+    if (!vfslam_solve_due(slam)) return VFSLAM_OK;
+    rc = solve_internal(slam, stats, 1);
+    if (rc == VFSLAM_OK && solved) *solved = 1;
+    return rc;
 }

@@ -25,8 +25,9 @@ int vfs_solve_seed(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_stats *s
 /* §8.2: axes, then metric positions. */
 int vfs_solve_decoupled(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_stats *st);
 
-/* §8.3: SE(2) Gauss-Newton with a Levenberg safeguard, from `pose` (updated in place). */
-int vfs_polish(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_stats *st);
+/* §8.3: SE(2) Gauss-Newton with a Levenberg safeguard, from `pose` (updated in place); stops
+ * early once vfs_now_ms() passes `deadline_ms` (0: no deadline). */
+int vfs_polish(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_stats *st, double deadline_ms);
 
 double vfs_now_ms(void);
 

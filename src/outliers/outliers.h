@@ -1,0 +1,29 @@
+/*
+ * §6 outlier removal, called by vfslam_solve() (src/solve/solve.c) when config.outliers is
+ * VFSLAM_OUTLIERS_REJECT.  Both functions work in the solve scratch and write only the arrays they
+ * are given (active: one byte per edge, 1 = used; checks: one vfs_check per edge), so a failed
+ * solve commits nothing.
+ */
+#ifndef VFSLAM_OUTLIERS_H
+#define VFSLAM_OUTLIERS_H
+
+#include "core/internal.h"
+
+/*
+ * Before the solve: the cycle-consistency test.  Sets active[k] = 0 and checks[k].verdict =
+ * VFSLAM_VERDICT_REJECTED_CYCLE for the transforms it blames, VFSLAM_VERDICT_ACCEPTED for the rest
+ * (with paths / disagreeing / components filled where it compared alternatives).  Never rejects a
+ * bridge (an edge whose removal disconnects the graph).  Errors: CAPACITY (scratch).
+ */
+int vfs_outliers_cycle(struct vfslam *slam, uint8_t *active, vfs_check *checks);
+
+/*
+ * After a solve at `pose`: every checked edge's e' Omega e into checks[k].chi2; a used edge above
+ * config.outlier_chi2_reject becomes REJECTED_CHI2 (active 0), a cycle-rejected edge at or below
+ * it becomes READMITTED (active 1).  Returns the number of edges whose use changed (>= 0), so the
+ * caller knows whether a final solve on the accepted set is needed.
+ */
+int vfs_outliers_recheck(struct vfslam *slam, const vfslam_pose *pose, uint8_t *active,
+                         vfs_check *checks);
+
+#endif /* VFSLAM_OUTLIERS_H */

@@ -1,0 +1,1693 @@
+/*
+ * The ingestion contract of include/vfslam/vfslam.h: arena sizing and set-up, keyframes, edges,
+ * GPS fixes, error names, the solve's own refusals and NULL handles.
+ *
+ * Every rejection is checked three ways: the exact error code, a non-empty vfslam_last_error()
+ * (which a preceding success had emptied), and "a rejected call changes nothing": counts, ids,
+ * timestamps, poses and their sources, stored edges, GPS fixes and the config are compared
+ * bit for bit with a snapshot taken just before the call.
+ */
+#include <float.h>
+#include <limits.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "test_support.h"
+
+#define PI 3.14159265358979323846
+
+/* --- helpers ---------------------------------------------------------------------------------- */
+
+static void check_code(int actual, int expected, const char *expr, const char *file, int line)
+{
+    if (actual != expected) {
+        print_error("%s:%d: %s returned %d (%s), expected %d (%s)\n", file, line, expr, actual,
+                    vfslam_strerror(actual), expected, vfslam_strerror(expected));
+        _fail(file, line);
+    }
+}
+#define assert_code(call, expected) check_code((call), (expected), #call, __FILE__, __LINE__)
+
+static void check_near(double a, double b, double tol, const char *what, const char *file, int line)
+{
+    if (!(fabs(a - b) <= tol)) {
+        print_error("%s:%d: %s: %.17g vs %.17g (tolerance %g)\n", file, line, what, a, b, tol);
+        _fail(file, line);
+    }
+}
+#define assert_near(a, b, tol) check_near((a), (b), (tol), #a " ~ " #b, __FILE__, __LINE__)
+
+static int same_bits(double a, double b)
+{
+    return memcmp(&a, &b, sizeof a) == 0;
+}
+
+static double wrap(double a)
+{
+    return a - 2.0 * PI * floor((a + PI) / (2.0 * PI));
+}
+
+static vfslam_limits limits_of(uint32_t nodes, uint32_t edges, uint32_t gps)
+{
+    vfslam_limits l;
+    l.max_nodes = nodes;
+    l.max_edges = edges;
+    l.max_gps_fixes = gps;
+    return l;
+}
+
+/* Handles still open when a test fails (an assertion jumps out of it) are freed by the teardown. */
+#define MAX_LIVE 8
+static vfslam_t *g_live[MAX_LIVE];
+
+static vfslam_t *track(vfslam_t *slam)
+{
+    int k;
+    for (k = 0; k < MAX_LIVE; ++k)
+        if (!g_live[k]) {
+            g_live[k] = slam;
+            return slam;
+        }
+    fail_msg("more than %d live handles", MAX_LIVE);
+    return slam;
+}
+
+static void release(vfslam_t *slam)
+{
+    int k;
+    for (k = 0; k < MAX_LIVE; ++k)
+        if (g_live[k] == slam) g_live[k] = NULL;
+    vt_free(slam);
+}
+
+static int release_all(void **state)
+{
+    int k;
+    (void)state;
+    for (k = 0; k < MAX_LIVE; ++k)
+        if (g_live[k]) {
+            vt_free(g_live[k]);
+            g_live[k] = NULL;
+        }
+    return 0;
+}
+
+static vfslam_t *make(uint32_t nodes, uint32_t edges, uint32_t gps)
+{
+    vfslam_limits l = limits_of(nodes, edges, gps);
+    return track(vt_make(&l, NULL));
+}
+
+static vfslam_edge make_edge(int64_t from, int64_t to, double dx, double dy, double dtheta)
+{
+    vfslam_edge e;
+    memset(&e, 0, sizeof e);
+    e.from_id = from;
+    e.to_id = to;
+    e.dx = dx;
+    e.dy = dy;
+    e.dtheta = dtheta;
+    vt_diag_info(e.information, 100.0, 100.0, 400.0);
+    e.sensor = VFSLAM_SENSOR_ODOMETRY;
+    return e;
+}
+
+static int edge_equal(const vfslam_edge *a, const vfslam_edge *b)
+{
+    int i;
+    if (a->from_id != b->from_id || a->to_id != b->to_id || a->sensor != b->sensor) return 0;
+    if (!same_bits(a->dx, b->dx) || !same_bits(a->dy, b->dy) || !same_bits(a->dtheta, b->dtheta))
+        return 0;
+    for (i = 0; i < 6; ++i)
+        if (!same_bits(a->information[i], b->information[i])) return 0;
+    return 1;
+}
+
+static int fix_equal(const vfslam_gps_fix *a, const vfslam_gps_fix *b)
+{
+    return a->node_id == b->node_id && a->is_local == b->is_local &&
+           same_bits(a->latitude_deg, b->latitude_deg) &&
+           same_bits(a->longitude_deg, b->longitude_deg) && same_bits(a->east_m, b->east_m) &&
+           same_bits(a->north_m, b->north_m) && same_bits(a->std_m, b->std_m);
+}
+
+static int config_equal(const vfslam_config *a, const vfslam_config *b)
+{
+    return a->method == b->method && a->weighting == b->weighting &&
+           a->linear_solver == b->linear_solver && same_bits(a->eps_thres, b->eps_thres) &&
+           a->gn_max_iterations == b->gn_max_iterations &&
+           same_bits(a->gn_relative_tolerance, b->gn_relative_tolerance);
+}
+
+/* Everything observable through the public read-back API (the first SNAP_MAX of each kind). */
+#define SNAP_MAX 64
+typedef struct snapshot {
+    uint32_t nodes, edges, gps;
+    int64_t id[SNAP_MAX];
+    double ts[SNAP_MAX];
+    int pose_rc[SNAP_MAX];
+    vfslam_pose_source source[SNAP_MAX];
+    vfslam_pose pose[SNAP_MAX];
+    vfslam_edge edge[SNAP_MAX];
+    vfslam_gps_fix fix[SNAP_MAX];
+    vfslam_config config;
+} snapshot;
+
+static void snap_take(const vfslam_t *slam, snapshot *s)
+{
+    uint32_t k;
+    memset(s, 0, sizeof *s);
+    s->nodes = vfslam_node_count(slam);
+    s->edges = vfslam_edge_count(slam);
+    s->gps = vfslam_gps_count(slam);
+    for (k = 0; k < s->nodes && k < SNAP_MAX; ++k) {
+        assert_code(vfslam_node_id(slam, k, &s->id[k]), VFSLAM_OK);
+        assert_code(vfslam_node_timestamp(slam, s->id[k], &s->ts[k]), VFSLAM_OK);
+        s->source[k] = (vfslam_pose_source)-1;
+        s->pose_rc[k] = vfslam_get_pose(slam, s->id[k], &s->pose[k], &s->source[k]);
+    }
+    for (k = 0; k < s->edges && k < SNAP_MAX; ++k)
+        assert_code(vfslam_get_edge(slam, k, &s->edge[k]), VFSLAM_OK);
+    for (k = 0; k < s->gps && k < SNAP_MAX; ++k)
+        assert_code(vfslam_get_gps(slam, k, &s->fix[k]), VFSLAM_OK);
+    assert_code(vfslam_get_config(slam, &s->config), VFSLAM_OK);
+}
+
+static void snap_check(const vfslam_t *slam, const snapshot *before, const char *file, int line)
+{
+    snapshot now;
+    uint32_t k;
+    snap_take(slam, &now);
+    if (now.nodes != before->nodes || now.edges != before->edges || now.gps != before->gps) {
+        print_error("%s:%d: counts changed: nodes %u->%u edges %u->%u gps %u->%u\n", file, line,
+                    before->nodes, now.nodes, before->edges, now.edges, before->gps, now.gps);
+        _fail(file, line);
+    }
+    for (k = 0; k < now.nodes && k < SNAP_MAX; ++k) {
+        int same = now.id[k] == before->id[k] && same_bits(now.ts[k], before->ts[k]) &&
+                   now.pose_rc[k] == before->pose_rc[k] && now.source[k] == before->source[k];
+        if (same && now.pose_rc[k] == VFSLAM_OK)
+            same = same_bits(now.pose[k].x, before->pose[k].x) &&
+                   same_bits(now.pose[k].y, before->pose[k].y) &&
+                   same_bits(now.pose[k].theta, before->pose[k].theta);
+        if (!same) {
+            print_error("%s:%d: node %u (id %lld) changed: pose rc %d->%d source %d->%d\n", file,
+                        line, k, (long long)before->id[k], before->pose_rc[k], now.pose_rc[k],
+                        (int)before->source[k], (int)now.source[k]);
+            _fail(file, line);
+        }
+    }
+    for (k = 0; k < now.edges && k < SNAP_MAX; ++k)
+        if (!edge_equal(&now.edge[k], &before->edge[k])) {
+            print_error("%s:%d: edge %u changed\n", file, line, k);
+            _fail(file, line);
+        }
+    for (k = 0; k < now.gps && k < SNAP_MAX; ++k)
+        if (!fix_equal(&now.fix[k], &before->fix[k])) {
+            print_error("%s:%d: GPS fix %u changed\n", file, line, k);
+            _fail(file, line);
+        }
+    if (!config_equal(&now.config, &before->config)) {
+        print_error("%s:%d: config changed\n", file, line);
+        _fail(file, line);
+    }
+}
+
+/* Empty the handle's message through a call that succeeds and changes nothing. */
+static void clear_error(vfslam_t *slam)
+{
+    vfslam_config cfg;
+    assert_code(vfslam_get_config(slam, &cfg), VFSLAM_OK);
+    assert_code(vfslam_set_config(slam, &cfg), VFSLAM_OK);
+    assert_string_equal(vfslam_last_error(slam), "");
+}
+
+/* A rejected mutating call: exact code, a message, and nothing changed. */
+#define EXPECT_REJECT(slam, call, code)                                \
+    do {                                                               \
+        snapshot before_;                                              \
+        const char *msg_;                                              \
+        snap_take((slam), &before_);                                   \
+        clear_error(slam);                                             \
+        assert_code((call), (code));                                   \
+        msg_ = vfslam_last_error(slam);                                \
+        assert_non_null(msg_);                                         \
+        if (msg_[0] == '\0') {                                         \
+            print_error("%s: rejected without a message\n", #call);    \
+            fail();                                                    \
+        }                                                              \
+        snap_check((slam), &before_, __FILE__, __LINE__);              \
+    } while (0)
+
+/* A successful mutating call leaves an empty message. */
+#define EXPECT_OK(slam, call)                                          \
+    do {                                                               \
+        assert_code((call), VFSLAM_OK);                                \
+        assert_string_equal(vfslam_last_error(slam), "");              \
+    } while (0)
+
+/*
+ * The fixture most rejection tests start from: keyframes 10 (the gauge), 11 and 12, one edge
+ * 10->11, and 12 left unconnected, so a rejected edge that leaked into the graph would give 12 a
+ * pose.  Room for a few more of everything.
+ */
+static vfslam_t *make_base(void)
+{
+    vfslam_t *slam = make(8, 8, 4);
+    vfslam_edge e = make_edge(10, 11, 1.0, 0.5, 0.25);
+    EXPECT_OK(slam, vfslam_add_keyframe(slam, 10, 1.0));
+    EXPECT_OK(slam, vfslam_add_keyframe(slam, 11, 2.0));
+    EXPECT_OK(slam, vfslam_add_keyframe(slam, 12, 3.0));
+    EXPECT_OK(slam, vfslam_add_edge(slam, &e));
+    return slam;
+}
+
+static vfslam_pose pose_of(double x, double y, double theta)
+{
+    vfslam_pose p;
+    p.x = x;
+    p.y = y;
+    p.theta = theta;
+    return p;
+}
+
+/* SE(2) in the g2o convention, written out independently of src/core/se2.c */
+static vfslam_pose compose(vfslam_pose a, vfslam_pose b)
+{
+    double c = cos(a.theta), s = sin(a.theta);
+    return pose_of(a.x + c * b.x - s * b.y, a.y + s * b.x + c * b.y, wrap(a.theta + b.theta));
+}
+
+static vfslam_pose inverse(vfslam_pose a)
+{
+    double c = cos(a.theta), s = sin(a.theta);
+    return pose_of(-(c * a.x + s * a.y), -(-s * a.x + c * a.y), wrap(-a.theta));
+}
+
+static void assert_pose_near(const vfslam_t *slam, int64_t id, vfslam_pose want, double tol)
+{
+    vfslam_pose got;
+    assert_code(vfslam_get_pose(slam, id, &got, NULL), VFSLAM_OK);
+    assert_near(got.x, want.x, tol);
+    assert_near(got.y, want.y, tol);
+    assert_near(wrap(got.theta - want.theta), 0.0, tol);
+}
+
+/* Whether this build converts geodetic fixes (a first vfslam_add_gps says NOT_AVAILABLE if not). */
+static int geo_available(void)
+{
+    vfslam_t *slam = make(1, 1, 1);
+    int rc;
+    EXPECT_OK(slam, vfslam_add_keyframe(slam, 1, 0.0));
+    rc = vfslam_add_gps(slam, 1, 48.8566, 2.3522, 2.0);
+    if (rc != VFSLAM_OK) {
+        assert_code(rc, VFSLAM_ERR_NOT_AVAILABLE);
+        assert_string_not_equal(vfslam_last_error(slam), "");
+        assert_int_equal(vfslam_gps_count(slam), 0);
+    }
+    release(slam);
+    return rc == VFSLAM_OK;
+}
+
+/* --- vfslam_required_bytes ---------------------------------------------------------------------- */
+
+static void test_required_bytes_zero_for_null_and_zero_limits(void **state)
+{
+    vfslam_limits l;
+    (void)state;
+    assert_int_equal(vfslam_required_bytes(NULL), 0);
+    l = limits_of(0, 10, 10);
+    assert_int_equal(vfslam_required_bytes(&l), 0);
+    l = limits_of(10, 0, 10);
+    assert_int_equal(vfslam_required_bytes(&l), 0);
+    l = limits_of(0, 0, 0);
+    assert_int_equal(vfslam_required_bytes(&l), 0);
+    /* zero GPS fixes is a valid limit */
+    l = limits_of(10, 10, 0);
+    assert_true(vfslam_required_bytes(&l) > 0);
+}
+
+static void test_required_bytes_zero_for_limits_near_uint32_max(void **state)
+{
+    const uint32_t huge[] = {UINT32_MAX, UINT32_MAX - 1, UINT32_MAX / 2 + 1, UINT32_MAX / 2};
+    size_t k;
+    (void)state;
+    for (k = 0; k < sizeof huge / sizeof huge[0]; ++k) {
+        vfslam_limits l = limits_of(huge[k], 10, 10);
+        assert_int_equal(vfslam_required_bytes(&l), 0);
+        l = limits_of(10, huge[k], 10);
+        assert_int_equal(vfslam_required_bytes(&l), 0);
+        l = limits_of(10, 10, huge[k]);
+        assert_int_equal(vfslam_required_bytes(&l), 0);
+        l = limits_of(huge[k], huge[k], huge[k]);
+        assert_int_equal(vfslam_required_bytes(&l), 0);
+    }
+}
+
+/* Sizes for limits 1, 2, 3, ... growing geometrically up to 2e8: positive and never shrinking. */
+static void check_monotone(int which)
+{
+    uint64_t v = 1;
+    size_t prev = 0, first = 0;
+    while (v <= 200000000u) {
+        vfslam_limits l = limits_of(1000, 1000, which == 2 ? 0 : 1000);
+        size_t bytes;
+        if (which == 0) l.max_nodes = (uint32_t)v;
+        if (which == 1) l.max_edges = (uint32_t)v;
+        if (which == 2) l.max_gps_fixes = (uint32_t)(v - 1); /* from 0 */
+        bytes = vfslam_required_bytes(&l);
+        if (bytes == 0 || bytes < prev) {
+            print_error("limit %d = %llu: %zu bytes after %zu\n", which, (unsigned long long)v,
+                        bytes, prev);
+            fail();
+        }
+        if (first == 0) first = bytes;
+        prev = bytes;
+        v = v < 64 ? v + 1 : v + v / 3;
+    }
+    assert_true(prev > first); /* more capacity does cost more bytes */
+}
+
+static void test_required_bytes_positive_and_monotone_in_each_limit(void **state)
+{
+    vfslam_limits l = limits_of(1, 1, 0);
+    (void)state;
+    assert_true(vfslam_required_bytes(&l) > 0);
+    check_monotone(0);
+    check_monotone(1);
+    check_monotone(2);
+}
+
+/* --- vfslam_init / vfslam_set_config ------------------------------------------------------------ */
+
+/* A buffer with a known pattern, to show a rejected vfslam_init wrote nothing. */
+typedef struct pattern_buf {
+    unsigned char *mem; /* malloc'd: 16-byte aligned */
+    size_t bytes;
+} pattern_buf;
+
+static pattern_buf pattern_alloc(size_t bytes)
+{
+    pattern_buf b;
+    b.bytes = bytes;
+    b.mem = malloc(bytes);
+    assert_non_null(b.mem);
+    memset(b.mem, 0xA5, bytes);
+    return b;
+}
+
+static void assert_pattern_intact(const pattern_buf *b)
+{
+    size_t k;
+    for (k = 0; k < b->bytes; ++k)
+        if (b->mem[k] != 0xA5) {
+            print_error("buffer byte %zu was written by a rejected vfslam_init\n", k);
+            fail();
+        }
+}
+
+#define SENTINEL ((vfslam_t *)(void *)&sentinel_target)
+static int sentinel_target;
+
+static void test_init_rejects_null_arguments(void **state)
+{
+    vfslam_limits l = limits_of(4, 4, 4);
+    size_t bytes = vfslam_required_bytes(&l);
+    pattern_buf b = pattern_alloc(bytes);
+    vfslam_t *out = SENTINEL;
+    (void)state;
+    assert_code(vfslam_init(NULL, bytes, &l, NULL, &out), VFSLAM_ERR_INVALID_ARGUMENT);
+    assert_ptr_equal(out, SENTINEL);
+    assert_code(vfslam_init(b.mem, bytes, NULL, NULL, &out), VFSLAM_ERR_INVALID_ARGUMENT);
+    assert_ptr_equal(out, SENTINEL);
+    assert_code(vfslam_init(b.mem, bytes, &l, NULL, NULL), VFSLAM_ERR_INVALID_ARGUMENT);
+    assert_pattern_intact(&b);
+    free(b.mem);
+}
+
+static void test_init_rejects_misaligned_buffer(void **state)
+{
+    vfslam_limits l = limits_of(4, 4, 4);
+    size_t bytes = vfslam_required_bytes(&l), off;
+    pattern_buf b = pattern_alloc(bytes + 16);
+    vfslam_t *out = SENTINEL;
+    (void)state;
+    for (off = 1; off < 8; ++off) {
+        assert_code(vfslam_init(b.mem + off, bytes, &l, NULL, &out), VFSLAM_ERR_BAD_ALIGNMENT);
+        assert_ptr_equal(out, SENTINEL);
+    }
+    assert_pattern_intact(&b);
+    free(b.mem);
+}
+
+/* The contract asks for 8-byte alignment only: a buffer that is 8- but not 16-aligned works,
+ * through ingestion and a solve (the solver's scratch sits inside it). */
+static void test_init_accepts_buffer_aligned_to_8_not_16(void **state)
+{
+    vfslam_limits l = limits_of(4, 4, 0);
+    size_t bytes = vfslam_required_bytes(&l);
+    unsigned char *raw = malloc(bytes + 16), *mem;
+    vfslam_t *slam = NULL;
+    vfslam_edge e;
+    (void)state;
+    assert_non_null(raw);
+    mem = raw + (((uintptr_t)raw & 15u) == 0 ? 8 : 0);
+    assert_int_equal((uintptr_t)mem & 15u, 8);
+    assert_code(vfslam_init(mem, bytes, &l, NULL, &slam), VFSLAM_OK);
+    assert_ptr_equal((void *)slam, (void *)mem);
+    EXPECT_OK(slam, vfslam_add_keyframe(slam, 0, 0.0));
+    EXPECT_OK(slam, vfslam_add_keyframe(slam, 1, 1.0));
+    EXPECT_OK(slam, vfslam_add_keyframe(slam, 2, 2.0));
+    e = make_edge(0, 1, 1.0, 0.0, 0.1);
+    EXPECT_OK(slam, vfslam_add_edge(slam, &e));
+    e = make_edge(1, 2, 1.0, 0.2, 0.1);
+    EXPECT_OK(slam, vfslam_add_edge(slam, &e));
+    EXPECT_OK(slam, vfslam_solve(slam, NULL));
+    assert_pose_near(slam, 2, compose(pose_of(1.0, 0.0, 0.1), pose_of(1.0, 0.2, 0.1)), 1e-9);
+    free(raw);
+}
+
+static void test_init_rejects_buffer_one_byte_short(void **state)
+{
+    vfslam_limits l = limits_of(4, 4, 4);
+    size_t bytes = vfslam_required_bytes(&l);
+    pattern_buf b = pattern_alloc(bytes);
+    vfslam_t *out = SENTINEL;
+    (void)state;
+    assert_code(vfslam_init(b.mem, bytes - 1, &l, NULL, &out), VFSLAM_ERR_BUFFER_TOO_SMALL);
+    assert_ptr_equal(out, SENTINEL);
+    assert_code(vfslam_init(b.mem, 0, &l, NULL, &out), VFSLAM_ERR_BUFFER_TOO_SMALL);
+    assert_ptr_equal(out, SENTINEL);
+    assert_pattern_intact(&b);
+    free(b.mem);
+}
+
+static void test_init_rejects_zero_and_oversized_limits(void **state)
+{
+    vfslam_limits l = limits_of(4, 4, 4);
+    size_t bytes = vfslam_required_bytes(&l);
+    pattern_buf b = pattern_alloc(bytes);
+    vfslam_t *out = SENTINEL;
+    (void)state;
+    l = limits_of(0, 4, 4);
+    assert_code(vfslam_init(b.mem, bytes, &l, NULL, &out), VFSLAM_ERR_BAD_LIMITS);
+    l = limits_of(4, 0, 4);
+    assert_code(vfslam_init(b.mem, bytes, &l, NULL, &out), VFSLAM_ERR_BAD_LIMITS);
+    l = limits_of(UINT32_MAX, 4, 4);
+    assert_code(vfslam_init(b.mem, bytes, &l, NULL, &out), VFSLAM_ERR_BAD_LIMITS);
+    l = limits_of(4, UINT32_MAX, 4);
+    assert_code(vfslam_init(b.mem, bytes, &l, NULL, &out), VFSLAM_ERR_BAD_LIMITS);
+    l = limits_of(4, 4, UINT32_MAX);
+    assert_code(vfslam_init(b.mem, bytes, &l, NULL, &out), VFSLAM_ERR_BAD_LIMITS);
+    assert_ptr_equal(out, SENTINEL);
+    assert_pattern_intact(&b);
+    free(b.mem);
+}
+
+/* An arena of exactly vfslam_required_bytes() holds its full capacity and a solve of it, and
+ * nothing is written past its end. */
+static void test_init_exact_size_holds_full_capacity_without_overrun(void **state)
+{
+    static const vfslam_method methods[] = {VFSLAM_METHOD_SEED, VFSLAM_METHOD_DECOUPLED,
+                                            VFSLAM_METHOD_FULL};
+    vfslam_limits l = limits_of(5, 7, 3);
+    size_t bytes = vfslam_required_bytes(&l), k;
+    unsigned char *mem = malloc(bytes + 256);
+    vfslam_t *slam = NULL;
+    vfslam_pose truth[5];
+    vfslam_config cfg;
+    uint32_t i;
+    (void)state;
+    assert_non_null(mem);
+    memset(mem + bytes, 0x5A, 256);
+    assert_code(vfslam_init(mem, bytes, &l, NULL, &slam), VFSLAM_OK);
+    for (i = 0; i < 5; ++i) {
+        truth[i] = pose_of(2.0 * i, 0.5 * i * i, 0.3 * i);
+        EXPECT_OK(slam, vfslam_add_keyframe(slam, (int64_t)i, (double)i));
+    }
+    for (i = 0; i < 7; ++i) {
+        uint32_t a = i < 4 ? i : i - 4, b = i < 4 ? i + 1 : i - 2;
+        vfslam_pose z = compose(inverse(truth[a]), truth[b]);
+        vfslam_edge e = make_edge(a, b, z.x, z.y, z.theta);
+        EXPECT_OK(slam, vfslam_add_edge(slam, &e));
+    }
+    for (i = 0; i < 3; ++i)
+        EXPECT_OK(slam, vfslam_add_gps_local(slam, (int64_t)(2 * i), truth[2 * i].x + 100.0,
+                                             truth[2 * i].y - 50.0, 0.5));
+    assert_int_equal(vfslam_node_count(slam), 5);
+    assert_int_equal(vfslam_edge_count(slam), 7);
+    assert_int_equal(vfslam_gps_count(slam), 3);
+    vfslam_config_default(&cfg);
+    for (k = 0; k < sizeof methods / sizeof methods[0]; ++k) {
+        int rc;
+        cfg.method = methods[k];
+        EXPECT_OK(slam, vfslam_set_config(slam, &cfg));
+        rc = vfslam_solve(slam, NULL);
+        if (rc != VFSLAM_OK) print_error("method %d: %s\n", (int)methods[k], vfslam_last_error(slam));
+        assert_code(rc, VFSLAM_OK);
+    }
+    for (k = 0; k < 256; ++k)
+        if (mem[bytes + k] != 0x5A) {
+            print_error("byte %zu past the end of the arena was written\n", k);
+            fail();
+        }
+    free(mem);
+}
+
+/* Configs with one invalid field each. */
+#define N_BAD_CONFIGS 8
+static vfslam_config bad_config(int which)
+{
+    vfslam_config c;
+    vfslam_config_default(&c);
+    switch (which) {
+    case 0: c.method = (vfslam_method)7; break;
+    case 1: c.weighting = (vfslam_weighting)-1; break;
+    case 2: c.linear_solver = (vfslam_linear_solver)5; break;
+    case 3: c.eps_thres = NAN; break;
+    case 4: c.eps_thres = 0.6; break;
+    case 5: c.gn_max_iterations = -1; break;
+    case 6: c.gn_relative_tolerance = 2.0; break;
+    default: c.method = (vfslam_method)-1; break;
+    }
+    return c;
+}
+
+static void test_init_rejects_invalid_config_fields(void **state)
+{
+    vfslam_limits l = limits_of(4, 4, 4);
+    size_t bytes = vfslam_required_bytes(&l);
+    pattern_buf b = pattern_alloc(bytes);
+    int which;
+    (void)state;
+    for (which = 0; which < N_BAD_CONFIGS; ++which) {
+        vfslam_config c = bad_config(which);
+        vfslam_t *out = SENTINEL;
+        assert_code(vfslam_init(b.mem, bytes, &l, &c, &out), VFSLAM_ERR_INVALID_ARGUMENT);
+        assert_ptr_equal(out, SENTINEL);
+    }
+    assert_pattern_intact(&b);
+    free(b.mem);
+}
+
+static void test_init_null_config_means_defaults(void **state)
+{
+    vfslam_t *slam = make(4, 4, 0);
+    vfslam_config got, want;
+    (void)state;
+    vfslam_config_default(&want);
+    assert_code(vfslam_get_config(slam, &got), VFSLAM_OK);
+    assert_true(config_equal(&got, &want));
+    assert_int_equal(want.method, VFSLAM_METHOD_FULL);
+    assert_int_equal(want.weighting, VFSLAM_WEIGHTS_COVARIANCE);
+    assert_int_equal(want.linear_solver, VFSLAM_LINEAR_CHOLESKY);
+    assert_true(want.eps_thres == 1e-9);
+    assert_int_equal(want.gn_max_iterations, 20);
+    assert_true(want.gn_relative_tolerance == 1e-6);
+    assert_int_equal(vfslam_node_count(slam), 0);
+    assert_int_equal(vfslam_edge_count(slam), 0);
+    assert_int_equal(vfslam_gps_count(slam), 0);
+    assert_string_equal(vfslam_last_error(slam), "");
+    release(slam);
+}
+
+static void test_set_config_rejects_invalid_fields_and_keeps_old(void **state)
+{
+    vfslam_t *slam = make_base();
+    vfslam_config mine, got;
+    int which;
+    (void)state;
+    /* a non-default config in force, so "kept" cannot be confused with "reset to defaults" */
+    vfslam_config_default(&mine);
+    mine.method = VFSLAM_METHOD_SEED;
+    mine.weighting = VFSLAM_WEIGHTS_SCALAR;
+    mine.linear_solver = VFSLAM_LINEAR_QR;
+    mine.eps_thres = 1e-6;
+    mine.gn_max_iterations = 7;
+    mine.gn_relative_tolerance = 1e-3;
+    EXPECT_OK(slam, vfslam_set_config(slam, &mine));
+    assert_code(vfslam_get_config(slam, &got), VFSLAM_OK);
+    assert_true(config_equal(&got, &mine));
+    for (which = 0; which < N_BAD_CONFIGS; ++which) {
+        vfslam_config c = bad_config(which);
+        EXPECT_REJECT(slam, vfslam_set_config(slam, &c), VFSLAM_ERR_INVALID_ARGUMENT);
+        assert_code(vfslam_get_config(slam, &got), VFSLAM_OK);
+        assert_true(config_equal(&got, &mine));
+    }
+    release(slam);
+}
+
+/* vfslam_set_config(slam, NULL) is a failure on a valid handle: it must leave a message. */
+static void test_set_config_null_config_rejected_with_message(void **state)
+{
+    vfslam_t *slam = make_base();
+    (void)state;
+    EXPECT_REJECT(slam, vfslam_set_config(slam, NULL), VFSLAM_ERR_INVALID_ARGUMENT);
+    release(slam);
+}
+
+/*
+ * eps_thres = 0 is a valid config (the range is [0, 0.5)).  A zero-motion edge (robot standing
+ * still) is valid data under it too: finite, positive definite, not a self-loop, so vfslam_add_edge
+ * must accept it (NUMERICAL is not one of its documented errors).
+ */
+static void test_add_edge_zero_motion_accepted_with_eps_zero(void **state)
+{
+    vfslam_limits l = limits_of(3, 3, 0);
+    vfslam_config cfg;
+    vfslam_t *slam;
+    vfslam_edge e = make_edge(0, 1, 0.0, 0.0, 0.0);
+    (void)state;
+    vfslam_config_default(&cfg);
+    cfg.eps_thres = 0.0;
+    slam = track(vt_make(&l, &cfg));
+    EXPECT_OK(slam, vfslam_add_keyframe(slam, 0, 0.0));
+    EXPECT_OK(slam, vfslam_add_keyframe(slam, 1, 1.0));
+    EXPECT_OK(slam, vfslam_add_edge(slam, &e));
+    assert_pose_near(slam, 1, pose_of(0.0, 0.0, 0.0), 0.0);
+    release(slam);
+}
+
+/*
+ * Lowering eps_thres re-derives every stored edge's equations.  vfslam_set_config must then either
+ * refuse (changing nothing) or leave a graph that still solves: here a zero-motion edge accepted
+ * under the default eps, then eps_thres = 0, then a seed solve of a graph that solved before.
+ */
+static void test_set_config_eps_zero_keeps_stored_edges_solvable(void **state)
+{
+    vfslam_t *slam = make(3, 3, 0);
+    vfslam_edge e;
+    vfslam_config cfg;
+    int rc;
+    (void)state;
+    EXPECT_OK(slam, vfslam_add_keyframe(slam, 0, 0.0));
+    EXPECT_OK(slam, vfslam_add_keyframe(slam, 1, 1.0));
+    EXPECT_OK(slam, vfslam_add_keyframe(slam, 2, 2.0));
+    e = make_edge(0, 1, 0.0, 0.0, 0.0);
+    EXPECT_OK(slam, vfslam_add_edge(slam, &e));
+    e = make_edge(1, 2, 1.0, 0.0, 0.1);
+    EXPECT_OK(slam, vfslam_add_edge(slam, &e));
+    vfslam_config_default(&cfg);
+    cfg.method = VFSLAM_METHOD_SEED;
+    EXPECT_OK(slam, vfslam_set_config(slam, &cfg));
+    EXPECT_OK(slam, vfslam_solve(slam, NULL)); /* solves with the default eps */
+    cfg.eps_thres = 0.0;
+    rc = vfslam_set_config(slam, &cfg);
+    if (rc != VFSLAM_OK) {
+        vfslam_config got;
+        assert_code(rc, VFSLAM_ERR_INVALID_ARGUMENT);
+        assert_code(vfslam_get_config(slam, &got), VFSLAM_OK);
+        assert_true(got.eps_thres == 1e-9);
+    } else {
+        rc = vfslam_solve(slam, NULL);
+        if (rc != VFSLAM_OK) print_error("after eps_thres = 0: %s\n", vfslam_last_error(slam));
+        assert_code(rc, VFSLAM_OK);
+        assert_pose_near(slam, 2, pose_of(1.0, 0.0, 0.1), 1e-9);
+    }
+    release(slam);
+}
+
+/* --- keyframes ---------------------------------------------------------------------------------- */
+
+static void test_keyframe_duplicate_id_rejected(void **state)
+{
+    vfslam_t *slam = make_base();
+    double ts;
+    (void)state;
+    EXPECT_REJECT(slam, vfslam_add_keyframe(slam, 10, 99.0), VFSLAM_ERR_DUPLICATE_NODE);
+    EXPECT_REJECT(slam, vfslam_add_keyframe(slam, 12, 3.0), VFSLAM_ERR_DUPLICATE_NODE);
+    assert_code(vfslam_node_timestamp(slam, 10, &ts), VFSLAM_OK);
+    assert_true(ts == 1.0);
+    release(slam);
+}
+
+static void test_keyframe_non_finite_timestamp_rejected(void **state)
+{
+    vfslam_t *slam = make_base();
+    uint32_t index;
+    (void)state;
+    EXPECT_REJECT(slam, vfslam_add_keyframe(slam, 20, NAN), VFSLAM_ERR_NOT_FINITE);
+    EXPECT_REJECT(slam, vfslam_add_keyframe(slam, 20, INFINITY), VFSLAM_ERR_NOT_FINITE);
+    EXPECT_REJECT(slam, vfslam_add_keyframe(slam, 20, -INFINITY), VFSLAM_ERR_NOT_FINITE);
+    /* the rejected id was not reserved */
+    assert_code(vfslam_node_index(slam, 20, &index), VFSLAM_ERR_UNKNOWN_NODE);
+    EXPECT_OK(slam, vfslam_add_keyframe(slam, 20, 4.0));
+    assert_code(vfslam_node_index(slam, 20, &index), VFSLAM_OK);
+    assert_int_equal(index, 3);
+    release(slam);
+}
+
+static void test_keyframe_capacity_rejected(void **state)
+{
+    vfslam_t *slam = make(3, 4, 0);
+    uint32_t index;
+    (void)state;
+    EXPECT_OK(slam, vfslam_add_keyframe(slam, 1, 0.0));
+    EXPECT_OK(slam, vfslam_add_keyframe(slam, 2, 0.0));
+    EXPECT_OK(slam, vfslam_add_keyframe(slam, 3, 0.0));
+    EXPECT_REJECT(slam, vfslam_add_keyframe(slam, 4, 0.0), VFSLAM_ERR_CAPACITY);
+    EXPECT_REJECT(slam, vfslam_add_keyframe(slam, -4, 0.0), VFSLAM_ERR_CAPACITY);
+    assert_code(vfslam_node_index(slam, 4, &index), VFSLAM_ERR_UNKNOWN_NODE);
+    assert_int_equal(vfslam_node_count(slam), 3);
+    release(slam);
+}
+
+static void test_keyframe_extreme_ids_round_trip(void **state)
+{
+    const int64_t ids[] = {INT64_MIN, INT64_MAX, 0, -1, INT64_MIN + 1, INT64_MAX - 1, 1};
+    const double ts[] = {-1e300, DBL_MAX, 0.0, -0.0, DBL_MIN, -5.5, 1e-320};
+    const uint32_t n = (uint32_t)(sizeof ids / sizeof ids[0]);
+    vfslam_t *slam = make(n, 1, 0);
+    uint32_t k;
+    (void)state;
+    for (k = 0; k < n; ++k) EXPECT_OK(slam, vfslam_add_keyframe(slam, ids[k], ts[k]));
+    assert_int_equal(vfslam_node_count(slam), n);
+    for (k = 0; k < n; ++k) {
+        int64_t id = 12345;
+        uint32_t index = 999;
+        double t = 7.0;
+        assert_code(vfslam_node_id(slam, k, &id), VFSLAM_OK);
+        assert_true(id == ids[k]);
+        assert_code(vfslam_node_index(slam, ids[k], &index), VFSLAM_OK);
+        assert_int_equal(index, k);
+        assert_code(vfslam_node_timestamp(slam, ids[k], &t), VFSLAM_OK);
+        assert_true(same_bits(t, ts[k]));
+    }
+    release(slam);
+}
+
+static void test_readback_unknown_id_reports_unknown_node(void **state)
+{
+    vfslam_t *slam = make_base();
+    const int64_t unknown[] = {13, 9, 0, -10, INT64_MIN, INT64_MAX};
+    size_t k;
+    (void)state;
+    for (k = 0; k < sizeof unknown / sizeof unknown[0]; ++k) {
+        uint32_t index = 777;
+        double ts = 7.0;
+        vfslam_pose pose = pose_of(1.0, 2.0, 3.0);
+        vfslam_pose_source source = VFSLAM_POSE_SOLVED;
+        assert_code(vfslam_node_index(slam, unknown[k], &index), VFSLAM_ERR_UNKNOWN_NODE);
+        assert_int_equal(index, 777);
+        assert_code(vfslam_node_timestamp(slam, unknown[k], &ts), VFSLAM_ERR_UNKNOWN_NODE);
+        assert_true(ts == 7.0);
+        assert_code(vfslam_get_pose(slam, unknown[k], &pose, &source), VFSLAM_ERR_UNKNOWN_NODE);
+        assert_true(pose.x == 1.0 && pose.y == 2.0 && pose.theta == 3.0);
+    }
+    {
+        int64_t id = 5;
+        assert_code(vfslam_node_id(slam, 3, &id), VFSLAM_ERR_INVALID_ARGUMENT);
+        assert_code(vfslam_node_id(slam, UINT32_MAX, &id), VFSLAM_ERR_INVALID_ARGUMENT);
+        assert_true(id == 5);
+    }
+    release(slam);
+}
+
+/* 100 000 ids first + k * stride: all found at their index, the ids between them are unknown
+ * (every probe chain ends), and the 100 001st keyframe is over capacity. */
+static void check_strided_ids(int64_t first, int64_t stride)
+{
+    const uint32_t n = 100000;
+    vfslam_t *slam = make(n, 1, 0);
+    uint32_t k;
+    for (k = 0; k < n; ++k) {
+        int rc = vfslam_add_keyframe(slam, first + (int64_t)k * stride, 0.5 * k);
+        if (rc != VFSLAM_OK) {
+            print_error("stride %lld: keyframe %u: %s\n", (long long)stride, k,
+                        vfslam_last_error(slam));
+            fail();
+        }
+    }
+    assert_int_equal(vfslam_node_count(slam), n);
+    for (k = 0; k < n; ++k) {
+        int64_t id = first + (int64_t)k * stride, got = 0;
+        uint32_t index = UINT32_MAX;
+        double ts = -1.0;
+        if (vfslam_node_index(slam, id, &index) != VFSLAM_OK || index != k ||
+            vfslam_node_id(slam, k, &got) != VFSLAM_OK || got != id ||
+            vfslam_node_timestamp(slam, id, &ts) != VFSLAM_OK || ts != 0.5 * k) {
+            print_error("stride %lld: id %lld (index %u) not found back\n", (long long)stride,
+                        (long long)id, k);
+            fail();
+        }
+        /* stride >= 2 in magnitude: id + 1 is never one of the ids */
+        if (vfslam_node_index(slam, id + 1, &index) != VFSLAM_ERR_UNKNOWN_NODE) {
+            print_error("stride %lld: id %lld was never added but is found\n", (long long)stride,
+                        (long long)(id + 1));
+            fail();
+        }
+    }
+    EXPECT_REJECT(slam, vfslam_add_keyframe(slam, first + 1, 0.0), VFSLAM_ERR_CAPACITY);
+    release(slam);
+}
+
+static void test_keyframe_100k_strided_ids_all_found(void **state)
+{
+    (void)state;
+    check_strided_ids(0, 2);
+    check_strided_ids(5, -3);
+    check_strided_ids(-7, (int64_t)1 << 32);
+    check_strided_ids(0, (int64_t)1 << 17); /* identical low bits */
+    check_strided_ids(INT64_MIN, INT64_MAX / 100000); /* spans the whole int64 range */
+}
+
+/* --- edges -------------------------------------------------------------------------------------- */
+
+static void test_edge_null_rejected(void **state)
+{
+    vfslam_t *slam = make_base();
+    (void)state;
+    EXPECT_REJECT(slam, vfslam_add_edge(slam, NULL), VFSLAM_ERR_INVALID_ARGUMENT);
+    release(slam);
+}
+
+static void test_edge_sensor_out_of_range_rejected(void **state)
+{
+    vfslam_t *slam = make(3, 8, 0);
+    vfslam_edge e = make_edge(0, 1, 1.0, 0.0, 0.0), got;
+    int s;
+    (void)state;
+    EXPECT_OK(slam, vfslam_add_keyframe(slam, 0, 0.0));
+    EXPECT_OK(slam, vfslam_add_keyframe(slam, 1, 0.0));
+    EXPECT_OK(slam, vfslam_add_keyframe(slam, 2, 0.0));
+    e.to_id = 2;
+    e.sensor = (vfslam_sensor)-1;
+    EXPECT_REJECT(slam, vfslam_add_edge(slam, &e), VFSLAM_ERR_INVALID_ARGUMENT);
+    e.sensor = (vfslam_sensor)6;
+    EXPECT_REJECT(slam, vfslam_add_edge(slam, &e), VFSLAM_ERR_INVALID_ARGUMENT);
+    e.sensor = (vfslam_sensor)1000;
+    EXPECT_REJECT(slam, vfslam_add_edge(slam, &e), VFSLAM_ERR_INVALID_ARGUMENT);
+    /* every named sensor is accepted and read back */
+    e.to_id = 1;
+    for (s = 0; s < VFSLAM_SENSOR_COUNT; ++s) {
+        e.sensor = (vfslam_sensor)s;
+        EXPECT_OK(slam, vfslam_add_edge(slam, &e));
+        assert_code(vfslam_get_edge(slam, (uint32_t)s, &got), VFSLAM_OK);
+        assert_int_equal(got.sensor, s);
+    }
+    release(slam);
+}
+
+static void test_edge_non_finite_rejected(void **state)
+{
+    const double bad[] = {NAN, INFINITY, -INFINITY};
+    vfslam_t *slam = make_base();
+    int field;
+    size_t v;
+    (void)state;
+    for (field = 0; field < 9; ++field)
+        for (v = 0; v < sizeof bad / sizeof bad[0]; ++v) {
+            vfslam_edge e = make_edge(11, 12, 1.0, 2.0, 0.5);
+            if (field == 0) e.dx = bad[v];
+            else if (field == 1) e.dy = bad[v];
+            else if (field == 2) e.dtheta = bad[v];
+            else e.information[field - 3] = bad[v];
+            EXPECT_REJECT(slam, vfslam_add_edge(slam, &e), VFSLAM_ERR_NOT_FINITE);
+        }
+    release(slam);
+}
+
+static void test_edge_self_loop_rejected(void **state)
+{
+    vfslam_t *slam = make_base();
+    vfslam_edge e = make_edge(11, 11, 1.0, 0.0, 0.0);
+    (void)state;
+    EXPECT_REJECT(slam, vfslam_add_edge(slam, &e), VFSLAM_ERR_SELF_LOOP);
+    e = make_edge(12, 12, 0.0, 0.0, 0.0);
+    EXPECT_REJECT(slam, vfslam_add_edge(slam, &e), VFSLAM_ERR_SELF_LOOP);
+    release(slam);
+}
+
+static void test_edge_unknown_endpoint_rejected(void **state)
+{
+    vfslam_t *slam = make_base();
+    vfslam_edge e = make_edge(99, 12, 1.0, 0.0, 0.0);
+    (void)state;
+    EXPECT_REJECT(slam, vfslam_add_edge(slam, &e), VFSLAM_ERR_UNKNOWN_NODE);
+    e = make_edge(11, 99, 1.0, 0.0, 0.0);
+    EXPECT_REJECT(slam, vfslam_add_edge(slam, &e), VFSLAM_ERR_UNKNOWN_NODE);
+    e = make_edge(98, 99, 1.0, 0.0, 0.0);
+    EXPECT_REJECT(slam, vfslam_add_edge(slam, &e), VFSLAM_ERR_UNKNOWN_NODE);
+    e = make_edge(INT64_MIN, 10, 1.0, 0.0, 0.0);
+    EXPECT_REJECT(slam, vfslam_add_edge(slam, &e), VFSLAM_ERR_UNKNOWN_NODE);
+    release(slam);
+}
+
+static void test_edge_information_not_positive_definite_rejected(void **state)
+{
+    /* I11 I12 I13 I22 I23 I33 */
+    static const double infos[][6] = {
+        {-1, 0, 0, 1, 0, 1},  /* negative diagonal, each position */
+        {1, 0, 0, -1, 0, 1},
+        {1, 0, 0, 1, 0, -1},
+        {0, 0, 0, 0, 0, 0},   /* zero matrix */
+        {0, 0, 0, 1, 0, 1},   /* one zero diagonal */
+        {1, 0, 0, 1, 0, 0},
+        {1, 1, 0, 1, 0, 1},   /* singular, rank 2: rows 1 and 2 equal */
+        {1, 0, 1, 1, 0, 1},   /* singular in (x, theta) */
+        {1, 0, 0, 1, 1, 1},   /* singular in (y, theta) */
+        {1, 1, 1, 1, 1, 1},   /* rank 1 */
+        {1, 2, 0, 1, 0, 1},   /* positive diagonal, indefinite off-diagonal */
+        {1, 0, 2, 1, 0, 1},
+        {1, 0, 0, 1, -2, 1},
+        {1, -1.5, 0, 1, 0, 1},
+        {-1, 0, 0, -1, 0, -1}, /* negative definite */
+    };
+    vfslam_t *slam = make_base();
+    size_t k;
+    (void)state;
+    for (k = 0; k < sizeof infos / sizeof infos[0]; ++k) {
+        vfslam_edge e = make_edge(11, 12, 1.0, 0.0, 0.0);
+        memcpy(e.information, infos[k], sizeof e.information);
+        EXPECT_REJECT(slam, vfslam_add_edge(slam, &e), VFSLAM_ERR_NOT_POSITIVE_DEFINITE);
+    }
+    release(slam);
+}
+
+static int all_finite_poses(const vfslam_t *slam)
+{
+    uint32_t k;
+    for (k = 0; k < vfslam_node_count(slam); ++k) {
+        int64_t id;
+        vfslam_pose p;
+        if (vfslam_node_id(slam, k, &id) != VFSLAM_OK) return 0;
+        if (vfslam_get_pose(slam, id, &p, NULL) != VFSLAM_OK) continue;
+        if (!isfinite(p.x) || !isfinite(p.y) || !isfinite(p.theta)) return 0;
+    }
+    return 1;
+}
+
+/*
+ * An information matrix scaled to 1e-300 or 1e300 is still symmetric positive definite, and the
+ * library accepts it (the pivot floor is relative).  Whatever a solve then makes of it, no NaN or
+ * infinity reaches a pose: either OK with finite SOLVED poses and chi2, or a documented numerical
+ * failure that leaves the propagated poses as they were.
+ */
+static void test_edge_tiny_and_huge_information_never_give_nan(void **state)
+{
+    static const double scales[] = {1e-300, 1e-150, 1e150, 1e300};
+    static const vfslam_method methods[] = {VFSLAM_METHOD_SEED, VFSLAM_METHOD_DECOUPLED,
+                                            VFSLAM_METHOD_FULL};
+    size_t s, m;
+    (void)state;
+    for (s = 0; s < sizeof scales / sizeof scales[0]; ++s)
+        for (m = 0; m < sizeof methods / sizeof methods[0]; ++m) {
+            vfslam_t *slam = make(3, 3, 0);
+            vfslam_edge e1 = make_edge(0, 1, 1.0, 0.0, 0.1), e2 = make_edge(1, 2, 1.0, 0.2, 0.1);
+            vfslam_edge e3 = make_edge(0, 2, 1.97, 0.3, 0.2), got;
+            vfslam_config cfg;
+            snapshot before;
+            double chi2 = NAN;
+            int rc;
+            vt_diag_info(e1.information, scales[s], scales[s], scales[s]);
+            vt_diag_info(e2.information, scales[s], 2.0 * scales[s], scales[s]);
+            vt_diag_info(e3.information, scales[s], scales[s], 3.0 * scales[s]);
+            e3.information[1] = 0.5 * scales[s];
+            vfslam_config_default(&cfg);
+            cfg.method = methods[m];
+            EXPECT_OK(slam, vfslam_set_config(slam, &cfg));
+            EXPECT_OK(slam, vfslam_add_keyframe(slam, 0, 0.0));
+            EXPECT_OK(slam, vfslam_add_keyframe(slam, 1, 1.0));
+            EXPECT_OK(slam, vfslam_add_keyframe(slam, 2, 2.0));
+            EXPECT_OK(slam, vfslam_add_edge(slam, &e1));
+            EXPECT_OK(slam, vfslam_add_edge(slam, &e2));
+            EXPECT_OK(slam, vfslam_add_edge(slam, &e3));
+            assert_code(vfslam_get_edge(slam, 2, &got), VFSLAM_OK);
+            assert_true(edge_equal(&got, &e3));
+            assert_pose_near(slam, 2, compose(pose_of(1.0, 0.0, 0.1), pose_of(1.0, 0.2, 0.1)),
+                             1e-12);
+            assert_true(all_finite_poses(slam));
+            snap_take(slam, &before);
+            rc = vfslam_solve(slam, NULL);
+            if (rc == VFSLAM_OK) {
+                assert_string_equal(vfslam_last_error(slam), "");
+                assert_true(all_finite_poses(slam));
+                assert_code(vfslam_chi2(slam, &chi2), VFSLAM_OK);
+                assert_true(isfinite(chi2));
+            } else {
+                if (rc != VFSLAM_ERR_RANK_DEFICIENT && rc != VFSLAM_ERR_NUMERICAL) {
+                    print_error("scale %g method %d: %s\n", scales[s], (int)methods[m],
+                                vfslam_last_error(slam));
+                    fail();
+                }
+                assert_string_not_equal(vfslam_last_error(slam), "");
+                snap_check(slam, &before, __FILE__, __LINE__);
+            }
+            release(slam);
+        }
+}
+
+static void test_edge_capacity_rejected(void **state)
+{
+    vfslam_t *slam = make(3, 2, 0);
+    vfslam_edge e = make_edge(0, 1, 1.0, 0.0, 0.0);
+    (void)state;
+    EXPECT_OK(slam, vfslam_add_keyframe(slam, 0, 0.0));
+    EXPECT_OK(slam, vfslam_add_keyframe(slam, 1, 0.0));
+    EXPECT_OK(slam, vfslam_add_keyframe(slam, 2, 0.0));
+    EXPECT_OK(slam, vfslam_add_edge(slam, &e));
+    EXPECT_OK(slam, vfslam_add_edge(slam, &e));
+    EXPECT_REJECT(slam, vfslam_add_edge(slam, &e), VFSLAM_ERR_CAPACITY);
+    e = make_edge(1, 2, 1.0, 0.0, 0.0); /* would give node 2 a pose if it leaked */
+    EXPECT_REJECT(slam, vfslam_add_edge(slam, &e), VFSLAM_ERR_CAPACITY);
+    release(slam);
+}
+
+static void test_get_edge_returns_exactly_what_was_added(void **state)
+{
+    vfslam_t *slam = make(4, 4, 0);
+    vfslam_edge in[3], out;
+    uint32_t k;
+    (void)state;
+    EXPECT_OK(slam, vfslam_add_keyframe(slam, -5, 0.0));
+    EXPECT_OK(slam, vfslam_add_keyframe(slam, INT64_MAX, 0.0));
+    EXPECT_OK(slam, vfslam_add_keyframe(slam, 42, 0.0));
+    in[0] = make_edge(-5, INT64_MAX, 0.1 + 0.2, -1e-17, 4.0); /* dtheta beyond pi: kept as given */
+    in[0].information[0] = 3.0;
+    in[0].information[1] = 0.7;
+    in[0].information[2] = -0.2;
+    in[0].information[3] = 2.5;
+    in[0].information[4] = 0.1;
+    in[0].information[5] = 9.75;
+    in[0].sensor = VFSLAM_SENSOR_LIDAR;
+    in[1] = make_edge(42, INT64_MAX, -0.0, 123456.789, -3.0 * PI);
+    in[1].sensor = VFSLAM_SENSOR_LOOP_CLOSURE;
+    in[2] = make_edge(INT64_MAX, -5, 1e-300, -1e300, PI);
+    in[2].sensor = VFSLAM_SENSOR_CAMERA;
+    for (k = 0; k < 3; ++k) EXPECT_OK(slam, vfslam_add_edge(slam, &in[k]));
+    assert_int_equal(vfslam_edge_count(slam), 3);
+    for (k = 0; k < 3; ++k) {
+        memset(&out, 0xCC, sizeof out);
+        assert_code(vfslam_get_edge(slam, k, &out), VFSLAM_OK);
+        if (!edge_equal(&out, &in[k])) {
+            print_error("edge %u not read back as given\n", k);
+            fail();
+        }
+    }
+    assert_code(vfslam_get_edge(slam, 3, &out), VFSLAM_ERR_INVALID_ARGUMENT);
+    assert_code(vfslam_get_edge(slam, UINT32_MAX, &out), VFSLAM_ERR_INVALID_ARGUMENT);
+    assert_code(vfslam_get_edge(slam, 0, NULL), VFSLAM_ERR_INVALID_ARGUMENT);
+    release(slam);
+}
+
+static void test_edge_100k_duplicates_accepted_to_capacity(void **state)
+{
+    const uint32_t m = 100000;
+    vfslam_t *slam = make(2, m, 0);
+    vfslam_edge e = make_edge(7, 8, 1.5, -0.5, 0.75), got;
+    uint32_t k;
+    (void)state;
+    EXPECT_OK(slam, vfslam_add_keyframe(slam, 7, 0.0));
+    EXPECT_OK(slam, vfslam_add_keyframe(slam, 8, 1.0));
+    for (k = 0; k < m; ++k) {
+        int rc;
+        e.sensor = (vfslam_sensor)(k % VFSLAM_SENSOR_COUNT);
+        rc = vfslam_add_edge(slam, &e);
+        if (rc != VFSLAM_OK) {
+            print_error("duplicate edge %u: %s\n", k, vfslam_last_error(slam));
+            fail();
+        }
+    }
+    assert_int_equal(vfslam_edge_count(slam), m);
+    assert_string_equal(vfslam_last_error(slam), "");
+    e.sensor = VFSLAM_SENSOR_ODOMETRY;
+    EXPECT_REJECT(slam, vfslam_add_edge(slam, &e), VFSLAM_ERR_CAPACITY);
+    assert_code(vfslam_get_edge(slam, m - 1, &got), VFSLAM_OK);
+    e.sensor = (vfslam_sensor)((m - 1) % VFSLAM_SENSOR_COUNT);
+    assert_true(edge_equal(&got, &e));
+    assert_pose_near(slam, 8, pose_of(1.5, -0.5, 0.75), 1e-12);
+    release(slam);
+}
+
+/* --- pose propagation --------------------------------------------------------------------------- */
+
+static void test_propagation_follows_forward_and_reverse_edges(void **state)
+{
+    vfslam_t *slam = make(4, 4, 0);
+    vfslam_edge e01 = make_edge(0, 1, 2.0, 1.0, 0.7), e21 = make_edge(2, 1, -1.0, 3.0, -2.5);
+    vfslam_pose p0 = pose_of(0.0, 0.0, 0.0), p1, p2, got;
+    vfslam_pose_source src;
+    (void)state;
+    EXPECT_OK(slam, vfslam_add_keyframe(slam, 0, 0.0));
+    EXPECT_OK(slam, vfslam_add_keyframe(slam, 1, 1.0));
+    EXPECT_OK(slam, vfslam_add_keyframe(slam, 2, 2.0));
+    /* the first keyframe is the gauge: at the origin from the start */
+    assert_code(vfslam_get_pose(slam, 0, &got, &src), VFSLAM_OK);
+    assert_int_equal(src, VFSLAM_POSE_PROPAGATED);
+    assert_true(got.x == 0.0 && got.y == 0.0 && got.theta == 0.0);
+    EXPECT_OK(slam, vfslam_add_edge(slam, &e01));
+    EXPECT_OK(slam, vfslam_add_edge(slam, &e21));
+    p1 = compose(p0, pose_of(e01.dx, e01.dy, e01.dtheta));
+    p2 = compose(p1, inverse(pose_of(e21.dx, e21.dy, e21.dtheta)));
+    /* a self-check of the expectation: 2 -> 1 composed from p2 gives p1 */
+    {
+        vfslam_pose back = compose(p2, pose_of(e21.dx, e21.dy, e21.dtheta));
+        assert_near(back.x, p1.x, 1e-12);
+        assert_near(back.y, p1.y, 1e-12);
+    }
+    assert_code(vfslam_get_pose(slam, 0, &got, &src), VFSLAM_OK);
+    assert_int_equal(src, VFSLAM_POSE_PROPAGATED);
+    assert_true(got.x == 0.0 && got.y == 0.0 && got.theta == 0.0);
+    assert_code(vfslam_get_pose(slam, 1, &got, &src), VFSLAM_OK);
+    assert_int_equal(src, VFSLAM_POSE_PROPAGATED);
+    assert_pose_near(slam, 1, p1, 1e-12);
+    assert_code(vfslam_get_pose(slam, 2, &got, &src), VFSLAM_OK);
+    assert_int_equal(src, VFSLAM_POSE_PROPAGATED);
+    assert_pose_near(slam, 2, p2, 1e-12);
+    /* source may be NULL */
+    assert_code(vfslam_get_pose(slam, 2, &got, NULL), VFSLAM_OK);
+    assert_code(vfslam_get_pose(slam, 2, NULL, &src), VFSLAM_ERR_INVALID_ARGUMENT);
+    release(slam);
+}
+
+static void test_unconnected_keyframe_has_no_pose(void **state)
+{
+    vfslam_t *slam = make_base(); /* 12 has no edge */
+    vfslam_pose pose = pose_of(5.0, 6.0, 7.0);
+    vfslam_pose_source src = VFSLAM_POSE_SOLVED;
+    double chi2 = 42.0;
+    (void)state;
+    assert_code(vfslam_get_pose(slam, 12, &pose, &src), VFSLAM_ERR_NO_SOLUTION);
+    assert_int_equal(src, VFSLAM_POSE_NONE);
+    assert_true(pose.x == 5.0 && pose.y == 6.0 && pose.theta == 7.0);
+    assert_code(vfslam_get_pose(slam, 12, &pose, NULL), VFSLAM_ERR_NO_SOLUTION);
+    assert_code(vfslam_get_pose(slam, 11, &pose, &src), VFSLAM_OK);
+    assert_int_equal(src, VFSLAM_POSE_PROPAGATED);
+    /* and the objective needs every pose */
+    assert_code(vfslam_chi2(slam, &chi2), VFSLAM_ERR_NO_SOLUTION);
+    assert_true(chi2 == 42.0);
+    release(slam);
+}
+
+/* --- GPS ---------------------------------------------------------------------------------------- */
+
+static void test_gps_latitude_longitude_out_of_range_rejected(void **state)
+{
+    vfslam_t *slam = make_base();
+    (void)state;
+    EXPECT_REJECT(slam, vfslam_add_gps(slam, 11, 91.0, 2.0, 1.0), VFSLAM_ERR_BAD_GPS);
+    EXPECT_REJECT(slam, vfslam_add_gps(slam, 11, -91.0, 2.0, 1.0), VFSLAM_ERR_BAD_GPS);
+    EXPECT_REJECT(slam, vfslam_add_gps(slam, 11, 90.0000001, 2.0, 1.0), VFSLAM_ERR_BAD_GPS);
+    EXPECT_REJECT(slam, vfslam_add_gps(slam, 11, 48.0, 181.0, 1.0), VFSLAM_ERR_BAD_GPS);
+    EXPECT_REJECT(slam, vfslam_add_gps(slam, 11, 48.0, -181.0, 1.0), VFSLAM_ERR_BAD_GPS);
+    EXPECT_REJECT(slam, vfslam_add_gps(slam, 11, 1e300, -1e300, 1.0), VFSLAM_ERR_BAD_GPS);
+    release(slam);
+}
+
+static void test_gps_nonpositive_std_rejected(void **state)
+{
+    const double bad[] = {0.0, -0.0, -1.0, -1e-300};
+    vfslam_t *slam = make_base();
+    size_t k;
+    (void)state;
+    for (k = 0; k < sizeof bad / sizeof bad[0]; ++k) {
+        EXPECT_REJECT(slam, vfslam_add_gps(slam, 11, 48.0, 2.0, bad[k]), VFSLAM_ERR_BAD_GPS);
+        EXPECT_REJECT(slam, vfslam_add_gps_local(slam, 11, 3.0, 4.0, bad[k]), VFSLAM_ERR_BAD_GPS);
+    }
+    release(slam);
+}
+
+static void test_gps_non_finite_rejected(void **state)
+{
+    const double bad[] = {NAN, INFINITY, -INFINITY};
+    vfslam_t *slam = make_base();
+    size_t k;
+    (void)state;
+    for (k = 0; k < sizeof bad / sizeof bad[0]; ++k) {
+        EXPECT_REJECT(slam, vfslam_add_gps(slam, 11, bad[k], 2.0, 1.0), VFSLAM_ERR_NOT_FINITE);
+        EXPECT_REJECT(slam, vfslam_add_gps(slam, 11, 48.0, bad[k], 1.0), VFSLAM_ERR_NOT_FINITE);
+        EXPECT_REJECT(slam, vfslam_add_gps(slam, 11, 48.0, 2.0, bad[k]), VFSLAM_ERR_NOT_FINITE);
+        EXPECT_REJECT(slam, vfslam_add_gps_local(slam, 11, bad[k], 2.0, 1.0), VFSLAM_ERR_NOT_FINITE);
+        EXPECT_REJECT(slam, vfslam_add_gps_local(slam, 11, 3.0, bad[k], 1.0), VFSLAM_ERR_NOT_FINITE);
+        EXPECT_REJECT(slam, vfslam_add_gps_local(slam, 11, 3.0, 2.0, bad[k]), VFSLAM_ERR_NOT_FINITE);
+    }
+    release(slam);
+}
+
+static void test_gps_unknown_node_rejected(void **state)
+{
+    vfslam_t *slam = make_base();
+    (void)state;
+    EXPECT_REJECT(slam, vfslam_add_gps(slam, 13, 48.0, 2.0, 1.0), VFSLAM_ERR_UNKNOWN_NODE);
+    EXPECT_REJECT(slam, vfslam_add_gps_local(slam, 13, 1.0, 2.0, 1.0), VFSLAM_ERR_UNKNOWN_NODE);
+    EXPECT_REJECT(slam, vfslam_add_gps_local(slam, INT64_MIN, 1.0, 2.0, 1.0),
+                  VFSLAM_ERR_UNKNOWN_NODE);
+    release(slam);
+}
+
+static void test_gps_capacity_rejected(void **state)
+{
+    vfslam_t *slam = make_base(); /* max_gps_fixes = 4 */
+    vfslam_t *none = make(2, 2, 0);
+    int k;
+    (void)state;
+    for (k = 0; k < 4; ++k)
+        EXPECT_OK(slam, vfslam_add_gps_local(slam, 10 + k % 3, 1.0 * k, 2.0 * k, 1.0));
+    EXPECT_REJECT(slam, vfslam_add_gps_local(slam, 11, 1.0, 2.0, 1.0), VFSLAM_ERR_CAPACITY);
+    /* a handle sized for no GPS at all */
+    EXPECT_OK(none, vfslam_add_keyframe(none, 1, 0.0));
+    EXPECT_REJECT(none, vfslam_add_gps_local(none, 1, 1.0, 2.0, 1.0), VFSLAM_ERR_CAPACITY);
+    EXPECT_REJECT(none, vfslam_add_gps(none, 1, 48.0, 2.0, 1.0), VFSLAM_ERR_CAPACITY);
+    release(none);
+    release(slam);
+}
+
+static void test_gps_geodetic_capacity_rejected(void **state)
+{
+    vfslam_t *slam;
+    (void)state;
+    if (!geo_available()) skip();
+    slam = make_base();
+    EXPECT_OK(slam, vfslam_add_gps(slam, 10, 48.0, 2.0, 1.0));
+    EXPECT_OK(slam, vfslam_add_gps(slam, 11, 48.001, 2.0, 1.0));
+    EXPECT_OK(slam, vfslam_add_gps(slam, 12, 48.0, 2.001, 1.0));
+    EXPECT_OK(slam, vfslam_add_gps(slam, 12, 48.001, 2.001, 1.0));
+    EXPECT_REJECT(slam, vfslam_add_gps(slam, 11, 48.0, 2.0, 1.0), VFSLAM_ERR_CAPACITY);
+    release(slam);
+}
+
+static void test_gps_local_then_geodetic_rejected(void **state)
+{
+    vfslam_t *slam = make_base();
+    (void)state;
+    EXPECT_OK(slam, vfslam_add_gps_local(slam, 11, 5.0, -3.0, 2.0));
+    EXPECT_REJECT(slam, vfslam_add_gps(slam, 11, 48.0, 2.0, 1.0), VFSLAM_ERR_INVALID_ARGUMENT);
+    EXPECT_REJECT(slam, vfslam_add_gps(slam, 10, 0.0, 0.0, 1.0), VFSLAM_ERR_INVALID_ARGUMENT);
+    /* the handle is still a local one */
+    EXPECT_OK(slam, vfslam_add_gps_local(slam, 10, 1.0, 1.0, 2.0));
+    release(slam);
+}
+
+static void test_gps_geodetic_then_local_rejected(void **state)
+{
+    vfslam_t *slam;
+    (void)state;
+    if (!geo_available()) skip();
+    slam = make_base();
+    EXPECT_OK(slam, vfslam_add_gps(slam, 11, 48.0, 2.0, 1.0));
+    EXPECT_REJECT(slam, vfslam_add_gps_local(slam, 11, 5.0, -3.0, 2.0), VFSLAM_ERR_INVALID_ARGUMENT);
+    EXPECT_OK(slam, vfslam_add_gps(slam, 10, 48.0001, 2.0, 1.0));
+    release(slam);
+}
+
+/* Rejected fixes (and a NOT_AVAILABLE geodetic one) do not lock a fresh handle into either mode. */
+static void test_gps_rejected_fix_does_not_choose_the_mode(void **state)
+{
+    vfslam_t *slam = make_base();
+    int rc;
+    (void)state;
+    EXPECT_REJECT(slam, vfslam_add_gps_local(slam, 11, 5.0, -3.0, 0.0), VFSLAM_ERR_BAD_GPS);
+    EXPECT_REJECT(slam, vfslam_add_gps_local(slam, 99, 5.0, -3.0, 1.0), VFSLAM_ERR_UNKNOWN_NODE);
+    rc = vfslam_add_gps(slam, 11, 48.0, 2.0, 1.0);
+    if (rc == VFSLAM_OK) {
+        assert_string_equal(vfslam_last_error(slam), "");
+        assert_int_equal(vfslam_gps_count(slam), 1);
+    } else {
+        /* no GeographicLib: that refusal leaves the handle free for local fixes */
+        assert_code(rc, VFSLAM_ERR_NOT_AVAILABLE);
+        assert_string_not_equal(vfslam_last_error(slam), "");
+        assert_int_equal(vfslam_gps_count(slam), 0);
+        EXPECT_OK(slam, vfslam_add_gps_local(slam, 11, 5.0, -3.0, 1.0));
+    }
+    release(slam);
+
+    slam = make_base();
+    EXPECT_REJECT(slam, vfslam_add_gps(slam, 11, 95.0, 2.0, 1.0), VFSLAM_ERR_BAD_GPS);
+    EXPECT_REJECT(slam, vfslam_add_gps(slam, 11, 48.0, 2.0, -1.0), VFSLAM_ERR_BAD_GPS);
+    EXPECT_OK(slam, vfslam_add_gps_local(slam, 11, 5.0, -3.0, 1.0));
+    release(slam);
+}
+
+static void test_gps_local_read_back(void **state)
+{
+    vfslam_t *slam = make_base();
+    vfslam_gps_fix fix;
+    (void)state;
+    EXPECT_OK(slam, vfslam_add_gps_local(slam, 11, -1234.5, 1e7, 0.25));
+    EXPECT_OK(slam, vfslam_add_gps_local(slam, 12, 0.0, -0.0, 1e-9)); /* node without a pose */
+    assert_int_equal(vfslam_gps_count(slam), 2);
+    assert_code(vfslam_get_gps(slam, 0, &fix), VFSLAM_OK);
+    assert_true(fix.node_id == 11 && fix.is_local == 1);
+    assert_true(same_bits(fix.east_m, -1234.5) && same_bits(fix.north_m, 1e7));
+    assert_true(same_bits(fix.std_m, 0.25));
+    assert_code(vfslam_get_gps(slam, 1, &fix), VFSLAM_OK);
+    assert_true(fix.node_id == 12 && fix.is_local == 1);
+    assert_true(same_bits(fix.east_m, 0.0) && same_bits(fix.north_m, -0.0));
+    assert_true(same_bits(fix.std_m, 1e-9));
+    assert_code(vfslam_get_gps(slam, 2, &fix), VFSLAM_ERR_INVALID_ARGUMENT);
+    assert_code(vfslam_get_gps(slam, 0, NULL), VFSLAM_ERR_INVALID_ARGUMENT);
+    release(slam);
+}
+
+static void test_gps_geodetic_read_back(void **state)
+{
+    vfslam_t *slam;
+    vfslam_gps_fix fix;
+    (void)state;
+    if (!geo_available()) skip();
+    slam = make_base();
+    EXPECT_OK(slam, vfslam_add_gps(slam, 10, 48.8566, 2.3522, 1.5));
+    EXPECT_OK(slam, vfslam_add_gps(slam, 11, 48.8576, 2.3522, 2.5)); /* 0.001 deg north */
+    EXPECT_OK(slam, vfslam_add_gps(slam, 12, 48.8566, 2.3537, 3.5)); /* 0.0015 deg east */
+    assert_code(vfslam_get_gps(slam, 0, &fix), VFSLAM_OK);
+    assert_true(fix.node_id == 10 && fix.is_local == 0);
+    assert_true(fix.latitude_deg == 48.8566 && fix.longitude_deg == 2.3522 && fix.std_m == 1.5);
+    /* the first geodetic fix is the local origin */
+    assert_true(fix.east_m == 0.0 && fix.north_m == 0.0);
+    assert_code(vfslam_get_gps(slam, 1, &fix), VFSLAM_OK);
+    assert_true(fix.node_id == 11 && fix.is_local == 0);
+    assert_true(fix.latitude_deg == 48.8576 && fix.longitude_deg == 2.3522 && fix.std_m == 2.5);
+    assert_near(fix.north_m, 111.2, 0.5); /* a thousandth of a degree of latitude */
+    assert_near(fix.east_m, 0.0, 1e-6);
+    assert_code(vfslam_get_gps(slam, 2, &fix), VFSLAM_OK);
+    assert_true(fix.node_id == 12 && fix.latitude_deg == 48.8566 && fix.longitude_deg == 2.3537);
+    assert_near(fix.east_m, 0.0015 * 111320.0 * cos(48.8566 * PI / 180.0), 0.5);
+    assert_near(fix.north_m, 0.0, 0.01);
+    release(slam);
+}
+
+/* The ends of the ranges are valid coordinates. */
+static void test_gps_range_ends_accepted(void **state)
+{
+    vfslam_t *slam;
+    (void)state;
+    if (!geo_available()) skip();
+    slam = make_base();
+    EXPECT_OK(slam, vfslam_add_gps(slam, 10, 90.0, 180.0, 1.0));
+    EXPECT_OK(slam, vfslam_add_gps(slam, 11, 89.999, -180.0, 1.0));
+    EXPECT_OK(slam, vfslam_add_gps(slam, 12, 89.999, 0.0, 1.0));
+    assert_int_equal(vfslam_gps_count(slam), 3);
+    release(slam);
+}
+
+/* --- vfslam_strerror ---------------------------------------------------------------------------- */
+
+static void test_strerror_names_every_code_distinctly(void **state)
+{
+    const char *names[22];
+    const int unknown[] = {-22, -23, 1, 7, INT_MIN, INT_MAX};
+    int a, b;
+    size_t k;
+    (void)state;
+    for (a = 0; a < 22; ++a) {
+        names[a] = vfslam_strerror(-a);
+        assert_non_null(names[a]);
+        assert_true(names[a][0] != '\0');
+    }
+    for (a = 0; a < 22; ++a)
+        for (b = a + 1; b < 22; ++b)
+            if (strcmp(names[a], names[b]) == 0) {
+                print_error("codes %d and %d share the name \"%s\"\n", -a, -b, names[a]);
+                fail();
+            }
+    for (k = 0; k < sizeof unknown / sizeof unknown[0]; ++k) {
+        const char *s = vfslam_strerror(unknown[k]);
+        assert_non_null(s);
+        assert_true(s[0] != '\0');
+        assert_string_not_equal(s, names[0]); /* not "success" */
+    }
+}
+
+/* --- solve refusals ----------------------------------------------------------------------------- */
+
+static void test_solve_without_keyframes_is_empty(void **state)
+{
+    vfslam_t *slam = make(4, 4, 0);
+    vfslam_solve_stats st;
+    (void)state;
+    EXPECT_REJECT(slam, vfslam_solve(slam, NULL), VFSLAM_ERR_EMPTY);
+    EXPECT_REJECT(slam, vfslam_solve(slam, &st), VFSLAM_ERR_EMPTY);
+    release(slam);
+}
+
+static void test_solve_without_edges_is_empty(void **state)
+{
+    vfslam_t *slam = make(4, 4, 0);
+    (void)state;
+    EXPECT_OK(slam, vfslam_add_keyframe(slam, 1, 0.0));
+    EXPECT_OK(slam, vfslam_add_keyframe(slam, 2, 0.0));
+    EXPECT_OK(slam, vfslam_add_keyframe(slam, 3, 0.0));
+    EXPECT_REJECT(slam, vfslam_solve(slam, NULL), VFSLAM_ERR_EMPTY);
+    release(slam);
+}
+
+static int names_node(const char *msg, const int64_t *ids, size_t n)
+{
+    size_t k;
+    for (k = 0; k < n; ++k) {
+        char digits[32];
+        snprintf(digits, sizeof digits, "%lld", (long long)ids[k]);
+        if (strstr(msg, digits)) return 1;
+    }
+    return 0;
+}
+
+static void test_solve_two_components_is_disconnected_and_names_a_node(void **state)
+{
+    const int64_t far[] = {777001, 777002, 777003};
+    vfslam_t *slam = make(8, 8, 0);
+    vfslam_edge e;
+    (void)state;
+    EXPECT_OK(slam, vfslam_add_keyframe(slam, 1, 0.0));
+    EXPECT_OK(slam, vfslam_add_keyframe(slam, 2, 0.0));
+    EXPECT_OK(slam, vfslam_add_keyframe(slam, far[0], 0.0));
+    EXPECT_OK(slam, vfslam_add_keyframe(slam, far[1], 0.0));
+    EXPECT_OK(slam, vfslam_add_keyframe(slam, 3, 0.0));
+    EXPECT_OK(slam, vfslam_add_keyframe(slam, far[2], 0.0));
+    e = make_edge(1, 2, 1.0, 0.0, 0.1);
+    EXPECT_OK(slam, vfslam_add_edge(slam, &e));
+    e = make_edge(2, 3, 1.0, 0.0, 0.1);
+    EXPECT_OK(slam, vfslam_add_edge(slam, &e));
+    e = make_edge(far[0], far[1], 1.0, 0.0, 0.1);
+    EXPECT_OK(slam, vfslam_add_edge(slam, &e));
+    e = make_edge(far[2], far[1], 1.0, 0.0, 0.1);
+    EXPECT_OK(slam, vfslam_add_edge(slam, &e));
+    EXPECT_REJECT(slam, vfslam_solve(slam, NULL), VFSLAM_ERR_DISCONNECTED);
+    if (!names_node(vfslam_last_error(slam), far, 3)) {
+        print_error("message names no node of the unreached component: \"%s\"\n",
+                    vfslam_last_error(slam));
+        fail();
+    }
+    release(slam);
+}
+
+static void test_failed_solve_keeps_previous_poses_bit_exact(void **state)
+{
+    const int64_t far[] = {900001, 900002};
+    vfslam_t *slam = make(8, 8, 0);
+    vfslam_pose truth[4];
+    snapshot solved;
+    vfslam_pose_source src;
+    vfslam_pose p;
+    uint32_t k;
+    vfslam_edge e;
+    (void)state;
+    for (k = 0; k < 4; ++k) {
+        truth[k] = pose_of(1.0 * k, 0.3 * k, 0.4 * k);
+        EXPECT_OK(slam, vfslam_add_keyframe(slam, (int64_t)k, (double)k));
+    }
+    for (k = 0; k < 4; ++k) { /* a loop with a slightly inconsistent closure */
+        uint32_t b = (k + 1) % 4;
+        vfslam_pose z = compose(inverse(truth[k]), truth[b]);
+        e = make_edge(k, b, z.x + (k == 3 ? 0.01 : 0.0), z.y, z.theta);
+        EXPECT_OK(slam, vfslam_add_edge(slam, &e));
+    }
+    EXPECT_OK(slam, vfslam_solve(slam, NULL));
+    snap_take(slam, &solved);
+    for (k = 0; k < 4; ++k) {
+        assert_code(solved.pose_rc[k], VFSLAM_OK);
+        assert_int_equal(solved.source[k], VFSLAM_POSE_SOLVED);
+    }
+    /* a second component */
+    EXPECT_OK(slam, vfslam_add_keyframe(slam, far[0], 9.0));
+    EXPECT_OK(slam, vfslam_add_keyframe(slam, far[1], 10.0));
+    e = make_edge(far[0], far[1], 1.0, 0.0, 0.0);
+    EXPECT_OK(slam, vfslam_add_edge(slam, &e));
+    EXPECT_REJECT(slam, vfslam_solve(slam, NULL), VFSLAM_ERR_DISCONNECTED);
+    assert_true(names_node(vfslam_last_error(slam), far, 2));
+    for (k = 0; k < 4; ++k) {
+        assert_code(vfslam_get_pose(slam, (int64_t)k, &p, &src), VFSLAM_OK);
+        assert_int_equal(src, VFSLAM_POSE_SOLVED);
+        assert_true(same_bits(p.x, solved.pose[k].x) && same_bits(p.y, solved.pose[k].y) &&
+                    same_bits(p.theta, solved.pose[k].theta));
+    }
+    assert_code(vfslam_get_pose(slam, far[0], &p, &src), VFSLAM_ERR_NO_SOLUTION);
+    assert_int_equal(src, VFSLAM_POSE_NONE);
+    assert_code(vfslam_get_pose(slam, far[1], &p, &src), VFSLAM_ERR_NO_SOLUTION);
+    assert_int_equal(src, VFSLAM_POSE_NONE);
+    release(slam);
+}
+
+static void test_solve_single_keyframe_is_origin(void **state)
+{
+    vfslam_t *slam = make(2, 2, 0);
+    vfslam_pose p = pose_of(9.0, 9.0, 9.0);
+    vfslam_pose_source src;
+    vfslam_solve_stats st;
+    double chi2 = -1.0;
+    (void)state;
+    EXPECT_OK(slam, vfslam_add_keyframe(slam, -42, 3.0));
+    EXPECT_OK(slam, vfslam_solve(slam, &st));
+    assert_code(vfslam_get_pose(slam, -42, &p, &src), VFSLAM_OK);
+    assert_int_equal(src, VFSLAM_POSE_SOLVED);
+    assert_true(p.x == 0.0 && p.y == 0.0 && p.theta == 0.0);
+    assert_int_equal(st.nodes, 1);
+    assert_int_equal(st.edges, 0);
+    assert_code(vfslam_chi2(slam, &chi2), VFSLAM_OK);
+    assert_true(chi2 == 0.0);
+    release(slam);
+}
+
+static void test_chi2_with_a_node_lacking_a_pose_is_no_solution(void **state)
+{
+    vfslam_t *slam = make(4, 4, 0);
+    vfslam_edge e = make_edge(1, 2, 1.0, 0.0, 0.0);
+    double chi2 = 5.0;
+    (void)state;
+    EXPECT_OK(slam, vfslam_add_keyframe(slam, 1, 0.0));
+    EXPECT_OK(slam, vfslam_add_keyframe(slam, 2, 0.0));
+    EXPECT_OK(slam, vfslam_add_edge(slam, &e));
+    EXPECT_OK(slam, vfslam_solve(slam, NULL));
+    assert_code(vfslam_chi2(slam, &chi2), VFSLAM_OK);
+    assert_true(isfinite(chi2) && chi2 >= 0.0 && chi2 < 1e-12);
+    EXPECT_OK(slam, vfslam_add_keyframe(slam, 3, 0.0));
+    chi2 = 5.0;
+    assert_code(vfslam_chi2(slam, &chi2), VFSLAM_ERR_NO_SOLUTION);
+    assert_true(chi2 == 5.0);
+    assert_code(vfslam_chi2(slam, NULL), VFSLAM_ERR_INVALID_ARGUMENT);
+    release(slam);
+}
+
+/* --- NULL and never-initialised handles --------------------------------------------------------- */
+
+static void check_bad_handle(vfslam_t *bad)
+{
+    vfslam_config cfg;
+    vfslam_edge e = make_edge(0, 1, 1.0, 0.0, 0.0);
+    vfslam_solve_stats st;
+    vfslam_pose pose;
+    vfslam_pose_source src;
+    vfslam_gps_fix fix;
+    int64_t id;
+    uint32_t index;
+    double x;
+    vfslam_config_default(&cfg);
+    assert_code(vfslam_set_config(bad, &cfg), VFSLAM_ERR_INVALID_ARGUMENT);
+    assert_code(vfslam_get_config(bad, &cfg), VFSLAM_ERR_INVALID_ARGUMENT);
+    assert_code(vfslam_add_keyframe(bad, 0, 0.0), VFSLAM_ERR_INVALID_ARGUMENT);
+    assert_code(vfslam_add_edge(bad, &e), VFSLAM_ERR_INVALID_ARGUMENT);
+    assert_code(vfslam_add_edge(bad, NULL), VFSLAM_ERR_INVALID_ARGUMENT);
+    assert_code(vfslam_add_gps(bad, 0, 48.0, 2.0, 1.0), VFSLAM_ERR_INVALID_ARGUMENT);
+    assert_code(vfslam_add_gps_local(bad, 0, 1.0, 2.0, 1.0), VFSLAM_ERR_INVALID_ARGUMENT);
+    assert_code(vfslam_solve(bad, NULL), VFSLAM_ERR_INVALID_ARGUMENT);
+    assert_code(vfslam_solve(bad, &st), VFSLAM_ERR_INVALID_ARGUMENT);
+    assert_code(vfslam_chi2(bad, &x), VFSLAM_ERR_INVALID_ARGUMENT);
+    assert_int_equal(vfslam_node_count(bad), 0);
+    assert_int_equal(vfslam_edge_count(bad), 0);
+    assert_int_equal(vfslam_gps_count(bad), 0);
+    assert_code(vfslam_node_id(bad, 0, &id), VFSLAM_ERR_INVALID_ARGUMENT);
+    assert_code(vfslam_node_index(bad, 0, &index), VFSLAM_ERR_INVALID_ARGUMENT);
+    assert_code(vfslam_node_timestamp(bad, 0, &x), VFSLAM_ERR_INVALID_ARGUMENT);
+    assert_code(vfslam_get_pose(bad, 0, &pose, &src), VFSLAM_ERR_INVALID_ARGUMENT);
+    assert_code(vfslam_get_edge(bad, 0, &e), VFSLAM_ERR_INVALID_ARGUMENT);
+    assert_code(vfslam_get_gps(bad, 0, &fix), VFSLAM_ERR_INVALID_ARGUMENT);
+    assert_non_null(vfslam_last_error(bad));
+}
+
+static void test_null_handle_rejected_everywhere(void **state)
+{
+    (void)state;
+    check_bad_handle(NULL);
+    vfslam_config_default(NULL); /* no crash */
+    assert_int_equal(vfslam_required_bytes(NULL), 0);
+}
+
+static void test_uninitialised_handle_rejected_everywhere(void **state)
+{
+    vfslam_limits l = limits_of(4, 4, 4);
+    size_t bytes = vfslam_required_bytes(&l);
+    void *zeros = calloc(1, bytes);
+    (void)state;
+    assert_non_null(zeros);
+    check_bad_handle((vfslam_t *)zeros);
+    free(zeros);
+}
+
+static void test_null_outputs_rejected(void **state)
+{
+    vfslam_t *slam = make_base();
+    (void)state;
+    assert_code(vfslam_get_config(slam, NULL), VFSLAM_ERR_INVALID_ARGUMENT);
+    assert_code(vfslam_chi2(slam, NULL), VFSLAM_ERR_INVALID_ARGUMENT);
+    assert_code(vfslam_node_id(slam, 0, NULL), VFSLAM_ERR_INVALID_ARGUMENT);
+    assert_code(vfslam_node_index(slam, 10, NULL), VFSLAM_ERR_INVALID_ARGUMENT);
+    assert_code(vfslam_node_timestamp(slam, 10, NULL), VFSLAM_ERR_INVALID_ARGUMENT);
+    assert_code(vfslam_get_pose(slam, 10, NULL, NULL), VFSLAM_ERR_INVALID_ARGUMENT);
+    assert_code(vfslam_get_edge(slam, 0, NULL), VFSLAM_ERR_INVALID_ARGUMENT);
+    assert_code(vfslam_get_gps(slam, 0, NULL), VFSLAM_ERR_INVALID_ARGUMENT);
+    release(slam);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test_teardown(test_required_bytes_zero_for_null_and_zero_limits, release_all),
+        cmocka_unit_test_teardown(test_required_bytes_zero_for_limits_near_uint32_max, release_all),
+        cmocka_unit_test_teardown(test_required_bytes_positive_and_monotone_in_each_limit, release_all),
+        cmocka_unit_test_teardown(test_init_rejects_null_arguments, release_all),
+        cmocka_unit_test_teardown(test_init_rejects_misaligned_buffer, release_all),
+        cmocka_unit_test_teardown(test_init_accepts_buffer_aligned_to_8_not_16, release_all),
+        cmocka_unit_test_teardown(test_init_rejects_buffer_one_byte_short, release_all),
+        cmocka_unit_test_teardown(test_init_rejects_zero_and_oversized_limits, release_all),
+        cmocka_unit_test_teardown(test_init_exact_size_holds_full_capacity_without_overrun, release_all),
+        cmocka_unit_test_teardown(test_init_rejects_invalid_config_fields, release_all),
+        cmocka_unit_test_teardown(test_init_null_config_means_defaults, release_all),
+        cmocka_unit_test_teardown(test_set_config_rejects_invalid_fields_and_keeps_old, release_all),
+        cmocka_unit_test_teardown(test_set_config_null_config_rejected_with_message, release_all),
+        cmocka_unit_test_teardown(test_add_edge_zero_motion_accepted_with_eps_zero, release_all),
+        cmocka_unit_test_teardown(test_set_config_eps_zero_keeps_stored_edges_solvable, release_all),
+        cmocka_unit_test_teardown(test_keyframe_duplicate_id_rejected, release_all),
+        cmocka_unit_test_teardown(test_keyframe_non_finite_timestamp_rejected, release_all),
+        cmocka_unit_test_teardown(test_keyframe_capacity_rejected, release_all),
+        cmocka_unit_test_teardown(test_keyframe_extreme_ids_round_trip, release_all),
+        cmocka_unit_test_teardown(test_readback_unknown_id_reports_unknown_node, release_all),
+        cmocka_unit_test_teardown(test_keyframe_100k_strided_ids_all_found, release_all),
+        cmocka_unit_test_teardown(test_edge_null_rejected, release_all),
+        cmocka_unit_test_teardown(test_edge_sensor_out_of_range_rejected, release_all),
+        cmocka_unit_test_teardown(test_edge_non_finite_rejected, release_all),
+        cmocka_unit_test_teardown(test_edge_self_loop_rejected, release_all),
+        cmocka_unit_test_teardown(test_edge_unknown_endpoint_rejected, release_all),
+        cmocka_unit_test_teardown(test_edge_information_not_positive_definite_rejected, release_all),
+        cmocka_unit_test_teardown(test_edge_tiny_and_huge_information_never_give_nan, release_all),
+        cmocka_unit_test_teardown(test_edge_capacity_rejected, release_all),
+        cmocka_unit_test_teardown(test_get_edge_returns_exactly_what_was_added, release_all),
+        cmocka_unit_test_teardown(test_edge_100k_duplicates_accepted_to_capacity, release_all),
+        cmocka_unit_test_teardown(test_propagation_follows_forward_and_reverse_edges, release_all),
+        cmocka_unit_test_teardown(test_unconnected_keyframe_has_no_pose, release_all),
+        cmocka_unit_test_teardown(test_gps_latitude_longitude_out_of_range_rejected, release_all),
+        cmocka_unit_test_teardown(test_gps_nonpositive_std_rejected, release_all),
+        cmocka_unit_test_teardown(test_gps_non_finite_rejected, release_all),
+        cmocka_unit_test_teardown(test_gps_unknown_node_rejected, release_all),
+        cmocka_unit_test_teardown(test_gps_capacity_rejected, release_all),
+        cmocka_unit_test_teardown(test_gps_geodetic_capacity_rejected, release_all),
+        cmocka_unit_test_teardown(test_gps_local_then_geodetic_rejected, release_all),
+        cmocka_unit_test_teardown(test_gps_geodetic_then_local_rejected, release_all),
+        cmocka_unit_test_teardown(test_gps_rejected_fix_does_not_choose_the_mode, release_all),
+        cmocka_unit_test_teardown(test_gps_local_read_back, release_all),
+        cmocka_unit_test_teardown(test_gps_geodetic_read_back, release_all),
+        cmocka_unit_test_teardown(test_gps_range_ends_accepted, release_all),
+        cmocka_unit_test_teardown(test_strerror_names_every_code_distinctly, release_all),
+        cmocka_unit_test_teardown(test_solve_without_keyframes_is_empty, release_all),
+        cmocka_unit_test_teardown(test_solve_without_edges_is_empty, release_all),
+        cmocka_unit_test_teardown(test_solve_two_components_is_disconnected_and_names_a_node, release_all),
+        cmocka_unit_test_teardown(test_failed_solve_keeps_previous_poses_bit_exact, release_all),
+        cmocka_unit_test_teardown(test_solve_single_keyframe_is_origin, release_all),
+        cmocka_unit_test_teardown(test_chi2_with_a_node_lacking_a_pose_is_no_solution, release_all),
+        cmocka_unit_test_teardown(test_null_handle_rejected_everywhere, release_all),
+        cmocka_unit_test_teardown(test_uninitialised_handle_rejected_everywhere, release_all),
+        cmocka_unit_test_teardown(test_null_outputs_rejected, release_all),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
