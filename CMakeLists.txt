@@ -44,6 +44,8 @@ add_library(vfslam STATIC
   src/linalg/lsq.c
   src/post/scale.c
   src/post/frames.c
+  src/post/georef.c
+  src/equations/gps.c
   src/solve/seed.c
   src/solve/decoupled.c
   src/solve/polish.c
@@ -84,6 +86,7 @@ endif()
 # --- the simulator: the project's own data, used by tests, tools, bench and the demo ---------
 add_library(vfslam_sim STATIC src/sim/sim.c)
 target_link_libraries(vfslam_sim PUBLIC vfslam)
+target_include_directories(vfslam_sim PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_compile_options(vfslam_sim PRIVATE ${VFSLAM_WARNINGS})
 
 # --- command-line tools ---------------------------------------------------------------------
@@ -97,6 +100,15 @@ target_compile_options(vfslam-solve PRIVATE ${VFSLAM_WARNINGS})
 add_executable(vfslam-sim tools/vfslam_sim.c)
 target_link_libraries(vfslam-sim PRIVATE vfslam_sim)
 target_compile_options(vfslam-sim PRIVATE ${VFSLAM_WARNINGS})
+
+# Areas with their own CMake fragment (each owns its sources, tools and tests).
+include(src/outliers/sources.cmake OPTIONAL)
+if(VFSLAM_WITH_LCM)
+  include(cmake/lcm.cmake OPTIONAL)
+endif()
+include(examples/examples.cmake OPTIONAL)
+include(fuzz/fuzz.cmake OPTIONAL)
+include(cmake/install.cmake OPTIONAL)
 
 if(VFSLAM_BUILD_TESTS)
   enable_testing()

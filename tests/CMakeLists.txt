@@ -27,3 +27,10 @@ vfslam_test(test_io test_io.c)
 vfslam_test(test_sim test_sim.c)
 vfslam_test(test_datasets test_datasets.c)
 vfslam_test(test_tools test_tools.c)
+
+# Tests of areas with their own fragment (outliers, LCM bridge, streaming, hostile input, package).
+include(${CMAKE_CURRENT_SOURCE_DIR}/outliers.cmake OPTIONAL)
+include(${CMAKE_CURRENT_SOURCE_DIR}/lcm.cmake OPTIONAL)
+include(${CMAKE_CURRENT_SOURCE_DIR}/streaming.cmake OPTIONAL)
+include(${CMAKE_CURRENT_SOURCE_DIR}/hostile.cmake OPTIONAL)
+include(${CMAKE_CURRENT_SOURCE_DIR}/package.cmake OPTIONAL)

@@ -138,7 +138,24 @@ static int config_equal(const vfslam_config *a, const vfslam_config *b)
     return a->method == b->method && a->weighting == b->weighting &&
            a->linear_solver == b->linear_solver && same_bits(a->eps_thres, b->eps_thres) &&
            a->gn_max_iterations == b->gn_max_iterations &&
-           same_bits(a->gn_relative_tolerance, b->gn_relative_tolerance);
+           same_bits(a->gn_relative_tolerance, b->gn_relative_tolerance) &&
+           a->outliers == b->outliers && same_bits(a->outlier_sigma2_low, b->outlier_sigma2_low) &&
+           same_bits(a->outlier_sigma2_high, b->outlier_sigma2_high) &&
+           same_bits(a->outlier_iqr_k, b->outlier_iqr_k) &&
+           same_bits(a->outlier_chi2_reject, b->outlier_chi2_reject) &&
+           a->outlier_max_paths == b->outlier_max_paths &&
+           a->outlier_max_path_edges == b->outlier_max_path_edges &&
+           same_bits(a->gps_eps_m, b->gps_eps_m) && same_bits(a->gps_ratio_max, b->gps_ratio_max) &&
+           a->gps_cross_draws == b->gps_cross_draws &&
+           a->gps_cross_triangles == b->gps_cross_triangles && a->gps_seed == b->gps_seed &&
+           a->policy == b->policy && a->policy_every_n == b->policy_every_n &&
+           same_bits(a->policy_budget_ms, b->policy_budget_ms);
+}
+
+static int status_equal(const vfslam_edge_status *a, const vfslam_edge_status *b)
+{
+    return a->verdict == b->verdict && same_bits(a->chi2, b->chi2) && a->paths == b->paths &&
+           a->paths_disagreeing == b->paths_disagreeing && strcmp(a->reason, b->reason) == 0;
 }
 
 /* Everything observable through the public read-back API (the first SNAP_MAX of each kind). */
@@ -151,8 +168,10 @@ typedef struct snapshot {
     vfslam_pose_source source[SNAP_MAX];
     vfslam_pose pose[SNAP_MAX];
     vfslam_edge edge[SNAP_MAX];
+    vfslam_edge_status status[SNAP_MAX];
     vfslam_gps_fix fix[SNAP_MAX];
     vfslam_config config;
+    int solve_due;
 } snapshot;
 
 static void snap_take(const vfslam_t *slam, snapshot *s)
@@ -168,11 +187,14 @@ static void snap_take(const vfslam_t *slam, snapshot *s)
         s->source[k] = (vfslam_pose_source)-1;
         s->pose_rc[k] = vfslam_get_pose(slam, s->id[k], &s->pose[k], &s->source[k]);
     }
-    for (k = 0; k < s->edges && k < SNAP_MAX; ++k)
+    for (k = 0; k < s->edges && k < SNAP_MAX; ++k) {
         assert_code(vfslam_get_edge(slam, k, &s->edge[k]), VFSLAM_OK);
+        assert_code(vfslam_get_edge_status(slam, k, &s->status[k]), VFSLAM_OK);
+    }
     for (k = 0; k < s->gps && k < SNAP_MAX; ++k)
         assert_code(vfslam_get_gps(slam, k, &s->fix[k]), VFSLAM_OK);
     assert_code(vfslam_get_config(slam, &s->config), VFSLAM_OK);
+    s->solve_due = vfslam_solve_due(slam);
 }
 
 static void snap_check(const vfslam_t *slam, const snapshot *before, const char *file, int line)
@@ -200,8 +222,9 @@ static void snap_check(const vfslam_t *slam, const snapshot *before, const char 
         }
     }
     for (k = 0; k < now.edges && k < SNAP_MAX; ++k)
-        if (!edge_equal(&now.edge[k], &before->edge[k])) {
-            print_error("%s:%d: edge %u changed\n", file, line, k);
+        if (!edge_equal(&now.edge[k], &before->edge[k]) ||
+            !status_equal(&now.status[k], &before->status[k])) {
+            print_error("%s:%d: edge %u or its status changed\n", file, line, k);
             _fail(file, line);
         }
     for (k = 0; k < now.gps && k < SNAP_MAX; ++k)
@@ -211,6 +234,11 @@ static void snap_check(const vfslam_t *slam, const snapshot *before, const char 
         }
     if (!config_equal(&now.config, &before->config)) {
         print_error("%s:%d: config changed\n", file, line);
+        _fail(file, line);
+    }
+    if (now.solve_due != before->solve_due) {
+        print_error("%s:%d: vfslam_solve_due changed %d -> %d\n", file, line, before->solve_due,
+                    now.solve_due);
         _fail(file, line);
     }
 }
@@ -251,12 +279,17 @@ static void clear_error(vfslam_t *slam)
 /*
  * The fixture most rejection tests start from: keyframes 10 (the gauge), 11 and 12, one edge
  * 10->11, and 12 left unconnected, so a rejected edge that leaked into the graph would give 12 a
- * pose.  Room for a few more of everything.
+ * pose.  The streaming policy solves on loop closures, so a leaked closure would make a solve due.
+ * Room for a few more of everything.
  */
 static vfslam_t *make_base(void)
 {
     vfslam_t *slam = make(8, 8, 4);
     vfslam_edge e = make_edge(10, 11, 1.0, 0.5, 0.25);
+    vfslam_config cfg;
+    vfslam_config_default(&cfg);
+    cfg.policy = VFSLAM_POLICY_LOOP_CLOSURE;
+    EXPECT_OK(slam, vfslam_set_config(slam, &cfg));
     EXPECT_OK(slam, vfslam_add_keyframe(slam, 10, 1.0));
     EXPECT_OK(slam, vfslam_add_keyframe(slam, 11, 2.0));
     EXPECT_OK(slam, vfslam_add_keyframe(slam, 12, 3.0));
@@ -557,7 +590,7 @@ static void test_init_exact_size_holds_full_capacity_without_overrun(void **stat
 }
 
 /* Configs with one invalid field each. */
-#define N_BAD_CONFIGS 8
+#define N_BAD_CONFIGS 17
 static vfslam_config bad_config(int which)
 {
     vfslam_config c;
@@ -570,7 +603,16 @@ static vfslam_config bad_config(int which)
     case 4: c.eps_thres = 0.6; break;
     case 5: c.gn_max_iterations = -1; break;
     case 6: c.gn_relative_tolerance = 2.0; break;
-    default: c.method = (vfslam_method)-1; break;
+    case 7: c.method = (vfslam_method)-1; break;
+    case 8: c.outliers = (vfslam_outlier_mode)2; break;
+    case 9: c.policy = (vfslam_policy)4; break;
+    case 10: c.outlier_sigma2_low = NAN; break;
+    case 11: c.outlier_sigma2_high = NAN; break;
+    case 12: c.outlier_iqr_k = NAN; break;
+    case 13: c.outlier_chi2_reject = NAN; break;
+    case 14: c.gps_eps_m = NAN; break;
+    case 15: c.gps_ratio_max = NAN; break;
+    default: c.policy_budget_ms = NAN; break;
     }
     return c;
 }
@@ -672,20 +714,19 @@ static void test_add_edge_zero_motion_accepted_with_eps_zero(void **state)
 
 /*
  * Lowering eps_thres re-derives every stored edge's equations.  vfslam_set_config must then either
- * refuse (changing nothing) or leave a graph that still solves: here a zero-motion edge accepted
+ * refuse (changing nothing) or leave a graph that still solves: a first edge (dx, dy, 0) accepted
  * under the default eps, then eps_thres = 0, then a seed solve of a graph that solved before.
  */
-static void test_set_config_eps_zero_keeps_stored_edges_solvable(void **state)
+static void check_eps_zero_after(double dx, double dy)
 {
     vfslam_t *slam = make(3, 3, 0);
     vfslam_edge e;
     vfslam_config cfg;
     int rc;
-    (void)state;
     EXPECT_OK(slam, vfslam_add_keyframe(slam, 0, 0.0));
     EXPECT_OK(slam, vfslam_add_keyframe(slam, 1, 1.0));
     EXPECT_OK(slam, vfslam_add_keyframe(slam, 2, 2.0));
-    e = make_edge(0, 1, 0.0, 0.0, 0.0);
+    e = make_edge(0, 1, dx, dy, 0.0);
     EXPECT_OK(slam, vfslam_add_edge(slam, &e));
     e = make_edge(1, 2, 1.0, 0.0, 0.1);
     EXPECT_OK(slam, vfslam_add_edge(slam, &e));
@@ -698,13 +739,62 @@ static void test_set_config_eps_zero_keeps_stored_edges_solvable(void **state)
     if (rc != VFSLAM_OK) {
         vfslam_config got;
         assert_code(rc, VFSLAM_ERR_INVALID_ARGUMENT);
+        assert_string_not_equal(vfslam_last_error(slam), "");
         assert_code(vfslam_get_config(slam, &got), VFSLAM_OK);
         assert_true(got.eps_thres == 1e-9);
     } else {
         rc = vfslam_solve(slam, NULL);
-        if (rc != VFSLAM_OK) print_error("after eps_thres = 0: %s\n", vfslam_last_error(slam));
+        if (rc != VFSLAM_OK)
+            print_error("first edge (%g, %g, 0), then eps_thres = 0 accepted, then: %s\n", dx, dy,
+                        vfslam_last_error(slam));
         assert_code(rc, VFSLAM_OK);
-        assert_pose_near(slam, 2, pose_of(1.0, 0.0, 0.1), 1e-9);
+        assert_pose_near(slam, 2, compose(pose_of(dx, dy, 0.0), pose_of(1.0, 0.0, 0.1)), 1e-9);
+    }
+    release(slam);
+}
+
+static void test_set_config_eps_zero_keeps_zero_motion_edges_solvable(void **state)
+{
+    (void)state;
+    check_eps_zero_after(0.0, 0.0);
+}
+
+/* A translation so small (subnormal) that 1 / |1 - j_x| overflows once it is not degenerate. */
+static void test_set_config_eps_zero_keeps_tiny_translation_edges_solvable(void **state)
+{
+    (void)state;
+    check_eps_zero_after(0.0, 1e-310);
+}
+
+/* The same edge given while eps_thres = 0: accepted, or refused with a documented ingestion error
+ * (NUMERICAL is not one) that changes nothing. */
+static void test_add_edge_tiny_translation_with_eps_zero_gives_a_documented_result(void **state)
+{
+    vfslam_limits l = limits_of(3, 3, 0);
+    vfslam_config cfg;
+    vfslam_t *slam;
+    vfslam_edge e = make_edge(0, 1, 0.0, 1e-310, 0.0);
+    snapshot before;
+    int rc;
+    (void)state;
+    vfslam_config_default(&cfg);
+    cfg.eps_thres = 0.0;
+    slam = track(vt_make(&l, &cfg));
+    EXPECT_OK(slam, vfslam_add_keyframe(slam, 0, 0.0));
+    EXPECT_OK(slam, vfslam_add_keyframe(slam, 1, 1.0));
+    snap_take(slam, &before);
+    rc = vfslam_add_edge(slam, &e);
+    if (rc == VFSLAM_OK) {
+        assert_string_equal(vfslam_last_error(slam), "");
+        assert_pose_near(slam, 1, pose_of(0.0, 1e-310, 0.0), 0.0);
+    } else {
+        if (rc != VFSLAM_ERR_INVALID_ARGUMENT && rc != VFSLAM_ERR_NOT_FINITE &&
+            rc != VFSLAM_ERR_NOT_POSITIVE_DEFINITE) {
+            print_error("vfslam_add_edge returned %d (%s): %s\n", rc, vfslam_strerror(rc),
+                        vfslam_last_error(slam));
+            fail();
+        }
+        snap_check(slam, &before, __FILE__, __LINE__);
     }
     release(slam);
 }
@@ -1026,6 +1116,19 @@ static void test_edge_tiny_and_huge_information_never_give_nan(void **state)
                 assert_true(all_finite_poses(slam));
                 assert_code(vfslam_chi2(slam, &chi2), VFSLAM_OK);
                 assert_true(isfinite(chi2));
+                {
+                    uint32_t k;
+                    for (k = 0; k < 3; ++k) {
+                        vfslam_edge_status es;
+                        assert_code(vfslam_get_edge_status(slam, k, &es), VFSLAM_OK);
+                        assert_true(es.verdict != VFSLAM_VERDICT_UNCHECKED);
+                        if (isnan(es.chi2)) {
+                            print_error("scale %g method %d: edge %u chi2 is NaN\n", scales[s],
+                                        (int)methods[m], k);
+                            fail();
+                        }
+                    }
+                }
             } else {
                 if (rc != VFSLAM_ERR_RANK_DEFICIENT && rc != VFSLAM_ERR_NUMERICAL) {
                     print_error("scale %g method %d: %s\n", scales[s], (int)methods[m],
@@ -1089,6 +1192,17 @@ static void test_get_edge_returns_exactly_what_was_added(void **state)
     assert_code(vfslam_get_edge(slam, 3, &out), VFSLAM_ERR_INVALID_ARGUMENT);
     assert_code(vfslam_get_edge(slam, UINT32_MAX, &out), VFSLAM_ERR_INVALID_ARGUMENT);
     assert_code(vfslam_get_edge(slam, 0, NULL), VFSLAM_ERR_INVALID_ARGUMENT);
+    /* before any solve an edge is unchecked, its chi2 NaN */
+    for (k = 0; k < 3; ++k) {
+        vfslam_edge_status st;
+        assert_code(vfslam_get_edge_status(slam, k, &st), VFSLAM_OK);
+        assert_int_equal(st.verdict, VFSLAM_VERDICT_UNCHECKED);
+        assert_true(isnan(st.chi2));
+    }
+    {
+        vfslam_edge_status st;
+        assert_code(vfslam_get_edge_status(slam, 3, &st), VFSLAM_ERR_INVALID_ARGUMENT);
+    }
     release(slam);
 }
 
@@ -1118,6 +1232,48 @@ static void test_edge_100k_duplicates_accepted_to_capacity(void **state)
     e.sensor = (vfslam_sensor)((m - 1) % VFSLAM_SENSOR_COUNT);
     assert_true(edge_equal(&got, &e));
     assert_pose_near(slam, 8, pose_of(1.5, -0.5, 0.75), 1e-12);
+    release(slam);
+}
+
+/* A rejected loop closure is not a loop closure: it does not make a streaming solve due. */
+static void test_rejected_closures_do_not_make_a_solve_due(void **state)
+{
+    vfslam_t *slam = make_base(); /* policy LOOP_CLOSURE; 10->11 is an odometry step */
+    vfslam_edge e = make_edge(12, 10, 1.0, 0.0, 0.0);
+    int solved = 7;
+    (void)state;
+    e.sensor = VFSLAM_SENSOR_LOOP_CLOSURE;
+    assert_int_equal(vfslam_solve_due(slam), 0);
+    e.dx = NAN;
+    EXPECT_REJECT(slam, vfslam_add_edge(slam, &e), VFSLAM_ERR_NOT_FINITE);
+    e.dx = 1.0;
+    e.information[0] = -1.0;
+    EXPECT_REJECT(slam, vfslam_add_edge(slam, &e), VFSLAM_ERR_NOT_POSITIVE_DEFINITE);
+    vt_diag_info(e.information, 100.0, 100.0, 400.0);
+    e.to_id = 99;
+    EXPECT_REJECT(slam, vfslam_add_edge(slam, &e), VFSLAM_ERR_UNKNOWN_NODE);
+    e.to_id = 12;
+    EXPECT_REJECT(slam, vfslam_add_edge(slam, &e), VFSLAM_ERR_SELF_LOOP);
+    assert_int_equal(vfslam_solve_due(slam), 0);
+    assert_code(vfslam_update(slam, &solved, NULL), VFSLAM_OK); /* nothing due: no solve */
+    assert_int_equal(solved, 0);
+    e.to_id = 10;
+    EXPECT_OK(slam, vfslam_add_edge(slam, &e));
+    assert_int_equal(vfslam_solve_due(slam), 1);
+    release(slam);
+}
+
+/* vfslam_update with nothing due succeeds: like every success it leaves an empty message. */
+static void test_update_with_nothing_due_clears_the_message(void **state)
+{
+    vfslam_t *slam = make_base();
+    vfslam_edge e = make_edge(11, 11, 1.0, 0.0, 0.0);
+    int solved = 7;
+    (void)state;
+    EXPECT_REJECT(slam, vfslam_add_edge(slam, &e), VFSLAM_ERR_SELF_LOOP);
+    assert_int_equal(vfslam_solve_due(slam), 0);
+    EXPECT_OK(slam, vfslam_update(slam, &solved, NULL));
+    assert_int_equal(solved, 0);
     release(slam);
 }
 
@@ -1570,8 +1726,10 @@ static void check_bad_handle(vfslam_t *bad)
     vfslam_pose pose;
     vfslam_pose_source src;
     vfslam_gps_fix fix;
+    vfslam_edge_status status;
     int64_t id;
     uint32_t index;
+    int solved;
     double x;
     vfslam_config_default(&cfg);
     assert_code(vfslam_set_config(bad, &cfg), VFSLAM_ERR_INVALID_ARGUMENT);
@@ -1593,6 +1751,12 @@ static void check_bad_handle(vfslam_t *bad)
     assert_code(vfslam_get_pose(bad, 0, &pose, &src), VFSLAM_ERR_INVALID_ARGUMENT);
     assert_code(vfslam_get_edge(bad, 0, &e), VFSLAM_ERR_INVALID_ARGUMENT);
     assert_code(vfslam_get_gps(bad, 0, &fix), VFSLAM_ERR_INVALID_ARGUMENT);
+    assert_code(vfslam_get_edge_status(bad, 0, &status), VFSLAM_ERR_INVALID_ARGUMENT);
+    assert_int_equal(vfslam_solve_due(bad), 0);
+    solved = 7;
+    assert_code(vfslam_update(bad, &solved, &st), VFSLAM_ERR_INVALID_ARGUMENT);
+    assert_int_equal(solved, 0);
+    assert_code(vfslam_update(bad, NULL, NULL), VFSLAM_ERR_INVALID_ARGUMENT);
     assert_non_null(vfslam_last_error(bad));
 }
 
@@ -1627,67 +1791,75 @@ static void test_null_outputs_rejected(void **state)
     assert_code(vfslam_get_pose(slam, 10, NULL, NULL), VFSLAM_ERR_INVALID_ARGUMENT);
     assert_code(vfslam_get_edge(slam, 0, NULL), VFSLAM_ERR_INVALID_ARGUMENT);
     assert_code(vfslam_get_gps(slam, 0, NULL), VFSLAM_ERR_INVALID_ARGUMENT);
+    assert_code(vfslam_get_edge_status(slam, 0, NULL), VFSLAM_ERR_INVALID_ARGUMENT);
     release(slam);
 }
+
+/* every test frees, through release_all, the handles a failed assertion left open */
+#define T(f) cmocka_unit_test_teardown(f, release_all)
 
 int main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test_teardown(test_required_bytes_zero_for_null_and_zero_limits, release_all),
-        cmocka_unit_test_teardown(test_required_bytes_zero_for_limits_near_uint32_max, release_all),
-        cmocka_unit_test_teardown(test_required_bytes_positive_and_monotone_in_each_limit, release_all),
-        cmocka_unit_test_teardown(test_init_rejects_null_arguments, release_all),
-        cmocka_unit_test_teardown(test_init_rejects_misaligned_buffer, release_all),
-        cmocka_unit_test_teardown(test_init_accepts_buffer_aligned_to_8_not_16, release_all),
-        cmocka_unit_test_teardown(test_init_rejects_buffer_one_byte_short, release_all),
-        cmocka_unit_test_teardown(test_init_rejects_zero_and_oversized_limits, release_all),
-        cmocka_unit_test_teardown(test_init_exact_size_holds_full_capacity_without_overrun, release_all),
-        cmocka_unit_test_teardown(test_init_rejects_invalid_config_fields, release_all),
-        cmocka_unit_test_teardown(test_init_null_config_means_defaults, release_all),
-        cmocka_unit_test_teardown(test_set_config_rejects_invalid_fields_and_keeps_old, release_all),
-        cmocka_unit_test_teardown(test_set_config_null_config_rejected_with_message, release_all),
-        cmocka_unit_test_teardown(test_add_edge_zero_motion_accepted_with_eps_zero, release_all),
-        cmocka_unit_test_teardown(test_set_config_eps_zero_keeps_stored_edges_solvable, release_all),
-        cmocka_unit_test_teardown(test_keyframe_duplicate_id_rejected, release_all),
-        cmocka_unit_test_teardown(test_keyframe_non_finite_timestamp_rejected, release_all),
-        cmocka_unit_test_teardown(test_keyframe_capacity_rejected, release_all),
-        cmocka_unit_test_teardown(test_keyframe_extreme_ids_round_trip, release_all),
-        cmocka_unit_test_teardown(test_readback_unknown_id_reports_unknown_node, release_all),
-        cmocka_unit_test_teardown(test_keyframe_100k_strided_ids_all_found, release_all),
-        cmocka_unit_test_teardown(test_edge_null_rejected, release_all),
-        cmocka_unit_test_teardown(test_edge_sensor_out_of_range_rejected, release_all),
-        cmocka_unit_test_teardown(test_edge_non_finite_rejected, release_all),
-        cmocka_unit_test_teardown(test_edge_self_loop_rejected, release_all),
-        cmocka_unit_test_teardown(test_edge_unknown_endpoint_rejected, release_all),
-        cmocka_unit_test_teardown(test_edge_information_not_positive_definite_rejected, release_all),
-        cmocka_unit_test_teardown(test_edge_tiny_and_huge_information_never_give_nan, release_all),
-        cmocka_unit_test_teardown(test_edge_capacity_rejected, release_all),
-        cmocka_unit_test_teardown(test_get_edge_returns_exactly_what_was_added, release_all),
-        cmocka_unit_test_teardown(test_edge_100k_duplicates_accepted_to_capacity, release_all),
-        cmocka_unit_test_teardown(test_propagation_follows_forward_and_reverse_edges, release_all),
-        cmocka_unit_test_teardown(test_unconnected_keyframe_has_no_pose, release_all),
-        cmocka_unit_test_teardown(test_gps_latitude_longitude_out_of_range_rejected, release_all),
-        cmocka_unit_test_teardown(test_gps_nonpositive_std_rejected, release_all),
-        cmocka_unit_test_teardown(test_gps_non_finite_rejected, release_all),
-        cmocka_unit_test_teardown(test_gps_unknown_node_rejected, release_all),
-        cmocka_unit_test_teardown(test_gps_capacity_rejected, release_all),
-        cmocka_unit_test_teardown(test_gps_geodetic_capacity_rejected, release_all),
-        cmocka_unit_test_teardown(test_gps_local_then_geodetic_rejected, release_all),
-        cmocka_unit_test_teardown(test_gps_geodetic_then_local_rejected, release_all),
-        cmocka_unit_test_teardown(test_gps_rejected_fix_does_not_choose_the_mode, release_all),
-        cmocka_unit_test_teardown(test_gps_local_read_back, release_all),
-        cmocka_unit_test_teardown(test_gps_geodetic_read_back, release_all),
-        cmocka_unit_test_teardown(test_gps_range_ends_accepted, release_all),
-        cmocka_unit_test_teardown(test_strerror_names_every_code_distinctly, release_all),
-        cmocka_unit_test_teardown(test_solve_without_keyframes_is_empty, release_all),
-        cmocka_unit_test_teardown(test_solve_without_edges_is_empty, release_all),
-        cmocka_unit_test_teardown(test_solve_two_components_is_disconnected_and_names_a_node, release_all),
-        cmocka_unit_test_teardown(test_failed_solve_keeps_previous_poses_bit_exact, release_all),
-        cmocka_unit_test_teardown(test_solve_single_keyframe_is_origin, release_all),
-        cmocka_unit_test_teardown(test_chi2_with_a_node_lacking_a_pose_is_no_solution, release_all),
-        cmocka_unit_test_teardown(test_null_handle_rejected_everywhere, release_all),
-        cmocka_unit_test_teardown(test_uninitialised_handle_rejected_everywhere, release_all),
-        cmocka_unit_test_teardown(test_null_outputs_rejected, release_all),
+        T(test_required_bytes_zero_for_null_and_zero_limits),
+        T(test_required_bytes_zero_for_limits_near_uint32_max),
+        T(test_required_bytes_positive_and_monotone_in_each_limit),
+        T(test_init_rejects_null_arguments),
+        T(test_init_rejects_misaligned_buffer),
+        T(test_init_accepts_buffer_aligned_to_8_not_16),
+        T(test_init_rejects_buffer_one_byte_short),
+        T(test_init_rejects_zero_and_oversized_limits),
+        T(test_init_exact_size_holds_full_capacity_without_overrun),
+        T(test_init_rejects_invalid_config_fields),
+        T(test_init_null_config_means_defaults),
+        T(test_set_config_rejects_invalid_fields_and_keeps_old),
+        T(test_set_config_null_config_rejected_with_message),
+        T(test_add_edge_zero_motion_accepted_with_eps_zero),
+        T(test_set_config_eps_zero_keeps_zero_motion_edges_solvable),
+        T(test_set_config_eps_zero_keeps_tiny_translation_edges_solvable),
+        T(test_add_edge_tiny_translation_with_eps_zero_gives_a_documented_result),
+        T(test_keyframe_duplicate_id_rejected),
+        T(test_keyframe_non_finite_timestamp_rejected),
+        T(test_keyframe_capacity_rejected),
+        T(test_keyframe_extreme_ids_round_trip),
+        T(test_readback_unknown_id_reports_unknown_node),
+        T(test_keyframe_100k_strided_ids_all_found),
+        T(test_edge_null_rejected),
+        T(test_edge_sensor_out_of_range_rejected),
+        T(test_edge_non_finite_rejected),
+        T(test_edge_self_loop_rejected),
+        T(test_edge_unknown_endpoint_rejected),
+        T(test_edge_information_not_positive_definite_rejected),
+        T(test_edge_tiny_and_huge_information_never_give_nan),
+        T(test_edge_capacity_rejected),
+        T(test_get_edge_returns_exactly_what_was_added),
+        T(test_edge_100k_duplicates_accepted_to_capacity),
+        T(test_rejected_closures_do_not_make_a_solve_due),
+        T(test_update_with_nothing_due_clears_the_message),
+        T(test_propagation_follows_forward_and_reverse_edges),
+        T(test_unconnected_keyframe_has_no_pose),
+        T(test_gps_latitude_longitude_out_of_range_rejected),
+        T(test_gps_nonpositive_std_rejected),
+        T(test_gps_non_finite_rejected),
+        T(test_gps_unknown_node_rejected),
+        T(test_gps_capacity_rejected),
+        T(test_gps_geodetic_capacity_rejected),
+        T(test_gps_local_then_geodetic_rejected),
+        T(test_gps_geodetic_then_local_rejected),
+        T(test_gps_rejected_fix_does_not_choose_the_mode),
+        T(test_gps_local_read_back),
+        T(test_gps_geodetic_read_back),
+        T(test_gps_range_ends_accepted),
+        T(test_strerror_names_every_code_distinctly),
+        T(test_solve_without_keyframes_is_empty),
+        T(test_solve_without_edges_is_empty),
+        T(test_solve_two_components_is_disconnected_and_names_a_node),
+        T(test_failed_solve_keeps_previous_poses_bit_exact),
+        T(test_solve_single_keyframe_is_origin),
+        T(test_chi2_with_a_node_lacking_a_pose_is_no_solution),
+        T(test_null_handle_rejected_everywhere),
+        T(test_uninitialised_handle_rejected_everywhere),
+        T(test_null_outputs_rejected),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -126,6 +126,11 @@ static unsigned read_back_city(const vfslam_t *slam)
                e.dtheta != want->dtheta || e.information[0] != want->information[0] ||
                e.information[5] != want->information[5] || e.sensor != want->sensor;
     }
+    for (k = 0; k < g_city.edge_count; ++k) {
+        vfslam_edge_status st;
+        bad += vfslam_get_edge_status(slam, k, &st) != VFSLAM_OK || st.reason[0] == '\0';
+    }
+    bad += vfslam_solve_due(slam) != 0; /* default policy: on demand */
     for (k = 0; k < g_city.gps_count; ++k) {
         vfslam_gps_fix fix;
         bad += vfslam_get_gps(slam, k, &fix) != VFSLAM_OK || fix.node_id != g_city.gps[k].node_id;
@@ -331,6 +336,32 @@ static void test_solve_allocates_and_frees_everything(void **state)
     vt_free(slam);
 }
 
+/* Read-back after a solve (poses SOLVED, every edge with a verdict and its reason) neither. */
+static void test_read_back_after_solve_does_not_allocate(void **state)
+{
+    vfslam_t *slam = make_city_arena();
+    size_t calls;
+    unsigned bad;
+    uint32_t k, checked = 0;
+    (void)state;
+    assert_int_equal(feed_city_local(slam), 0);
+    assert_int_equal(vfslam_solve(slam, NULL), VFSLAM_OK);
+
+    vfslam_heap_meter_reset();
+    bad = read_back_city(slam);
+    for (k = 0; k < g_city.edge_count; ++k) {
+        vfslam_edge_status st;
+        checked += vfslam_get_edge_status(slam, k, &st) == VFSLAM_OK &&
+                   st.verdict != VFSLAM_VERDICT_UNCHECKED;
+    }
+    calls = vfslam_heap_meter_calls();
+
+    assert_int_equal(bad, 0);
+    assert_int_equal(checked, g_city.edge_count);
+    check_no_calls(calls, "reading a solved graph back");
+    vt_free(slam);
+}
+
 /* Ingestion after a solve (poses propagated from SOLVED ones) stays allocation-free too. */
 static void test_ingestion_after_solve_does_not_allocate(void **state)
 {
@@ -432,6 +463,7 @@ int main(void)
         cmocka_unit_test(test_sim_feed_does_not_allocate),
         cmocka_unit_test(test_rejected_calls_do_not_allocate),
         cmocka_unit_test(test_solve_allocates_and_frees_everything),
+        cmocka_unit_test(test_read_back_after_solve_does_not_allocate),
         cmocka_unit_test(test_ingestion_after_solve_does_not_allocate),
         cmocka_unit_test(test_failed_solves_free_everything),
     };

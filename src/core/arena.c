@@ -224,9 +224,17 @@ int vfslam_set_config(vfslam_t *slam, const vfslam_config *config)
     rc = check_config(slam, config);
     if (rc != VFSLAM_OK) return rc;
     if (config->eps_thres != slam->config.eps_thres) {
-        /* §2's degenerate cases depend on eps: re-derive every edge's equations (O(m), and it
-         * cannot fail: each was derived once already) */
+        /* §2's degenerate cases depend on eps: re-derive every edge's equations, O(m).  A dry
+         * run first, so a failure changes nothing. */
         uint32_t k;
+        for (k = 0; k < slam->edge_count; ++k) {
+            vfs_edge_rec trial = slam->edges[k];
+            vfs_ctriplet t[VFS_TRIPLETS_PER_EDGE];
+            if (vfs_edge_equations(&trial, k, config->eps_thres, t) != VFSLAM_OK)
+                return vfs_fail(slam, VFSLAM_ERR_INVALID_ARGUMENT,
+                                "config.eps_thres %g makes edge %u's equations non-finite",
+                                config->eps_thres, k);
+        }
         for (k = 0; k < slam->edge_count; ++k)
             (void)vfs_edge_equations(&slam->edges[k], k, config->eps_thres,
                                      &slam->triplets[(size_t)k * VFS_TRIPLETS_PER_EDGE]);

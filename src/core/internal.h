@@ -11,6 +11,10 @@
 
 #include "vfslam/vfslam.h"
 
+#ifdef __cplusplus
+extern "C" {
+#endif
+
 #define VFS_NO_INDEX UINT32_MAX
 #define VFS_ERROR_MESSAGE_BYTES 256
 
@@ -62,6 +66,11 @@ typedef struct vfs_gps_rec {
     double std_m;
 } vfs_gps_rec;
 
+/* z -> scale e^{i rotation} z + (east + i north): local map frame into GPS east/north */
+typedef struct vfs_georef {
+    double scale, rotation, east, north;
+} vfs_georef;
+
 /* A bump allocator over the solve scratch region of the arena. */
 typedef struct vfs_scratch {
     unsigned char *base;
@@ -102,6 +111,8 @@ struct vfslam {
     int has_solution;
     uint32_t solved_nodes, solved_edges; /* the graph's size at the last successful solve */
     uint32_t closures_since_solve;       /* loop closures added since then (streaming policy) */
+    vfs_georef georef;                   /* §5: committed with the last solve that had GPS */
+    int georef_valid;
     vfslam_solve_stats last_stats;
 
     char message[VFS_ERROR_MESSAGE_BYTES];
@@ -152,5 +163,9 @@ size_t vfs_scratch_bytes(const vfslam_limits *limits);
 int vfs_geo_available(void);
 int vfs_geo_forward(double lat0, double lon0, double lat, double lon, double *east, double *north);
 int vfs_geo_reverse(double lat0, double lon0, double east, double north, double *lat, double *lon);
+
+#ifdef __cplusplus
+}
+#endif
 
 #endif /* VFSLAM_INTERNAL_H */

@@ -3,13 +3,15 @@
  *   E1 (i_x, i_y, j_x):  p_iy - p_jx = w1 (p_ix - p_jx),  w1 = (i - j_x^i) / (1 - j_x^i)
  *   E2 (i_x, i_y, j_y):  p_iy - p_jy = w2 (p_ix - p_jy),  w2 = (i - j_y^i) / (1 - j_y^i)
  * with j_x^i = R_ij + t_ij and j_y^i = R_ij i + t_ij in i's frame.  w is the complex ratio, never
- * an arccos (§1 correction).  "Below eps" is |.| <= eps, so an exact coincidence is degenerate
- * even with eps_thres = 0 (its w would be a division by zero).  Virtual node v of node k is unknown 2k + v (v = 0: x axis, 1: y).
+ * an arccos (§1 correction).  "Below eps" is |.| <= max(eps_thres, 1e-12), so an exact or
+ * denormal coincidence is degenerate even with eps_thres = 0 (its w would overflow).  Virtual node v of node k is unknown 2k + v (v = 0: x axis, 1: y).
  */
 #include <complex.h>
 #include <math.h>
 
 #include "core/internal.h"
+
+#define VFS_EPS_FLOOR 1e-12
 
 /* §8.1: residual covariance of one equation in i's frame, G [I2 d] Sigma [I2 d]' G', where
  * d = dj_v/dtheta and G is the real 2x2 form of the complex factor g multiplying dj_v. */
@@ -43,6 +45,8 @@ int vfs_edge_equations(vfs_edge_rec *E, uint32_t edge_index, double eps_thres,
     const double complex I_ = I;
     double complex R = cexp(I_ * E->dtheta), t = E->dx + I_ * E->dy;
     uint32_t ix = 2 * E->from, iy = 2 * E->from + 1;
+    /* below 1e-12 of an axis length w would exceed 1e12: useless, and infinite for denormals */
+    double eps = eps_thres > VFS_EPS_FLOOR ? eps_thres : VFS_EPS_FLOOR;
     int v, k;
     for (v = 0; v < VFS_EQ_PER_EDGE; ++v) {
         /* j_v in i's frame, and its derivative in theta */
@@ -51,14 +55,14 @@ int vfs_edge_equations(vfs_edge_rec *E, uint32_t edge_index, double eps_thres,
         uint32_t jcol = 2 * E->to + (uint32_t)v, row = 2 * edge_index + (uint32_t)v;
         vfs_ctriplet *T = &triplets[v * VFS_TRIPLETS_PER_EQ];
         double complex g;
-        if (cabs(1.0 - jv) <= eps_thres) {
+        if (cabs(1.0 - jv) <= eps) {
             /* procedures 2-3: j_v coincides with i_x */
             E->kind[v] = VFS_TRIANGLE_JV_AT_IX;
             put(&T[0], row, ix, 1.0);
             put(&T[1], row, jcol, -1.0);
             put(&T[2], row, VFS_NO_INDEX, 0.0);
             g = -1.0;
-        } else if (cabs(I_ - jv) <= eps_thres) {
+        } else if (cabs(I_ - jv) <= eps) {
             E->kind[v] = VFS_TRIANGLE_JV_AT_IY;
             put(&T[0], row, iy, 1.0);
             put(&T[1], row, jcol, -1.0);

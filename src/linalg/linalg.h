@@ -66,7 +66,6 @@ void vfs_qr_solve(vfs_qr *qr, const double *b, double *x);
 void vfs_qr_free_numeric(vfs_qr *qr);
 void vfs_qr_free(vfs_qr *qr);
 
-#endif /* VFSLAM_LINALG_H */
 
 /*
  * Least squares min |A x - b| by either backend, one interface for the solvers:
@@ -90,3 +89,5 @@ int vfs_lsq_analyze(vfs_lsq *L, int use_cholesky, const cs_di *A, vfs_scratch *s
 int vfs_lsq_factor(vfs_lsq *L, const cs_di *A);
 void vfs_lsq_solve(vfs_lsq *L, const double *b, double *x);
 void vfs_lsq_free(vfs_lsq *L);
+
+#endif /* VFSLAM_LINALG_H */

@@ -18,8 +18,7 @@
  */
 #include "vfslam/sim.h"
 
-/* vfs_geo_*: the vfslam_sim target sees only include/, so reach internal.h by relative path. */
-#include "../core/internal.h"
+#include "core/internal.h"
 
 #include <inttypes.h>
 #include <math.h>

@@ -8,6 +8,7 @@
 #include <math.h>
 
 #include "core/se2.h"
+#include "post/post.h"
 #include "solve/solve.h"
 
 /* Both stages are one factorise-and-solve with the configured backend. */
@@ -111,14 +112,26 @@ static void global_translation_whitener(const vfs_edge_rec *E, double theta, dou
     L[2] = sqrt(fmax(g11 - L[1] * L[1], 0.0));
 }
 
-static int solve_positions(struct vfslam *slam, const double *theta, vfslam_pose *pose,
-                           vfslam_solve_stats *st)
+/* unknown column of node k's x (y is the next one); -1 for the gauge node */
+static int position_column(uint32_t k, int gauge)
 {
-    uint32_t n = slam->node_count, m = slam->edge_count, k;
-    int cols = 2 * (int)(n - 1), rc, a;
+    return gauge ? 2 * ((int)k - 1) : 2 * (int)k;
+}
+
+/*
+ * Metric positions with the headings fixed.  gauge: p_1 = 0 (headings in the gauge frame); or,
+ * with GPS, no gauge: the headings are already in east/north and each fix adds the two rows
+ * (p_i - g) / sigma, which pin position and, through the odometry, nothing else.
+ */
+static int solve_positions(struct vfslam *slam, const double *theta, vfslam_pose *pose,
+                           vfslam_solve_stats *st, int gauge)
+{
+    uint32_t n = slam->node_count, m = slam->edge_count, g = gauge ? 0 : slam->gps_count, k;
+    int cols = gauge ? 2 * (int)(n - 1) : 2 * (int)n, rc, a;
     vfs_rsys sys;
     double *x;
-    rc = vfs_rsys_init(&sys, &slam->scratch, 2 * (int)m, cols, 8 * (int)m, 1);
+    size_t mark = slam->scratch.used;
+    rc = vfs_rsys_init(&sys, &slam->scratch, 2 * (int)(m + g), cols, 8 * (int)m + 2 * (int)g, 1);
     x = vfs_scratch_alloc(&slam->scratch, sizeof(double) * (size_t)(cols > 0 ? cols : 1));
     if (rc != VFSLAM_OK || !x) return vfs_fail(slam, VFSLAM_ERR_CAPACITY, "positions: scratch exhausted");
     for (k = 0; k < m; ++k) {
@@ -142,28 +155,38 @@ static int solve_positions(struct vfslam *slam, const double *theta, vfslam_pose
         /* L (p_j - p_i) = L u_i t_ij, rows in order so each column's rows stay sorted */
         for (a = 0; a < 2; ++a) {
             rhs[row + a] = Lrow[a][0] * gx + Lrow[a][1] * gy;
-            if (E->from != 0) {
-                vfs_rsys_add(&sys, row + a, 2 * (int)(E->from - 1), -Lrow[a][0]);
-                vfs_rsys_add(&sys, row + a, 2 * (int)(E->from - 1) + 1, -Lrow[a][1]);
+            if (!gauge || E->from != 0) {
+                vfs_rsys_add(&sys, row + a, position_column(E->from, gauge), -Lrow[a][0]);
+                vfs_rsys_add(&sys, row + a, position_column(E->from, gauge) + 1, -Lrow[a][1]);
             }
-            if (E->to != 0) {
-                vfs_rsys_add(&sys, row + a, 2 * (int)(E->to - 1), Lrow[a][0]);
-                vfs_rsys_add(&sys, row + a, 2 * (int)(E->to - 1) + 1, Lrow[a][1]);
+            if (!gauge || E->to != 0) {
+                vfs_rsys_add(&sys, row + a, position_column(E->to, gauge), Lrow[a][0]);
+                vfs_rsys_add(&sys, row + a, position_column(E->to, gauge) + 1, Lrow[a][1]);
             }
         }
     }
+    for (k = 0; k < g; ++k) {
+        const vfs_gps_rec *G = &slam->gps[k];
+        double w = 1.0 / G->std_m;
+        int row = vfs_rsys_new_row(&sys);
+        (void)vfs_rsys_new_row(&sys);
+        vfs_rsys_add(&sys, row, position_column(G->node, 0), w);
+        vfs_rsys_add(&sys, row + 1, position_column(G->node, 0) + 1, w);
+        vfs_rsys_rhs(&sys, 0)[row] = w * G->east_m;
+        vfs_rsys_rhs(&sys, 0)[row + 1] = w * G->north_m;
+    }
     rc = solve_once(slam, &sys, x, st, 2, "positions");
     if (rc != VFSLAM_OK) return rc;
-    pose[0].x = pose[0].y = 0.0;
-    pose[0].theta = theta[0];
-    for (k = 1; k < n; ++k) {
-        pose[k].x = x[2 * (k - 1)];
-        pose[k].y = x[2 * (k - 1) + 1];
+    for (k = 0; k < n; ++k) {
+        int c = position_column(k, gauge);
+        pose[k].x = c < 0 ? 0.0 : x[c];
+        pose[k].y = c < 0 ? 0.0 : x[c + 1];
         pose[k].theta = theta[k];
         if (!isfinite(pose[k].x) || !isfinite(pose[k].y))
             return vfs_fail(slam, VFSLAM_ERR_NUMERICAL, "positions: node %lld came out non-finite",
                             (long long)slam->node_ids[k]);
     }
+    slam->scratch.used = mark;
     return VFSLAM_OK;
 }
 
@@ -172,8 +195,19 @@ int vfs_solve_decoupled(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_sta
     double *theta = vfs_scratch_alloc(&slam->scratch, sizeof(double) * slam->node_count);
     int rc;
     if (!theta) return vfs_fail(slam, VFSLAM_ERR_CAPACITY, "decoupled: scratch exhausted");
+    uint32_t k;
     rc = solve_axes(slam, theta, st);
     if (rc == VFSLAM_OK) rc = refine_headings(slam, theta, st);
-    if (rc == VFSLAM_OK) rc = solve_positions(slam, theta, pose, st);
+    if (rc == VFSLAM_OK) rc = solve_positions(slam, theta, pose, st, 1);
+    if (rc == VFSLAM_OK && vfs_gps_usable(slam)) {
+        /* §5 beyond the paper: turn the gauge-frame headings into east/north with a rigid fit of
+         * the map to the fixes, then solve the positions again anchored by the fixes themselves */
+        vfs_georef T;
+        rc = vfs_fit_georef(slam, pose, 0, &T);
+        if (rc != VFSLAM_OK) return vfs_fail(slam, rc, "decoupled: GPS fit failed");
+        for (k = 0; k < slam->node_count; ++k) theta[k] = vfs_wrap_angle(theta[k] + T.rotation);
+        rc = solve_positions(slam, theta, pose, st, 0);
+        if (rc == VFSLAM_OK) st->georeferenced = 1;
+    }
     return rc;
 }

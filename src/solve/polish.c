@@ -16,12 +16,19 @@
 #define VFS_LAMBDA_MAX 1e10
 #define VFS_LAMBDA_LAST 1e-9
 
-/* Build the whitened Jacobian and residual at `pose`, plus the damping rows. */
-static void build_system(const struct vfslam *slam, const vfslam_pose *pose, vfs_rsys *sys,
-                         const double *damping)
+/* first unknown of node k: node 0 has none under the gauge */
+static int pose_column(uint32_t k, int gauge)
 {
-    uint32_t m = slam->edge_count, n = slam->node_count, k;
-    int a, b, c;
+    return gauge ? 3 * ((int)k - 1) : 3 * (int)k;
+}
+
+/* Build the whitened Jacobian and residual at `pose`, plus the damping rows.  Without the gauge
+ * (georeferenced) every node is free and each GPS fix adds (p_i - g) / sigma, in east/north. */
+static void build_system(const struct vfslam *slam, const vfslam_pose *pose, vfs_rsys *sys,
+                         const double *damping, int gauge)
+{
+    uint32_t m = slam->edge_count, k;
+    int a, b, c, cols = sys->cols;
     double *rhs = vfs_rsys_rhs(sys, 0);
     vfs_rsys_clear(sys);
     for (k = 0; k < m; ++k) {
@@ -50,12 +57,22 @@ static void build_system(const struct vfslam *slam, const vfslam_pose *pose, vfs
                     vj += Uf[a][b] * Jj[3 * b + c];
                 }
                 /* zeros are stored: the pattern must be the same every iteration */
-                if (E->from != 0) vfs_rsys_add(sys, row0 + a, 3 * (int)(E->from - 1) + c, vi);
-                if (E->to != 0) vfs_rsys_add(sys, row0 + a, 3 * (int)(E->to - 1) + c, vj);
+                if (!gauge || E->from != 0) vfs_rsys_add(sys, row0 + a, pose_column(E->from, gauge) + c, vi);
+                if (!gauge || E->to != 0) vfs_rsys_add(sys, row0 + a, pose_column(E->to, gauge) + c, vj);
             }
         }
     }
-    for (c = 0; damping && c < 3 * (int)(n - 1); ++c) {
+    for (k = 0; !gauge && k < slam->gps_count; ++k) {
+        const vfs_gps_rec *G = &slam->gps[k];
+        double w = 1.0 / G->std_m;
+        int row = vfs_rsys_new_row(sys);
+        (void)vfs_rsys_new_row(sys);
+        vfs_rsys_add(sys, row, pose_column(G->node, 0), w);
+        vfs_rsys_add(sys, row + 1, pose_column(G->node, 0) + 1, w);
+        rhs[row] = -w * (pose[G->node].x - G->east_m);
+        rhs[row + 1] = -w * (pose[G->node].y - G->north_m);
+    }
+    for (c = 0; damping && c < cols; ++c) {
         int row = vfs_rsys_new_row(sys);
         vfs_rsys_add(sys, row, c, damping ? damping[c] : 0.0);
     }
@@ -73,6 +90,19 @@ static void column_scale(const cs_di *A, double *d)
 }
 
 /* Factor and solve one (plain or damped) system, analysing its pattern the first time. */
+/* chi2 plus the GPS factors' sum of squares when they are part of the objective */
+static double objective(const struct vfslam *slam, const vfslam_pose *pose, int gauge)
+{
+    double f = vfs_chi2_of(slam, pose);
+    uint32_t k;
+    for (k = 0; !gauge && k < slam->gps_count; ++k) {
+        const vfs_gps_rec *G = &slam->gps[k];
+        double dx = pose[G->node].x - G->east_m, dy = pose[G->node].y - G->north_m;
+        f += (dx * dx + dy * dy) / (G->std_m * G->std_m);
+    }
+    return f;
+}
+
 static int step(struct vfslam *slam, vfs_lsq *L, int *analysed, vfs_rsys *sys, double *dx,
                 vfslam_solve_stats *st)
 {
@@ -96,7 +126,8 @@ int vfs_polish(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_stats *st, d
 {
     vfs_scratch *sc = &slam->scratch;
     uint32_t n = slam->node_count, m = slam->edge_count, k;
-    int cols = 3 * (int)(n - 1), rc = VFSLAM_OK, it, j, have_plain = 0, have_damped = 0;
+    int gauge = !st->georeferenced, g = gauge ? 0 : (int)slam->gps_count;
+    int cols = gauge ? 3 * (int)(n - 1) : 3 * (int)n, rc = VFSLAM_OK, it, j, have_plain = 0, have_damped = 0;
     vfs_rsys sys;
     vfs_lsq plain, damped;
     double *dx, *colnorm, *damp, chi2, lambda = 0.0;
@@ -105,7 +136,7 @@ int vfs_polish(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_stats *st, d
     if (cols == 0 || slam->config.gn_max_iterations == 0) return VFSLAM_OK;
     memset(&plain, 0, sizeof plain);
     memset(&damped, 0, sizeof damped);
-    rc = vfs_rsys_init(&sys, sc, 3 * (int)m + cols, cols, 18 * (int)m + cols, 1);
+    rc = vfs_rsys_init(&sys, sc, 3 * (int)m + 2 * g + cols, cols, 18 * (int)m + 2 * g + cols, 1);
     dx = vfs_scratch_alloc(sc, sizeof(double) * (size_t)cols);
     colnorm = vfs_scratch_alloc(sc, sizeof(double) * (size_t)cols);
     damp = vfs_scratch_alloc(sc, sizeof(double) * (size_t)cols);
@@ -113,16 +144,16 @@ int vfs_polish(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_stats *st, d
     if (rc != VFSLAM_OK || !dx || !colnorm || !damp || !trial)
         return vfs_fail(slam, VFSLAM_ERR_CAPACITY, "polish: scratch exhausted");
 
-    chi2 = vfs_chi2_of(slam, pose);
+    chi2 = objective(slam, pose, gauge);
     for (it = 0; it < slam->config.gn_max_iterations;) {
         double chi2_trial;
-        build_system(slam, pose, &sys, NULL);
+        build_system(slam, pose, &sys, NULL, gauge);
         if (lambda > 0.0) {
             /* Levenberg-Marquardt rows sqrt(lambda) diag(J'J)^1/2 under the Jacobian */
             vfs_rsys_compress(&sys);
             column_scale(&sys.A, colnorm);
             for (j = 0; j < cols; ++j) damp[j] = sqrt(lambda * colnorm[j]);
-            build_system(slam, pose, &sys, damp);
+            build_system(slam, pose, &sys, damp, gauge);
             rc = step(slam, &damped, &have_damped, &sys, dx, st);
         } else {
             rc = step(slam, &plain, &have_plain, &sys, dx, st);
@@ -130,12 +161,13 @@ int vfs_polish(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_stats *st, d
         if (rc != VFSLAM_OK) break;
         ++it;
         memcpy(trial, pose, sizeof(vfslam_pose) * n);
-        for (k = 1; k < n; ++k) {
-            trial[k].x += dx[3 * (k - 1)];
-            trial[k].y += dx[3 * (k - 1) + 1];
-            trial[k].theta = vfs_wrap_angle(trial[k].theta + dx[3 * (k - 1) + 2]);
+        for (k = gauge ? 1 : 0; k < n; ++k) {
+            int c = pose_column(k, gauge);
+            trial[k].x += dx[c];
+            trial[k].y += dx[c + 1];
+            trial[k].theta = vfs_wrap_angle(trial[k].theta + dx[c + 2]);
         }
-        chi2_trial = vfs_chi2_of(slam, trial);
+        chi2_trial = objective(slam, trial, gauge);
         if (isfinite(chi2_trial) && chi2_trial <= chi2) {
             double decrease = chi2 - chi2_trial;
             memcpy(pose, trial, sizeof(vfslam_pose) * n);

@@ -7,6 +7,7 @@
 #include <complex.h>
 #include <math.h>
 
+#include "equations/gps.h"
 #include "post/post.h"
 #include "solve/solve.h"
 
@@ -17,14 +18,16 @@ int vfs_solve_seed(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_stats *s
 {
     vfs_scratch *sc = &slam->scratch;
     uint32_t n = slam->node_count, m = slam->edge_count, k;
-    int cols = 4 * (int)(n - 1), rc, v, t;
+    int cols = 4 * (int)(n - 1), rc, v, t, tri_cap;
     vfs_rsys sys;
     vfs_lsq qr;
     double *x_const, *x_rho, *theta, rho;
     double complex *p, *px, *py, *bx, *by, *acc;
     vfs_quartic J = {{0, 0, 0, 0, 0}};
 
-    rc = vfs_rsys_init(&sys, sc, 4 * (int)m, cols, 24 * (int)m, 2);
+    /* §5: each GPS triangle adds one complex row with up to six virtual-node coefficients */
+    tri_cap = (int)vfs_gps_max_triangles(slam);
+    rc = vfs_rsys_init(&sys, sc, 4 * (int)m + 2 * tri_cap, cols, 24 * (int)m + 24 * tri_cap, 2);
     if (rc != VFSLAM_OK) return vfs_fail(slam, rc, "seed: solve scratch exhausted");
     for (k = 0; k < m; ++k) {
         const vfs_edge_rec *E = &slam->edges[k];
@@ -49,6 +52,7 @@ int vfs_solve_seed(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_stats *s
             vfs_rsys_rhs(&sys, 1)[re_row + 1] = -w * cimag(fixed);
         }
     }
+    (void)vfs_gps_add_triangles(slam, &sys);
     if (sys.overflow) return vfs_fail(slam, VFSLAM_ERR_NUMERICAL, "seed: system larger than planned");
     vfs_rsys_compress(&sys);
 

@@ -6,6 +6,7 @@
 
 #include "core/se2.h"
 #include "outliers/outliers.h"
+#include "post/post.h"
 #include "solve/solve.h"
 
 double vfs_now_ms(void)
@@ -138,11 +139,35 @@ static int warm_start_allowed(const struct vfslam *slam)
     uint32_t k;
     double chi2_now, allowance;
     if (!slam->has_solution || slam->config.method != VFSLAM_METHOD_FULL) return 0;
+    if (vfs_gps_usable(slam)) return 0; /* the polish then runs in east/north: start afresh */
     for (k = 0; k < slam->node_count; ++k)
         if (slam->pose_source[k] == VFSLAM_POSE_NONE) return 0;
     chi2_now = vfs_chi2_of(slam, slam->pose);
     allowance = 10.0 * (double)(slam->edge_count - slam->solved_edges);
     return isfinite(chi2_now) && chi2_now <= slam->last_stats.chi2_final + allowance;
+}
+
+/*
+ * §5 beyond the paper: the similarity from the local frame to GPS east/north.  Decoupled and full
+ * solved in east/north already (st->georeferenced): the local frame is then the one that puts the
+ * gauge node at the origin with heading 0, and the map is moved into it.  The seed method solved
+ * in the gauge frame with its own scale: fit a similarity (scale, rotation, offset) to the fixes.
+ */
+static int georeference(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_stats *st, vfs_georef *T)
+{
+    uint32_t k;
+    if (st->georeferenced) {
+        vfslam_pose to_local = vfs_se2_inverse(pose[0]);
+        T->scale = 1.0;
+        T->rotation = pose[0].theta;
+        T->east = pose[0].x;
+        T->north = pose[0].y;
+        for (k = 0; k < slam->node_count; ++k) pose[k] = vfs_se2_compose(to_local, pose[k]);
+        pose[0].x = pose[0].y = pose[0].theta = 0.0; /* exactly, not to rounding */
+        return VFSLAM_OK;
+    }
+    if (vfs_gps_usable(slam) && vfs_fit_georef(slam, pose, 1, T) == VFSLAM_OK) st->georeferenced = 1;
+    return VFSLAM_OK;
 }
 
 static int solve_internal(struct vfslam *slam, vfslam_solve_stats *stats, int may_warm)
@@ -151,6 +176,7 @@ static int solve_internal(struct vfslam *slam, vfslam_solve_stats *stats, int ma
     vfslam_pose *pose;
     uint8_t *active;
     vfs_check *checks;
+    vfs_georef georef = {1.0, 0.0, 0.0, 0.0};
     double t0, t1, deadline = 0.0;
     uint32_t n = slam->node_count, m = slam->edge_count, k;
     size_t pose_mark;
@@ -220,6 +246,8 @@ static int solve_internal(struct vfslam *slam, vfslam_solve_stats *stats, int ma
         }
     }
     st.ms_polish = vfs_now_ms() - t1;
+    rc = georeference(slam, pose, &st, &georef);
+    if (rc != VFSLAM_OK) goto fail;
     st.chi2_final = vfs_chi2_of(slam, pose);
     if (!isfinite(st.chi2_final)) {
         rc = vfs_fail(slam, VFSLAM_ERR_NUMERICAL, "chi2 of the solution is not finite");
@@ -248,6 +276,8 @@ commit:
         }
         slam->checks[k] = *c;
     }
+    slam->georef = georef;
+    slam->georef_valid = st.georeferenced;
     slam->has_solution = 1;
     slam->solved_nodes = n;
     slam->solved_edges = m;
@@ -288,7 +318,10 @@ int vfslam_update(vfslam_t *slam, int *solved, vfslam_solve_stats *stats)
     int rc;
     if (solved) *solved = 0;
     if (!slam || slam->magic != VFS_MAGIC) return VFSLAM_ERR_INVALID_ARGUMENT;
-    if (!vfslam_solve_due(slam)) return VFSLAM_OK;
+    if (!vfslam_solve_due(slam)) {
+        vfs_clear_error(slam);
+        return VFSLAM_OK;
+    }
     rc = solve_internal(slam, stats, 1);
     if (rc == VFSLAM_OK && solved) *solved = 1;
     return rc;

@@ -1,0 +1,111 @@
+/*
+ * Beyond §5: GPS fixes the map's scale, heading and origin.  A weighted least-squares fit of
+ * z -> a z + c (a complex: scale and rotation; rigid when |a| is forced to 1) from the solved
+ * local positions of the fixed nodes to their GPS east/north, and the read-back of poses in
+ * east/north and latitude/longitude through it.
+ */
+#include <complex.h>
+#include <math.h>
+
+#include "core/internal.h"
+#include "post/post.h"
+
+int vfs_gps_usable(const struct vfslam *slam)
+{
+    uint32_t q;
+    double e0, n0;
+    if (slam->gps_count < 2) return 0;
+    e0 = slam->gps[0].east_m;
+    n0 = slam->gps[0].north_m;
+    /* at least two fixes apart: coincident fixes give no heading (collinear ones are fine) */
+    for (q = 1; q < slam->gps_count; ++q)
+        if (hypot(slam->gps[q].east_m - e0, slam->gps[q].north_m - n0) > fmax(slam->config.gps_eps_m, 1e-9))
+            return 1;
+    return 0;
+}
+
+int vfs_fit_georef(const struct vfslam *slam, const vfslam_pose *pose, int with_scale, vfs_georef *T)
+{
+    double complex src_mean = 0, dst_mean = 0, num = 0, a;
+    double wsum = 0, den = 0;
+    uint32_t q;
+    if (!vfs_gps_usable(slam)) return VFSLAM_ERR_GPS_DEGENERATE;
+    for (q = 0; q < slam->gps_count; ++q) {
+        const vfs_gps_rec *G = &slam->gps[q];
+        double w = 1.0 / (G->std_m * G->std_m);
+        src_mean += w * (pose[G->node].x + I * pose[G->node].y);
+        dst_mean += w * (G->east_m + I * G->north_m);
+        wsum += w;
+    }
+    src_mean /= wsum;
+    dst_mean /= wsum;
+    for (q = 0; q < slam->gps_count; ++q) {
+        const vfs_gps_rec *G = &slam->gps[q];
+        double w = 1.0 / (G->std_m * G->std_m);
+        double complex s = pose[G->node].x + I * pose[G->node].y - src_mean;
+        double complex d = G->east_m + I * G->north_m - dst_mean;
+        num += w * d * conj(s);
+        den += w * creal(s * conj(s));
+    }
+    if (!(den > 1e-18 * wsum) || cabs(num) == 0.0) return VFSLAM_ERR_GPS_DEGENERATE;
+    a = with_scale ? num / den : num / cabs(num);
+    T->scale = cabs(a);
+    T->rotation = carg(a);
+    T->east = creal(dst_mean - a * src_mean);
+    T->north = cimag(dst_mean - a * src_mean);
+    return isfinite(T->scale) && isfinite(T->east) && isfinite(T->north) ? VFSLAM_OK
+                                                                        : VFSLAM_ERR_NUMERICAL;
+}
+
+vfslam_pose vfs_georef_apply(const vfs_georef *T, vfslam_pose p)
+{
+    double complex a = T->scale * cexp(I * T->rotation);
+    double complex q = a * (p.x + I * p.y) + (T->east + I * T->north);
+    vfslam_pose r;
+    r.x = creal(q);
+    r.y = cimag(q);
+    r.theta = remainder(p.theta + T->rotation, 2.0 * 3.14159265358979323846);
+    return r;
+}
+
+int vfslam_get_georef(const vfslam_t *slam, vfslam_georef *georef)
+{
+    if (!slam || slam->magic != VFS_MAGIC || !georef) return VFSLAM_ERR_INVALID_ARGUMENT;
+    if (!slam->georef_valid) return VFSLAM_ERR_NO_SOLUTION;
+    georef->scale = slam->georef.scale;
+    georef->rotation = slam->georef.rotation;
+    georef->east = slam->georef.east;
+    georef->north = slam->georef.north;
+    georef->origin_lat_deg = slam->gps_mode == 1 ? slam->gps_origin_lat : NAN;
+    georef->origin_lon_deg = slam->gps_mode == 1 ? slam->gps_origin_lon : NAN;
+    return VFSLAM_OK;
+}
+
+int vfslam_get_pose_enu(const vfslam_t *slam, int64_t id, vfslam_pose *pose)
+{
+    vfslam_pose local;
+    int rc;
+    if (!slam || slam->magic != VFS_MAGIC || !pose) return VFSLAM_ERR_INVALID_ARGUMENT;
+    rc = vfslam_get_pose(slam, id, &local, NULL);
+    if (rc != VFSLAM_OK) return rc;
+    if (!slam->georef_valid) return VFSLAM_ERR_NO_SOLUTION;
+    *pose = vfs_georef_apply(&slam->georef, local);
+    return VFSLAM_OK;
+}
+
+int vfslam_get_pose_geodetic(const vfslam_t *slam, int64_t id, double *latitude_deg,
+                             double *longitude_deg, double *heading_rad)
+{
+    vfslam_pose enu;
+    int rc;
+    if (!latitude_deg || !longitude_deg) return VFSLAM_ERR_INVALID_ARGUMENT;
+    rc = vfslam_get_pose_enu(slam, id, &enu);
+    if (rc != VFSLAM_OK) return rc;
+    if (slam->gps_mode != 1)
+        return VFSLAM_ERR_NOT_AVAILABLE; /* local east/north fixes carry no geodetic origin */
+    rc = vfs_geo_reverse(slam->gps_origin_lat, slam->gps_origin_lon, enu.x, enu.y, latitude_deg,
+                         longitude_deg);
+    if (rc != VFSLAM_OK) return rc;
+    if (heading_rad) *heading_rad = enu.theta;
+    return VFSLAM_OK;
+}
