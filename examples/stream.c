@@ -46,6 +46,7 @@ typedef struct options {
     const char *input;
     const char *output;
     int stats;
+    int check;
     vfslam_policy policy;
     unsigned long every_n;
     double budget_ms;
@@ -56,14 +57,16 @@ static const char *const k_policies[] = {"on-demand", "every-n", "loop-closure",
 static void usage(FILE *out)
 {
     fprintf(out,
-            "usage: vfslam-stream FILE.g2o [-o OUT.g2o] [--stats]\n"
+            "usage: vfslam-stream FILE.g2o [-o OUT.g2o] [--stats] [--check]\n"
             "                     [--policy on-demand|every-n|loop-closure|budget] [--every N]\n"
             "                     [--budget-ms X]\n"
             "  --policy P     when vfslam_update() solves (default loop-closure)\n"
             "  --every N      every-n: solve every N keyframes (default 10)\n"
             "  --budget-ms X  budget: cap on the Gauss-Newton polish per solve (default 20)\n"
             "  -o OUT.g2o     write the poses (VERTEX_SE2) after a final vfslam_solve()\n"
-            "  --stats        print one JSON line of figures to stdout\n");
+            "  --stats        print one JSON line of figures to stdout\n"
+            "  --check        also solve a twin handle from scratch at every update solve and\n"
+            "                 report the worst streaming/batch chi2 ratio (not timed; slow)\n");
 }
 
 static int lookup(const char *s, const char *const *names, int count)
@@ -82,6 +85,8 @@ static int parse_args(int argc, char **argv, options *o)
         char *end = NULL;
         if (strcmp(a, "--stats") == 0) {
             o->stats = 1;
+        } else if (strcmp(a, "--check") == 0) {
+            o->check = 1;
         } else if (strcmp(a, "-h") == 0 || strcmp(a, "--help") == 0) {
             usage(stdout);
             exit(0);
@@ -417,12 +422,19 @@ static void json_string(const char *key, const char *s)
 typedef struct replay {
     uint32_t closures, closure_keyframes, solves, failed_solves, warm_starts, without_pose;
     uint32_t gn_iterations;
-    double total_ms, update_ms, last_solve_chi2;
+    double total_ms, update_ms, last_solve_chi2, ms_linear, ms_polish, ms_outliers;
     size_t heap_peak_max;
-    series step, solve, closure, heap;
+    series step, solve, closure, warm, cold;
     int last_error;
     char last_message[256];
+    /* --check: a second handle fed the same stream and solved from scratch at every update solve */
+    vfslam_t *check;
+    series check_ms;
+    double worst_ratio;          /* max over solves of streaming chi2 / batch chi2 */
+    int64_t worst_keyframe;
+    uint32_t worse_solves;       /* solves whose chi2 exceeds the batch one by more than 1e-6 */
 } replay;
+
 
 static int is_closure(const vfslam_t *slam, const vfslam_edge *e)
 {
@@ -434,40 +446,76 @@ static int is_closure(const vfslam_t *slam, const vfslam_edge *e)
     return !(a + 1 == b || b + 1 == a);
 }
 
+/* Keyframe k, then the edges it releases, then its fixes; *closure_at (if given and still < 0)
+ * gets the time just before the first loop closure is added. */
+static int feed_keyframe(vfslam_t *slam, const recording *r, uint32_t k, double *closure_at,
+                         uint32_t *closures)
+{
+    uint32_t j;
+    int rc = vfslam_add_keyframe(slam, r->ids[k], 0.1 * (double)k);
+    if (rc != VFSLAM_OK) return rc;
+    for (j = r->edge_at[k]; j < r->edge_at[k + 1]; ++j) {
+        const vfslam_edge *e = &r->edges[j];
+        if (is_closure(slam, e)) {
+            if (closure_at && *closure_at < 0.0) *closure_at = now_ms();
+            if (closures) ++*closures;
+        }
+        rc = vfslam_add_edge(slam, e);
+        if (rc != VFSLAM_OK) return rc;
+    }
+    for (j = r->gps_at[k]; j < r->gps_at[k + 1]; ++j) {
+        const gps_line *g = &r->gps[j];
+        rc = g->local ? vfslam_add_gps_local(slam, g->node, g->a, g->b, g->std_m)
+                      : vfslam_add_gps(slam, g->node, g->a, g->b, g->std_m);
+        if (rc != VFSLAM_OK) return rc;
+    }
+    return VFSLAM_OK;
+}
+
+/* --check: solve the twin handle from scratch and compare its chi2 with the streaming solve's. */
+static int check_against_batch(replay *out, int64_t keyframe, double chi2_stream)
+{
+    vfslam_solve_stats cst;
+    double t0 = now_ms(), ratio;
+    int rc = vfslam_solve(out->check, &cst);
+    if (rc != VFSLAM_OK) {
+        fprintf(stderr, "vfslam-stream: --check: batch solve at keyframe %lld: %s\n",
+                (long long)keyframe, vfslam_last_error(out->check));
+        return rc;
+    }
+    if (!series_push(&out->check_ms, now_ms() - t0)) return VFSLAM_ERR_OUT_OF_MEMORY;
+    ratio = chi2_stream / cst.chi2_final;
+    if (ratio > 1.0 + 1e-6) out->worse_solves++;
+    if (ratio > out->worst_ratio) {
+        out->worst_ratio = ratio;
+        out->worst_keyframe = keyframe;
+    }
+    return VFSLAM_OK;
+}
+
 static int run_replay(vfslam_t *slam, const recording *r, replay *out)
 {
-    uint32_t k, j;
-    double pending_since = -1.0; /* arrival of the oldest closure not yet in a solve */
-    uint32_t pending = 0;        /* keyframes with closures waiting for a solve */
+    uint32_t k, j, pending = 0; /* keyframes whose closures wait for a solve */
     double *arrivals = malloc(sizeof(double) * (r->n_ids + 1u));
     double t_start = now_ms();
+    int rc = VFSLAM_OK;
     if (!arrivals) return VFSLAM_ERR_OUT_OF_MEMORY;
-    (void)pending_since;
     for (k = 0; k < r->n_ids; ++k) {
         vfslam_solve_stats st;
         vfslam_pose pose;
-        int solved = 0, rc, has_closure = 0;
-        double t0 = now_ms(), tu0, t1;
+        int solved = 0;
+        double t0 = now_ms(), tu0, t1, closure_at = -1.0;
         size_t heap_before;
-        rc = vfslam_add_keyframe(slam, r->ids[k], 0.1 * (double)k);
-        if (rc != VFSLAM_OK) goto refused;
-        for (j = r->edge_at[k]; j < r->edge_at[k + 1]; ++j) {
-            const vfslam_edge *e = &r->edges[j];
-            if (!has_closure && is_closure(slam, e)) {
-                has_closure = 1;
-                arrivals[pending++] = now_ms();
-            }
-            out->closures += (uint32_t)is_closure(slam, e);
-            rc = vfslam_add_edge(slam, e);
-            if (rc != VFSLAM_OK) goto refused;
+        rc = feed_keyframe(slam, r, k, &closure_at, &out->closures);
+        if (rc != VFSLAM_OK) {
+            fprintf(stderr, "vfslam-stream: keyframe %lld: %s: %s\n", (long long)r->ids[k],
+                    vfslam_strerror(rc), vfslam_last_error(slam));
+            goto done;
         }
-        for (j = r->gps_at[k]; j < r->gps_at[k + 1]; ++j) {
-            const gps_line *g = &r->gps[j];
-            rc = g->local ? vfslam_add_gps_local(slam, g->node, g->a, g->b, g->std_m)
-                          : vfslam_add_gps(slam, g->node, g->a, g->b, g->std_m);
-            if (rc != VFSLAM_OK) goto refused;
+        if (closure_at >= 0.0) {
+            arrivals[pending++] = closure_at;
+            out->closure_keyframes++;
         }
-        out->closure_keyframes += (uint32_t)has_closure;
         heap_before = vfslam_heap_meter_current();
         vfslam_heap_meter_reset();
         tu0 = now_ms();
@@ -487,27 +535,34 @@ static int run_replay(vfslam_t *slam, const recording *r, replay *out)
             out->warm_starts += (uint32_t)(st.warm_start != 0);
             out->gn_iterations += (uint32_t)st.iterations;
             out->last_solve_chi2 = st.chi2_final;
+            out->ms_linear += st.ms_linear;
+            out->ms_polish += st.ms_polish;
+            out->ms_outliers += st.ms_outliers;
             if (peak > out->heap_peak_max) out->heap_peak_max = peak;
             if (!series_push(&out->solve, t1 - tu0)) goto oom;
+            if (!series_push(st.warm_start ? &out->warm : &out->cold, t1 - tu0)) goto oom;
             for (j = 0; j < pending; ++j)
                 if (!series_push(&out->closure, t1 - arrivals[j])) goto oom;
             pending = 0;
         }
         /* every keyframe has a pose right away: solved, or propagated by odometry */
         if (vfslam_get_pose(slam, r->ids[k], &pose, NULL) != VFSLAM_OK) out->without_pose++;
-        continue;
-    refused:
-        fprintf(stderr, "vfslam-stream: keyframe %lld: %s: %s\n", (long long)r->ids[k],
-                vfslam_strerror(rc), vfslam_last_error(slam));
-        free(arrivals);
-        return rc;
+        if (out->check) {
+            /* outside the figures above: the next step's clock starts after this */
+            rc = feed_keyframe(out->check, r, k, NULL, NULL);
+            if (rc == VFSLAM_OK && solved) rc = check_against_batch(out, r->ids[k], st.chi2_final);
+            if (rc != VFSLAM_OK) goto done;
+            t_start += now_ms() - t1; /* keep the checker out of total_ms */
+        }
     }
     out->total_ms = now_ms() - t_start;
-    free(arrivals);
-    return VFSLAM_OK;
+    rc = VFSLAM_OK;
+    goto done;
 oom:
+    rc = VFSLAM_ERR_OUT_OF_MEMORY;
+done:
     free(arrivals);
-    return VFSLAM_ERR_OUT_OF_MEMORY;
+    return rc;
 }
 
 /* A handle with an arena of exactly the bytes these limits need. */
@@ -560,7 +615,7 @@ int main(int argc, char **argv)
     recording rec;
     replay rp;
     vfslam_t *slam = NULL;
-    void *arena = NULL;
+    void *arena = NULL, *check_arena = NULL;
     size_t arena_bytes = 0;
     double chi2_stream = NAN, t0, final_ms, batch_chi2 = NAN, batch_ms = NAN;
     int rc, status = 1;
@@ -597,6 +652,16 @@ int main(int argc, char **argv)
         goto done;
     }
 
+    if (o.check) {
+        vfslam_config twin = cfg;
+        size_t twin_bytes;
+        twin.policy = VFSLAM_POLICY_ON_DEMAND;
+        rc = make_handle(&lim, &twin, &check_arena, &twin_bytes, &rp.check);
+        if (rc != VFSLAM_OK) {
+            fprintf(stderr, "vfslam-stream: init: %s\n", vfslam_strerror(rc));
+            goto done;
+        }
+    }
     rc = run_replay(slam, &rec, &rp);
     if (rc != VFSLAM_OK) goto done;
     if (vfslam_chi2(slam, &chi2_stream) != VFSLAM_OK) chi2_stream = NAN;
@@ -664,6 +729,17 @@ int main(int argc, char **argv)
         json_series("step", &rp.step);
         json_series("latency", &rp.solve);
         json_series("loop_closure_latency", &rp.closure);
+        json_series("latency_warm", &rp.warm);
+        json_series("latency_cold", &rp.cold);
+        json_number("solve_ms_linear", rp.ms_linear, 6);
+        json_number("solve_ms_polish", rp.ms_polish, 6);
+        json_number("solve_ms_outliers", rp.ms_outliers, 6);
+        if (o.check) {
+            json_series("check_batch", &rp.check_ms);
+            json_number("check_worst_chi2_ratio", rp.worst_ratio, 17);
+            printf(",\"check_worst_keyframe\":%lld,\"check_worse_solves\":%u",
+                   (long long)rp.worst_keyframe, rp.worse_solves);
+        }
         json_number("chi2_last_solve", rp.solves ? rp.last_solve_chi2 : NAN, 17);
         json_number("chi2_stream", chi2_stream, 17);
         json_number("chi2_final", fin.chi2_final, 17);
@@ -678,8 +754,11 @@ done:
     free(rp.step.v);
     free(rp.solve.v);
     free(rp.closure.v);
-    free(rp.heap.v);
+    free(rp.warm.v);
+    free(rp.cold.v);
+    free(rp.check_ms.v);
     free(arena);
+    free(check_arena);
     recording_free(&rec);
     return status;
 }

@@ -27,6 +27,7 @@ vfslam_test(test_io test_io.c)
 vfslam_test(test_sim test_sim.c)
 vfslam_test(test_datasets test_datasets.c)
 vfslam_test(test_tools test_tools.c)
+vfslam_test(test_gps test_gps.c)
 
 # Tests of areas with their own fragment (outliers, LCM bridge, streaming, hostile input, package).
 include(${CMAKE_CURRENT_SOURCE_DIR}/outliers.cmake OPTIONAL)

@@ -132,10 +132,11 @@ typedef struct vfslam_config {
     uint32_t outlier_max_path_edges;  /**< longest alternative path searched, default 64 edges */
 
     /* §5 GPS */
-    double gps_eps_m;                 /**< triangles with a side shorter than this are skipped, 1 m */
+    double gps_eps_m;                 /**< triangles with a side shorter than this, or than 10 sigma of
+                                           its two fixes, are skipped (default 1 m) */
     double gps_ratio_max;             /**< p_thres: longest/shortest side at a vertex, default 8 */
     uint32_t gps_cross_draws;         /**< f_max: random draws, 0 = 20 x fixes (default) */
-    uint32_t gps_cross_triangles;     /**< Delta_req: accepted triangles, 0 = as many as fixes */
+    uint32_t gps_cross_triangles;     /**< Delta_req: accepted triangles, 0 = a quarter of the fixes */
     uint64_t gps_seed;                /**< cross-map triangle generator seed, default 1 */
 
     /* streaming */

@@ -14,6 +14,8 @@
 
 #include "equations/gps.h"
 
+#define VFS_GPS_SIDE_SIGMAS 10.0
+
 static double complex fix_position(const vfs_gps_rec *g)
 {
     return g->east_m + I * g->north_m;
@@ -46,7 +48,11 @@ int vfs_gps_triangle_ok(const struct vfslam *slam, uint32_t a, uint32_t b, uint3
     double complex pa = fix_position(&G[a]), pb = fix_position(&G[b]), pc = fix_position(&G[c]);
     double ab = cabs(pb - pa), ac = cabs(pc - pa), bc = cabs(pc - pb), eps = slam->config.gps_eps_m;
     if (G[a].node == G[b].node || G[a].node == G[c].node || G[b].node == G[c].node) return 0;
-    return ab > eps && ac > eps && bc > eps;
+    /* beyond the draft: a side shorter than VFS_GPS_SIDE_SIGMAS times its own noise makes w
+     * mostly noise, and the scale-free frames of §2 bend to fit it (DESIGN.md, GPS) */
+    return ab > fmax(eps, VFS_GPS_SIDE_SIGMAS * hypot(G[a].std_m, G[b].std_m)) &&
+           ac > fmax(eps, VFS_GPS_SIDE_SIGMAS * hypot(G[a].std_m, G[c].std_m)) &&
+           bc > fmax(eps, VFS_GPS_SIDE_SIGMAS * hypot(G[b].std_m, G[c].std_m));
 }
 
 int vfs_gps_cross_ok(const struct vfslam *slam, uint32_t a, uint32_t b, uint32_t c)
@@ -91,10 +97,18 @@ static void add_triangle(const struct vfslam *slam, vfs_rsys *sys, uint32_t fi, 
     vfs_rsys_rhs(sys, 1)[row + 1] -= weight * cimag(fixed);
 }
 
+/* Delta_req: as configured, else a quarter of the fixes (at least 3); more triangles let the
+ * least squares bend more of the scale-free local frames toward GPS noise (DESIGN.md, GPS) */
+static uint32_t cross_wanted(const struct vfslam *slam)
+{
+    uint32_t want = slam->gps_count / 4;
+    if (slam->config.gps_cross_triangles) return slam->config.gps_cross_triangles;
+    return want < 3 ? 3 : want;
+}
+
 uint32_t vfs_gps_max_triangles(const struct vfslam *slam)
 {
-    uint32_t want = slam->config.gps_cross_triangles ? slam->config.gps_cross_triangles : slam->gps_count;
-    return slam->gps_count + want;
+    return slam->gps_count + cross_wanted(slam);
 }
 
 uint32_t vfs_gps_add_triangles(const struct vfslam *slam, vfs_rsys *sys)
@@ -109,7 +123,7 @@ uint32_t vfs_gps_add_triangles(const struct vfslam *slam, vfs_rsys *sys)
             ++added;
         }
     /* procedure 6: random well-shaped triangles across the map */
-    want = slam->config.gps_cross_triangles ? slam->config.gps_cross_triangles : g;
+    want = cross_wanted(slam);
     draws = slam->config.gps_cross_draws ? slam->config.gps_cross_draws : 20u * g;
     for (q = 0; q < draws && accepted < want; ++q) {
         uint32_t a = draw(&state, g), b = draw(&state, g), c = draw(&state, g);

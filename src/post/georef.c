@@ -71,7 +71,8 @@ vfslam_pose vfs_georef_apply(const vfs_georef *T, vfslam_pose p)
 int vfslam_get_georef(const vfslam_t *slam, vfslam_georef *georef)
 {
     if (!slam || slam->magic != VFS_MAGIC || !georef) return VFSLAM_ERR_INVALID_ARGUMENT;
-    if (!slam->georef_valid) return VFSLAM_ERR_NO_SOLUTION;
+    if (!slam->georef_valid)
+        return slam->has_solution && slam->gps_count > 0 ? VFSLAM_ERR_GPS_DEGENERATE : VFSLAM_ERR_NO_SOLUTION;
     georef->scale = slam->georef.scale;
     georef->rotation = slam->georef.rotation;
     georef->east = slam->georef.east;
@@ -88,7 +89,8 @@ int vfslam_get_pose_enu(const vfslam_t *slam, int64_t id, vfslam_pose *pose)
     if (!slam || slam->magic != VFS_MAGIC || !pose) return VFSLAM_ERR_INVALID_ARGUMENT;
     rc = vfslam_get_pose(slam, id, &local, NULL);
     if (rc != VFSLAM_OK) return rc;
-    if (!slam->georef_valid) return VFSLAM_ERR_NO_SOLUTION;
+    if (!slam->georef_valid)
+        return slam->has_solution && slam->gps_count > 0 ? VFSLAM_ERR_GPS_DEGENERATE : VFSLAM_ERR_NO_SOLUTION;
     *pose = vfs_georef_apply(&slam->georef, local);
     return VFSLAM_OK;
 }

@@ -177,6 +177,8 @@ int vfs_polish(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_stats *st, d
             if (decrease <= slam->config.gn_relative_tolerance * chi2) break;
             if (deadline_ms > 0.0 && vfs_now_ms() > deadline_ms) break; /* streaming budget */
         } else {
+            /* no measurable change: already at the minimum (chi2 may be exactly 0) */
+            if (isfinite(chi2_trial) && chi2_trial - chi2 <= 1e-12 * chi2 + 1e-20) break;
             lambda = lambda == 0.0 ? VFS_LAMBDA_FIRST : lambda * 10.0;
             if (lambda > VFS_LAMBDA_MAX) break; /* no descent left: pose is a minimum */
         }

@@ -111,6 +111,17 @@ int vfs_solve_seed(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_stats *s
     }
     rc = vfs_quartic_argmin(&J, &rho);
     if (rc != VFSLAM_OK) return vfs_fail(slam, rc, "seed: the scale quartic has no positive minimum");
+    if (vfs_gps_usable(slam)) {
+        /* beyond §5: GPS measures the scale directly; the quartic only balances unit axes
+         * against edge lengths.  Fit the rho = 1 map to the fixes and take its scale. */
+        vfs_georef T;
+        for (k = 0; k < n; ++k) {
+            double complex q = NODE_OF(py[k] + by[k], px[k] + bx[k]);
+            pose[k].x = creal(q);
+            pose[k].y = cimag(q);
+        }
+        if (vfs_fit_georef(slam, pose, 1, &T) == VFSLAM_OK && T.scale > 0.0) rho = T.scale;
+    }
     for (k = 0; k < n; ++k) {
         px[k] = px[k] * rho + bx[k];
         py[k] = py[k] * rho + by[k];

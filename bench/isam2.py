@@ -1,0 +1,170 @@
+#!/usr/bin/env python3
+"""GTSAM iSAM2 replay of a 2-D g2o pose graph in the keyframe order of vfslam-stream.
+
+usage: isam2.py GRAPH.g2o [-o POSES.txt] [--relinearize-threshold T] [--relinearize-skip K]
+
+Keyframes in ascending id order (the first gets a prior, sigma 1e-6, at the origin: vfslam's
+gauge); each EDGE_SE2 / EDGE2 released right after the newer of its two keyframes, as
+examples/stream.c does.  After every keyframe: one ISAM2.update() with the new factors and the new
+keyframe's initial value, then ISAM2.calculateEstimate().  The initial value is the newest
+estimate of an already added neighbour composed with the connecting edge (odometry when there is
+one), identity when the keyframe has no edge yet.
+
+Timed per keyframe with time.perf_counter(): "step" = update + calculateEstimate (what a robot
+waits for before it has corrected poses); building the Python factor objects is timed apart
+("build") and left out of the comparison.  Prints one JSON line: keyframes, edges, loop closures,
+total_ms / ms_per_keyframe (step only and with build), step and loop-closure-step percentiles
+(nearest rank), final chi2 (the g2o objective, angle wrapped, computed here at the final estimate)
+and the GTSAM parameters.  -o writes "id x y theta" lines.
+"""
+import argparse, json, math, sys, time
+
+import numpy as np
+import gtsam
+
+
+def read_graph(path):
+    """ids (sorted), and edges as (from, to, dx, dy, dtheta, W 3x3) in file order."""
+    ids, edges = set(), []
+    for line in open(path):
+        t = line.split("#", 1)[0].split()
+        if not t:
+            continue
+        if t[0] in ("VERTEX_SE2", "VERTEX2"):
+            ids.add(int(t[1]))
+        elif t[0] in ("EDGE_SE2", "EDGE2"):
+            i, j = int(t[1]), int(t[2])
+            v = list(map(float, t[3:12]))
+            if t[0] == "EDGE_SE2":  # I11 I12 I13 I22 I23 I33
+                a11, a12, a13, a22, a23, a33 = v[3:9]
+            else:                   # TORO: I11 I12 I22 I33 I13 I23
+                a11, a12, a22, a33, a13, a23 = v[3:9]
+            W = np.array([[a11, a12, a13], [a12, a22, a23], [a13, a23, a33]])
+            edges.append((i, j, v[0], v[1], v[2], W))
+            ids.update((i, j))
+    return sorted(ids), edges
+
+
+def wrap(a):
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+def g2o_chi2(P, edges):
+    """sum e' W e, e = t2v(Z^-1 Xi^-1 Xj), angle wrapped (the g2o objective)."""
+    total = 0.0
+    for i, j, dx, dy, dth, W in edges:
+        xi, yi, ti = P[i]
+        xj, yj, tj = P[j]
+        c, s = math.cos(ti), math.sin(ti)
+        rx, ry = c * (xj - xi) + s * (yj - yi), -s * (xj - xi) + c * (yj - yi)
+        cz, sz = math.cos(dth), math.sin(dth)
+        ex, ey = cz * (rx - dx) + sz * (ry - dy), -sz * (rx - dx) + cz * (ry - dy)
+        e = np.array([ex, ey, wrap(tj - ti - dth)])
+        total += float(e @ W @ e)
+    return total
+
+
+def pct(v, q):
+    """Nearest-rank percentile of a list, None when empty."""
+    if not v:
+        return None
+    s = sorted(v)
+    return s[max(1, math.ceil(q * len(s))) - 1]
+
+
+def summary(v):
+    return {"count": len(v), "p50_ms": pct(v, 0.50), "p99_ms": pct(v, 0.99),
+            "max_ms": max(v) if v else None, "mean_ms": (sum(v) / len(v)) if v else None}
+
+
+def gtsam_version():
+    try:
+        from importlib.metadata import version
+        return version("gtsam")
+    except Exception:  # not installed as a distribution
+        return None
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("graph")
+    ap.add_argument("-o", dest="out")
+    ap.add_argument("--relinearize-threshold", type=float, default=None,
+                    help="ISAM2Params.relinearizeThreshold (default: GTSAM's, 0.1)")
+    ap.add_argument("--relinearize-skip", type=int, default=None,
+                    help="ISAM2Params.relinearizeSkip (default: GTSAM's, 10)")
+    ap.add_argument("--factorization", choices=["CHOLESKY", "QR"], default=None,
+                    help="ISAM2Params.factorization (default: GTSAM's, CHOLESKY)")
+    ap.add_argument("--prior-sigma", type=float, default=1e-6,
+                    help="sigma of the gauge prior on the first keyframe (default 1e-6)")
+    a = ap.parse_args()
+
+    ids, edges = read_graph(a.graph)
+    pos = {n: k for k, n in enumerate(ids)}
+    release = [[] for _ in ids]
+    for e in edges:
+        release[max(pos[e[0]], pos[e[1]])].append(e)
+
+    params = gtsam.ISAM2Params()
+    if a.relinearize_threshold is not None:
+        params.setRelinearizeThreshold(a.relinearize_threshold)
+    if a.relinearize_skip is not None:
+        params.relinearizeSkip = a.relinearize_skip
+    if a.factorization is not None:
+        params.setFactorization(a.factorization)
+    isam = gtsam.ISAM2(params)
+    prior_noise = gtsam.noiseModel.Isotropic.Sigma(3, a.prior_sigma)
+
+    step_ms, build_ms, closure_ms = [], [], []
+    closures = 0
+    est = gtsam.Values()
+    for k, node in enumerate(ids):
+        tb = time.perf_counter()
+        graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
+        init, has_closure = None, False
+        if k == 0:
+            graph.add(gtsam.PriorFactorPose2(node, gtsam.Pose2(), prior_noise))
+            init = gtsam.Pose2()
+        for i, j, dx, dy, dth, W in release[k]:
+            z = gtsam.Pose2(dx, dy, dth)
+            graph.add(gtsam.BetweenFactorPose2(i, j, z, gtsam.noiseModel.Gaussian.Information(W)))
+            if abs(pos[i] - pos[j]) != 1:
+                has_closure = True
+                closures += 1
+            other = i if j == node else j
+            if other != node and est.exists(other) and (init is None or abs(pos[other] - k) == 1):
+                # prefer the odometry neighbour; compose along the edge in its direction
+                x = est.atPose2(other)
+                init = x.compose(z) if j == node else x.compose(z.inverse())
+        values.insert(node, init if init is not None else gtsam.Pose2())
+        t0 = time.perf_counter()
+        isam.update(graph, values)
+        est = isam.calculateEstimate()
+        t1 = time.perf_counter()
+        step_ms.append((t1 - t0) * 1e3)
+        build_ms.append((t0 - tb) * 1e3)
+        if has_closure:
+            closure_ms.append((t1 - t0) * 1e3)
+
+    P = {n: (est.atPose2(n).x(), est.atPose2(n).y(), est.atPose2(n).theta()) for n in ids}
+    if a.out:
+        with open(a.out, "w") as f:
+            for n in ids:
+                f.write("%d %.17g %.17g %.17g\n" % (n, *P[n]))
+    total = sum(step_ms)
+    print(json.dumps({
+        "file": a.graph, "solver": "gtsam_isam2", "keyframes": len(ids), "edges": len(edges),
+        "loop_closures": closures, "closure_keyframes": len(closure_ms),
+        "total_ms": total, "ms_per_keyframe": total / len(ids),
+        "build_ms": sum(build_ms), "ms_per_keyframe_with_build": (total + sum(build_ms)) / len(ids),
+        "step": summary(step_ms), "loop_closure_latency": summary(closure_ms),
+        "chi2_final": g2o_chi2(P, edges),
+        "relinearize_threshold": a.relinearize_threshold if a.relinearize_threshold is not None
+        else "default (0.1)",
+        "relinearize_skip": params.relinearizeSkip,
+        "factorization": str(params.getFactorization()), "gtsam": gtsam_version(),
+    }))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,170 @@
+/*
+ * vfslam-lcm-bridge internals (bridge/README.md is the user's page).  The daemon is this library
+ * plus main.c, so the tests drive exactly the handlers the daemon runs, over LCM's memq://.
+ *
+ * Data flow of one input message (bridge.c):
+ *   validate.c   decode, fingerprint, exact length, finite numbers, field ranges -> malformed
+ *   eventlog.c   append to the write-ahead LCM event log and flush     (nothing applied before)
+ *   keyframes.c  the keyframe rule: apply, or hold in a bounded pending queue, or refuse
+ *   bridge.c     vfslam_update() (the solve policy); vfslam_solve() for a solve request
+ *   publish.c    pose_array_t after a solve, status_t after a refusal and periodically
+ * The bridge uses only the library's public API (include/vfslam/vfslam.h).
+ */
+#ifndef VFSLAM_BRIDGE_H
+#define VFSLAM_BRIDGE_H
+
+#include <stdint.h>
+#include <stdio.h>
+
+#include <lcm/eventlog.h>
+#include <lcm/lcm.h>
+
+#include "vfslam/vfslam.h"
+#include "vfslam_edge_t.h"
+#include "vfslam_gps_t.h"
+#include "vfslam_pose_array_t.h"
+#include "vfslam_solve_request_t.h"
+#include "vfslam_status_t.h"
+
+/* --- options.c --------------------------------------------------------------------------- */
+
+typedef struct vfb_options {
+    const char *lcm_url;       /* NULL: LCM's default (LCM_DEFAULT_URL or udpm://239.255.76.67:7667) */
+    const char *log_path;      /* write-ahead event log, NULL for none */
+    int recover;               /* replay log_path before subscribing */
+    int fsync_each;            /* fsync after every logged event (default: flush only) */
+    vfslam_limits limits;      /* the one arena */
+    uint32_t max_pending;      /* held edges, and separately held GPS fixes */
+    vfslam_config config;      /* solver and policy */
+    const char *ch_edge, *ch_gps, *ch_solve, *ch_poses, *ch_status;
+    double status_period_s;    /* periodic status_t, 0 = only on events */
+    int queue_capacity;        /* LCM subscription queue, messages (0 = unlimited) */
+    int verbose;               /* 0 quiet, 1 start/stop lines (default), 2 every refusal */
+} vfb_options;
+
+void vfb_options_default(vfb_options *o);
+void vfb_options_usage(FILE *out);
+/* 1 parsed, 0 bad command line (message on err), -1 --help asked */
+int vfb_options_parse(int argc, char **argv, vfb_options *o, FILE *err);
+
+/* --- validate.c: one decoded message or the reason it is malformed --------------------------- */
+
+typedef struct vfb_reason {
+    int32_t code;              /* VFSLAM_STATUS_T_* */
+    char text[192];
+} vfb_reason;
+
+/* 0 and *m filled, or -1 and *why says which status code and why. */
+int vfb_decode_edge(const void *data, uint32_t size, vfslam_edge_t *m, vfb_reason *why);
+int vfb_decode_gps(const void *data, uint32_t size, vfslam_gps_t *m, vfb_reason *why);
+int vfb_decode_solve(const void *data, uint32_t size, vfslam_solve_request_t *m, vfb_reason *why);
+/* The library's edge from a validated message. */
+void vfb_edge_from_msg(const vfslam_edge_t *m, vfslam_edge *e);
+
+/* --- the bridge ---------------------------------------------------------------------------- */
+
+typedef struct vfb_counters {
+    int64_t edges_accepted, edges_rejected, messages_malformed;
+    int64_t gps_accepted, gps_rejected;
+    int64_t solves, solve_failures;
+    int64_t inputs;            /* valid input messages taken (logged), in arrival order */
+} vfb_counters;
+
+typedef struct vfb_pending_edge {
+    vfslam_edge edge;
+    int64_t utime;
+} vfb_pending_edge;
+
+typedef struct vfb_pending_gps {
+    int64_t utime, node_id;
+    double latitude_deg, longitude_deg, std_m;
+} vfb_pending_gps;
+
+typedef struct vfb_bridge {
+    vfb_options opt;
+    lcm_t *lcm;
+    lcm_subscription_t *sub_edge, *sub_gps, *sub_solve;
+
+    void *arena;               /* the graph: malloc'd once at start */
+    size_t arena_bytes;
+    vfslam_t *slam;
+    void *probe_arena;         /* a 2-node handle that tries an edge before a keyframe is made */
+    size_t probe_bytes;
+
+    vfb_pending_edge *pend_edge;
+    uint32_t n_pend_edge;
+    vfb_pending_gps *pend_gps;
+    uint32_t n_pend_gps;
+
+    vfb_counters c;
+    vfslam_solve_stats last_stats;
+    int64_t last_seq;          /* seq of the last successful solve (0: the policy) */
+    int has_solution;
+
+    /* write-ahead log */
+    lcm_eventlog_t *log;
+    long long log_bytes;       /* size of the log up to its last complete event */
+    int replaying;             /* 1 while --recover replays: nothing is published or logged */
+
+    /* publication buffers, sized for max_nodes at start */
+    int64_t *out_ids;
+    double *out_x, *out_y, *out_theta;
+    unsigned char *out_buf;
+    size_t out_cap;
+
+    int64_t next_status_us;
+
+    /* test seam: called after an input is logged and before it is applied */
+    void (*after_log)(void *ctx);
+    void *after_log_ctx;
+} vfb_bridge;
+
+typedef enum vfb_input { VFB_IN_EDGE = 0, VFB_IN_GPS = 1, VFB_IN_SOLVE = 2 } vfb_input;
+
+/* bridge.c.  Open: arena, LCM, log (replayed under --recover), subscriptions, STARTED or
+ * RECOVERED status.  0, or -1 with a one-line reason in err. */
+int vfb_bridge_open(vfb_bridge *b, const vfb_options *opt, char *err, size_t errlen);
+/* Wait up to timeout_ms for one message and handle it; publish the periodic status when due.
+ * 1 handled a message, 0 timed out (or interrupted by a signal), -1 LCM failed. */
+int vfb_bridge_poll(vfb_bridge *b, int timeout_ms);
+/* STOPPING status, close the log (flush, fsync), release everything. */
+void vfb_bridge_close(vfb_bridge *b);
+/* One raw input message, as from LCM or from the log. */
+void vfb_bridge_input(vfb_bridge *b, vfb_input kind, const char *channel, const void *data,
+                      uint32_t size, int64_t recv_utime);
+/* Kind of a channel name, -1 for none of the input channels. */
+int vfb_bridge_kind(const vfb_bridge *b, const char *channel);
+int64_t vfb_now_us(void);
+
+/* keyframes.c: the keyframe rule (bridge/README.md "Keyframes").  Counters and reports are
+ * updated here. */
+int vfb_keyframes_init(vfb_bridge *b);  /* probe arena, pending queues; 0 or -1 (no memory) */
+void vfb_keyframes_free(vfb_bridge *b);
+void vfb_keyframes_edge(vfb_bridge *b, const vfslam_edge_t *m);
+void vfb_keyframes_gps(vfb_bridge *b, const vfslam_gps_t *m);
+
+/* eventlog.c */
+typedef struct vfb_replay_report {
+    int64_t events;            /* complete events replayed */
+    long long good_bytes;      /* offset after the last complete event */
+    long long torn_bytes;      /* bytes after it: a write cut short by a crash, dropped */
+    int64_t skipped;           /* events on channels the bridge does not take */
+} vfb_replay_report;
+/* Open the log as opt says (recover: replay into b, repair a torn tail, append).  0 or -1. */
+int vfb_log_open(vfb_bridge *b, vfb_replay_report *rep, char *err, size_t errlen);
+/* Append one event and flush it (fsync with --fsync).  0, or -1 with the log left as before. */
+int vfb_log_append(vfb_bridge *b, const char *channel, const void *data, uint32_t size,
+                   int64_t utime);
+void vfb_log_close(vfb_bridge *b);
+
+/* publish.c */
+int vfb_publish_poses(vfb_bridge *b, int64_t seq, const vfslam_solve_stats *st);
+/* A status_t now (not while replaying); also printed to stderr at verbose >= level. */
+void vfb_report(vfb_bridge *b, int32_t code, int library_error, int level, const char *fmt, ...)
+#if defined(__GNUC__)
+    __attribute__((format(printf, 5, 6)))
+#endif
+    ;
+const char *vfb_status_name(int32_t code);
+
+#endif /* VFSLAM_BRIDGE_H */

@@ -1,0 +1,148 @@
+/*
+ * Message validation: what the bridge takes off the wire, before anything is logged or applied.
+ *
+ * A message is malformed when it is shorter than a fingerprint or than its type (DECODE_FAILED),
+ * carries another type's fingerprint (BAD_FINGERPRINT: another type, or another version of this
+ * one), has bytes after its end (DECODE_FAILED: LCM's decoders would ignore them, we do not),
+ * holds NaN or infinity (NOT_FINITE), or a sensor outside the edge_t constants (BAD_FIELD).  The
+ * three input types have no strings or arrays, so decoding allocates nothing.  What only the
+ * library can judge (information positive definite, GPS ranges, self loops) is its business
+ * (keyframes.c).
+ */
+#include "bridge.h"
+
+#include <math.h>
+#include <string.h>
+
+/* The expected fingerprint and size of a type, taken from encoding a zeroed message. */
+#define ENCODED(type, buf, cap, size_out)                                                        \
+    do {                                                                                         \
+        type z_;                                                                                 \
+        memset(&z_, 0, sizeof z_);                                                               \
+        *(size_out) = type##_encode((buf), 0, (cap), &z_);                                       \
+    } while (0)
+
+static void reason(vfb_reason *why, int32_t code, const char *text)
+{
+    why->code = code;
+    strncpy(why->text, text, sizeof why->text - 1);
+    why->text[sizeof why->text - 1] = '\0';
+}
+
+static unsigned long long be64(const unsigned char *p)
+{
+    unsigned long long v = 0;
+    int k;
+    for (k = 0; k < 8; ++k)
+        v = (v << 8) | p[k];
+    return v;
+}
+
+/* Fingerprint and exact length against a reference encoding `ref` of `ref_size` bytes. */
+static int check_frame(const char *type, const void *data, uint32_t size, const unsigned char *ref,
+                       int ref_size, vfb_reason *why)
+{
+    char t[sizeof why->text];
+    if (data == NULL || size < 8) {
+        snprintf(t, sizeof t, "%s: %lu bytes, shorter than a fingerprint", type,
+                 (unsigned long)size);
+        reason(why, VFSLAM_STATUS_T_DECODE_FAILED, t);
+        return -1;
+    }
+    if (memcmp(data, ref, 8) != 0) {
+        snprintf(t, sizeof t, "%s: fingerprint %016llx is not %s's %016llx", type,
+                 be64((const unsigned char *)data), type, be64(ref));
+        reason(why, VFSLAM_STATUS_T_BAD_FINGERPRINT, t);
+        return -1;
+    }
+    if (ref_size < 0 || size != (uint32_t)ref_size) {
+        snprintf(t, sizeof t, "%s: %lu bytes, the type has %d", type, (unsigned long)size,
+                 ref_size);
+        reason(why, VFSLAM_STATUS_T_DECODE_FAILED, t);
+        return -1;
+    }
+    return 0;
+}
+
+static int not_finite(vfb_reason *why, const char *type, const char *field)
+{
+    char t[sizeof why->text];
+    snprintf(t, sizeof t, "%s: %s is not a finite number", type, field);
+    reason(why, VFSLAM_STATUS_T_NOT_FINITE, t);
+    return -1;
+}
+
+int vfb_decode_edge(const void *data, uint32_t size, vfslam_edge_t *m, vfb_reason *why)
+{
+    static const char *const info_names[6] = {"information[0]", "information[1]",
+                                               "information[2]", "information[3]",
+                                               "information[4]", "information[5]"};
+    unsigned char ref[256];
+    int ref_size, k;
+    ENCODED(vfslam_edge_t, ref, (int)sizeof ref, &ref_size);
+    if (check_frame("vfslam.edge_t", data, size, ref, ref_size, why) < 0)
+        return -1;
+    memset(m, 0, sizeof *m);
+    if (vfslam_edge_t_decode(data, 0, (int)size, m) != ref_size) {
+        reason(why, VFSLAM_STATUS_T_DECODE_FAILED, "vfslam.edge_t: decoder refused it");
+        return -1;
+    }
+    if (!isfinite(m->dx)) return not_finite(why, "vfslam.edge_t", "dx");
+    if (!isfinite(m->dy)) return not_finite(why, "vfslam.edge_t", "dy");
+    if (!isfinite(m->dtheta)) return not_finite(why, "vfslam.edge_t", "dtheta");
+    for (k = 0; k < 6; ++k)
+        if (!isfinite(m->information[k]))
+            return not_finite(why, "vfslam.edge_t", info_names[k]);
+    if (m->sensor < VFSLAM_EDGE_T_ODOMETRY || m->sensor > VFSLAM_EDGE_T_LOOP_CLOSURE) {
+        char t[sizeof why->text];
+        snprintf(t, sizeof t, "vfslam.edge_t %lld->%lld: sensor %d is none of the constants 0..5",
+                 (long long)m->from_id, (long long)m->to_id, (int)m->sensor);
+        reason(why, VFSLAM_STATUS_T_BAD_FIELD, t);
+        return -1;
+    }
+    return 0;
+}
+
+int vfb_decode_gps(const void *data, uint32_t size, vfslam_gps_t *m, vfb_reason *why)
+{
+    unsigned char ref[128];
+    int ref_size;
+    ENCODED(vfslam_gps_t, ref, (int)sizeof ref, &ref_size);
+    if (check_frame("vfslam.gps_t", data, size, ref, ref_size, why) < 0)
+        return -1;
+    memset(m, 0, sizeof *m);
+    if (vfslam_gps_t_decode(data, 0, (int)size, m) != ref_size) {
+        reason(why, VFSLAM_STATUS_T_DECODE_FAILED, "vfslam.gps_t: decoder refused it");
+        return -1;
+    }
+    if (!isfinite(m->latitude_deg)) return not_finite(why, "vfslam.gps_t", "latitude_deg");
+    if (!isfinite(m->longitude_deg)) return not_finite(why, "vfslam.gps_t", "longitude_deg");
+    if (!isfinite(m->std_m)) return not_finite(why, "vfslam.gps_t", "std_m");
+    return 0;
+}
+
+int vfb_decode_solve(const void *data, uint32_t size, vfslam_solve_request_t *m, vfb_reason *why)
+{
+    unsigned char ref[64];
+    int ref_size;
+    ENCODED(vfslam_solve_request_t, ref, (int)sizeof ref, &ref_size);
+    if (check_frame("vfslam.solve_request_t", data, size, ref, ref_size, why) < 0)
+        return -1;
+    memset(m, 0, sizeof *m);
+    if (vfslam_solve_request_t_decode(data, 0, (int)size, m) != ref_size) {
+        reason(why, VFSLAM_STATUS_T_DECODE_FAILED, "vfslam.solve_request_t: decoder refused it");
+        return -1;
+    }
+    return 0;
+}
+
+void vfb_edge_from_msg(const vfslam_edge_t *m, vfslam_edge *e)
+{
+    e->from_id = m->from_id;
+    e->to_id = m->to_id;
+    e->dx = m->dx;
+    e->dy = m->dy;
+    e->dtheta = m->dtheta;
+    memcpy(e->information, m->information, sizeof e->information);
+    e->sensor = (vfslam_sensor)m->sensor;
+}

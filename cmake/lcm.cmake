@@ -1,0 +1,68 @@
+# The LCM bridge (issue #8): message types generated from lcm_types/*.lcm at build time, the
+# daemon vfslam-lcm-bridge, and the two LCM examples (robot simulator, listener).  Included from
+# the top-level CMakeLists.txt when VFSLAM_WITH_LCM=ON.  Installs nothing yet.
+#
+# Debian: liblcm-dev (lcm/lcm.h, -llcm), liblcm-bin (lcm-gen).  LCM ships no CMake package, so
+# find it by hand; a machine without it builds everything else and says so.
+
+find_program(LCM_GEN_EXECUTABLE lcm-gen)
+find_path(LCM_INCLUDE_DIR lcm/lcm.h)
+find_library(LCM_LIBRARY lcm)
+if(NOT LCM_GEN_EXECUTABLE OR NOT LCM_INCLUDE_DIR OR NOT LCM_LIBRARY)
+  message(WARNING "LCM not found (lcm-gen: ${LCM_GEN_EXECUTABLE}, lcm/lcm.h: ${LCM_INCLUDE_DIR}, "
+                  "liblcm: ${LCM_LIBRARY}): the LCM bridge is not built. "
+                  "Debian: apt-get install liblcm-dev liblcm-bin")
+  return()
+endif()
+
+# --- message types: C sources generated into the build tree ----------------------------------
+set(VFSLAM_LCM_TYPES edge_t gps_t solve_request_t pose_array_t status_t)
+set(VFSLAM_LCM_GEN_DIR ${CMAKE_BINARY_DIR}/lcm_gen/c)
+set(_vfslam_lcm_files "")
+set(_vfslam_lcm_sources "")
+set(_vfslam_lcm_headers "")
+foreach(_t IN LISTS VFSLAM_LCM_TYPES)
+  list(APPEND _vfslam_lcm_files ${PROJECT_SOURCE_DIR}/lcm_types/${_t}.lcm)
+  list(APPEND _vfslam_lcm_sources ${VFSLAM_LCM_GEN_DIR}/vfslam_${_t}.c)
+  list(APPEND _vfslam_lcm_headers ${VFSLAM_LCM_GEN_DIR}/vfslam_${_t}.h)
+endforeach()
+add_custom_command(
+  OUTPUT ${_vfslam_lcm_sources} ${_vfslam_lcm_headers}
+  COMMAND ${CMAKE_COMMAND} -E make_directory ${VFSLAM_LCM_GEN_DIR}
+  COMMAND ${LCM_GEN_EXECUTABLE} --c --c-cpath ${VFSLAM_LCM_GEN_DIR} --c-hpath ${VFSLAM_LCM_GEN_DIR}
+          ${_vfslam_lcm_files}
+  DEPENDS ${_vfslam_lcm_files}
+  COMMENT "lcm-gen: C code for the vfslam message types"
+  VERBATIM)
+
+add_library(vfslam_lcm_types STATIC ${_vfslam_lcm_sources})
+target_include_directories(vfslam_lcm_types PUBLIC ${VFSLAM_LCM_GEN_DIR} ${LCM_INCLUDE_DIR})
+target_link_libraries(vfslam_lcm_types PUBLIC ${LCM_LIBRARY})
+# lcm-gen's code is not ours: warnings stay on but do not fail the build for this target only
+target_compile_options(vfslam_lcm_types PRIVATE -Wall -Wno-unused-parameter -Wno-error)
+set_target_properties(vfslam_lcm_types PROPERTIES C_EXTENSIONS OFF)
+
+# --- the daemon: everything but main() is a library, so the tests drive the same handlers -----
+add_library(vfslam_bridge STATIC
+  bridge/options.c      # command line
+  bridge/validate.c     # decode, fingerprint, finite numbers, field ranges
+  bridge/keyframes.c    # keyframe rule, pending queues
+  bridge/eventlog.c     # write-ahead LCM event log, replay, torn-tail repair
+  bridge/publish.c      # pose_array_t and status_t
+  bridge/bridge.c)      # handlers, policy, poll loop
+target_include_directories(vfslam_bridge PUBLIC ${PROJECT_SOURCE_DIR}/bridge)
+target_link_libraries(vfslam_bridge PUBLIC vfslam vfslam_lcm_types m)
+target_compile_options(vfslam_bridge PRIVATE ${VFSLAM_WARNINGS})
+
+add_executable(vfslam-lcm-bridge bridge/main.c)
+target_link_libraries(vfslam-lcm-bridge PRIVATE vfslam_bridge)
+target_compile_options(vfslam-lcm-bridge PRIVATE ${VFSLAM_WARNINGS})
+
+# --- examples (LCM ones live here, not in examples/examples.cmake) ---------------------------
+add_executable(vfslam-robot-sim examples/robot_sim.c)
+target_link_libraries(vfslam-robot-sim PRIVATE vfslam_sim vfslam vfslam_lcm_types m)
+target_compile_options(vfslam-robot-sim PRIVATE ${VFSLAM_WARNINGS})
+
+add_executable(vfslam-listener examples/listener.c)
+target_link_libraries(vfslam-listener PRIVATE vfslam_lcm_types m)
+target_compile_options(vfslam-listener PRIVATE ${VFSLAM_WARNINGS})
