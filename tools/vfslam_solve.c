@@ -2,7 +2,12 @@
  * vfslam-solve: solve a g2o / TORO pose graph file.
  *
  *   vfslam-solve INPUT [-o OUT.g2o] [--stats] [--method seed|decoupled|full]
- *                [--weights scalar|covariance]
+ *                [--weights scalar|covariance] [--linear qr|cholesky] [--truth TRUTH.txt]
+ *                [--geo OUT.txt]
+ *
+ * --truth: "id x y theta" lines; --stats then reports ate_truth_m, the RMS position error after the
+ * best rigid 2-D alignment.  --geo: after a solve with GPS, "id east north heading lat lon" lines
+ * (lat/lon "nan" for local east/north fixes).
  *
  * The file is scanned once to size the arena exactly, loaded, then solved.  Parsing and solving
  * are timed apart, and the heap meter linked into this executable (heap_meter.h) measures what the
@@ -28,15 +33,20 @@ typedef struct options {
     int stats;
     vfslam_method method;
     vfslam_weighting weighting;
+    vfslam_linear_solver linear;
+    const char *truth;
+    const char *geo;
 } options;
 
 static const char *const k_methods[] = {"seed", "decoupled", "full"};
 static const char *const k_weights[] = {"scalar", "covariance"};
+static const char *const k_linear[] = {"qr", "cholesky"};
 
 static void usage(FILE *out)
 {
     fprintf(out, "usage: vfslam-solve INPUT [-o OUT.g2o] [--stats] [--method seed|decoupled|full]\n"
-                 "                    [--weights scalar|covariance]\n");
+                 "                    [--weights scalar|covariance] [--linear qr|cholesky]\n"
+                 "                    [--truth TRUTH.txt] [--geo OUT.txt]\n");
 }
 
 /* Index of `s` in names[0..count), or -1. */
@@ -64,6 +74,15 @@ static int parse_args(int argc, char **argv, options *o)
             ++i;
         } else if (strcmp(a, "--weights") == 0 && (k = lookup(v, k_weights, 2)) >= 0) {
             o->weighting = (vfslam_weighting)k;
+            ++i;
+        } else if (strcmp(a, "--linear") == 0 && (k = lookup(v, k_linear, 2)) >= 0) {
+            o->linear = (vfslam_linear_solver)k;
+            ++i;
+        } else if (strcmp(a, "--truth") == 0 && v != NULL) {
+            o->truth = v;
+            ++i;
+        } else if (strcmp(a, "--geo") == 0 && v != NULL) {
+            o->geo = v;
             ++i;
         } else if (a[0] == '-' && a[1] != '\0') {
             fprintf(stderr, "vfslam-solve: bad option or value: %s%s%s\n", a, v ? " " : "",
@@ -116,7 +135,74 @@ static void json_number(const char *key, double v, int digits)
         printf(",\"%s\":null", key);
 }
 
-static void print_stats(const options *o, const vfslam_solve_stats *st,
+/*
+ * RMS position error against "id x y theta" lines after the best rigid 2-D alignment (Kabsch in
+ * complex form), over the ids both have.  NAN when the file cannot be read or shares no id.
+ */
+static double ate_against(const vfslam_t *slam, const char *path)
+{
+    FILE *f = fopen(path, "r");
+    char line[512];
+    double sx = 0, sy = 0, tx = 0, ty = 0, cxx = 0, cxy = 0, sq = 0, rot, c, s;
+    double *buf = NULL;
+    size_t n = 0, cap = 0, k;
+    if (!f) return NAN;
+    while (fgets(line, sizeof line, f)) {
+        long long id;
+        double x, y, th;
+        vfslam_pose p;
+        if (sscanf(line, "%lld %lf %lf %lf", &id, &x, &y, &th) != 4) continue;
+        if (vfslam_get_pose(slam, (int64_t)id, &p, NULL) != VFSLAM_OK) continue;
+        if (n == cap) {
+            double *grown = realloc(buf, sizeof *buf * 4 * (cap = cap ? 2 * cap : 1024));
+            if (!grown) break;
+            buf = grown;
+        }
+        buf[4 * n] = p.x; buf[4 * n + 1] = p.y; buf[4 * n + 2] = x; buf[4 * n + 3] = y;
+        sx += p.x; sy += p.y; tx += x; ty += y;
+        ++n;
+    }
+    fclose(f);
+    if (n == 0) { free(buf); return NAN; }
+    sx /= (double)n; sy /= (double)n; tx /= (double)n; ty /= (double)n;
+    for (k = 0; k < n; ++k) {
+        double ax = buf[4 * k] - sx, ay = buf[4 * k + 1] - sy, bx = buf[4 * k + 2] - tx, by = buf[4 * k + 3] - ty;
+        cxx += ax * bx + ay * by;
+        cxy += ax * by - ay * bx;
+    }
+    rot = atan2(cxy, cxx);
+    c = cos(rot); s = sin(rot);
+    for (k = 0; k < n; ++k) {
+        double ax = buf[4 * k] - sx, ay = buf[4 * k + 1] - sy;
+        double dx = c * ax - s * ay - (buf[4 * k + 2] - tx), dy = s * ax + c * ay - (buf[4 * k + 3] - ty);
+        sq += dx * dx + dy * dy;
+    }
+    free(buf);
+    return sqrt(sq / (double)n);
+}
+
+/* "id east north heading lat lon" for every node (after a georeferenced solve). */
+static int write_geo(const vfslam_t *slam, const char *path)
+{
+    FILE *f = fopen(path, "w");
+    uint32_t k, n = vfslam_node_count(slam);
+    int rc = VFSLAM_OK;
+    if (!f) return VFSLAM_ERR_IO;
+    for (k = 0; k < n && rc == VFSLAM_OK; ++k) {
+        int64_t id;
+        vfslam_pose enu;
+        double lat = NAN, lon = NAN;
+        vfslam_node_id(slam, k, &id);
+        rc = vfslam_get_pose_enu(slam, id, &enu);
+        if (rc != VFSLAM_OK) break;
+        if (vfslam_get_pose_geodetic(slam, id, &lat, &lon, NULL) != VFSLAM_OK) lat = lon = NAN;
+        fprintf(f, "%lld %.17g %.17g %.17g %.12f %.12f\n", (long long)id, enu.x, enu.y, enu.theta, lat, lon);
+    }
+    if (fclose(f) != 0 && rc == VFSLAM_OK) rc = VFSLAM_ERR_IO;
+    return rc;
+}
+
+static void print_stats(const options *o, const vfslam_t *slam, const vfslam_solve_stats *st,
                         const vfslam_file_report *rep, double parse_ms, double solve_ms,
                         size_t heap_peak, size_t arena_bytes)
 {
@@ -133,6 +219,9 @@ static void print_stats(const options *o, const vfslam_solve_stats *st,
     json_number("solve_ms", solve_ms, 6);
     json_number("ms_linear", st->ms_linear, 6);
     json_number("ms_polish", st->ms_polish, 6);
+    json_number("ms_outliers", st->ms_outliers, 6);
+    printf(",\"linear\":\"%s\",\"georeferenced\":%d", k_linear[o->linear], st->georeferenced);
+    if (o->truth) json_number("ate_truth_m", ate_against(slam, o->truth), 9);
     printf(",\"solve_heap_peak_bytes\":%lu,\"qr_bytes\":%lu,\"arena_bytes\":%lu,"
            "\"skipped_lines\":%lu}\n",
            (unsigned long)heap_peak, (unsigned long)st->qr_bytes, (unsigned long)arena_bytes,
@@ -164,6 +253,7 @@ static int load(const options *o, void **arena, size_t *bytes, vfslam_t **slam,
     vfslam_config_default(&config);
     config.method = o->method;
     config.weighting = o->weighting;
+    config.linear_solver = o->linear;
     rc = vfslam_init(*arena, *bytes, &limits, &config, slam);
     if (rc < 0) {
         fprintf(stderr, "vfslam-solve: init: %s\n", vfslam_strerror(rc));
@@ -191,6 +281,7 @@ int main(int argc, char **argv)
     memset(&o, 0, sizeof o);
     o.method = defaults.method;
     o.weighting = defaults.weighting;
+    o.linear = defaults.linear_solver;
     if (!parse_args(argc, argv, &o)) {
         usage(stderr);
         return 2;
@@ -221,8 +312,14 @@ int main(int argc, char **argv)
         free(arena);
         return 1;
     }
+    if (o.geo != NULL && (rc = write_geo(slam, o.geo)) < 0) {
+        fprintf(stderr, "vfslam-solve: %s: cannot write east/north poses: %s: %s\n", o.geo,
+                vfslam_strerror(rc), rc == VFSLAM_ERR_IO ? "I/O error" : "no georeferenced solve (GPS)");
+        free(arena);
+        return 1;
+    }
     if (o.stats)
-        print_stats(&o, &st, &rep, t1 - t0, t2 - t1, heap_peak, arena_bytes);
+        print_stats(&o, slam, &st, &rep, t1 - t0, t2 - t1, heap_peak, arena_bytes);
     free(arena);
     return 0;
 }

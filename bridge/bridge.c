@@ -1,0 +1,275 @@
+/*
+ * The bridge's life: open (arena, LCM, recovery, subscriptions), one input at a time, close.
+ *
+ * One input: validate -> log -> apply -> policy -> publish.  A malformed input is counted and
+ * answered with a status_t, never logged.  A valid one is logged before anything else happens to
+ * it (eventlog.c), then goes through the keyframe rule (keyframes.c); after every edge and GPS
+ * fix vfslam_update() solves when config.policy says so, and a solve is published with seq 0.
+ * A solve request runs vfslam_solve() and is answered with its own seq.  Everything the state
+ * depends on is in the log, in order, so replaying it rebuilds the same state bit for bit (with
+ * the time-budget policy, whose polish stops on the wall clock, only to within its tolerance).
+ */
+#define _POSIX_C_SOURCE 200809L /* clock_gettime, select */
+
+#include "bridge.h"
+
+#include <errno.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/select.h>
+#include <time.h>
+
+int64_t vfb_now_us(void)
+{
+    struct timespec t;
+    clock_gettime(CLOCK_REALTIME, &t);
+    return (int64_t)t.tv_sec * 1000000 + (int64_t)(t.tv_nsec / 1000);
+}
+
+int vfb_bridge_kind(const vfb_bridge *b, const char *channel)
+{
+    if (channel == NULL) return -1;
+    if (strcmp(channel, b->opt.ch_edge) == 0) return VFB_IN_EDGE;
+    if (strcmp(channel, b->opt.ch_gps) == 0) return VFB_IN_GPS;
+    if (strcmp(channel, b->opt.ch_solve) == 0) return VFB_IN_SOLVE;
+    return -1;
+}
+
+static void policy_update(vfb_bridge *b)
+{
+    vfslam_solve_stats st;
+    int solved = 0, rc;
+    memset(&st, 0, sizeof st);
+    rc = vfslam_update(b->slam, &solved, &st);
+    if (rc != VFSLAM_OK) {
+        b->c.solve_failures++;
+        vfb_report(b, VFSLAM_STATUS_T_SOLVE_FAILED, rc, 2, "policy solve: %s: %s",
+                   vfslam_strerror(rc), vfslam_last_error(b->slam));
+        return;
+    }
+    if (!solved) return;
+    b->c.solves++;
+    b->last_stats = st;
+    b->last_seq = 0;
+    b->has_solution = 1;
+    vfb_publish_poses(b, 0, &st);
+}
+
+static void solve_request(vfb_bridge *b, const vfslam_solve_request_t *m)
+{
+    vfslam_solve_stats st;
+    int rc;
+    memset(&st, 0, sizeof st);
+    rc = vfslam_solve(b->slam, &st);
+    if (rc != VFSLAM_OK) {
+        b->c.solve_failures++;
+        vfb_report(b, VFSLAM_STATUS_T_SOLVE_FAILED, rc, 2, "solve request seq %lld: %s: %s",
+                   (long long)m->seq, vfslam_strerror(rc), vfslam_last_error(b->slam));
+        return;
+    }
+    b->c.solves++;
+    b->last_stats = st;
+    b->last_seq = m->seq;
+    b->has_solution = 1;
+    vfb_publish_poses(b, m->seq, &st);
+}
+
+void vfb_bridge_input(vfb_bridge *b, vfb_input kind, const char *channel, const void *data,
+                      uint32_t size, int64_t recv_utime)
+{
+    vfslam_edge_t edge;
+    vfslam_gps_t gps;
+    vfslam_solve_request_t req;
+    vfb_reason why;
+    int bad;
+
+    switch (kind) {
+    case VFB_IN_EDGE: bad = vfb_decode_edge(data, size, &edge, &why); break;
+    case VFB_IN_GPS: bad = vfb_decode_gps(data, size, &gps, &why); break;
+    default: bad = vfb_decode_solve(data, size, &req, &why); break;
+    }
+    if (bad) {
+        b->c.messages_malformed++;
+        vfb_report(b, why.code, 0, 2, "%s: %s", channel, why.text);
+        return;
+    }
+    if (!b->replaying && vfb_log_append(b, channel, data, size, recv_utime) != 0) {
+        if (kind == VFB_IN_EDGE) b->c.edges_rejected++;
+        if (kind == VFB_IN_GPS) b->c.gps_rejected++;
+        vfb_report(b, VFSLAM_STATUS_T_LOG_FAILED, VFSLAM_ERR_IO, 1,
+                   "%s: the log %s cannot be written (%s): input dropped", channel,
+                   b->opt.log_path, strerror(errno));
+        return;
+    }
+    b->c.inputs++;
+    if (b->after_log) b->after_log(b->after_log_ctx);
+    switch (kind) {
+    case VFB_IN_EDGE:
+        vfb_keyframes_edge(b, &edge);
+        policy_update(b);
+        break;
+    case VFB_IN_GPS:
+        vfb_keyframes_gps(b, &gps);
+        policy_update(b);
+        break;
+    default: solve_request(b, &req); break;
+    }
+}
+
+static void on_message(const lcm_recv_buf_t *rb, const char *channel, vfb_bridge *b, vfb_input k)
+{
+    vfb_bridge_input(b, k, channel, rb->data, rb->data_size, rb->recv_utime);
+}
+static void on_edge(const lcm_recv_buf_t *rb, const char *channel, void *u)
+{
+    on_message(rb, channel, u, VFB_IN_EDGE);
+}
+static void on_gps(const lcm_recv_buf_t *rb, const char *channel, void *u)
+{
+    on_message(rb, channel, u, VFB_IN_GPS);
+}
+static void on_solve(const lcm_recv_buf_t *rb, const char *channel, void *u)
+{
+    on_message(rb, channel, u, VFB_IN_SOLVE);
+}
+
+/* lcm_subscribe takes a regular expression: quote the name so it matches itself only. */
+static lcm_subscription_t *subscribe(vfb_bridge *b, const char *channel, lcm_msg_handler_t fn)
+{
+    char re[2 * 256 + 1];
+    size_t w = 0;
+    const char *p;
+    lcm_subscription_t *s;
+    for (p = channel; *p && w + 2 < sizeof re; ++p) {
+        if (strchr(".^$*+?()[]{}|\\", *p) != NULL) re[w++] = '\\';
+        re[w++] = *p;
+    }
+    re[w] = '\0';
+    s = lcm_subscribe(b->lcm, re, fn, b);
+    if (s != NULL) lcm_subscription_set_queue_capacity(s, b->opt.queue_capacity);
+    return s;
+}
+
+static int alloc_outputs(vfb_bridge *b)
+{
+    size_t n = b->opt.limits.max_nodes;
+    b->out_ids = malloc(n * sizeof *b->out_ids);
+    b->out_x = malloc(n * sizeof *b->out_x);
+    b->out_y = malloc(n * sizeof *b->out_y);
+    b->out_theta = malloc(n * sizeof *b->out_theta);
+    /* fingerprint, utime, seq, num_poses, 4 x n, chi2, num_edges, solve_ms */
+    b->out_cap = 8 + 8 + 8 + 4 + 32 * n + 8 + 4 + 8;
+    b->out_buf = b->out_cap <= 0x7fffffffu ? malloc(b->out_cap) : NULL;
+    return b->out_ids && b->out_x && b->out_y && b->out_theta && b->out_buf ? 0 : -1;
+}
+
+int vfb_bridge_open(vfb_bridge *b, const vfb_options *opt, char *err, size_t errlen)
+{
+    vfb_replay_report rep;
+    int rc;
+    int64_t t0;
+    memset(b, 0, sizeof *b);
+    b->opt = *opt;
+
+    b->arena_bytes = vfslam_required_bytes(&b->opt.limits);
+    if (b->arena_bytes == 0) {
+        snprintf(err, errlen, "arena limits too large or zero");
+        return -1;
+    }
+    b->arena = malloc(b->arena_bytes); /* the one arena, malloc's alignment covers 8 bytes */
+    if (b->arena == NULL) {
+        snprintf(err, errlen, "cannot allocate an arena of %lu bytes",
+                 (unsigned long)b->arena_bytes);
+        vfb_bridge_close(b);
+        return -1;
+    }
+    rc = vfslam_init(b->arena, b->arena_bytes, &b->opt.limits, &b->opt.config, &b->slam);
+    if (rc != VFSLAM_OK) {
+        snprintf(err, errlen, "vfslam_init: %s", vfslam_strerror(rc));
+        vfb_bridge_close(b);
+        return -1;
+    }
+    if (vfb_keyframes_init(b) != 0 || alloc_outputs(b) != 0) {
+        snprintf(err, errlen, "out of memory for the pending queues or output buffers");
+        vfb_bridge_close(b);
+        return -1;
+    }
+    b->lcm = lcm_create(b->opt.lcm_url);
+    if (b->lcm == NULL) {
+        snprintf(err, errlen, "lcm_create(%s) failed", b->opt.lcm_url ? b->opt.lcm_url : "default");
+        vfb_bridge_close(b);
+        return -1;
+    }
+    /* recover before subscribing: the state is rebuilt before new input can interleave */
+    t0 = vfb_now_us();
+    if (vfb_log_open(b, &rep, err, errlen) != 0) {
+        vfb_bridge_close(b);
+        return -1;
+    }
+    b->sub_edge = subscribe(b, b->opt.ch_edge, on_edge);
+    b->sub_gps = subscribe(b, b->opt.ch_gps, on_gps);
+    b->sub_solve = subscribe(b, b->opt.ch_solve, on_solve);
+    if (!b->sub_edge || !b->sub_gps || !b->sub_solve) {
+        snprintf(err, errlen, "lcm_subscribe failed");
+        vfb_bridge_close(b);
+        return -1;
+    }
+    if (b->opt.recover) {
+        vfb_report(b, VFSLAM_STATUS_T_RECOVERED, 0, 1,
+                   "replayed %lld events (%lld inputs) from %s in %.0f ms; torn tail dropped: "
+                   "%lld bytes",
+                   (long long)rep.events, (long long)b->c.inputs, b->opt.log_path,
+                   (double)(vfb_now_us() - t0) * 1e-3, rep.torn_bytes);
+        /* at least once: the answer to the last input may not have gone out before the crash */
+        if (b->has_solution) vfb_publish_poses(b, b->last_seq, &b->last_stats);
+    } else {
+        vfb_report(b, VFSLAM_STATUS_T_STARTED, 0, 1, "listening on %s, %s, %s; arena %lu bytes",
+                   b->opt.ch_edge, b->opt.ch_gps, b->opt.ch_solve, (unsigned long)b->arena_bytes);
+    }
+    b->next_status_us = vfb_now_us() + (int64_t)(b->opt.status_period_s * 1e6);
+    return 0;
+}
+
+int vfb_bridge_poll(vfb_bridge *b, int timeout_ms)
+{
+    int fd = lcm_get_fileno(b->lcm), rc, handled = 0;
+    fd_set fds;
+    struct timeval tv;
+    FD_ZERO(&fds);
+    FD_SET(fd, &fds);
+    tv.tv_sec = timeout_ms / 1000;
+    tv.tv_usec = (timeout_ms % 1000) * 1000;
+    rc = select(fd + 1, &fds, NULL, NULL, &tv);
+    if (rc < 0 && errno != EINTR) return -1;
+    if (rc > 0 && FD_ISSET(fd, &fds)) {
+        if (lcm_handle(b->lcm) != 0) return -1;
+        handled = 1;
+    }
+    if (b->opt.status_period_s > 0.0 && vfb_now_us() >= b->next_status_us) {
+        vfb_report(b, VFSLAM_STATUS_T_OK, 0, 3, "running");
+        b->next_status_us = vfb_now_us() + (int64_t)(b->opt.status_period_s * 1e6);
+    }
+    return handled;
+}
+
+void vfb_bridge_close(vfb_bridge *b)
+{
+    if (b->lcm != NULL && b->slam != NULL)
+        vfb_report(b, VFSLAM_STATUS_T_STOPPING, 0, 1, "stopping: %lld inputs, %u keyframes, %u edges",
+                   (long long)b->c.inputs, vfslam_node_count(b->slam), vfslam_edge_count(b->slam));
+    vfb_log_close(b);
+    if (b->lcm != NULL) {
+        if (b->sub_edge) lcm_unsubscribe(b->lcm, b->sub_edge);
+        if (b->sub_gps) lcm_unsubscribe(b->lcm, b->sub_gps);
+        if (b->sub_solve) lcm_unsubscribe(b->lcm, b->sub_solve);
+        lcm_destroy(b->lcm);
+    }
+    vfb_keyframes_free(b);
+    free(b->out_ids);
+    free(b->out_x);
+    free(b->out_y);
+    free(b->out_theta);
+    free(b->out_buf);
+    free(b->arena);
+    memset(b, 0, sizeof *b);
+}

@@ -1,0 +1,1 @@
+vfslam_test(test_streaming test_streaming.c)

@@ -1,0 +1,823 @@
+/*
+ * Streaming (include/vfslam/vfslam.h: config.policy*, vfslam_solve_due, vfslam_update; DESIGN.md
+ * "Streaming"): a simulated city fed keyframe by keyframe the way a robot produces it (keyframe,
+ * then the edges whose newer node it is, then its GPS fixes), with vfslam_update() after each.
+ *
+ *  - every policy ends, after a final vfslam_solve(), at the poses and chi2 of a batch solve of
+ *    the same graph; and each streaming solve (warm or cold) reaches the chi2 of a batch solve of
+ *    the graph as it was at that moment (a twin handle fed the same stream, solved from scratch);
+ *  - every keyframe has a pose (PROPAGATED or SOLVED) right after it and its odometry arrive, and
+ *    a propagated pose is the odometry composed onto the predecessor's;
+ *  - every-n fires exactly every N keyframes; loop-closure and budget fire after each keyframe
+ *    that brought a closure and never otherwise; on-demand never fires;
+ *  - warm starts happen (stats.warm_start) and still reach the batch chi2;
+ *  - an edge or a GPS fix naming a keyframe not yet added is refused with UNKNOWN_NODE and
+ *    changes nothing; held by the caller and retried after the keyframe arrives, it is taken and
+ *    the result is the batch one;
+ *  - GPS fixes interleaved with keyframes (vfslam_add_gps_local) are accepted in stream order;
+ *  - a solve that fails (a disconnected keyframe; CSparse out of memory) returns an error and
+ *    leaves the last good poses readable, and the policy retries once the cause is gone.
+ */
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "test_support.h"
+
+#define CITY_KEYFRAMES 400u
+
+/* --- a malloc that can be told to fail (for the out-of-memory solve) ------------------------ */
+
+#if defined(__SANITIZE_ADDRESS__)
+#define VT_FAILING_MALLOC 0
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define VT_FAILING_MALLOC 0
+#endif
+#endif
+#if !defined(VT_FAILING_MALLOC) && defined(__GLIBC__)
+#define VT_FAILING_MALLOC 1
+#endif
+#ifndef VT_FAILING_MALLOC
+#define VT_FAILING_MALLOC 0
+#endif
+
+/* -1: never fail; n >= 0: the allocation after n more succeed fails, and every one after it */
+static long g_fail_after = -1;
+static long g_failed_calls;
+
+#if VT_FAILING_MALLOC
+/* The executable's definitions take precedence over libc's for every shared library, so
+ * CSparse's allocations come here too (the technique of tools/heap_meter.c). */
+extern void *__libc_malloc(size_t);
+extern void *__libc_calloc(size_t, size_t);
+extern void *__libc_realloc(void *, size_t);
+extern void __libc_free(void *);
+
+static int should_fail(void)
+{
+    if (g_fail_after < 0) return 0;
+    if (g_fail_after == 0) {
+        ++g_failed_calls;
+        return 1;
+    }
+    --g_fail_after;
+    return 0;
+}
+
+void *malloc(size_t n)
+{
+    return should_fail() ? NULL : __libc_malloc(n);
+}
+
+void *calloc(size_t a, size_t b)
+{
+    return should_fail() ? NULL : __libc_calloc(a, b);
+}
+
+void *realloc(void *p, size_t n)
+{
+    return (n > 0 && should_fail()) ? NULL : __libc_realloc(p, n);
+}
+
+void free(void *p)
+{
+    __libc_free(p);
+}
+#endif
+
+/* --- helpers -------------------------------------------------------------------------------- */
+
+static void check_code(int actual, int expected, const char *expr, const char *file, int line)
+{
+    if (actual != expected) {
+        print_error("%s:%d: %s returned %d (%s), expected %d (%s)\n", file, line, expr, actual,
+                    vfslam_strerror(actual), expected, vfslam_strerror(expected));
+        _fail(file, line);
+    }
+}
+#define assert_code(call, expected) check_code((call), (expected), #call, __FILE__, __LINE__)
+
+static double wrap(double a)
+{
+    return a - 2.0 * VT_PI * floor((a + VT_PI) / (2.0 * VT_PI));
+}
+
+/* Handles still open when an assertion jumps out of a test are freed by the teardown. */
+#define MAX_LIVE 8
+static vfslam_t *g_live[MAX_LIVE];
+static vfslam_sim_graph g_city;      /* 400 keyframes, loop closures, no GPS */
+static vfslam_sim_graph g_gps_city;  /* the same drive with a GPS fix every 10 keyframes */
+
+static vfslam_t *track(vfslam_t *slam)
+{
+    int k;
+    for (k = 0; k < MAX_LIVE; ++k)
+        if (!g_live[k]) {
+            g_live[k] = slam;
+            return slam;
+        }
+    fail_msg("more than %d live handles", MAX_LIVE);
+    return slam;
+}
+
+static void release(vfslam_t *slam)
+{
+    int k;
+    for (k = 0; k < MAX_LIVE; ++k)
+        if (g_live[k] == slam) g_live[k] = NULL;
+    vt_free(slam);
+}
+
+static int teardown(void **state)
+{
+    int k;
+    (void)state;
+    g_fail_after = -1;
+    for (k = 0; k < MAX_LIVE; ++k)
+        if (g_live[k]) {
+            vt_free(g_live[k]);
+            g_live[k] = NULL;
+        }
+    return 0;
+}
+
+static int group_setup(void **state)
+{
+    vfslam_sim_config sc;
+    (void)state;
+    vfslam_sim_config_default(&sc);
+    sc.keyframes = CITY_KEYFRAMES;
+    sc.grid_blocks = 4;          /* a small city: many revisits in 400 steps */
+    sc.loop_probability = 0.5;
+    sc.seed = 7;
+    sc.id_stride = 3;            /* ids 100, 103, 106, ...: not the dense indices */
+    sc.first_id = 100;
+    if (vfslam_sim_generate(&sc, &g_city) != VFSLAM_OK) return -1;
+    sc.gps_every = 10;
+    if (vfslam_sim_generate(&sc, &g_gps_city) != VFSLAM_OK) return -1;
+    return 0;
+}
+
+static int group_teardown(void **state)
+{
+    (void)state;
+    vfslam_sim_free(&g_city);
+    vfslam_sim_free(&g_gps_city);
+    return 0;
+}
+
+/* Keyframe index of an id of a generated graph. */
+static uint32_t kf_of(const vfslam_sim_graph *g, int64_t id)
+{
+    int64_t stride = g->node_count > 1 ? g->ids[1] - g->ids[0] : 1;
+    return (uint32_t)((id - g->ids[0]) / stride);
+}
+
+static uint32_t newer_of(const vfslam_sim_graph *g, const vfslam_edge *e)
+{
+    uint32_t a = kf_of(g, e->from_id), b = kf_of(g, e->to_id);
+    return a > b ? a : b;
+}
+
+static int is_closure(const vfslam_sim_graph *g, const vfslam_edge *e)
+{
+    uint32_t a = kf_of(g, e->from_id), b = kf_of(g, e->to_id);
+    return !(a + 1 == b || b + 1 == a);
+}
+
+/* A stream over a generated graph: where the next keyframe's edges and fixes start. */
+typedef struct stream {
+    const vfslam_sim_graph *g;
+    uint32_t next_kf, next_edge, next_gps;
+} stream;
+
+static void stream_init(stream *s, const vfslam_sim_graph *g)
+{
+    memset(s, 0, sizeof *s);
+    s->g = g;
+}
+
+/* Add the next keyframe, its edges (odometry first, as the simulator orders them) and, when
+ * with_gps, its fixes as local east/north.  Checks the pose right after the odometry edge.
+ * Returns the number of loop closures it brought. */
+static uint32_t stream_next(stream *s, vfslam_t *slam, int with_gps)
+{
+    const vfslam_sim_graph *g = s->g;
+    uint32_t k = s->next_kf++, closures = 0;
+    vfslam_pose pose;
+    vfslam_pose_source src;
+    assert_code(vfslam_add_keyframe(slam, g->ids[k], 0.1 * (double)k), VFSLAM_OK);
+    if (k > 0) {
+        /* not connected yet: no pose */
+        assert_code(vfslam_get_pose(slam, g->ids[k], &pose, &src), VFSLAM_ERR_NO_SOLUTION);
+        assert_int_equal(src, VFSLAM_POSE_NONE);
+    }
+    for (; s->next_edge < g->edge_count && newer_of(g, &g->edges[s->next_edge]) == k;
+         ++s->next_edge) {
+        const vfslam_edge *e = &g->edges[s->next_edge];
+        closures += (uint32_t)is_closure(g, e);
+        assert_code(vfslam_add_edge(slam, e), VFSLAM_OK);
+        /* a pose at once, from the predecessor by odometry or from the last solve */
+        assert_code(vfslam_get_pose(slam, g->ids[k], &pose, &src), VFSLAM_OK);
+        assert_true(src == VFSLAM_POSE_PROPAGATED || src == VFSLAM_POSE_SOLVED);
+    }
+    for (; s->next_gps < g->gps_count && kf_of(g, g->gps[s->next_gps].node_id) == k; ++s->next_gps)
+        if (with_gps) {
+            const vfslam_sim_gps *f = &g->gps[s->next_gps];
+            uint32_t before = vfslam_gps_count(slam);
+            vfslam_gps_fix fix;
+            assert_code(vfslam_add_gps_local(slam, f->node_id, f->east_m, f->north_m, f->std_m),
+                        VFSLAM_OK);
+            assert_int_equal(vfslam_gps_count(slam), before + 1);
+            assert_code(vfslam_get_gps(slam, before, &fix), VFSLAM_OK);
+            assert_true(fix.node_id == f->node_id && fix.is_local);
+            assert_true(fix.east_m == f->east_m && fix.north_m == f->north_m);
+        }
+    return closures;
+}
+
+static vfslam_t *stream_handle(const vfslam_sim_graph *g, vfslam_policy policy, uint32_t every_n,
+                               double budget_ms)
+{
+    vfslam_limits lim = vfslam_sim_limits(g);
+    vfslam_config cfg;
+    vfslam_config_default(&cfg);
+    cfg.policy = policy;
+    cfg.policy_every_n = every_n;
+    cfg.policy_budget_ms = budget_ms;
+    lim.max_gps_fixes += 1;
+    return track(vt_make(&lim, &cfg));
+}
+
+/* The batch reference: the whole graph in one handle, one solve. */
+static vfslam_t *batch_solve(const vfslam_sim_graph *g, vfslam_solve_stats *st)
+{
+    vfslam_limits lim = vfslam_sim_limits(g);
+    vfslam_t *slam = track(vt_make(&lim, NULL));
+    assert_code(vfslam_sim_feed(g, slam, 0), VFSLAM_OK);
+    assert_code(vfslam_solve(slam, st), VFSLAM_OK);
+    return slam;
+}
+
+static void assert_same_poses(const vfslam_t *a, const vfslam_t *b, const vfslam_sim_graph *g,
+                              double tol)
+{
+    uint32_t k;
+    double worst_p = 0.0, worst_a = 0.0;
+    for (k = 0; k < g->node_count; ++k) {
+        vfslam_pose pa, pb;
+        vfslam_pose_source sa, sb;
+        assert_code(vfslam_get_pose(a, g->ids[k], &pa, &sa), VFSLAM_OK);
+        assert_code(vfslam_get_pose(b, g->ids[k], &pb, &sb), VFSLAM_OK);
+        assert_int_equal(sa, VFSLAM_POSE_SOLVED);
+        assert_int_equal(sb, VFSLAM_POSE_SOLVED);
+        worst_p = fmax(worst_p, hypot(pa.x - pb.x, pa.y - pb.y));
+        worst_a = fmax(worst_a, fabs(wrap(pa.theta - pb.theta)));
+    }
+    if (!(worst_p <= tol && worst_a <= tol))
+        fail_msg("poses differ by %.3g m / %.3g rad (tolerance %g)", worst_p, worst_a, tol);
+}
+
+static void assert_rel(double a, double b, double tol, const char *what)
+{
+    if (!(fabs(a - b) <= tol * fabs(b)))
+        fail_msg("%s: %.17g vs %.17g (relative %.3g, tolerance %g)", what, a, b,
+                 fabs(a - b) / fabs(b), tol);
+}
+
+/* What one streamed run saw. */
+typedef struct run {
+    uint32_t solves, warm, closure_keyframes, fired_without_closure, closure_without_fire;
+    uint32_t off_schedule;         /* every-n: solves not at a multiple of N, or missing ones */
+    double worst_ratio;            /* max streaming chi2 / batch chi2 at the same moment */
+    double worst_warm_ratio;
+} run;
+
+/*
+ * Stream g through a handle with this policy; after every update that solved, compare with a
+ * twin handle (fed the same stream, solved from scratch).  Returns the streaming handle.
+ */
+static vfslam_t *stream_run(const vfslam_sim_graph *g, vfslam_policy policy, uint32_t every_n,
+                            double budget_ms, run *out)
+{
+    vfslam_t *slam = stream_handle(g, policy, every_n, budget_ms);
+    vfslam_t *twin = stream_handle(g, VFSLAM_POLICY_ON_DEMAND, every_n, budget_ms);
+    stream s, t;
+    uint32_t k;
+    memset(out, 0, sizeof *out);
+    stream_init(&s, g);
+    stream_init(&t, g);
+    for (k = 0; k < g->node_count; ++k) {
+        vfslam_solve_stats st, bt;
+        int solved = -1, due;
+        uint32_t closures = stream_next(&s, slam, 0);
+        (void)stream_next(&t, twin, 0);
+        due = vfslam_solve_due(slam);
+        assert_code(vfslam_update(slam, &solved, &st), VFSLAM_OK);
+        assert_int_equal(solved, due);
+        assert_int_equal(vfslam_solve_due(slam), 0);
+        out->closure_keyframes += closures > 0;
+        if (solved && closures == 0) out->fired_without_closure++;
+        if (!solved && closures > 0) out->closure_without_fire++;
+        if (policy == VFSLAM_POLICY_EVERY_N_KEYFRAMES && solved != ((k + 1) % every_n == 0))
+            out->off_schedule++;
+        if (!solved) continue;
+        out->solves++;
+        out->warm += st.warm_start != 0;
+        assert_int_equal(st.nodes, k + 1);
+        assert_code(vfslam_solve(twin, &bt), VFSLAM_OK);
+        assert_int_equal(bt.warm_start, 0);
+        out->worst_ratio = fmax(out->worst_ratio, st.chi2_final / bt.chi2_final);
+        if (st.warm_start)
+            out->worst_warm_ratio = fmax(out->worst_warm_ratio, st.chi2_final / bt.chi2_final);
+        /* every pose is the solved one now */
+        {
+            vfslam_pose p;
+            vfslam_pose_source src;
+            uint32_t j;
+            for (j = 0; j <= k; ++j) {
+                assert_code(vfslam_get_pose(slam, g->ids[j], &p, &src), VFSLAM_OK);
+                assert_int_equal(src, VFSLAM_POSE_SOLVED);
+            }
+        }
+    }
+    release(twin);
+    return slam;
+}
+
+/* The end of a stream: a final vfslam_solve gives the batch poses and chi2. */
+static void assert_final_is_batch(vfslam_t *slam, const vfslam_sim_graph *g)
+{
+    vfslam_solve_stats fs, bs;
+    double chi2;
+    vfslam_t *batch = batch_solve(g, &bs);
+    assert_code(vfslam_solve(slam, &fs), VFSLAM_OK);
+    assert_int_equal(fs.warm_start, 0);
+    assert_same_poses(slam, batch, g, 1e-6);
+    assert_rel(fs.chi2_final, bs.chi2_final, 1e-6, "final chi2 vs batch");
+    assert_code(vfslam_chi2(slam, &chi2), VFSLAM_OK);
+    assert_rel(chi2, bs.chi2_final, 1e-6, "vfslam_chi2 vs batch");
+    release(batch);
+}
+
+/* --- policies ------------------------------------------------------------------------------ */
+
+static void test_on_demand_never_fires(void **state)
+{
+    run r;
+    vfslam_t *slam;
+    (void)state;
+    slam = stream_run(&g_city, VFSLAM_POLICY_ON_DEMAND, 10, 20.0, &r);
+    assert_true(r.closure_keyframes > 10); /* the city has closures to ignore */
+    assert_int_equal(r.solves, 0);
+    assert_final_is_batch(slam, &g_city);
+    release(slam);
+}
+
+static void test_every_n_fires_every_n(void **state)
+{
+    static const uint32_t ns[] = {1, 7, 25};
+    size_t i;
+    (void)state;
+    for (i = 0; i < sizeof ns / sizeof ns[0]; ++i) {
+        run r;
+        vfslam_t *slam = stream_run(&g_city, VFSLAM_POLICY_EVERY_N_KEYFRAMES, ns[i], 20.0, &r);
+        if (r.off_schedule != 0 || r.solves != CITY_KEYFRAMES / ns[i])
+            fail_msg("every %u: %u solves (expected %u), %u off schedule", ns[i], r.solves,
+                     CITY_KEYFRAMES / ns[i], r.off_schedule);
+        if (!(r.worst_ratio <= 1.0 + 1e-6))
+            fail_msg("every %u: a streaming solve ends %.3g above batch", ns[i], r.worst_ratio - 1);
+        assert_final_is_batch(slam, &g_city);
+        release(slam);
+    }
+}
+
+static void test_loop_closure_fires_on_closures(void **state)
+{
+    run r;
+    vfslam_t *slam;
+    (void)state;
+    slam = stream_run(&g_city, VFSLAM_POLICY_LOOP_CLOSURE, 10, 20.0, &r);
+    assert_true(r.closure_keyframes > 10);
+    assert_int_equal(r.fired_without_closure, 0);
+    assert_int_equal(r.closure_without_fire, 0);
+    assert_int_equal(r.solves, r.closure_keyframes);
+    if (!(r.worst_ratio <= 1.0 + 1e-6))
+        fail_msg("a streaming solve ends %.3g above the batch chi2", r.worst_ratio - 1.0);
+    assert_final_is_batch(slam, &g_city);
+    release(slam);
+}
+
+static void test_budget_fires_on_closures(void **state)
+{
+    run r;
+    vfslam_t *slam;
+    (void)state;
+    slam = stream_run(&g_city, VFSLAM_POLICY_TIME_BUDGET, 10, 20.0, &r);
+    assert_int_equal(r.fired_without_closure, 0);
+    assert_int_equal(r.closure_without_fire, 0);
+    assert_int_equal(r.solves, r.closure_keyframes);
+    assert_final_is_batch(slam, &g_city);
+    release(slam);
+}
+
+/* A closure declared by its sensor counts even between consecutive keyframes; odometry alone
+ * does not make a solve due. */
+static void test_due_follows_closures(void **state)
+{
+    vfslam_t *slam = stream_handle(&g_city, VFSLAM_POLICY_LOOP_CLOSURE, 10, 20.0);
+    vfslam_edge e;
+    int solved = -1;
+    uint32_t k;
+    (void)state;
+    for (k = 0; k < 5; ++k) assert_code(vfslam_add_keyframe(slam, 1000 + k, k), VFSLAM_OK);
+    memset(&e, 0, sizeof e);
+    vt_diag_info(e.information, 100, 100, 1000);
+    e.dx = 1.0;
+    for (k = 0; k + 1 < 5; ++k) {
+        e.from_id = 1000 + k;
+        e.to_id = 1001 + k;
+        assert_code(vfslam_add_edge(slam, &e), VFSLAM_OK);
+        assert_int_equal(vfslam_solve_due(slam), 0);
+    }
+    assert_code(vfslam_update(slam, &solved, NULL), VFSLAM_OK);
+    assert_int_equal(solved, 0);
+    e.from_id = 1001;
+    e.to_id = 1002;
+    e.sensor = VFSLAM_SENSOR_LOOP_CLOSURE; /* consecutive, but declared a closure */
+    assert_code(vfslam_add_edge(slam, &e), VFSLAM_OK);
+    assert_int_equal(vfslam_solve_due(slam), 1);
+    assert_code(vfslam_update(slam, &solved, NULL), VFSLAM_OK);
+    assert_int_equal(solved, 1);
+    assert_int_equal(vfslam_solve_due(slam), 0);
+    e.from_id = 1000;
+    e.to_id = 1004;
+    e.dx = 4.0;
+    e.sensor = VFSLAM_SENSOR_LIDAR; /* not consecutive: a closure whatever the sensor */
+    assert_code(vfslam_add_edge(slam, &e), VFSLAM_OK);
+    assert_int_equal(vfslam_solve_due(slam), 1);
+    release(slam);
+}
+
+/* --- poses at once, warm starts ------------------------------------------------------------ */
+
+static void test_propagated_pose_is_odometry(void **state)
+{
+    vfslam_t *slam = stream_handle(&g_city, VFSLAM_POLICY_LOOP_CLOSURE, 10, 20.0);
+    stream s;
+    uint32_t k, propagated = 0;
+    (void)state;
+    stream_init(&s, &g_city);
+    for (k = 0; k < g_city.node_count; ++k) {
+        vfslam_pose prev, cur;
+        vfslam_pose_source src;
+        const vfslam_edge *odo;
+        uint32_t first_edge = s.next_edge;
+        (void)stream_next(&s, slam, 0);
+        assert_code(vfslam_get_pose(slam, g_city.ids[k], &cur, &src), VFSLAM_OK);
+        if (k > 0 && src == VFSLAM_POSE_PROPAGATED) {
+            /* the simulator's first edge of a keyframe is its odometry from k - 1 */
+            double c, sn;
+            odo = &g_city.edges[first_edge];
+            assert_true(odo->from_id == g_city.ids[k - 1] && odo->to_id == g_city.ids[k]);
+            assert_code(vfslam_get_pose(slam, g_city.ids[k - 1], &prev, NULL), VFSLAM_OK);
+            c = cos(prev.theta);
+            sn = sin(prev.theta);
+            assert_true(fabs(cur.x - (prev.x + c * odo->dx - sn * odo->dy)) < 1e-9);
+            assert_true(fabs(cur.y - (prev.y + sn * odo->dx + c * odo->dy)) < 1e-9);
+            assert_true(fabs(wrap(cur.theta - prev.theta - odo->dtheta)) < 1e-9);
+            ++propagated;
+        }
+        assert_code(vfslam_update(slam, NULL, NULL), VFSLAM_OK);
+    }
+    assert_true(propagated > CITY_KEYFRAMES / 2);
+    release(slam);
+}
+
+static void test_warm_starts_reach_batch(void **state)
+{
+    run r;
+    vfslam_t *slam;
+    (void)state;
+    slam = stream_run(&g_city, VFSLAM_POLICY_LOOP_CLOSURE, 10, 20.0, &r);
+    /* short closures after little drift: most solves may start from the last solution */
+    if (!(r.warm * 2 > r.solves)) fail_msg("%u warm starts in %u solves", r.warm, r.solves);
+    if (!(r.worst_warm_ratio > 0.0 && r.worst_warm_ratio <= 1.0 + 1e-6))
+        fail_msg("a warm-started solve ends at %.9g x the batch chi2", r.worst_warm_ratio);
+    release(slam);
+}
+
+/* The last streaming solve, over the whole graph, gives the batch poses without a final solve. */
+static void test_last_streaming_solve_is_batch(void **state)
+{
+    vfslam_t *slam = stream_handle(&g_city, VFSLAM_POLICY_EVERY_N_KEYFRAMES, CITY_KEYFRAMES / 8,
+                                   20.0);
+    vfslam_solve_stats st, bs;
+    vfslam_t *batch;
+    stream s;
+    uint32_t k;
+    int solved = 0;
+    (void)state;
+    stream_init(&s, &g_city);
+    for (k = 0; k < g_city.node_count; ++k) {
+        (void)stream_next(&s, slam, 0);
+        assert_code(vfslam_update(slam, &solved, &st), VFSLAM_OK);
+    }
+    assert_int_equal(solved, 1); /* 400 is a multiple of 50 */
+    assert_int_equal(st.warm_start, 1);
+    batch = batch_solve(&g_city, &bs);
+    assert_rel(st.chi2_final, bs.chi2_final, 1e-6, "last streaming chi2 vs batch");
+    assert_same_poses(slam, batch, &g_city, 1e-3);
+    release(batch);
+    release(slam);
+}
+
+/* --- out of order ---------------------------------------------------------------------------- */
+
+/* Snapshot of everything a refused call must leave alone. */
+typedef struct snapshot {
+    uint32_t nodes, edges, gps;
+    int due;
+    vfslam_pose pose[CITY_KEYFRAMES];
+    vfslam_pose_source src[CITY_KEYFRAMES];
+} snapshot;
+
+static void take(const vfslam_t *slam, const vfslam_sim_graph *g, snapshot *s)
+{
+    uint32_t k;
+    memset(s, 0, sizeof *s);
+    s->nodes = vfslam_node_count(slam);
+    s->edges = vfslam_edge_count(slam);
+    s->gps = vfslam_gps_count(slam);
+    s->due = vfslam_solve_due(slam);
+    for (k = 0; k < s->nodes && k < CITY_KEYFRAMES; ++k)
+        (void)vfslam_get_pose(slam, g->ids[k], &s->pose[k], &s->src[k]);
+}
+
+static void assert_unchanged(const vfslam_t *slam, const vfslam_sim_graph *g, const snapshot *s)
+{
+    snapshot now;
+    take(slam, g, &now);
+    assert_int_equal(now.nodes, s->nodes);
+    assert_int_equal(now.edges, s->edges);
+    assert_int_equal(now.gps, s->gps);
+    assert_int_equal(now.due, s->due);
+    assert_memory_equal(now.pose, s->pose, sizeof s->pose);
+    assert_memory_equal(now.src, s->src, sizeof s->src);
+}
+
+/*
+ * Every loop closure is sent three keyframes early, before its newer keyframe exists: refused with
+ * UNKNOWN_NODE (nothing changes), held by the caller and retried after every keyframe until taken.
+ */
+static void test_early_closure_held_and_retried(void **state)
+{
+    vfslam_t *slam = stream_handle(&g_city, VFSLAM_POLICY_LOOP_CLOSURE, 10, 20.0);
+    const vfslam_sim_graph *g = &g_city;
+    const vfslam_edge **held = calloc(g->edge_count, sizeof *held);
+    uint32_t k, e = 0, n_held = 0, refused = 0, retried_ok = 0, solves = 0;
+    snapshot snap;
+    (void)state;
+    assert_non_null(held);
+    for (k = 0; k < g->node_count; ++k) {
+        uint32_t j, keep = 0;
+        int solved = 0;
+        assert_code(vfslam_add_keyframe(slam, g->ids[k], 0.1 * k), VFSLAM_OK);
+        /* held edges first: the robot retries what it could not place */
+        for (j = 0; j < n_held; ++j) {
+            int rc = vfslam_add_edge(slam, held[j]);
+            if (rc == VFSLAM_OK) {
+                ++retried_ok;
+                assert_true(newer_of(g, held[j]) <= k);
+            } else {
+                assert_int_equal(rc, VFSLAM_ERR_UNKNOWN_NODE);
+                assert_true(newer_of(g, held[j]) > k);
+                held[keep++] = held[j];
+            }
+        }
+        n_held = keep;
+        for (; e < g->edge_count && newer_of(g, &g->edges[e]) <= k + 3; ++e) {
+            const vfslam_edge *ed = &g->edges[e];
+            if (!is_closure(g, ed)) {
+                if (newer_of(g, ed) == k) {
+                    assert_code(vfslam_add_edge(slam, ed), VFSLAM_OK);
+                    continue;
+                }
+                break; /* odometry waits for its keyframe: keep the file order */
+            }
+            if (newer_of(g, ed) > k) {
+                char id[32];
+                take(slam, g, &snap);
+                assert_code(vfslam_add_edge(slam, ed), VFSLAM_ERR_UNKNOWN_NODE);
+                snprintf(id, sizeof id, "%lld", (long long)ed->to_id);
+                assert_non_null(strstr(vfslam_last_error(slam), id));
+                assert_unchanged(slam, g, &snap);
+                held[n_held++] = ed;
+                ++refused;
+            } else {
+                assert_code(vfslam_add_edge(slam, ed), VFSLAM_OK);
+            }
+        }
+        assert_code(vfslam_update(slam, &solved, NULL), VFSLAM_OK);
+        solves += (uint32_t)solved;
+    }
+    assert_int_equal(n_held, 0);
+    assert_true(refused > 10);
+    assert_int_equal(retried_ok, refused);
+    assert_true(solves > 10);
+    assert_int_equal(vfslam_edge_count(slam), g->edge_count);
+    free(held);
+    /* the same graph, edges in another order: the batch solution */
+    assert_final_is_batch(slam, g);
+    release(slam);
+}
+
+/* --- GPS in the stream ------------------------------------------------------------------------ */
+
+static void test_gps_interleaved(void **state)
+{
+    vfslam_t *slam = stream_handle(&g_gps_city, VFSLAM_POLICY_LOOP_CLOSURE, 10, 20.0);
+    const vfslam_sim_graph *g = &g_gps_city;
+    stream s;
+    snapshot snap;
+    uint32_t k, solves = 0;
+    (void)state;
+    assert_true(g->gps_count == CITY_KEYFRAMES / 10);
+    stream_init(&s, g);
+    for (k = 0; k < g->node_count; ++k) {
+        vfslam_solve_stats st;
+        int solved = 0;
+        if (k + 1 < g->node_count) {
+            /* a fix for the next keyframe, one step early: refused, nothing changes */
+            take(slam, g, &snap);
+            assert_code(vfslam_add_gps_local(slam, g->ids[k + 1], 1.0, 2.0, 1.5),
+                        k == 0 ? VFSLAM_ERR_UNKNOWN_NODE : VFSLAM_ERR_UNKNOWN_NODE);
+            assert_unchanged(slam, g, &snap);
+        }
+        (void)stream_next(&s, slam, 1);
+        assert_int_equal(vfslam_gps_count(slam), s.next_gps);
+        assert_code(vfslam_update(slam, &solved, &st), VFSLAM_OK);
+        if (solved) {
+            assert_int_equal(st.gps_fixes, vfslam_gps_count(slam));
+            ++solves;
+        }
+    }
+    assert_int_equal(vfslam_gps_count(slam), g->gps_count);
+    assert_true(solves > 10);
+    /* a local-frame handle refuses geodetic fixes */
+    take(slam, g, &snap);
+    assert_code(vfslam_add_gps(slam, g->ids[0], 48.0, 2.0, 1.5), VFSLAM_ERR_INVALID_ARGUMENT);
+    assert_unchanged(slam, g, &snap);
+    release(slam);
+}
+
+/* --- failed solves -------------------------------------------------------------------------- */
+
+/* Stream the first `upto` keyframes of the city with the loop-closure policy; returns the handle
+ * with a solution (the last keyframe brought a closure and was solved). */
+static vfslam_t *stream_until_solved(uint32_t upto, stream *s)
+{
+    vfslam_t *slam = stream_handle(&g_city, VFSLAM_POLICY_LOOP_CLOSURE, 10, 20.0);
+    uint32_t k;
+    int solved = 0;
+    stream_init(s, &g_city);
+    for (k = 0; k < upto || !solved; ++k) {
+        (void)stream_next(s, slam, 0);
+        assert_code(vfslam_update(slam, &solved, NULL), VFSLAM_OK);
+    }
+    return slam;
+}
+
+static void test_disconnected_keeps_last_poses(void **state)
+{
+    stream s;
+    vfslam_t *slam = stream_until_solved(150, &s);
+    snapshot before;
+    vfslam_pose p;
+    vfslam_pose_source src;
+    vfslam_edge e;
+    vfslam_solve_stats st;
+    uint32_t k, n;
+    int solved = -1;
+    (void)state;
+    take(slam, &g_city, &before);
+    n = before.nodes;
+    for (k = 0; k < n; ++k) assert_int_equal(before.src[k], VFSLAM_POSE_SOLVED);
+    /* a keyframe without any edge, then a closure that makes the policy solve */
+    assert_code(vfslam_add_keyframe(slam, 1, 99.0), VFSLAM_OK);
+    memset(&e, 0, sizeof e);
+    vt_diag_info(e.information, 400, 400, 1e4);
+    e.from_id = g_city.ids[0];
+    e.to_id = g_city.ids[n - 1];
+    {
+        vfslam_pose a = before.pose[0], b = before.pose[n - 1];
+        double c = cos(a.theta), sn = sin(a.theta);
+        e.dx = c * (b.x - a.x) + sn * (b.y - a.y);
+        e.dy = -sn * (b.x - a.x) + c * (b.y - a.y);
+        e.dtheta = wrap(b.theta - a.theta);
+    }
+    e.sensor = VFSLAM_SENSOR_LOOP_CLOSURE;
+    assert_code(vfslam_add_edge(slam, &e), VFSLAM_OK);
+    assert_int_equal(vfslam_solve_due(slam), 1);
+    assert_code(vfslam_update(slam, &solved, &st), VFSLAM_ERR_DISCONNECTED);
+    assert_int_equal(solved, 0);
+    assert_non_null(strstr(vfslam_last_error(slam), "e.g. node 1"));
+    /* the last good poses are still there, still SOLVED; the lone keyframe has none */
+    for (k = 0; k < n; ++k) {
+        assert_code(vfslam_get_pose(slam, g_city.ids[k], &p, &src), VFSLAM_OK);
+        assert_int_equal(src, VFSLAM_POSE_SOLVED);
+        assert_memory_equal(&p, &before.pose[k], sizeof p);
+    }
+    assert_code(vfslam_get_pose(slam, 1, &p, &src), VFSLAM_ERR_NO_SOLUTION);
+    /* still due: the closure has not been solved */
+    assert_int_equal(vfslam_solve_due(slam), 1);
+    assert_code(vfslam_solve(slam, NULL), VFSLAM_ERR_DISCONNECTED);
+    /* connect it: the next update solves everything */
+    e.from_id = g_city.ids[n - 1];
+    e.to_id = 1;
+    e.dx = 1.0;
+    e.dy = e.dtheta = 0.0;
+    e.sensor = VFSLAM_SENSOR_ODOMETRY;
+    assert_code(vfslam_add_edge(slam, &e), VFSLAM_OK);
+    assert_code(vfslam_get_pose(slam, 1, &p, &src), VFSLAM_OK);
+    assert_int_equal(src, VFSLAM_POSE_PROPAGATED);
+    assert_code(vfslam_update(slam, &solved, &st), VFSLAM_OK);
+    assert_int_equal(solved, 1);
+    assert_int_equal(st.nodes, n + 1);
+    assert_code(vfslam_get_pose(slam, 1, &p, &src), VFSLAM_OK);
+    assert_int_equal(src, VFSLAM_POSE_SOLVED);
+    release(slam);
+}
+
+/*
+ * CSparse cannot allocate: the n-th heap allocation of the solve fails, for every n up to the
+ * number the solve makes.  Each such solve returns an error and changes no pose; the first that
+ * needs no failing allocation succeeds.
+ */
+static void test_out_of_memory_keeps_last_poses(void **state)
+{
+    stream s;
+    vfslam_t *slam;
+    snapshot before;
+    long n;
+    uint32_t k, oom = 0, other = 0;
+    int rc = VFSLAM_ERR_OUT_OF_MEMORY, solved = 0, other_code = 0;
+    (void)state;
+    if (!VT_FAILING_MALLOC) {
+        skip();
+        return;
+    }
+    slam = stream_until_solved(100, &s);
+    /* more keyframes up to the next closure */
+    for (k = 0; vfslam_solve_due(slam) == 0; ++k) (void)stream_next(&s, slam, 0);
+    take(slam, &g_city, &before);
+    for (n = 0; n < 100000 && rc != VFSLAM_OK; ++n) {
+        g_failed_calls = 0;
+        g_fail_after = n;
+        rc = vfslam_update(slam, &solved, NULL);
+        g_fail_after = -1;
+        if (rc == VFSLAM_OK) {
+            /* only when nothing failed */
+            assert_int_equal(g_failed_calls, 0);
+            assert_int_equal(solved, 1);
+            break;
+        }
+        assert_true(g_failed_calls > 0);
+        assert_int_equal(solved, 0);
+        if (rc == VFSLAM_ERR_OUT_OF_MEMORY) {
+            ++oom;
+        } else {
+            ++other;
+            other_code = rc;
+        }
+        assert_unchanged(slam, &g_city, &before);
+    }
+    assert_code(rc, VFSLAM_OK);
+    assert_true(n > 3); /* the solve did allocate */
+    if (other != 0)
+        fail_msg("%u of %ld failed allocations reported as %s, not out of memory", other, n,
+                 vfslam_strerror(other_code));
+    assert_int_equal(oom, (uint32_t)n);
+    release(slam);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test_teardown(test_on_demand_never_fires, teardown),
+        cmocka_unit_test_teardown(test_every_n_fires_every_n, teardown),
+        cmocka_unit_test_teardown(test_loop_closure_fires_on_closures, teardown),
+        cmocka_unit_test_teardown(test_budget_fires_on_closures, teardown),
+        cmocka_unit_test_teardown(test_due_follows_closures, teardown),
+        cmocka_unit_test_teardown(test_propagated_pose_is_odometry, teardown),
+        cmocka_unit_test_teardown(test_warm_starts_reach_batch, teardown),
+        cmocka_unit_test_teardown(test_last_streaming_solve_is_batch, teardown),
+        cmocka_unit_test_teardown(test_early_closure_held_and_retried, teardown),
+        cmocka_unit_test_teardown(test_gps_interleaved, teardown),
+        cmocka_unit_test_teardown(test_disconnected_keeps_last_poses, teardown),
+        cmocka_unit_test_teardown(test_out_of_memory_keeps_last_poses, teardown),
+    };
+    return cmocka_run_group_tests(tests, group_setup, group_teardown);
+}
