@@ -18,3 +18,7 @@ for method in seed decoupled full; do
     --truth "$out/city.truth"
 done
 echo "== poses written to $out/city.{seed,decoupled,full}.g2o"
+if [ -x scripts/demo-lcm.sh ] && [ -x build/bin/vfslam-lcm-bridge ]; then
+  echo "== the LCM pipeline (private network namespace)"
+  scripts/demo-lcm.sh
+fi
