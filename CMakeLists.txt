@@ -42,6 +42,7 @@ add_library(vfslam STATIC
   src/linalg/real_expand.c
   src/linalg/qr.c
   src/linalg/lsq.c
+  src/linalg/cholesky.c
   src/post/scale.c
   src/post/frames.c
   src/post/georef.c
@@ -49,6 +50,7 @@ add_library(vfslam STATIC
   src/solve/seed.c
   src/solve/decoupled.c
   src/solve/polish.c
+  src/solve/normal_equations.c
   src/outliers/cycle.c
   src/outliers/status.c
   src/solve/solve.c

@@ -90,4 +90,26 @@ int vfs_lsq_factor(vfs_lsq *L, const cs_di *A);
 void vfs_lsq_solve(vfs_lsq *L, const double *b, double *x);
 void vfs_lsq_free(vfs_lsq *L);
 
+/*
+ * Up-looking sparse Cholesky C = L L' of a symmetric matrix given by its upper triangle in
+ * natural order (cholesky.c), on CSparse's symbolic analysis (cs_schol(0, C): elimination tree
+ * and column counts).  Unlike cs_chol it allocates L once and refactorises into it, and it says
+ * why it failed: OUT_OF_MEMORY when its one allocation fails, RANK_DEFICIENT with the column when
+ * a pivot is not positive.
+ */
+typedef struct vfs_chol {
+    int n;
+    int *Lp, *Li;        /* column pointers (from the column counts) and row indices */
+    double *Lx;
+    int *cursor, *stack, *mark; /* workspaces, n each */
+    double *x;           /* dense work vector, n */
+    int failed_column;   /* on RANK_DEFICIENT */
+    size_t bytes;        /* heap of this factor */
+} vfs_chol;
+
+int vfs_chol_alloc(vfs_chol *F, const cs_dis *S, int n);
+int vfs_chol_factor(vfs_chol *F, const cs_di *C, const cs_dis *S);
+void vfs_chol_solve(const vfs_chol *F, double *b); /* b := C^-1 b */
+void vfs_chol_free(vfs_chol *F);
+
 #endif /* VFSLAM_LINALG_H */

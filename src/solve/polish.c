@@ -10,6 +10,7 @@
 #include <string.h>
 
 #include "core/se2.h"
+#include "solve/normal_equations.h"
 #include "solve/solve.h"
 
 #define VFS_LAMBDA_FIRST 1e-5
@@ -128,15 +129,29 @@ int vfs_polish(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_stats *st, d
     uint32_t n = slam->node_count, m = slam->edge_count, k;
     int gauge = !st->georeferenced, g = gauge ? 0 : (int)slam->gps_count;
     int cols = gauge ? 3 * (int)(n - 1) : 3 * (int)n, rc = VFSLAM_OK, it, j, have_plain = 0, have_damped = 0;
+    int normal = slam->config.linear_solver == VFSLAM_LINEAR_CHOLESKY;
     vfs_rsys sys;
     vfs_lsq plain, damped;
+    vfs_normal H;
     double *dx, *colnorm, *damp, chi2, lambda = 0.0;
     vfslam_pose *trial;
 
     if (cols == 0 || slam->config.gn_max_iterations == 0) return VFSLAM_OK;
     memset(&plain, 0, sizeof plain);
     memset(&damped, 0, sizeof damped);
-    rc = vfs_rsys_init(&sys, sc, 3 * (int)m + 2 * g + cols, cols, 18 * (int)m + 2 * g + cols, 1);
+    memset(&H, 0, sizeof H);
+    if (normal) {
+        /* Cholesky: assemble J'WJ directly (normal_equations.c); the Jacobian is never stored */
+        memset(&sys, 0, sizeof sys);
+        rc = vfs_normal_analyze(&H, slam, gauge, sc);
+        if (rc != VFSLAM_OK) {
+            vfs_normal_free(&H);
+            return vfs_fail(slam, rc, rc == VFSLAM_ERR_CAPACITY ? "polish: scratch exhausted"
+                                                                : "polish: CSparse could not allocate");
+        }
+    } else {
+        rc = vfs_rsys_init(&sys, sc, 3 * (int)m + 2 * g + cols, cols, 18 * (int)m + 2 * g + cols, 1);
+    }
     dx = vfs_scratch_alloc(sc, sizeof(double) * (size_t)cols);
     colnorm = vfs_scratch_alloc(sc, sizeof(double) * (size_t)cols);
     damp = vfs_scratch_alloc(sc, sizeof(double) * (size_t)cols);
@@ -147,8 +162,15 @@ int vfs_polish(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_stats *st, d
     chi2 = objective(slam, pose, gauge);
     for (it = 0; it < slam->config.gn_max_iterations;) {
         double chi2_trial;
-        build_system(slam, pose, &sys, NULL, gauge);
-        if (lambda > 0.0) {
+        if (normal) {
+            vfs_normal_assemble(&H, slam, pose, lambda);
+            rc = vfs_normal_solve(&H, dx);
+            if (rc == VFSLAM_OK && H.bytes > st->qr_bytes) {
+                st->qr_bytes = H.bytes;
+                st->qr_nnz_r = H.nnz_l;
+                st->qr_nnz_v = 0;
+            }
+        } else if (build_system(slam, pose, &sys, NULL, gauge), lambda > 0.0) {
             /* Levenberg-Marquardt rows sqrt(lambda) diag(J'J)^1/2 under the Jacobian */
             vfs_rsys_compress(&sys);
             column_scale(&sys.A, colnorm);
@@ -184,7 +206,15 @@ int vfs_polish(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_stats *st, d
         }
     }
     st->iterations += it;
-    if (rc != VFSLAM_OK) rc = vfs_lsq_error(slam, rc, have_damped ? &damped : &plain, 3, "polish");
+    if (rc == VFSLAM_ERR_RANK_DEFICIENT && normal)
+        rc = vfs_fail(slam, rc, "polish: the pose of node %lld is not determined by the edges "
+                                "(normal equations not positive definite)",
+                      (long long)slam->node_ids[(uint32_t)H.failed_block + (gauge ? 1u : 0u)]);
+    else if (rc != VFSLAM_OK && normal)
+        rc = vfs_fail(slam, rc, "polish: %s", vfslam_strerror(rc));
+    else if (rc != VFSLAM_OK)
+        rc = vfs_lsq_error(slam, rc, have_damped ? &damped : &plain, 3, "polish");
+    vfs_normal_free(&H);
     if (have_plain) vfs_lsq_free(&plain);
     if (have_damped) vfs_lsq_free(&damped);
     return rc;

@@ -1,0 +1,34 @@
+/* The Gauss-Newton normal equations assembled block by block (normal_equations.c). */
+#ifndef VFSLAM_NORMAL_EQUATIONS_H
+#define VFSLAM_NORMAL_EQUATIONS_H
+
+#include "linalg/linalg.h"
+
+typedef struct vfs_normal {
+    int gauge;          /* 1: node 0 is fixed and has no unknowns */
+    int blocks, n;      /* unknown nodes, scalar unknowns (3 a node) */
+    int *block_of;      /* natural block -> permuted block (AMD on the node graph) */
+    int *diag_slot;     /* per block: the 6 upper entries of its diagonal block in C->x */
+    int *edge_slot;     /* per edge: the 9 entries of its off-diagonal block (-1: none) */
+    cs_di *C;           /* H, permuted, upper triangle, columns sorted (CSparse heap) */
+    cs_dis *S;          /* cs_schol(0, C): done once */
+    vfs_chol F;         /* the numeric factor, allocated once, refactorised every iteration */
+    int failed_block;   /* on RANK_DEFICIENT: the natural block of the failing pivot */
+    double *g, *w;      /* gradient (permuted) and the solve's work vector (scratch) */
+    size_t bytes, nnz_l;
+} vfs_normal;
+
+/* Ordering, pattern, slots and symbolic analysis for the used edges (and GPS when !gauge).
+ * Errors: CAPACITY (scratch), OUT_OF_MEMORY (CSparse). */
+int vfs_normal_analyze(vfs_normal *N, const struct vfslam *slam, int gauge, vfs_scratch *sc);
+
+/* H = J'WJ (+ GPS factors) and g = J'We at `pose`; with lambda > 0, H + lambda diag(H). */
+void vfs_normal_assemble(vfs_normal *N, const struct vfslam *slam, const vfslam_pose *pose, double lambda);
+
+/* dx = -H^-1 g in the natural order (node k's unknowns at 3 (k - gauge)).  RANK_DEFICIENT when
+ * H is not positive definite (failed_block says where). */
+int vfs_normal_solve(vfs_normal *N, double *dx);
+
+void vfs_normal_free(vfs_normal *N);
+
+#endif /* VFSLAM_NORMAL_EQUATIONS_H */
