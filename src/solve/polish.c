@@ -92,7 +92,7 @@ static void column_scale(const cs_di *A, double *d)
 
 /* Factor and solve one (plain or damped) system, analysing its pattern the first time. */
 /* chi2 plus the GPS factors' sum of squares when they are part of the objective */
-static double objective(const struct vfslam *slam, const vfslam_pose *pose, int gauge)
+double vfs_polish_objective(const struct vfslam *slam, const vfslam_pose *pose, int gauge)
 {
     double f = vfs_chi2_of(slam, pose);
     uint32_t k;
@@ -159,7 +159,7 @@ int vfs_polish(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_stats *st, d
     if (rc != VFSLAM_OK || !dx || !colnorm || !damp || !trial)
         return vfs_fail(slam, VFSLAM_ERR_CAPACITY, "polish: scratch exhausted");
 
-    chi2 = objective(slam, pose, gauge);
+    chi2 = vfs_polish_objective(slam, pose, gauge);
     for (it = 0; it < slam->config.gn_max_iterations;) {
         double chi2_trial;
         if (normal) {
@@ -189,7 +189,7 @@ int vfs_polish(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_stats *st, d
             trial[k].y += dx[c + 1];
             trial[k].theta = vfs_wrap_angle(trial[k].theta + dx[c + 2]);
         }
-        chi2_trial = objective(slam, trial, gauge);
+        chi2_trial = vfs_polish_objective(slam, trial, gauge);
         if (isfinite(chi2_trial) && chi2_trial <= chi2) {
             double decrease = chi2 - chi2_trial;
             memcpy(pose, trial, sizeof(vfslam_pose) * n);

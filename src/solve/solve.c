@@ -170,6 +170,45 @@ static int georeference(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_sta
     return VFSLAM_OK;
 }
 
+/*
+ * Gauss-Newton is local.  When the polished objective is still far above what the noise explains
+ * (more than 3x its degrees of freedom, plus 100), the decoupled start was in the wrong basin:
+ * seen on long odometry-only drives with GPS, where the heading drift passes pi before the fixes
+ * pull it back.  Polish once more from the seed method's estimate (a different linear start with
+ * GPS in its equations) and keep whichever ends lower.  Never triggered on well-posed graphs, so
+ * it costs nothing there.
+ */
+static int second_start(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_stats *st, double deadline)
+{
+    uint32_t n = slam->node_count, m = 0, k;
+    int gauge = !st->georeferenced, rc;
+    double f = vfs_polish_objective(slam, pose, gauge), dof, f_alt;
+    size_t mark = slam->scratch.used;
+    vfslam_solve_stats alt_st;
+    vfslam_pose *alt;
+    for (k = 0; k < slam->edge_count; ++k) m += vfs_edge_used(slam, k) ? 1u : 0u;
+    dof = 3.0 * m + (gauge ? 0.0 : 2.0 * slam->gps_count) - 3.0 * (double)(gauge ? n - 1 : n);
+    if (!(f > 3.0 * fmax(dof, 1.0) + 100.0)) return VFSLAM_OK;
+    alt = vfs_scratch_alloc(&slam->scratch, sizeof(vfslam_pose) * n);
+    if (!alt) return VFSLAM_OK; /* no room for a second start: keep the first */
+    alt_st = *st;
+    rc = vfs_solve_seed(slam, alt, &alt_st);
+    if (rc == VFSLAM_OK && !gauge) {
+        /* the seed solved in the gauge frame with its own scale: move it into east/north */
+        vfs_georef T;
+        rc = vfs_fit_georef(slam, alt, 1, &T);
+        for (k = 0; rc == VFSLAM_OK && k < n; ++k) alt[k] = vfs_georef_apply(&T, alt[k]);
+    }
+    if (rc == VFSLAM_OK) rc = vfs_polish(slam, alt, &alt_st, deadline);
+    vfs_clear_error(slam);
+    if (rc == VFSLAM_OK && (f_alt = vfs_polish_objective(slam, alt, gauge)) < f) {
+        memcpy(pose, alt, sizeof(vfslam_pose) * n);
+        st->iterations = alt_st.iterations;
+    }
+    slam->scratch.used = mark;
+    return VFSLAM_OK;
+}
+
 static int solve_internal(struct vfslam *slam, vfslam_solve_stats *stats, int may_warm)
 {
     vfslam_solve_stats st;
@@ -233,6 +272,7 @@ static int solve_internal(struct vfslam *slam, vfslam_solve_stats *stats, int ma
     for (round = 0; round < 2; ++round) {
         if (slam->config.method == VFSLAM_METHOD_FULL) {
             rc = vfs_polish(slam, pose, &st, deadline);
+            if (rc == VFSLAM_OK && !warm) rc = second_start(slam, pose, &st, deadline);
             if (rc != VFSLAM_OK) goto fail;
         }
         if (slam->config.outliers != VFSLAM_OUTLIERS_REJECT || round == 1) break;

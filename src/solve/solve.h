@@ -29,6 +29,9 @@ int vfs_solve_decoupled(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_sta
  * early once vfs_now_ms() passes `deadline_ms` (0: no deadline). */
 int vfs_polish(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_stats *st, double deadline_ms);
 
+/* the polish's objective: chi2, plus sum |p - g|^2 / sigma^2 over GPS fixes when !gauge */
+double vfs_polish_objective(const struct vfslam *slam, const vfslam_pose *pose, int gauge);
+
 double vfs_now_ms(void);
 
 #endif /* VFSLAM_SOLVE_H */
