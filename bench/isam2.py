@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """GTSAM iSAM2 replay of a 2-D g2o pose graph in the keyframe order of vfslam-stream.
 
-usage: isam2.py GRAPH.g2o [-o POSES.txt] [--relinearize-threshold T] [--relinearize-skip K]
+usage: isam2.py GRAPH.g2o [-o POSES.txt] [--factorization CHOLESKY|QR] [--prior-sigma S]
+                 [--relinearize-threshold T] [--relinearize-skip K]
 
 Keyframes in ascending id order (the first gets a prior, sigma 1e-6, at the origin: vfslam's
 gauge); each EDGE_SE2 / EDGE2 released right after the newer of its two keyframes, as
@@ -12,10 +13,12 @@ one), identity when the keyframe has no edge yet.
 
 Timed per keyframe with time.perf_counter(): "step" = update + calculateEstimate (what a robot
 waits for before it has corrected poses); building the Python factor objects is timed apart
-("build") and left out of the comparison.  Prints one JSON line: keyframes, edges, loop closures,
-total_ms / ms_per_keyframe (step only and with build), step and loop-closure-step percentiles
-(nearest rank), final chi2 (the g2o objective, angle wrapped, computed here at the final estimate)
-and the GTSAM parameters.  -o writes "id x y theta" lines.
+("build") and left out of the comparison; cpu_ms_per_keyframe is the steps' time.process_time().
+Prints one JSON line: keyframes, edges, loop closures, total_ms / ms_per_keyframe (step only and
+with build), step and loop-closure-step percentiles (nearest rank), final chi2 (the g2o
+objective, angle wrapped, computed here at the final estimate) and the GTSAM parameters.  -o writes "id x y theta" lines.  When GTSAM throws (CHOLESKY meets an
+indeterminate system on manhattan), the JSON line has "error" and "failed_at_keyframe" and the
+exit status is 1.
 """
 import argparse, json, math, sys, time
 
@@ -115,7 +118,7 @@ def main():
     isam = gtsam.ISAM2(params)
     prior_noise = gtsam.noiseModel.Isotropic.Sigma(3, a.prior_sigma)
 
-    step_ms, build_ms, closure_ms = [], [], []
+    step_ms, build_ms, closure_ms, cpu_ms = [], [], [], 0.0
     closures = 0
     est = gtsam.Values()
     for k, node in enumerate(ids):
@@ -137,10 +140,19 @@ def main():
                 x = est.atPose2(other)
                 init = x.compose(z) if j == node else x.compose(z.inverse())
         values.insert(node, init if init is not None else gtsam.Pose2())
+        c0 = time.process_time()
         t0 = time.perf_counter()
-        isam.update(graph, values)
-        est = isam.calculateEstimate()
+        try:
+            isam.update(graph, values)
+            est = isam.calculateEstimate()
+        except RuntimeError as ex:  # e.g. IndeterminateLinearSystemException
+            msg = " ".join(str(ex).split())
+            print(json.dumps({"file": a.graph, "solver": "gtsam_isam2",
+                              "factorization": str(params.getFactorization()),
+                              "failed_at_keyframe": node, "error": msg[:200]}))
+            return 1
         t1 = time.perf_counter()
+        cpu_ms += (time.process_time() - c0) * 1e3
         step_ms.append((t1 - t0) * 1e3)
         build_ms.append((t0 - tb) * 1e3)
         if has_closure:
@@ -156,6 +168,7 @@ def main():
         "file": a.graph, "solver": "gtsam_isam2", "keyframes": len(ids), "edges": len(edges),
         "loop_closures": closures, "closure_keyframes": len(closure_ms),
         "total_ms": total, "ms_per_keyframe": total / len(ids),
+        "cpu_ms_per_keyframe": cpu_ms / len(ids),
         "build_ms": sum(build_ms), "ms_per_keyframe_with_build": (total + sum(build_ms)) / len(ids),
         "step": summary(step_ms), "loop_closure_latency": summary(closure_ms),
         "chi2_final": g2o_chi2(P, edges),

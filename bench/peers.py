@@ -1,24 +1,26 @@
 #!/usr/bin/env python3
 """Peer solvers (GTSAM 4.3, g2o via g2opy 2.3) on a 2-D g2o pose graph, and the report of bench/compare.
 
-usage: peers.py GRAPH.g2o --out-prefix P [--runs K] [--methods A,B,...]
-  Loads the graph once, then runs every method K times, each run in a forked child (fresh heap,
-  crash isolation, peak-RSS delta of that step alone).  Prints a header JSON line (graph, poses,
-  edges) and one JSON line per method: name, chi2 (g2o objective, computed here), seconds (median,
-  parse and graph construction excluded), runs_s, iterations (if the library says), rss_delta_bytes
-  (median), or error.  Writes P.<name>.txt as "id x y theta" lines.
+usage: peers.py GRAPH.g2o --out-prefix P [--runs K] [--methods A,B,...] [--timeout S]
+  Loads the graph (EDGE_SE2 lines) once, then runs every method K times (once if a run takes over
+  a minute), each run in a forked child (fresh heap, crash isolation, peak-RSS growth of that step
+  alone).  Prints a header JSON line (graph, poses, edges) and one JSON line per method: name, chi2
+  (g2o objective, computed here), seconds (median; parsing and graph construction excluded), runs_s,
+  iterations (if the library says), rss_delta_bytes (median), or error.  Writes P.<name>.txt as
+  "id x y theta" lines.
 usage: peers.py --report MANIFEST.tsv --md OUT.md [--machine TEXT] [--date D]
   MANIFEST.tsv (written by bench/compare): one line per vfslam-solve method or peers.py call, with
   its outputs.  Scores every estimate (chi2; ATE against the lowest-chi2 estimate of its data set
   and against the simulator's truth) and writes the Markdown table.
 """
-import argparse, ctypes, json, os, pickle, statistics, sys, time
+import argparse, ctypes, json, os, pickle, signal, statistics, sys, tempfile, time
 import numpy as np
 import g2opy as g2o
 import gtsam
 
 BEST_KNOWN = {"intel": 45.0047, "MIT": 41.1633, "manhattan": 3549.04, "city10000": 511.985}
 MAX_ITER, REL_TOL = 200, 1e-10
+ONCE_S = 60  # a method whose run takes longer than this is not repeated
 METHODS = ["gtsam_lago", "gtsam_lm_lago", "gtsam_lm_odometry", "g2o_lm_odometry", "g2o_lm_lago",
            "gtsam_gnc_tls_odometry"]
 
@@ -72,7 +74,7 @@ def odometry(g):
 
 
 def write_poses(path, ids, X):
-    np.savetxt(path, np.column_stack([ids, X]), fmt=["%d", "%.9f", "%.9f", "%.9f"])
+    np.savetxt(path, np.column_stack([ids, X]), fmt=["%d", "%.17g", "%.17g", "%.17g"])
 
 
 def read_poses(path):
@@ -140,26 +142,21 @@ def gtsam_gnc(graph, init):
     return gtsam.GncLMOptimizer(graph, init, p).optimize(), None
 
 
-def g2o_build(g, X):
-    """A g2o SparseOptimizer (LM, block solver SE2, Eigen sparse Cholesky), smallest id fixed."""
+def g2o_build(g, X, path):
+    """A g2o SparseOptimizer (LM, block solver SE2, Eigen sparse Cholesky), smallest id fixed.  It
+    loads a g2o file written to `path` (the graph, X as VERTEX_SE2): g2opy's add_vertex / add_edge
+    slow down with every element already added (20 000 poses take over half a minute)."""
     ids, I, J, Z, W = g
+    with open(path, "w") as fh:
+        np.savetxt(fh, np.column_stack([ids, X]), fmt="VERTEX_SE2 %d %.17g %.17g %.17g")
+        upper = W[:, [0, 0, 0, 1, 1, 2], [0, 1, 2, 1, 2, 2]]
+        np.savetxt(fh, np.column_stack([ids[I], ids[J], Z, upper]), fmt="EDGE_SE2 %d %d" + " %.17g" * 9)
     opt = g2o.SparseOptimizer()
     opt.set_algorithm(g2o.OptimizationAlgorithmLevenberg(g2o.BlockSolverSE2(g2o.LinearSolverEigenSE2())))
-    verts = []
-    for i, p in zip(ids.tolist(), X):
-        v = g2o.VertexSE2()
-        v.set_id(i)
-        v.set_estimate(g2o.SE2(*p))
-        opt.add_vertex(v)
-        verts.append(v)
+    if not opt.load(path) or len(opt.vertices()) != len(ids) or len(opt.edges()) != len(I):
+        raise RuntimeError("g2o could not load the graph")
+    verts = [opt.vertex(i) for i in ids.tolist()]
     verts[0].set_fixed(True)
-    for i, j, z, w in zip(I.tolist(), J.tolist(), Z, W):
-        e = g2o.EdgeSE2()
-        e.set_vertex(0, verts[i])
-        e.set_vertex(1, verts[j])
-        e.set_measurement(g2o.SE2(*z))
-        e.set_information(w)
-        opt.add_edge(e)
     stop = g2o.SparseOptimizerTerminateAction()  # stops when (chi2_prev - chi2) / chi2 < threshold
     stop.set_gain_threshold(REL_TOL)
     stop.set_max_iterations(MAX_ITER)
@@ -199,8 +196,9 @@ def fault_in_mapped_files():
             libc.madvise(a, b - a, 22)  # failure (older kernel) only makes the RSS delta an upper bound
 
 
-def forked(prepare, solve, ids):
-    """In a child: prepare() untimed, solve(state) -> (result, iterations) timed, then the poses."""
+def forked(prepare, solve, ids, timeout):
+    """In a child: prepare() untimed, solve(state) -> (result, iterations) timed (killed after
+    `timeout` seconds unless 0), then the poses."""
     r, w = os.pipe()
     pid = os.fork()
     if pid == 0:
@@ -214,9 +212,11 @@ def forked(prepare, solve, ids):
                 base = vm_bytes("VmRSS")
             except OSError:
                 base = None
+            signal.alarm(timeout)  # SIGALRM's default action ends the child
             t0 = time.perf_counter()
             res, iters = solve(state)
             dt = time.perf_counter() - t0
+            signal.alarm(0)
             rss = vm_bytes("VmHWM") - base if base is not None else None
             out = ("ok", as_array(ids, res), dt, iters, rss)
         except BaseException as e:  # report any failure of the peer library to the parent
@@ -228,8 +228,11 @@ def forked(prepare, solve, ids):
     with os.fdopen(r, "rb") as fh:
         data = fh.read()
     _, status = os.waitpid(pid, 0)
+    if not data and os.WIFSIGNALED(status) and os.WTERMSIG(status) == signal.SIGALRM:
+        raise RuntimeError(f"timed out after {timeout} s")
     if not data:
-        raise RuntimeError(f"child died (wait status {status})")
+        raise RuntimeError(f"crashed ({signal.Signals(os.WTERMSIG(status)).name})" if os.WIFSIGNALED(status)
+                           else f"child exited with status {os.waitstatus_to_exitcode(status)}")
     out = pickle.loads(data)
     if out[0] == "error":
         raise RuntimeError(out[1])
@@ -245,7 +248,8 @@ def run_peers(args):
                       "parse_s": parse_s}), flush=True)
     odo = odometry(g)
     full, diag = gtsam_graphs(g)
-    opt, verts = g2o_build(g, odo)  # each child works on its own copy of this optimizer
+    with tempfile.TemporaryDirectory() as tmp:  # each child works on its own copy of the optimizer
+        opt, verts = g2o_build(g, odo, os.path.join(tmp, "graph.g2o"))
     odo_values = to_values(ids, odo)
     est = {}
 
@@ -271,7 +275,9 @@ def run_peers(args):
             continue
         out = {"name": name}
         try:
-            runs = [forked(prepare, solve, ids) for _ in range(args.runs)]
+            runs = []
+            while len(runs) < args.runs and not (runs and runs[0][1] > ONCE_S):
+                runs.append(forked(prepare, solve, ids, args.timeout))
             X = runs[-1][0]
             est[name] = X
             out["chi2"] = chi2(X, g)
@@ -304,7 +310,8 @@ def last_line(path):
 
 
 def manifest_rows(path):
-    """One row per estimate from bench/compare's manifest (dataset graph truth tool method estimate json rc stderr)."""
+    """One row per estimate from bench/compare's manifest (tab-separated: dataset graph truth tool
+    method estimate json rc stderr; vfslam rows hold K runs' JSON lines, peers rows peers.py's)."""
     rows = []
     for line in open(path):
         ds, graph, truth, tool, method, est, out, rc, err = line.rstrip("\n").split("\t")
@@ -336,7 +343,9 @@ def fmt(x, spec):
 def report(args):
     rows, graphs, notes = manifest_rows(args.report), {}, []
     for r in rows:
-        g = graphs.setdefault(r["graph"], read_graph(r["graph"]))
+        if r["graph"] not in graphs:
+            graphs[r["graph"]] = read_graph(r["graph"])
+        g = graphs[r["graph"]]
         if r.get("error"):
             continue
         try:
@@ -375,7 +384,7 @@ def report(args):
             table.append(cells + [
                 f"{r['chi2']:.6g}", fmt(bk and r["chi2"] / bk, ".4f"), fmt(ate(r["X"][:, :2], best[:, :2]), ".3g"),
                 fmt(ate(r["X"][:, :2], truth[:, :2]), ".3g") if truth is not None else "",
-                fmt(s and s * 1e3, ".1f"), fmt(s and base and s / base, ".2f"),
+                fmt(s and s * 1e3, ".1f"), fmt(s and base and s / base, ".3g"),
                 fmt(r.get("peak_bytes") and r["peak_bytes"] / 2**20, ".1f")])
     head = ["data set", "poses", "edges", "method", "chi2", "chi2 / best known", "ATE vs best (m)",
             "ATE vs truth (m)", "solver time (ms)", "time / GTSAM LAGO+LM", "peak memory (MiB)"]
@@ -389,7 +398,8 @@ def report(args):
         "rows include the LAGO time; medians over the runs. Peak memory: vfslam's solve_heap_peak_bytes; "
         "peers the growth of the process's peak RSS during that step (not comparable one to one).", "",
         "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-        + ["| " + " | ".join(map(str, c)) + " |" for c in table] + ([""] + notes if notes else [])) + "\n"
+        + ["| " + " | ".join(str(c).replace("|", "\\|") for c in cells) + " |" for cells in table]
+        + ([""] + notes if notes else [])) + "\n"
     with open(args.md, "w") as fh:
         fh.write(text)
     print(text, end="")
@@ -401,6 +411,7 @@ def main():
     ap.add_argument("--out-prefix")
     ap.add_argument("--runs", type=int, default=3)
     ap.add_argument("--methods", help="comma-separated subset of: " + ", ".join(METHODS))
+    ap.add_argument("--timeout", type=int, default=0, help="seconds per run, 0 = none")
     ap.add_argument("--report")
     ap.add_argument("--md")
     ap.add_argument("--date", default=time.strftime("%Y-%m-%d"))
