@@ -56,6 +56,7 @@ add_library(vfslam STATIC
   src/solve/solve.c
   src/io/g2o_read.c
   src/io/g2o_write.c
+  src/io/tum.c
 )
 target_include_directories(vfslam PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
@@ -96,7 +97,7 @@ add_library(vfslam_heapmeter STATIC tools/heap_meter.c)
 target_compile_options(vfslam_heapmeter PRIVATE ${VFSLAM_WARNINGS})
 target_include_directories(vfslam_heapmeter PUBLIC tools)
 
-add_executable(vfslam-solve tools/vfslam_solve.c)
+add_executable(vfslam-solve tools/vfslam_solve.c tools/svg.c)
 target_link_libraries(vfslam-solve PRIVATE vfslam vfslam_heapmeter)
 target_compile_options(vfslam-solve PRIVATE ${VFSLAM_WARNINGS})
 add_executable(vfslam-sim tools/vfslam_sim.c)

@@ -51,7 +51,7 @@ static void policy_update(vfb_bridge *b)
     b->c.solves++;
     b->last_stats = st;
     b->last_seq = 0;
-    b->has_solution = 1;
+    b->last_solve_input = b->c.inputs;
     vfb_publish_poses(b, 0, &st);
 }
 
@@ -70,7 +70,7 @@ static void solve_request(vfb_bridge *b, const vfslam_solve_request_t *m)
     b->c.solves++;
     b->last_stats = st;
     b->last_seq = m->seq;
-    b->has_solution = 1;
+    b->last_solve_input = b->c.inputs;
     vfb_publish_poses(b, m->seq, &st);
 }
 
@@ -194,7 +194,8 @@ int vfb_bridge_open(vfb_bridge *b, const vfb_options *opt, char *err, size_t err
         vfb_bridge_close(b);
         return -1;
     }
-    b->lcm = lcm_create(b->opt.lcm_url);
+    b->own_lcm = b->opt.lcm == NULL;
+    b->lcm = b->own_lcm ? lcm_create(b->opt.lcm_url) : b->opt.lcm;
     if (b->lcm == NULL) {
         snprintf(err, errlen, "lcm_create(%s) failed", b->opt.lcm_url ? b->opt.lcm_url : "default");
         vfb_bridge_close(b);
@@ -220,8 +221,10 @@ int vfb_bridge_open(vfb_bridge *b, const vfb_options *opt, char *err, size_t err
                    "%lld bytes",
                    (long long)rep.events, (long long)b->c.inputs, b->opt.log_path,
                    (double)(vfb_now_us() - t0) * 1e-3, rep.torn_bytes);
-        /* at least once: the answer to the last input may not have gone out before the crash */
-        if (b->has_solution) vfb_publish_poses(b, b->last_seq, &b->last_stats);
+        /* at least once: when the last input logged made a solve, its answer may not have gone
+         * out before the crash (inputs are handled one at a time, so any earlier answer did) */
+        if (b->c.inputs > 0 && b->last_solve_input == b->c.inputs)
+            vfb_publish_poses(b, b->last_seq, &b->last_stats);
     } else {
         vfb_report(b, VFSLAM_STATUS_T_STARTED, 0, 1, "listening on %s, %s, %s; arena %lu bytes",
                    b->opt.ch_edge, b->opt.ch_gps, b->opt.ch_solve, (unsigned long)b->arena_bytes);
@@ -262,7 +265,7 @@ void vfb_bridge_close(vfb_bridge *b)
         if (b->sub_edge) lcm_unsubscribe(b->lcm, b->sub_edge);
         if (b->sub_gps) lcm_unsubscribe(b->lcm, b->sub_gps);
         if (b->sub_solve) lcm_unsubscribe(b->lcm, b->sub_solve);
-        lcm_destroy(b->lcm);
+        if (b->own_lcm) lcm_destroy(b->lcm);
     }
     vfb_keyframes_free(b);
     free(b->out_ids);

@@ -30,6 +30,8 @@
 
 typedef struct vfb_options {
     const char *lcm_url;       /* NULL: LCM's default (LCM_DEFAULT_URL or udpm://239.255.76.67:7667) */
+    lcm_t *lcm;                /* use this instance instead of creating one from lcm_url (the
+                                  caller keeps it: tests subscribe before the bridge starts) */
     const char *log_path;      /* write-ahead event log, NULL for none */
     int recover;               /* replay log_path before subscribing */
     int fsync_each;            /* fsync after every logged event (default: flush only) */
@@ -83,6 +85,7 @@ typedef struct vfb_pending_gps {
 typedef struct vfb_bridge {
     vfb_options opt;
     lcm_t *lcm;
+    int own_lcm;
     lcm_subscription_t *sub_edge, *sub_gps, *sub_solve;
 
     void *arena;               /* the graph: malloc'd once at start */
@@ -99,7 +102,7 @@ typedef struct vfb_bridge {
     vfb_counters c;
     vfslam_solve_stats last_stats;
     int64_t last_seq;          /* seq of the last successful solve (0: the policy) */
-    int has_solution;
+    int64_t last_solve_input;  /* c.inputs when the last solve ran (0: none yet) */
 
     /* write-ahead log */
     lcm_eventlog_t *log;

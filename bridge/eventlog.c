@@ -147,10 +147,12 @@ int vfb_log_append(vfb_bridge *b, const char *channel, const void *data, uint32_
     if (lcm_eventlog_write_event(b->log, &ev) != 0 || fflush(b->log->f) != 0 ||
         (b->opt.fsync_each && fsync(fd) != 0)) {
         /* take back whatever part of it reached the file, so no torn event stays behind */
+        int saved = errno;
         clearerr(b->log->f);
         (void)ftruncate(fd, (off_t)b->log_bytes);
         (void)fseeko(b->log->f, (off_t)b->log_bytes, SEEK_SET);
         if (b->log->eventcount > 0 && ev.eventnum == b->log->eventcount - 1) b->log->eventcount--;
+        errno = saved; /* the caller reports why the write failed */
         return -1;
     }
     b->log_bytes += 4 + 8 + 8 + 4 + 4 + (long long)chlen + (long long)size;

@@ -38,9 +38,10 @@ add_custom_command(
 add_library(vfslam_lcm_types STATIC ${_vfslam_lcm_sources})
 target_include_directories(vfslam_lcm_types PUBLIC ${VFSLAM_LCM_GEN_DIR} ${LCM_INCLUDE_DIR})
 target_link_libraries(vfslam_lcm_types PUBLIC ${LCM_LIBRARY})
-# lcm-gen's code is not ours: warnings stay on but do not fail the build for this target only
-target_compile_options(vfslam_lcm_types PRIVATE -Wall -Wno-unused-parameter -Wno-error)
-set_target_properties(vfslam_lcm_types PROPERTIES C_EXTENSIONS OFF)
+# lcm-gen's code, for this target only: no -Wpedantic (its hash functions compare a void * with a
+# function pointer) and no -Wunused-parameter (its empty decode_cleanup functions); the rest of
+# VFSLAM_WARNINGS stays, errors included.  Its headers pass the full set in our own targets.
+target_compile_options(vfslam_lcm_types PRIVATE -Wall -Wextra -Wno-unused-parameter -Werror)
 
 # --- the daemon: everything but main() is a library, so the tests drive the same handlers -----
 add_library(vfslam_bridge STATIC

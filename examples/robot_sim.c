@@ -117,8 +117,10 @@ static int parse_args(int argc, char **argv, options *o)
         else if (strcmp(a, "--keyframes") == 0) {
             ok = parse_ull(v, &u) && u >= 2 && u <= 10000000ull;
             o->sim.keyframes = (uint32_t)u;
-        } else if (strcmp(a, "--seed") == 0) ok = parse_ull(v, &u), o->sim.seed = u;
-        else if (strcmp(a, "--blocks") == 0) {
+        } else if (strcmp(a, "--seed") == 0) {
+            ok = parse_ull(v, &u);
+            o->sim.seed = u;
+        } else if (strcmp(a, "--blocks") == 0) {
             ok = parse_ull(v, &u) && u >= 1 && u <= 100000ull;
             o->sim.grid_blocks = (uint32_t)u;
         } else if (strcmp(a, "--gps-every") == 0) {
@@ -128,8 +130,10 @@ static int parse_args(int argc, char **argv, options *o)
         else if (strcmp(a, "--rate") == 0) ok = parse_real(v, &o->rate);
         else if (strcmp(a, "--skip") == 0) ok = parse_ull(v, &o->skip);
         else if (strcmp(a, "--count") == 0) ok = parse_ull(v, &o->count);
-        else if (strcmp(a, "--final-solve") == 0) ok = parse_ll(v, &o->final_seq), o->has_final = 1;
-        else {
+        else if (strcmp(a, "--final-solve") == 0) {
+            ok = parse_ll(v, &o->final_seq);
+            o->has_final = 1;
+        } else {
             fprintf(stderr, "vfslam-robot-sim: unknown option: %s\n", a);
             return 0;
         }
@@ -249,15 +253,39 @@ static void sleep_until(double t)
     while (nanosleep(&ts, &ts) != 0 && errno == EINTR) {}
 }
 
-typedef struct pacer {
-    double t0, rate;
-    unsigned long long sent;
-} pacer;
+static int publish_edge(lcm_t *lcm, const options *o, const vfslam_edge *e);
+static int publish_gps(lcm_t *lcm, const options *o, const vfslam_sim_gps *g);
 
-static void pace(pacer *p)
+/* Where the stream stands: message numbers, the rate, what went out. */
+typedef struct player {
+    const options *o;
+    lcm_t *lcm;
+    double t0;
+    unsigned long long index, published, edges, gps;
+} player;
+
+/* Wait for the next slot at --rate. */
+static void pace(player *p)
 {
-    if (p->rate > 0.0) sleep_until(p->t0 + (double)p->sent / p->rate);
-    p->sent++;
+    if (p->o->rate > 0.0) sleep_until(p->t0 + (double)p->published / p->o->rate);
+}
+
+/* Message number p->index: skipped (--skip), dropped past --count, or published.  0 or -1. */
+static int emit(player *p, const vfslam_edge *e, const vfslam_sim_gps *g)
+{
+    int rc = 0;
+    unsigned long long i = p->index++;
+    if (i < p->o->skip || (p->o->count && p->published >= p->o->count)) return 0;
+    pace(p);
+    if (e != NULL) {
+        rc = publish_edge(p->lcm, p->o, e);
+        p->edges++;
+    } else {
+        rc = publish_gps(p->lcm, p->o, g);
+        p->gps++;
+    }
+    p->published++;
+    return rc;
 }
 
 static int publish_edge(lcm_t *lcm, const options *o, const vfslam_edge *e)
@@ -292,8 +320,7 @@ int main(int argc, char **argv)
     vfslam_sim_graph g;
     void *arena = NULL;
     lcm_t *lcm;
-    pacer pc;
-    unsigned long long index = 0, published = 0, edges_out = 0, gps_out = 0;
+    player pl;
     uint32_t e, k = 0;
     int rc = 0;
 
@@ -315,31 +342,18 @@ int main(int argc, char **argv)
         fprintf(stderr, "vfslam-robot-sim: lcm_create(%s) failed\n", o.lcm_url ? o.lcm_url : "default");
         return 1;
     }
-    pc.t0 = mono_s();
-    pc.rate = o.rate;
-    pc.sent = 0;
-    /* message i is edge or fix number i of the merged order; skipped ones are counted, not sent */
+    memset(&pl, 0, sizeof pl);
+    pl.o = &o;
+    pl.lcm = lcm;
+    pl.t0 = mono_s();
+    /* message i is the i-th of: each edge, then the fixes placed after it */
     for (e = 0; e < s.n_edges && rc == 0; ++e) {
-        int is_gps;
-        for (is_gps = 0; is_gps < 2 && rc == 0; ++is_gps) {
-            uint32_t reps = 1, r;
-            if (is_gps) { /* the fixes placed after this edge */
-                for (reps = 0; k + reps < s.n_gps && s.gps_after[k + reps] == e; ++reps) {}
-            }
-            for (r = 0; r < reps && rc == 0; ++r, ++index) {
-                if (index < o.skip) continue;
-                if (o.count && published >= o.count) break;
-                pace(&pc);
-                if (is_gps) rc = publish_gps(lcm, &o, &s.gps[k + r]), gps_out++;
-                else rc = publish_edge(lcm, &o, &s.edges[e]), edges_out++;
-                published++;
-            }
-            if (is_gps) k += reps;
-        }
+        rc = emit(&pl, &s.edges[e], NULL);
+        for (; rc == 0 && k < s.n_gps && s.gps_after[k] == e; ++k) rc = emit(&pl, NULL, &s.gps[k]);
     }
     if (rc == 0 && o.has_final) {
         vfslam_solve_request_t req;
-        pace(&pc);
+        pace(&pl);
         req.utime = now_us();
         req.seq = o.final_seq;
         rc = vfslam_solve_request_t_publish(lcm, o.ch_solve, &req);
@@ -348,8 +362,9 @@ int main(int argc, char **argv)
     if (!o.quiet)
         printf("{\"messages\":%llu,\"published\":%llu,\"edges\":%llu,\"gps\":%llu,\"skipped\":%llu,"
                "\"final_solve\":%s,\"seconds\":%.3f}\n",
-               (unsigned long long)(s.n_edges + s.n_gps), published, edges_out, gps_out,
-               o.skip < index ? o.skip : index, o.has_final ? "true" : "false", mono_s() - pc.t0);
+               (unsigned long long)(s.n_edges + s.n_gps), pl.published, pl.edges, pl.gps,
+               o.skip < pl.index ? o.skip : pl.index, o.has_final ? "true" : "false",
+               mono_s() - pl.t0);
     lcm_destroy(lcm);
     if (o.g2o) {
         free(s.edges);

@@ -18,6 +18,9 @@ for method in seed decoupled full; do
     --truth "$out/city.truth"
 done
 echo "== poses written to $out/city.{seed,decoupled,full}.g2o"
+echo "== a picture of the pose graph before and after the solve: docs/pose-graph.svg"
+build/bin/vfslam-sim --keyframes 2000 --seed 2026 --gps-every 20 --false-loops 0.05 -o "$out/picture.g2o" >/dev/null
+build/bin/vfslam-solve "$out/picture.g2o" --svg docs/pose-graph.svg --tum "$out/picture.tum" --stats
 if [ -x scripts/demo-lcm.sh ] && [ -x build/bin/vfslam-lcm-bridge ]; then
   echo "== the LCM pipeline (private network namespace)"
   scripts/demo-lcm.sh

@@ -11,6 +11,7 @@ packages=(
   liblcm-dev liblcm-bin libglib2.0-dev  # LCM bridge (optional); lcm.pc wants glib's dev files
   iproute2 util-linux                   # ip, unshare: the demo's private network namespace
   clang                                 # the second compiler CI builds with
+  doxygen                               # the API reference (tests/package: no warnings allowed)
 )
 
 missing=()

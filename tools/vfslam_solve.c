@@ -3,11 +3,15 @@
  *
  *   vfslam-solve INPUT [-o OUT.g2o] [--stats] [--method seed|decoupled|full]
  *                [--weights scalar|covariance] [--linear qr|cholesky] [--truth TRUTH.txt]
- *                [--geo OUT.txt]
+ *                [--geo OUT.txt] [--outliers reject|keep] [--rejected FILE]
  *
  * --truth: "id x y theta" lines; --stats then reports ate_truth_m, the RMS position error after the
  * best rigid 2-D alignment.  --geo: after a solve with GPS, "id east north heading lat lon" lines
- * (lat/lon "nan" for local east/north fixes).
+ * (lat/lon "nan" for local east/north fixes).  --outliers: §6 outlier removal (default reject);
+ * --rejected: the edges it left out as "from_id to_id" lines; --stats counts them (edges_rejected).
+ * --svg FILE: a picture of the graph before and after the solve (tools/svg.h: odometry grey, loop
+ * closures blue, rejected edges red dashed, GPS fixes green).  --tum FILE: the solved poses as a TUM
+ * trajectory, "timestamp x y z qx qy qz qw" (evo); g2o input has no time, so timestamps are 0.
  *
  * The file is scanned once to size the arena exactly, loaded, then solved.  Parsing and solving
  * are timed apart, and the heap meter linked into this executable (heap_meter.h) measures what the
@@ -20,6 +24,7 @@
 #include "vfslam/vfslam.h"
 
 #include "heap_meter.h"
+#include "svg.h"
 
 #include <math.h>
 #include <stdio.h>
@@ -36,17 +41,24 @@ typedef struct options {
     vfslam_linear_solver linear;
     const char *truth;
     const char *geo;
+    vfslam_outlier_mode outliers;
+    const char *rejected;
+    const char *svg;
+    const char *tum;
 } options;
 
 static const char *const k_methods[] = {"seed", "decoupled", "full"};
 static const char *const k_weights[] = {"scalar", "covariance"};
 static const char *const k_linear[] = {"qr", "cholesky"};
+static const char *const k_outliers[] = {"keep", "reject"}; /* vfslam_outlier_mode order */
 
 static void usage(FILE *out)
 {
     fprintf(out, "usage: vfslam-solve INPUT [-o OUT.g2o] [--stats] [--method seed|decoupled|full]\n"
                  "                    [--weights scalar|covariance] [--linear qr|cholesky]\n"
-                 "                    [--truth TRUTH.txt] [--geo OUT.txt]\n");
+                 "                    [--truth TRUTH.txt] [--geo OUT.txt] [--outliers reject|keep]\n"
+                 "                    [--rejected FILE]\n"
+                 "                    [--svg FILE.svg] [--tum FILE.txt]\n");
 }
 
 /* Index of `s` in names[0..count), or -1. */
@@ -83,6 +95,18 @@ static int parse_args(int argc, char **argv, options *o)
             ++i;
         } else if (strcmp(a, "--geo") == 0 && v != NULL) {
             o->geo = v;
+            ++i;
+        } else if (strcmp(a, "--outliers") == 0 && (k = lookup(v, k_outliers, 2)) >= 0) {
+            o->outliers = (vfslam_outlier_mode)k;
+            ++i;
+        } else if (strcmp(a, "--rejected") == 0 && v != NULL) {
+            o->rejected = v;
+            ++i;
+        } else if (strcmp(a, "--svg") == 0 && v != NULL) {
+            o->svg = v;
+            ++i;
+        } else if (strcmp(a, "--tum") == 0 && v != NULL) {
+            o->tum = v;
             ++i;
         } else if (a[0] == '-' && a[1] != '\0') {
             fprintf(stderr, "vfslam-solve: bad option or value: %s%s%s\n", a, v ? " " : "",
@@ -222,10 +246,41 @@ static void print_stats(const options *o, const vfslam_t *slam, const vfslam_sol
     json_number("ms_outliers", st->ms_outliers, 6);
     printf(",\"linear\":\"%s\",\"georeferenced\":%d", k_linear[o->linear], st->georeferenced);
     if (o->truth) json_number("ate_truth_m", ate_against(slam, o->truth), 9);
+    printf(",\"edges_rejected\":%lu", (unsigned long)st->edges_rejected);
     printf(",\"solve_heap_peak_bytes\":%lu,\"qr_bytes\":%lu,\"arena_bytes\":%lu,"
            "\"skipped_lines\":%lu}\n",
            (unsigned long)heap_peak, (unsigned long)st->qr_bytes, (unsigned long)arena_bytes,
            (unsigned long)rep->skipped_lines);
+}
+
+/* §6: every edge the last solve left out (REJECTED_CYCLE or REJECTED_CHI2), "from_id to_id". */
+static int write_rejected(const vfslam_t *slam, const char *path)
+{
+    uint32_t k, m = vfslam_edge_count(slam);
+    FILE *f = fopen(path, "w");
+    int ok = f != NULL;
+    for (k = 0; ok && k < m; ++k) {
+        vfslam_edge_status es;
+        vfslam_edge e;
+        ok = vfslam_get_edge_status(slam, k, &es) == VFSLAM_OK && vfslam_get_edge(slam, k, &e) == VFSLAM_OK;
+        if (ok && (es.verdict == VFSLAM_VERDICT_REJECTED_CYCLE || es.verdict == VFSLAM_VERDICT_REJECTED_CHI2))
+            ok = fprintf(f, "%lld %lld\n", (long long)e.from_id, (long long)e.to_id) > 0;
+    }
+    if (f != NULL && fclose(f) != 0) ok = 0;
+    return ok ? 0 : -1;
+}
+
+/* --svg: the poses copied before the solve (file scope: still reachable on an early exit) */
+static vfslam_svg_poses g_svg_before;
+
+/* --svg: the before/after picture (tools/svg.h). */
+static int write_svg(const options *o, const vfslam_t *slam, const vfslam_solve_stats *st)
+{
+    char title[512], label[160];
+    snprintf(title, sizeof title, "vfslam-solve %s", o->input);
+    snprintf(label, sizeof label, "after the solve (%s): chi2 %.6g, %lu edges rejected",
+             k_methods[o->method], st->chi2_final, (unsigned long)st->edges_rejected);
+    return vfslam_svg_write(o->svg, slam, &g_svg_before, title, label);
 }
 
 /* Scan, size, initialise and load; the handle lives in *arena (the caller frees it). */
@@ -254,6 +309,7 @@ static int load(const options *o, void **arena, size_t *bytes, vfslam_t **slam,
     config.method = o->method;
     config.weighting = o->weighting;
     config.linear_solver = o->linear;
+    config.outliers = o->outliers;
     rc = vfslam_init(*arena, *bytes, &limits, &config, slam);
     if (rc < 0) {
         fprintf(stderr, "vfslam-solve: init: %s\n", vfslam_strerror(rc));
@@ -282,6 +338,7 @@ int main(int argc, char **argv)
     o.method = defaults.method;
     o.weighting = defaults.weighting;
     o.linear = defaults.linear_solver;
+    o.outliers = defaults.outliers;
     if (!parse_args(argc, argv, &o)) {
         usage(stderr);
         return 2;
@@ -295,6 +352,11 @@ int main(int argc, char **argv)
         return 1;
     }
 
+    if (o.svg != NULL && vfslam_svg_capture(slam, &g_svg_before) != 0) {
+        fprintf(stderr, "vfslam-solve: out of memory copying the poses for --svg\n");
+        free(arena);
+        return 1;
+    }
     memset(&st, 0, sizeof st);
     heap_before = vfslam_heap_meter_current();
     vfslam_heap_meter_reset();
@@ -318,6 +380,22 @@ int main(int argc, char **argv)
         free(arena);
         return 1;
     }
+    if (o.rejected != NULL && write_rejected(slam, o.rejected) < 0) {
+        fprintf(stderr, "vfslam-solve: %s: cannot write the rejected edges\n", o.rejected);
+        free(arena);
+        return 1;
+    }
+    if (o.tum != NULL && (rc = vfslam_write_poses_tum(slam, o.tum)) < 0) {
+        fprintf(stderr, "vfslam-solve: %s: cannot write: %s\n", o.tum, vfslam_strerror(rc));
+        free(arena);
+        return 1;
+    }
+    if (o.svg != NULL && (rc = write_svg(&o, slam, &st)) < 0) {
+        fprintf(stderr, "vfslam-solve: %s: cannot write: %s\n", o.svg, vfslam_strerror(rc));
+        free(arena);
+        return 1;
+    }
+    vfslam_svg_poses_free(&g_svg_before);
     if (o.stats)
         print_stats(&o, slam, &st, &rep, t1 - t0, t2 - t1, heap_peak, arena_bytes);
     free(arena);

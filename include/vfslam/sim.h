@@ -1,4 +1,5 @@
-/*
+/**
+ * @file sim.h
  * vfslam-sim: the project's own pose-graph generator.  A robot drives on a city street grid,
  * one keyframe per step, with noisy odometry, loop closures when it revisits a place, optional GPS
  * fixes at a lower rate (WGS84 around a configurable origin) and optional false loop closures.
@@ -32,6 +33,7 @@
 extern "C" {
 #endif
 
+/** What to simulate; start from vfslam_sim_config_default() and change what you need. */
 typedef struct vfslam_sim_config {
     uint64_t seed;              /**< default 1 */
     uint32_t keyframes;         /**< default 1000 */
@@ -59,24 +61,32 @@ typedef struct vfslam_sim_config {
 /** A simulated fix: truth + N(0, gps_sigma_m) per axis.  east/north are always set; latitude and
  * longitude come from them through GeographicLib and are NaN in builds without it. */
 typedef struct vfslam_sim_gps {
-    int64_t node_id;
+    int64_t node_id;            /**< the keyframe it was taken at */
+    /**@{*/
+    /** WGS84 degrees (NaN without GeographicLib), and the standard deviation in metres */
     double latitude_deg, longitude_deg, std_m;
+    /**@}*/
+    /**@{*/
     double east_m, north_m;     /**< the same fix in the local frame (truth frame, noisy) */
+    /**@}*/
 } vfslam_sim_gps;
 
+/** A simulated graph, on the heap (vfslam_sim_free()). */
 typedef struct vfslam_sim_graph {
-    uint32_t node_count;
+    uint32_t node_count;        /**< keyframes: the length of ids and truth */
     int64_t *ids;               /**< node ids in keyframe order */
     vfslam_pose *truth;         /**< ground-truth poses, node order */
-    uint32_t edge_count;
+    uint32_t edge_count;        /**< the length of edges and edge_is_false */
     /** in time order of the newer node; for one node its odometry edge, then its true closure,
      *  then its false ones.  Every edge goes from the older node to the newer. */
     vfslam_edge *edges;
     uint8_t *edge_is_false;     /**< 1 for an injected false loop closure */
-    uint32_t gps_count;
-    vfslam_sim_gps *gps;
+    uint32_t gps_count;         /**< the length of gps */
+    vfslam_sim_gps *gps;        /**< the GPS fixes in keyframe order */
 } vfslam_sim_graph;
 
+/** Fill a config with the documented defaults (nothing happens when `config` is NULL).
+ *  Errors: none.  Memory: writes `*config` only. */
 void vfslam_sim_config_default(vfslam_sim_config *config);
 
 /**
@@ -84,12 +94,17 @@ void vfslam_sim_config_default(vfslam_sim_config *config);
  * Errors: INVALID_ARGUMENT (bad config: zero keyframes or blocks, a sigma that is not a positive
  * finite number, a probability outside [0, 1], id_stride 0, ids that overflow int64, ...),
  * OUT_OF_MEMORY.
+ * Memory: the graph's arrays are allocated on the heap (release them with vfslam_sim_free()), and
+ * so is the generator's working state (the spatial hash, the path), freed before returning.
  */
 int vfslam_sim_generate(const vfslam_sim_config *config, vfslam_sim_graph *graph);
 
+/** Free what vfslam_sim_generate() allocated and empty the graph (NULL, or an empty graph, is
+ *  fine).  Errors: none.  Memory: frees the graph's arrays. */
 void vfslam_sim_free(vfslam_sim_graph *graph);
 
-/** Limits that fit the graph exactly. */
+/** Limits that fit the graph exactly (at least 1 node and 1 edge; {1, 1, 0} for NULL).
+ *  Errors: none.  Memory: none. */
 vfslam_limits vfslam_sim_limits(const vfslam_sim_graph *graph);
 
 /**
@@ -98,17 +113,19 @@ vfslam_limits vfslam_sim_limits(const vfslam_sim_graph *graph);
  * vfslam_add_gps when the fix has a latitude, vfslam_add_gps_local otherwise; `with_gps` 0 leaves
  * GPS out.  Not atomic: on an error the handle keeps what was fed so far.  Errors: those of the
  * vfslam_add_* calls, INVALID_ARGUMENT for a graph not in keyframe order.
+ * Memory: in the handle's arena, as the vfslam_add_* calls; no heap.
  */
 int vfslam_sim_feed(const vfslam_sim_graph *graph, vfslam_t *slam, int with_gps);
 
 /**
  * Write the graph as g2o: a comment line, EDGE_SE2 lines, then GPS_FIX (or GPS_LOCAL without
  * GeographicLib) lines, %.17g.  VERTEX_SE2 lines are omitted: the method needs no initial guess.
- * Errors: INVALID_ARGUMENT, IO.
+ * Errors: INVALID_ARGUMENT, IO.  Memory: stdio only.
  */
 int vfslam_sim_write_g2o(const vfslam_sim_graph *graph, const char *path);
 
-/** Write the ground truth as "id x y theta" lines (%.17g).  Errors: INVALID_ARGUMENT, IO. */
+/** Write the ground truth as "id x y theta" lines (%.17g).  Errors: INVALID_ARGUMENT, IO.
+ *  Memory: stdio only. */
 int vfslam_sim_write_truth(const vfslam_sim_graph *graph, const char *path);
 
 #ifdef __cplusplus

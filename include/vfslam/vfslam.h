@@ -1,4 +1,5 @@
-/*
+/**
+ * @file vfslam.h
  * vfslam: a C99 pose-graph SLAM back end built on the virtual-frame linear method.
  *
  * The whole public surface of the core library.  Memory follows littlefs: the caller owns one
@@ -22,10 +23,14 @@
 extern "C" {
 #endif
 
+/**@{*/
+/** The version of this header; the library built from the same tree has the same (its shared
+ *  object is libvfslam.so.MAJOR).  0.x: a minor release may change the API. */
 #define VFSLAM_VERSION_MAJOR 0
 #define VFSLAM_VERSION_MINOR 1
 #define VFSLAM_VERSION_PATCH 0
 #define VFSLAM_VERSION_STRING "0.1.0"
+/**@}*/
 
 /** Error codes: stable negative values. */
 typedef enum vfslam_error {
@@ -129,7 +134,8 @@ typedef struct vfslam_config {
                                            rejected; below it a cycle-rejected one is re-admitted
                                            (default 16.27: chi2, 3 dof, p = 0.001) */
     uint32_t outlier_max_paths;       /**< alternative paths collected per checked edge, default 12 */
-    uint32_t outlier_max_path_edges;  /**< longest alternative path searched, default 64 edges */
+    uint32_t outlier_max_path_edges;  /**< longest alternative path searched first, default 64
+                                           edges; longer ones only when none fits */
 
     /* §5 GPS */
     double gps_eps_m;                 /**< triangles with a side shorter than this, or than 10 sigma of
@@ -147,17 +153,26 @@ typedef struct vfslam_config {
 
 /** One relative-pose measurement: the pose of `to_id` in the frame of `from_id` (g2o EDGE_SE2). */
 typedef struct vfslam_edge {
+    /** the keyframe the measurement is made from: the frame dx, dy, dtheta are in */
     int64_t from_id;
+    /** the keyframe whose pose in from_id's frame is measured */
     int64_t to_id;
+    /**@{*/
+    /** to_id's pose in from_id's frame: metres, metres, radians */
     double dx, dy, dtheta;
+    /**@}*/
     /** upper triangle of the 3x3 information over (dx, dy, dtheta): I11 I12 I13 I22 I23 I33 */
     double information[6];
+    /** where it came from; LOOP_CLOSURE edges trigger the streaming policies */
     vfslam_sensor sensor;
 } vfslam_edge;
 
 /** A pose in the map frame. */
 typedef struct vfslam_pose {
+    /**@{*/
+    /** position in metres and heading in radians, [-pi, pi), counter-clockwise from the x axis */
     double x, y, theta;
+    /**@}*/
 } vfslam_pose;
 
 /** Where a node's current pose came from. */
@@ -169,15 +184,19 @@ typedef enum vfslam_pose_source {
 
 /** What a solve did.  Times in milliseconds of wall clock; chi2 is the g2o objective. */
 typedef struct vfslam_solve_stats {
+    /** the method that ran (config.method) */
     vfslam_method method;
+    /**@{*/
+    /** what the solve saw: keyframes, edges, GPS fixes */
     uint32_t nodes, edges, gps_fixes;
+    /**@}*/
     double chi2_linear;      /**< after the linear stage (seed or decoupled) */
     double chi2_final;       /**< after the whole method */
     double scale;            /**< seed: the quartic's rho (1 for exact data); others: 1 */
     int iterations;          /**< Gauss-Newton iterations (full) */
     double ms_linear;        /**< equations, QR, scale and frames */
     double ms_polish;        /**< Gauss-Newton */
-    double ms_total;
+    double ms_total;         /**< the whole solve */
     size_t qr_nnz_r;         /**< nonzeros in the largest R factor of this solve */
     size_t qr_nnz_v;         /**< nonzeros in its Householder vectors */
     size_t qr_bytes;         /**< bytes of that CSparse factorisation (V, R, beta, pinv, q) */
@@ -197,8 +216,9 @@ typedef enum vfslam_verdict {
     VFSLAM_VERDICT_READMITTED = 4      /**< cycle-rejected, then re-admitted by the chi2 test */
 } vfslam_verdict;
 
+/** §6: what the last solve made of one edge, and why (vfslam_get_edge_status). */
 typedef struct vfslam_edge_status {
-    vfslam_verdict verdict;
+    vfslam_verdict verdict;  /**< accepted, rejected (and by which test), re-admitted */
     double chi2;             /**< e' Omega e of the edge at the last solution (NAN before one) */
     uint32_t paths;          /**< alternative paths compared (§6) */
     uint32_t paths_disagreeing; /**< of those, how many fell outside the IQR fence */
@@ -207,32 +227,43 @@ typedef struct vfslam_edge_status {
 
 /** A similarity z -> scale e^{i rotation} z + (east, north): the local map frame into GPS east/north. */
 typedef struct vfslam_georef {
+    /**@{*/
+    /** the similarity: scale (1 for a metric map), rotation in radians, translation in metres */
     double scale, rotation, east, north;
+    /**@}*/
+    /**@{*/
     double origin_lat_deg, origin_lon_deg; /**< the first geodetic fix (NAN for local fixes) */
+    /**@}*/
 } vfslam_georef;
 
+/** A handle: opaque, laid out by vfslam_init at the start of the caller's arena. */
 typedef struct vfslam vfslam_t;
 
 /* --- set-up -------------------------------------------------------------------------------- */
 
-/** Fill a config with the documented defaults. */
+/** Fill a config with the documented defaults (nothing happens when `config` is NULL).
+ *  Errors: none.  Memory: writes `*config` only. */
 void vfslam_config_default(vfslam_config *config);
 
-/** Bytes an arena for these limits needs; 0 if a limit is zero or the size overflows size_t. */
+/** Bytes an arena for these limits needs; 0 if a limit is zero or the size overflows size_t.
+ *  Errors: none (0, also for a NULL `limits`).  Memory: none: a computation. */
 size_t vfslam_required_bytes(const vfslam_limits *limits);
 
 /**
  * Lay the handle out in `buffer` (8-byte aligned, `bytes` >= vfslam_required_bytes(limits)).
  * `config` may be NULL for the defaults.  Nothing is allocated; the buffer must outlive the handle.
  * Errors: INVALID_ARGUMENT, BAD_LIMITS, BUFFER_TOO_SMALL, BAD_ALIGNMENT.
+ * Memory: the handle and every region of the arena (DESIGN.md) lie in `buffer`; no heap.
  */
 int vfslam_init(void *buffer, size_t bytes, const vfslam_limits *limits,
                 const vfslam_config *config, vfslam_t **out);
 
-/** Replace the solver settings between solves.  Errors: INVALID_ARGUMENT. */
+/** Replace the solver settings between solves (a new eps_thres re-derives every edge's equations,
+ *  O(edges)); a rejected config changes nothing.  Errors: INVALID_ARGUMENT (NULL, a field out of
+ *  range).  Memory: in the arena; no heap. */
 int vfslam_set_config(vfslam_t *slam, const vfslam_config *config);
 
-/** The settings in force. */
+/** Copy the settings in force into `*config`.  Errors: INVALID_ARGUMENT (NULL).  Memory: none. */
 int vfslam_get_config(const vfslam_t *slam, vfslam_config *config);
 
 /* --- ingestion: O(1), allocation-free ---------------------------------------------------- */
@@ -240,6 +271,7 @@ int vfslam_get_config(const vfslam_t *slam, vfslam_config *config);
 /**
  * Add a keyframe.  The first keyframe fixes the map frame (the gauge, §4).
  * Errors: INVALID_ARGUMENT, NOT_FINITE (timestamp), DUPLICATE_NODE, CAPACITY.
+ * Memory: O(1) in the arena; no heap.
  */
 int vfslam_add_keyframe(vfslam_t *slam, int64_t id, double timestamp);
 
@@ -247,12 +279,15 @@ int vfslam_add_keyframe(vfslam_t *slam, int64_t id, double timestamp);
  * Add a relative-pose edge between two existing keyframes and append its two complex equations
  * (§2) to the arena.  Errors: INVALID_ARGUMENT (NULL, sensor out of range), NOT_FINITE,
  * NOT_POSITIVE_DEFINITE, SELF_LOOP, UNKNOWN_NODE, CAPACITY.
+ * Memory: O(1) in the arena (the edge record and its complex triplets); no heap.
  */
 int vfslam_add_edge(vfslam_t *slam, const vfslam_edge *edge);
 
 /**
  * Add a GPS fix on an existing keyframe: WGS84 latitude/longitude in degrees, horizontal standard
  * deviation in metres.  Errors: INVALID_ARGUMENT, NOT_FINITE, BAD_GPS, UNKNOWN_NODE, CAPACITY.
+ * Also INVALID_ARGUMENT when the handle holds local fixes, NOT_AVAILABLE when built without
+ * GeographicLib.  Memory: O(1) in the arena; the conversion runs on the stack; no heap.
  */
 int vfslam_add_gps(vfslam_t *slam, int64_t node_id, double latitude_deg, double longitude_deg,
                    double std_m);
@@ -260,7 +295,8 @@ int vfslam_add_gps(vfslam_t *slam, int64_t node_id, double latitude_deg, double 
 /**
  * Add a GPS fix already converted to the local east/north frame (metres, any fixed origin): the
  * path for builds without GeographicLib and for robots that project GPS themselves.  A handle
- * takes either geodetic or local fixes, not both.  Errors as vfslam_add_gps.
+ * takes either geodetic or local fixes, not both.  Errors as vfslam_add_gps (but never
+ * NOT_AVAILABLE).  Memory: O(1) in the arena; no heap.
  */
 int vfslam_add_gps_local(vfslam_t *slam, int64_t node_id, double east_m, double north_m,
                          double std_m);
@@ -271,83 +307,114 @@ int vfslam_add_gps_local(vfslam_t *slam, int64_t node_id, double east_m, double 
  * Solve the whole graph with config.method.  On success every node's pose is SOLVED.  On failure
  * (DISCONNECTED, RANK_DEFICIENT, NUMERICAL, OUT_OF_MEMORY, EMPTY) the previous poses stay
  * readable and vfslam_last_error() names the component or node.  `stats` may be NULL.
+ * Errors: INVALID_ARGUMENT (not a handle), EMPTY, DISCONNECTED, RANK_DEFICIENT, NUMERICAL,
+ * OUT_OF_MEMORY, CAPACITY (the solve scratch exhausted).
+ * Memory: every array the solvers build comes from the arena's solve scratch; CSparse allocates
+ * its symbolic analysis and numeric factor on the heap (the factor's size is
+ * vfslam_solve_stats.qr_bytes) and frees all of it before returning, on success or failure.
  */
 int vfslam_solve(vfslam_t *slam, vfslam_solve_stats *stats);
 
-/** chi2 = sum e' Omega e over all edges at the current poses (g2o convention, angle wrapped). */
+/** chi2 = sum e' Omega e over all edges at the current poses (g2o convention, angle wrapped).
+ *  Errors: INVALID_ARGUMENT, NO_SOLUTION (a node without a pose).  Memory: none; O(edges). */
 int vfslam_chi2(const vfslam_t *slam, double *chi2);
 
 /**
  * Streaming: 1 when config.policy asks for a solve now (new keyframes or loop closures since the
  * last solve), 0 otherwise (always 0 under VFSLAM_POLICY_ON_DEMAND).
+ * Errors: none (0 for an invalid handle).  Memory: none.
  */
 int vfslam_solve_due(const vfslam_t *slam);
 
 /**
  * Streaming: solve if vfslam_solve_due(), reusing the previous solution as a warm start when it
  * can (DESIGN.md "Streaming").  *solved (may be NULL) says whether it did.  Errors as vfslam_solve.
+ * Memory: as vfslam_solve when it solves; none otherwise.
  */
 int vfslam_update(vfslam_t *slam, int *solved, vfslam_solve_stats *stats);
 
 /* --- read-back -------------------------------------------------------------------------- */
 
+/** Keyframes added.  Errors: none (0 for an invalid handle).  Memory: none. */
 uint32_t vfslam_node_count(const vfslam_t *slam);
+/** Edges added.  Errors: none (0 for an invalid handle).  Memory: none. */
 uint32_t vfslam_edge_count(const vfslam_t *slam);
+/** GPS fixes added.  Errors: none (0 for an invalid handle).  Memory: none. */
 uint32_t vfslam_gps_count(const vfslam_t *slam);
 
-/** The caller's id of the node at dense index `index` (0 .. node_count-1, in order added). */
+/** The caller's id of the node at dense index `index` (0 .. node_count-1, in order added).
+ *  Errors: INVALID_ARGUMENT (NULL, index out of range).  Memory: none. */
 int vfslam_node_id(const vfslam_t *slam, uint32_t index, int64_t *id);
 
-/** Dense index of a caller id.  Errors: UNKNOWN_NODE. */
+/** Dense index of a caller id.  Errors: INVALID_ARGUMENT (NULL), UNKNOWN_NODE.
+ *  Memory: none (one hash look-up). */
 int vfslam_node_index(const vfslam_t *slam, int64_t id, uint32_t *index);
 
-/** Timestamp given with the keyframe. */
+/** Timestamp given with the keyframe.  Errors: INVALID_ARGUMENT (NULL), UNKNOWN_NODE.
+ *  Memory: none. */
 int vfslam_node_timestamp(const vfslam_t *slam, int64_t id, double *timestamp);
 
 /**
  * Current pose of a node and where it came from (`source` may be NULL).  Errors: UNKNOWN_NODE,
- * NO_SOLUTION (the node has no pose yet: not solved and not reachable by propagation).
+ * NO_SOLUTION (the node has no pose yet: not solved and not reachable by propagation), and
+ * INVALID_ARGUMENT (NULL `pose`).  Memory: none.
  */
 int vfslam_get_pose(const vfslam_t *slam, int64_t id, vfslam_pose *pose,
                     vfslam_pose_source *source);
 
-/** Edge number `index` (0 .. edge_count-1, in order added), as it was given. */
+/** Edge number `index` (0 .. edge_count-1, in order added), as it was given.
+ *  Errors: INVALID_ARGUMENT (NULL, index out of range).  Memory: none. */
 int vfslam_get_edge(const vfslam_t *slam, uint32_t index, vfslam_edge *edge);
 
 /** A GPS fix as it was given (geodetic, or local east/north metres when `is_local`). */
 typedef struct vfslam_gps_fix {
-    int64_t node_id;
+    int64_t node_id;         /**< the keyframe it was taken at */
     int is_local;            /**< 1: given by vfslam_add_gps_local (east/north valid only) */
+    /**@{*/
+    /** WGS84, degrees, as given (NAN for a local fix) */
     double latitude_deg, longitude_deg;
+    /**@}*/
+    /**@{*/
     double east_m, north_m;  /**< local frame: the first geodetic fix is the origin */
-    double std_m;
+    /**@}*/
+    double std_m;            /**< horizontal standard deviation, metres */
 } vfslam_gps_fix;
 
-/** GPS fix number `index` (0 .. gps_count-1). */
+/** GPS fix number `index` (0 .. gps_count-1).  Errors: INVALID_ARGUMENT (NULL, index out of
+ *  range).  Memory: none. */
 int vfslam_get_gps(const vfslam_t *slam, uint32_t index, vfslam_gps_fix *fix);
 
-/** §6: the last solve's verdict on edge `index`. */
+/** §6: the last solve's verdict on edge `index`.  Errors: INVALID_ARGUMENT (NULL, index out of
+ *  range).  Memory: none (the reason is formatted into `status`). */
 int vfslam_get_edge_status(const vfslam_t *slam, uint32_t index, vfslam_edge_status *status);
 
 /**
  * §5: the similarity from the local map frame (gauge node at the origin) to GPS east/north metres,
- * fitted after the last solve.  Errors: NO_SOLUTION (no solve with GPS yet), GPS_DEGENERATE.
+ * fitted after the last solve.  Errors: NO_SOLUTION (no solve with GPS yet), GPS_DEGENERATE,
+ * INVALID_ARGUMENT (NULL).  Memory: none.
  */
 int vfslam_get_georef(const vfslam_t *slam, vfslam_georef *georef);
 
-/** A node's pose in east/north metres about the first GPS fix (heading from east, CCW). */
+/** A node's pose in east/north metres about the first GPS fix (heading from east, CCW).
+ *  Errors: INVALID_ARGUMENT, UNKNOWN_NODE, NO_SOLUTION (no pose, or no solve with GPS yet),
+ *  GPS_DEGENERATE.  Memory: none. */
 int vfslam_get_pose_enu(const vfslam_t *slam, int64_t id, vfslam_pose *pose);
 
-/** A node's WGS84 latitude/longitude and heading (from east, CCW).  Errors also NOT_AVAILABLE. */
+/** A node's WGS84 latitude/longitude and heading (from east, CCW); `heading_rad` may be NULL.
+ *  Errors: those of vfslam_get_pose_enu, and NOT_AVAILABLE (built without GeographicLib, or the
+ *  fixes were local east/north).  Memory: none (GeographicLib converts on the stack). */
 int vfslam_get_pose_geodetic(const vfslam_t *slam, int64_t id, double *latitude_deg,
                              double *longitude_deg, double *heading_rad);
 
 /* --- errors ----------------------------------------------------------------------------- */
 
-/** A fixed English name for an error code ("unknown node id", ...); never NULL. */
+/** A fixed English name for an error code ("unknown node id", ...); never NULL.
+ *  Errors: none ("unknown error code" for a value that is not one).  Memory: a static string. */
 const char *vfslam_strerror(int code);
 
-/** The detailed message of the last failure on this handle ("" after success); never NULL. */
+/** The detailed message of the last failure on this handle ("" after success); never NULL.
+ *  Errors: none ("invalid handle" for a pointer that is not one).  Memory: the text lives in the
+ *  handle (256 bytes) and is overwritten by the next call that fails or succeeds. */
 const char *vfslam_last_error(const vfslam_t *slam);
 
 #ifdef __cplusplus

@@ -455,7 +455,9 @@ static int add_nodes(reader *r, vfslam_t *slam, const id_list *ids)
         int rc;
         if (vfs_find_node(slam, ids->items[k].id) != VFS_NO_INDEX)
             continue;
-        rc = vfslam_add_keyframe(slam, ids->items[k].id, 0.0);
+        /* g2o and TORO carry no time: the id stands in, so trajectory tools (TUM, evo) can match
+         * poses by timestamp */
+        rc = vfslam_add_keyframe(slam, ids->items[k].id, (double)ids->items[k].id);
         if (rc < 0)
             return reader_fail_call(r, ids->items[k].line, rc, slam);
     }

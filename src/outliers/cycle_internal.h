@@ -22,6 +22,7 @@
 #define VFS_CHECK_UNVERIFIED 0x10u /* candidate without any conclusive comparison */
 #define VFS_CHECK_KEPT 0x20u       /* would be rejected, kept so the graph stays connected */
 #define VFS_CHECK_BLAMED 0x40u     /* rejected on blame from other edges' comparisons */
+#define VFS_CHECK_VERIFIED 0x80u   /* its own comparison agreed with the alternatives */
 
 /* adjacency entry of the compressed graph: `edge` is an edge index, or VFS_CHAIN_EDGE for the
  * odometry segment between two consecutive key nodes of one run */
@@ -32,10 +33,15 @@ typedef struct vfs_cov3 {
     double a[6];
 } vfs_cov3;
 
+/* a rigid transform with its rotation as (cos, sin): composing needs no trigonometry */
+typedef struct vfs_rt {
+    double x, y, c, s;
+} vfs_rt;
+
 /* an estimate of a relative transform with its first-order covariance, expressed in the frame
  * at the end of the transform (the g2o convention: right perturbation) */
 typedef struct vfs_est {
-    vfslam_pose T;
+    vfs_rt T;
     vfs_cov3 C;
 } vfs_est;
 
@@ -44,15 +50,17 @@ typedef struct vfs_adj {
     uint32_t edge; /* edge index or VFS_CHAIN_EDGE */
 } vfs_adj;
 
-/* search state of one key node, for one of the two searches of a comparison */
+/* search state of one key node, for one of the two searches of a comparison (40 bytes: the
+ * searches touch these in random order, the estimates below only on the walks used) */
 typedef struct vfs_reach {
+    double w;         /* prior weight from the root: sum of -ln(1 - p) */
+    uint64_t sig;     /* sum of a hash of each candidate edge on the tree path (dedupe) */
     uint32_t stamp;   /* the search that wrote it; stale entries count as unreached */
     uint32_t parent;  /* key reached from (VFS_NO_INDEX at the root) */
     uint32_t via;     /* edge index or VFS_CHAIN_EDGE */
     uint32_t hops;    /* measured edges from the root */
-    double w;         /* prior weight from the root: sum of -ln(1 - p) */
     uint8_t settled;
-    vfs_est est;      /* root -> this key, filled when settled */
+    uint8_t has_est;  /* est[] is composed lazily, only for keys on walks that are used */
 } vfs_reach;
 
 typedef struct vfs_heap_item {
@@ -61,31 +69,36 @@ typedef struct vfs_heap_item {
     uint32_t hops;
 } vfs_heap_item;
 
-/* a walk a ~> x -(via)-> y ~> b found by the two searches (via VFS_NO_INDEX: meeting at x == y) */
+/* a walk a ~> x -(via)-> y ~> b found by the two searches (via VFS_NO_INDEX: meeting at x == y),
+ * with the candidate edges it uses (sorted) at pool[off .. off + len) */
 typedef struct vfs_walk {
     double w;
+    uint64_t sig;      /* the sum of its tree paths' and via's edge hashes */
     uint32_t hops;
     uint32_t x, via, y;
+    uint32_t off, len;
 } vfs_walk;
 
 /* Everything the cycle test builds, in the solve scratch. */
 typedef struct vfs_paths {
     const struct vfslam *slam;
     uint32_t n, m;
-    uint32_t max_hops;         /* config.outlier_max_path_edges */
+    uint32_t candidates;       /* edges that are not backbone */
+    uint32_t max_hops;         /* the current search's cap on measured edges */
     uint32_t settle_cap;       /* key nodes settled per search */
     uint32_t relax_cap;        /* adjacency entries scanned per search */
-    uint32_t walk_cap;         /* walks collected before the searches stop */
+    uint32_t walk_cap;         /* distinct walks collected before the searches stop (K) */
     /* the backbone: bb[k] joins nodes k and k+1 (VFS_NO_INDEX: the chain breaks there) */
     uint32_t *bb;
     /* per node: run start, pose in the run's frame, prefix world covariance and prior weight */
     uint32_t *run;
-    vfslam_pose *P;
+    vfs_rt *P;
     vfs_cov3 *S;
     double *W;
     /* per edge: -ln(1 - p) of its §6 prior, and 1 where the edge is excluded from paths */
     double *w;
     double *p;
+    vfs_est *Z;                /* per edge: the measurement and its covariance */
     uint8_t *excluded;
     /* compressed graph over the key nodes (endpoints of candidate edges) */
     uint32_t *key_of;          /* node -> key, VFS_NO_INDEX */
@@ -94,31 +107,37 @@ typedef struct vfs_paths {
     uint32_t *adj_start;       /* nk + 1 */
     vfs_adj *adj;
     /* two searches */
-    vfs_reach *reach[2];
+    vfs_reach *reach;          /* 2 per key: [2k] the search from a, [2k + 1] from b */
+    vfs_est *est[2];           /* root -> key, valid where reach.has_est */
     vfs_heap_item *heap[2];
     uint32_t heap_n[2], heap_cap;
     uint32_t stamp;
+    uint32_t *climb;           /* settle_cap + 2 keys: the lazy composition's stack */
     vfs_walk *walks;
     uint32_t walk_n;
+    uint32_t *pool, pool_cap, pool_used; /* the walks' candidate edges */
 } vfs_paths;
 
 /* paths.c */
 int vfs_paths_build(vfs_paths *G, struct vfslam *slam);
 int vfs_is_backbone(const vfs_paths *G, uint32_t k);
-/* Both searches from the endpoints of candidate edge c, c left out; fills G->walks sorted by
- * prior weight (then hops). */
-void vfs_paths_search(vfs_paths *G, uint32_t c);
-/* Walk number i as an estimate of T_ab (a = from, b = to of edge c), and the candidate edges it
- * uses (at most cap; returns their count, or UINT32_MAX when the walk repeats one). */
-uint32_t vfs_walk_edges(const vfs_paths *G, const vfs_walk *W, uint32_t *out, uint32_t cap);
-void vfs_walk_estimate(const vfs_paths *G, uint32_t c, const vfs_walk *W, vfs_est *out);
+/* Both searches from the endpoints of candidate edge c, c left out, walks of at most max_hops
+ * measured edges; fills G->walks with up to walk_cap distinct walks, in about weight order (the
+ * order the two frontiers meet them). */
+void vfs_paths_search(vfs_paths *G, uint32_t c, uint32_t max_hops);
+/* A walk as an estimate of T_ab (a = from, b = to of the searched edge). */
+void vfs_walk_estimate(vfs_paths *G, const vfs_walk *W, vfs_est *out);
 
-/* SE(2) covariance algebra (paths.c) */
+/* SE(2) algebra on vfs_rt and covariances (paths.c) */
+vfs_rt vfs_rt_of(vfslam_pose p);
+vfs_rt vfs_rt_compose(vfs_rt a, vfs_rt b);   /* a b */
+vfs_rt vfs_rt_inverse(vfs_rt a);
+vfslam_pose vfs_rt_between(vfs_rt a, vfs_rt b); /* t2v(a^-1 b), angle wrapped */
 void vfs_cov_from_info(const double info[6], vfs_cov3 *C);
-void vfs_cov_adjoint(vfslam_pose T, const vfs_cov3 *C, vfs_cov3 *out); /* Ad(T) C Ad(T)' */
+void vfs_cov_adjoint(vfs_rt T, const vfs_cov3 *C, vfs_cov3 *out); /* Ad(T) C Ad(T)' */
 void vfs_est_compose(const vfs_est *A, const vfs_est *B, vfs_est *out);
 void vfs_est_inverse(const vfs_est *A, vfs_est *out);
-/* r' (C1 + C2)^-1 r; a huge value when the sum is not positive definite */
+/* r' (C1 + C2)^-1 r; 0 (no evidence either way) when the sum is not positive definite */
 double vfs_mahalanobis(const double r[3], const vfs_cov3 *C1, const vfs_cov3 *C2);
 
 /* connect.c: restore rejected edges (in the order given) until the active set connects every

@@ -2,7 +2,7 @@
 #include <math.h>
 #include <stdio.h>
 
-#include "outliers/outliers.h"
+#include "outliers/cycle_internal.h"
 
 int vfslam_get_edge_status(const vfslam_t *slam, uint32_t index, vfslam_edge_status *status)
 {
@@ -19,13 +19,32 @@ int vfslam_get_edge_status(const vfslam_t *slam, uint32_t index, vfslam_edge_sta
         snprintf(status->reason, sizeof status->reason, "not solved yet");
         break;
     case VFSLAM_VERDICT_ACCEPTED:
-        snprintf(status->reason, sizeof status->reason, "accepted: chi2 %.3g", (double)c->chi2);
+        if (c->components & VFS_CHECK_BACKBONE)
+            snprintf(status->reason, sizeof status->reason,
+                     "accepted: chi2 %.3g (odometry backbone, trusted)", (double)c->chi2);
+        else if (c->components & VFS_CHECK_KEPT)
+            snprintf(status->reason, sizeof status->reason,
+                     "accepted: chi2 %.3g, kept to keep the graph connected (%u of %u paths disagree)",
+                     (double)c->chi2, c->disagreeing, c->paths);
+        else if (c->paths == 0)
+            snprintf(status->reason, sizeof status->reason,
+                     "accepted: chi2 %.3g (no alternative path to compare)", (double)c->chi2);
+        else
+            snprintf(status->reason, sizeof status->reason,
+                     "accepted: chi2 %.3g, %u of %u alternative paths disagree%s", (double)c->chi2,
+                     c->disagreeing, c->paths,
+                     c->components & VFS_CHECK_UNVERIFIED ? " (inconclusive)" : "");
         break;
     case VFSLAM_VERDICT_REJECTED_CYCLE:
-        snprintf(status->reason, sizeof status->reason,
-                 "cycle: %u of %u alternative paths disagree (%s%s%s)", c->disagreeing, c->paths,
-                 c->components & 1 ? "x " : "", c->components & 2 ? "y " : "",
-                 c->components & 4 ? "theta" : "");
+        if (c->components & VFS_CHECK_BLAMED)
+            snprintf(status->reason, sizeof status->reason,
+                     "cycle: shared by other edges' disagreeing paths (own: %u of %u disagree)",
+                     c->disagreeing, c->paths);
+        else
+            snprintf(status->reason, sizeof status->reason,
+                     "cycle: %u of %u alternative paths disagree (%s%s%s)", c->disagreeing, c->paths,
+                     c->components & VFS_CHECK_X ? "x " : "", c->components & VFS_CHECK_Y ? "y " : "",
+                     c->components & VFS_CHECK_THETA ? "theta" : "");
         break;
     case VFSLAM_VERDICT_REJECTED_CHI2:
         snprintf(status->reason, sizeof status->reason, "chi2 %.3g against the solution exceeds %.3g",

@@ -277,13 +277,14 @@ static int solve_internal(struct vfslam *slam, vfslam_solve_stats *stats, int ma
         }
         if (slam->config.outliers != VFSLAM_OUTLIERS_REJECT || round == 1) break;
         if (vfs_outliers_recheck(slam, pose, active, checks) == 0) break;
+        slam->scratch.used = pose_mark;
         rc = check_connected(slam);
         if (rc != VFSLAM_OK) goto fail;
-        if (slam->config.method != VFSLAM_METHOD_FULL) {
-            rc = initial_estimate(slam, pose, &st, 0);
-            slam->scratch.used = pose_mark;
-            if (rc != VFSLAM_OK) goto fail;
-        }
+        /* the accepted set changed: start again from the linear stage, not from a map the
+         * rejected edges had bent (a polish from there can stall in its basin) */
+        rc = initial_estimate(slam, pose, &st, 0);
+        slam->scratch.used = pose_mark;
+        if (rc != VFSLAM_OK) goto fail;
     }
     st.ms_polish = vfs_now_ms() - t1;
     rc = georeference(slam, pose, &st, &georef);

@@ -1,0 +1,35 @@
+# Tests of the LCM bridge (issue #8).  Included from tests/CMakeLists.txt; nothing here when
+# cmake/lcm.cmake did not find LCM.
+#
+#   test_lcm_types      message contract: constants, C round trips, fingerprints, memq
+#   test_lcm_validate   malformed messages named with the right status code; random bytes
+#   test_lcm_bridge     handlers over memq://: keyframe rule, pending queues, refusals, policies
+#   test_lcm_recover    SIGKILL at any point + --recover, torn tails, damaged logs, file://
+#   lcm_e2e_namespace   daemon + robot sim + listener over udpm:// in a private network
+#                       namespace; final poses = batch vfslam-solve of the same graph
+#   lcm_kill_recover    the daemon SIGKILLed mid-stream, restarted with --recover: same poses
+#                       as an uninterrupted run; SIGTERM/SIGINT stop it cleanly
+#   lcm_python_client   the Python lcm package (PyPI) as a second client: round trips both
+#                       ways, hostile messages, a solve answered to Python
+# The namespace tests need `unshare -n` (root, or user namespaces); without it they exit 77 and
+# ctest reports them skipped.
+if(NOT TARGET vfslam_bridge)
+  return()
+endif()
+
+foreach(_t types validate bridge recover)
+  vfslam_test(test_lcm_${_t} test_lcm_${_t}.c vfslam_bridge)
+  if(TARGET test_lcm_${_t})
+    target_include_directories(test_lcm_${_t} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/lcm)
+  endif()
+endforeach()
+
+set(_lcm_work ${CMAKE_BINARY_DIR}/tests/lcm-work)
+foreach(_t e2e_namespace kill_recover python_client)
+  add_test(NAME lcm_${_t}
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/lcm/${_t}.sh ${CMAKE_BINARY_DIR}/bin ${_lcm_work}/${_t})
+  set_tests_properties(lcm_${_t} PROPERTIES
+    SKIP_RETURN_CODE 77
+    TIMEOUT 600
+    ENVIRONMENT "LCM_GEN=${LCM_GEN_EXECUTABLE};VFSLAM_BUILD_DIR=${CMAKE_BINARY_DIR};VFSLAM_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+endforeach()

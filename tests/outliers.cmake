@@ -1,0 +1,1 @@
+vfslam_test(test_outliers test_outliers.c)

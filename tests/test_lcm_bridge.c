@@ -1,0 +1,516 @@
+/*
+ * The bridge's handlers over memq:// (in-process LCM, the same code the daemon runs): the
+ * keyframe rule and its pending queues, refusals and malformed messages answered on the status
+ * channel while the bridge keeps going, the solve policies and solve requests, capacity limits,
+ * the command line, and the poses of a streamed city against a batch solve of the same graph.
+ */
+#include "lcm_test_support.h"
+
+static int have_geodetic(void)
+{
+    static uint64_t buf[8 * 1024];
+    vfslam_limits lim = {2, 1, 1};
+    vfslam_t *s;
+    size_t n = vfslam_required_bytes(&lim);
+    if (n > sizeof buf || vfslam_init(buf, sizeof buf, &lim, NULL, &s) != VFSLAM_OK) return 0;
+    vfslam_add_keyframe(s, 1, 0.0);
+    return vfslam_add_gps(s, 1, 48.0, 2.0, 1.0) == VFSLAM_OK;
+}
+
+static uint32_t nodes(const vfb_bridge *b) { return vfslam_node_count(b->slam); }
+
+static void test_first_edge_and_new_nodes(void **state)
+{
+    vfb_bridge b;
+    vfb_options o;
+    lt_capture c;
+    vfslam_edge_t e;
+    vfslam_pose p;
+    (void)state;
+    lt_options(&o);
+    o.config.policy = VFSLAM_POLICY_ON_DEMAND;
+    lt_open(&b, &o, &c);
+    lt_pump(&b);
+    assert_int_equal(c.n_status, 1);
+    assert_int_equal(c.codes[0], VFSLAM_STATUS_T_STARTED);
+    e = lt_edge(10, 11, 1.0, 0.0, 0.0);
+    lt_send_edge(&b, &e); /* rule 1: both */
+    assert_int_equal(nodes(&b), 2);
+    e = lt_edge(11, 12, 1.0, 0.0, 0.5);
+    lt_send_edge(&b, &e); /* rule 2: to_id */
+    e = lt_edge(10, 12, 2.0, 0.0, 0.5);
+    e.sensor = VFSLAM_EDGE_T_LOOP_CLOSURE;
+    lt_send_edge(&b, &e); /* rule 3 */
+    assert_int_equal(nodes(&b), 3);
+    assert_int_equal(vfslam_edge_count(b.slam), 3);
+    assert_int_equal(b.c.edges_accepted, 3);
+    assert_int_equal(c.n_poses, 0); /* on-demand: nothing until asked */
+    lt_send_solve(&b, 41);
+    assert_int_equal(c.n_poses, 1);
+    assert_int_equal(c.poses->seq, 41);
+    assert_int_equal(c.poses->num_poses, 3);
+    assert_int_equal(c.poses->ids[0], 10); /* the gauge: first from_id */
+    assert_true(c.poses->x[0] == 0.0 && c.poses->theta[0] == 0.0);
+    assert_int_equal(vfslam_get_pose(b.slam, 12, &p, NULL), VFSLAM_OK);
+    assert_true(fabs(p.x - 2.0) < 1e-9 && fabs(p.theta - 0.5) < 1e-9);
+    assert_true(c.poses->chi2 < 1e-12);
+    assert_int_equal(c.poses->num_edges, 3);
+    assert_int_equal(b.c.inputs, 4);
+    lt_close(&b, &c);
+}
+
+static void test_pending_edges_wait_for_their_node(void **state)
+{
+    vfb_bridge b;
+    vfb_options o;
+    lt_capture c;
+    vfslam_edge_t e;
+    (void)state;
+    lt_options(&o);
+    o.config.policy = VFSLAM_POLICY_ON_DEMAND;
+    lt_open(&b, &o, &c);
+    e = lt_edge(0, 1, 1.0, 0.0, 0.0);
+    lt_send_edge(&b, &e);
+    e = lt_edge(3, 4, 1.0, 0.0, 0.0); /* from 3 unknown: held */
+    lt_send_edge(&b, &e);
+    e = lt_edge(2, 3, 1.0, 0.0, 0.0); /* from 2 unknown: held */
+    lt_send_edge(&b, &e);
+    e = lt_edge(4, 1, -3.0, 0.0, 0.0); /* from 4 unknown, to 1 known: held */
+    lt_send_edge(&b, &e);
+    assert_int_equal(nodes(&b), 2);
+    assert_int_equal(b.n_pend_edge, 3);
+    assert_int_equal(b.c.edges_accepted, 1);
+    e = lt_edge(1, 2, 1.0, 0.0, 0.0); /* creates 2 -> drains 2->3, then 3->4, then 4->1 */
+    lt_send_edge(&b, &e);
+    assert_int_equal(nodes(&b), 5);
+    assert_int_equal(b.n_pend_edge, 0);
+    assert_int_equal(b.c.edges_accepted, 5);
+    assert_int_equal(b.c.edges_rejected, 0);
+    lt_send_solve(&b, 1);
+    assert_int_equal(c.poses->num_poses, 5);
+    assert_int_equal(c.poses->num_edges, 5);
+    assert_true(c.poses->chi2 < 1e-12);
+    lt_send_raw(&b, "NOBODY", "x", 1); /* not a channel of the bridge: ignored */
+    assert_int_equal(b.c.messages_malformed, 0);
+    lt_close(&b, &c);
+}
+
+static void test_pending_queue_full_is_refused(void **state)
+{
+    vfb_bridge b;
+    vfb_options o;
+    lt_capture c;
+    vfslam_edge_t e;
+    (void)state;
+    lt_options(&o);
+    o.max_pending = 2;
+    lt_open(&b, &o, &c);
+    e = lt_edge(0, 1, 1.0, 0.0, 0.0);
+    lt_send_edge(&b, &e);
+    e = lt_edge(5, 6, 1.0, 0.0, 0.0);
+    lt_send_edge(&b, &e);
+    e = lt_edge(6, 7, 1.0, 0.0, 0.0);
+    lt_send_edge(&b, &e);
+    assert_int_equal(b.n_pend_edge, 2);
+    e = lt_edge(7, 8, 1.0, 0.0, 0.0);
+    lt_send_edge(&b, &e);
+    assert_int_equal(lt_last_code(&c), VFSLAM_STATUS_T_PENDING_FULL);
+    assert_int_equal(c.last_status.edges_rejected, 1);
+    assert_int_equal(c.last_status.edges_pending, 2);
+    assert_non_null(strstr(c.last_message, "7->8"));
+    assert_int_equal(b.n_pend_edge, 2);
+    lt_close(&b, &c);
+}
+
+static void test_gps_held_until_its_node(void **state)
+{
+    vfb_bridge b;
+    vfb_options o;
+    lt_capture c;
+    vfslam_edge_t e;
+    (void)state;
+    if (!have_geodetic()) skip(); /* built without GeographicLib: geodetic fixes are refused */
+    lt_options(&o);
+    o.config.policy = VFSLAM_POLICY_ON_DEMAND;
+    lt_open(&b, &o, &c);
+    lt_send_gps(&b, 2, 48.8566, 2.3522, 2.0); /* graph empty: held */
+    assert_int_equal(b.n_pend_gps, 1);
+    e = lt_edge(0, 1, 1.0, 0.0, 0.0);
+    lt_send_edge(&b, &e);
+    assert_int_equal(b.n_pend_gps, 1);
+    e = lt_edge(1, 2, 1.0, 0.0, 0.0);
+    lt_send_edge(&b, &e);
+    assert_int_equal(b.n_pend_gps, 0);
+    assert_int_equal(b.c.gps_accepted, 1);
+    assert_int_equal(vfslam_gps_count(b.slam), 1);
+    lt_send_gps(&b, 1, 48.8566, 2.3522, 2.0); /* known node: straight in */
+    assert_int_equal(b.c.gps_accepted, 2);
+    lt_send_gps(&b, 1, 200.0, 2.3522, 2.0); /* refused by the library: latitude out of range */
+    assert_int_equal(lt_last_code(&c), VFSLAM_STATUS_T_REFUSED);
+    assert_int_equal(c.last_status.library_error, VFSLAM_ERR_BAD_GPS);
+    lt_send_gps(&b, 99, 48.0, 2.0, -1.0); /* unknown node and a bad std: refused, not held */
+    assert_int_equal(lt_last_code(&c), VFSLAM_STATUS_T_REFUSED);
+    assert_int_equal(b.n_pend_gps, 0);
+    assert_int_equal(b.c.gps_rejected, 2);
+    lt_close(&b, &c);
+}
+
+/* An edge the library refuses must not leave behind the keyframe made for it. */
+static void test_refused_edges_leave_no_trace(void **state)
+{
+    vfb_bridge b;
+    vfb_options o;
+    lt_capture c;
+    vfslam_edge_t e;
+    (void)state;
+    lt_options(&o);
+    o.config.policy = VFSLAM_POLICY_ON_DEMAND;
+    lt_open(&b, &o, &c);
+    e = lt_edge(0, 1, 1.0, 0.0, 0.0);
+    e.information[0] = -1.0; /* not positive definite, on the first edge */
+    lt_send_edge(&b, &e);
+    assert_int_equal(nodes(&b), 0);
+    assert_int_equal(lt_last_code(&c), VFSLAM_STATUS_T_REFUSED);
+    assert_int_equal(c.last_status.library_error, VFSLAM_ERR_NOT_POSITIVE_DEFINITE);
+    e = lt_edge(5, 5, 1.0, 0.0, 0.0); /* a self loop into an empty graph */
+    lt_send_edge(&b, &e);
+    assert_int_equal(nodes(&b), 0);
+    assert_int_equal(c.last_status.library_error, VFSLAM_ERR_SELF_LOOP);
+    e = lt_edge(0, 1, 1.0, 0.0, 0.0);
+    lt_send_edge(&b, &e);
+    e = lt_edge(1, 2, 1.0, 0.0, 0.0);
+    e.information[3] = 0.0; /* singular, on an edge that would create node 2 */
+    lt_send_edge(&b, &e);
+    assert_int_equal(nodes(&b), 2);
+    assert_int_equal(c.last_status.library_error, VFSLAM_ERR_NOT_POSITIVE_DEFINITE);
+    e = lt_edge(1, 1, 0.0, 0.0, 0.0); /* a self loop on a known node */
+    lt_send_edge(&b, &e);
+    assert_int_equal(c.last_status.library_error, VFSLAM_ERR_SELF_LOOP);
+    e = lt_edge(8, 9, 1.0, 0.0, 0.0);
+    e.information[5] = -5.0; /* would be held: refused at once instead */
+    lt_send_edge(&b, &e);
+    assert_int_equal(b.n_pend_edge, 0);
+    assert_int_equal(c.last_status.library_error, VFSLAM_ERR_NOT_POSITIVE_DEFINITE);
+    assert_int_equal(b.c.edges_rejected, 5);
+    assert_int_equal(b.c.edges_accepted, 1);
+    assert_int_equal(b.c.messages_malformed, 0);
+    lt_send_solve(&b, 2); /* the graph is still whole */
+    assert_int_equal(c.n_poses, 1);
+    assert_int_equal(c.poses->num_poses, 2);
+    lt_close(&b, &c);
+}
+
+static void test_capacity_refusals_keep_the_graph_solvable(void **state)
+{
+    vfb_bridge b;
+    vfb_options o;
+    lt_capture c;
+    vfslam_edge_t e;
+    (void)state;
+    lt_options(&o);
+    o.config.policy = VFSLAM_POLICY_ON_DEMAND;
+    o.limits.max_nodes = 3;
+    o.limits.max_edges = 3;
+    lt_open(&b, &o, &c);
+    e = lt_edge(0, 1, 1.0, 0.0, 0.0);
+    lt_send_edge(&b, &e);
+    e = lt_edge(1, 2, 1.0, 0.0, 0.0);
+    lt_send_edge(&b, &e);
+    e = lt_edge(2, 3, 1.0, 0.0, 0.0);
+    lt_send_edge(&b, &e);
+    assert_int_equal(lt_last_code(&c), VFSLAM_STATUS_T_REFUSED);
+    assert_int_equal(c.last_status.library_error, VFSLAM_ERR_CAPACITY);
+    assert_int_equal(nodes(&b), 3);
+    e = lt_edge(0, 2, 2.0, 0.0, 0.0);
+    lt_send_edge(&b, &e); /* the third edge fits */
+    e = lt_edge(2, 0, -2.0, 0.0, 0.0);
+    lt_send_edge(&b, &e); /* the fourth does not */
+    assert_int_equal(c.last_status.library_error, VFSLAM_ERR_CAPACITY);
+    assert_int_equal(b.c.edges_accepted, 3);
+    assert_int_equal(b.c.edges_rejected, 2);
+    lt_send_solve(&b, 9);
+    assert_int_equal(c.poses->seq, 9);
+    assert_int_equal(c.poses->num_poses, 3);
+    lt_close(&b, &c);
+}
+
+/* Hostile input on every input channel: each one counted and answered, the bridge goes on. */
+static void test_malformed_messages_are_counted_and_answered(void **state)
+{
+    vfb_bridge b;
+    vfb_options o;
+    lt_capture c;
+    vfslam_edge_t e;
+    vfslam_status_t st;
+    unsigned char buf[512];
+    int n, k, before;
+    (void)state;
+    lt_options(&o);
+    o.config.policy = VFSLAM_POLICY_ON_DEMAND;
+    lt_open(&b, &o, &c);
+    lt_pump(&b);
+    before = c.n_status;
+    lt_send_raw(&b, "VFSLAM_EDGE", "garbage", 7);
+    assert_int_equal(lt_last_code(&c), VFSLAM_STATUS_T_DECODE_FAILED);
+    memset(&st, 0, sizeof st);
+    st.message = (char *)"I am not an edge";
+    n = vfslam_status_t_encode(buf, 0, (int)sizeof buf, &st);
+    lt_send_raw(&b, "VFSLAM_EDGE", buf, (unsigned)n);
+    assert_int_equal(lt_last_code(&c), VFSLAM_STATUS_T_BAD_FINGERPRINT);
+    e = lt_edge(0, 1, NAN, 0.0, 0.0);
+    lt_send_edge(&b, &e);
+    assert_int_equal(lt_last_code(&c), VFSLAM_STATUS_T_NOT_FINITE);
+    assert_non_null(strstr(c.last_message, "dx"));
+    e = lt_edge(0, 1, 1.0, 0.0, 0.0);
+    e.information[4] = INFINITY;
+    lt_send_edge(&b, &e);
+    assert_int_equal(lt_last_code(&c), VFSLAM_STATUS_T_NOT_FINITE);
+    e = lt_edge(0, 1, 1.0, 0.0, 0.0);
+    e.sensor = 9;
+    lt_send_edge(&b, &e);
+    assert_int_equal(lt_last_code(&c), VFSLAM_STATUS_T_BAD_FIELD);
+    n = vfslam_edge_t_encode(buf, 0, (int)sizeof buf, &e);
+    lt_send_raw(&b, "VFSLAM_EDGE", buf, (unsigned)n - 1); /* truncated */
+    assert_int_equal(lt_last_code(&c), VFSLAM_STATUS_T_DECODE_FAILED);
+    lt_send_raw(&b, "VFSLAM_GPS", buf, (unsigned)n); /* an edge on the GPS channel */
+    assert_int_equal(lt_last_code(&c), VFSLAM_STATUS_T_BAD_FINGERPRINT);
+    lt_send_raw(&b, "VFSLAM_SOLVE", "", 0); /* empty */
+    assert_int_equal(lt_last_code(&c), VFSLAM_STATUS_T_DECODE_FAILED);
+    for (k = 0; k < 200; ++k) { /* a burst of random junk */
+        unsigned char junk[64];
+        int j;
+        for (j = 0; j < 64; ++j) junk[j] = (unsigned char)(k * 31 + j * 7);
+        lt_send_raw(&b, k % 2 ? "VFSLAM_EDGE" : "VFSLAM_GPS", junk, (unsigned)(k % 64));
+    }
+    assert_int_equal(b.c.messages_malformed, 8 + 200);
+    assert_int_equal(c.n_status - before, 8 + 200); /* one status each */
+    assert_int_equal(c.last_status.messages_malformed, 208);
+    assert_int_equal(b.c.inputs, 0); /* none of it was taken */
+    assert_int_equal(nodes(&b), 0);
+    /* still working */
+    e = lt_edge(0, 1, 1.0, 0.0, 0.0);
+    lt_send_edge(&b, &e);
+    lt_send_solve(&b, 5);
+    assert_int_equal(c.n_poses, 1);
+    assert_int_equal(c.poses->seq, 5);
+    lt_close(&b, &c);
+}
+
+static void test_solve_failures_are_reported(void **state)
+{
+    vfb_bridge b;
+    vfb_options o;
+    lt_capture c;
+    vfslam_edge_t e;
+    (void)state;
+    lt_options(&o);
+    lt_open(&b, &o, &c);
+    lt_send_solve(&b, 3); /* empty graph */
+    assert_int_equal(lt_last_code(&c), VFSLAM_STATUS_T_SOLVE_FAILED);
+    assert_int_equal(c.last_status.library_error, VFSLAM_ERR_EMPTY);
+    assert_non_null(strstr(c.last_message, "seq 3"));
+    assert_int_equal(c.last_status.solve_failures, 1);
+    e = lt_edge(0, 1, 1.0, 0.0, 0.0);
+    lt_send_edge(&b, &e);
+    lt_send_solve(&b, 4);
+    assert_int_equal(c.poses->seq, 4);
+    assert_int_equal(b.c.solves, 1);
+    lt_close(&b, &c);
+}
+
+static void test_every_n_policy_publishes_seq_zero(void **state)
+{
+    vfb_bridge b;
+    vfb_options o;
+    lt_capture c;
+    vfslam_edge_t e;
+    int k;
+    (void)state;
+    lt_options(&o);
+    o.config.policy = VFSLAM_POLICY_EVERY_N_KEYFRAMES;
+    o.config.policy_every_n = 5;
+    lt_open(&b, &o, &c);
+    for (k = 0; k < 11; ++k) { /* 12 keyframes */
+        e = lt_edge(k, k + 1, 1.0, 0.0, 0.1);
+        lt_send_edge(&b, &e);
+    }
+    assert_int_equal(c.n_poses, 2);
+    assert_int_equal(c.pose_seqs[0], 0);
+    assert_int_equal(c.pose_seqs[1], 0);
+    assert_int_equal(c.poses->num_poses, 10);
+    lt_close(&b, &c);
+}
+
+static void test_loop_closure_policy(void **state)
+{
+    vfb_bridge b;
+    vfb_options o;
+    lt_capture c;
+    vfslam_edge_t e;
+    int k;
+    (void)state;
+    lt_options(&o); /* the daemon's default policy */
+    assert_int_equal(o.config.policy, VFSLAM_POLICY_LOOP_CLOSURE);
+    lt_open(&b, &o, &c);
+    for (k = 0; k < 4; ++k) { /* a square */
+        e = lt_edge(k, k + 1, 1.0, 0.0, 1.5707963267948966);
+        lt_send_edge(&b, &e);
+    }
+    assert_int_equal(c.n_poses, 0);
+    e = lt_edge(4, 0, 0.0, 0.0, 0.0);
+    e.sensor = VFSLAM_EDGE_T_LOOP_CLOSURE;
+    lt_send_edge(&b, &e);
+    assert_int_equal(c.n_poses, 1);
+    assert_int_equal(c.poses->seq, 0);
+    assert_int_equal(c.poses->num_poses, 5);
+    lt_close(&b, &c);
+}
+
+/* A city streamed edge by edge ends with the poses of one batch solve of the same graph. */
+static void test_streamed_city_equals_batch_solve(void **state)
+{
+    vfb_bridge b;
+    vfb_options o;
+    lt_capture c;
+    vfslam_sim_graph g;
+    lt_msg *msgs;
+    uint32_t n, k;
+    vfslam_t *batch;
+    vfslam_limits lim;
+    (void)state;
+    memset(&g, 0, sizeof g);
+    msgs = lt_city_stream(600, 11, 0, 0, &n, &g);
+    lt_options(&o);
+    lt_open(&b, &o, &c);
+    for (k = 0; k < n; ++k) lt_send(&b, &msgs[k]);
+    assert_true(c.n_poses > 0); /* the loop-closure policy solved along the way */
+    lt_send_solve(&b, 600);
+    assert_int_equal(c.poses->seq, 600);
+    assert_int_equal(c.poses->num_poses, (int32_t)g.node_count);
+
+    lim = vfslam_sim_limits(&g);
+    batch = vt_make(&lim, NULL);
+    assert_int_equal(vfslam_sim_feed(&g, batch, 0), VFSLAM_OK);
+    assert_int_equal(vfslam_solve(batch, NULL), VFSLAM_OK);
+    for (k = 0; k < g.node_count; ++k) {
+        vfslam_pose p;
+        assert_int_equal(c.poses->ids[k], g.ids[k]);
+        assert_int_equal(vfslam_get_pose(batch, g.ids[k], &p, NULL), VFSLAM_OK);
+        assert_true(fabs(p.x - c.poses->x[k]) < 1e-9);
+        assert_true(fabs(p.y - c.poses->y[k]) < 1e-9);
+        assert_true(fabs(p.theta - c.poses->theta[k]) < 1e-9);
+    }
+    assert_int_equal(b.c.edges_accepted, (int64_t)g.edge_count);
+    assert_int_equal(b.c.edges_rejected + b.c.messages_malformed, 0);
+    vt_free(batch);
+    vfslam_sim_free(&g);
+    free(msgs);
+    lt_close(&b, &c);
+}
+
+static int parse(vfb_options *o, const char *const *argv, int argc)
+{
+    FILE *devnull = fopen("/dev/null", "w");
+    int rc;
+    vfb_options_default(o);
+    rc = vfb_options_parse(argc, (char **)argv, o, devnull);
+    fclose(devnull);
+    return rc;
+}
+
+static void test_command_line(void **state)
+{
+    vfb_options o;
+    (void)state;
+    {
+        const char *a[] = {"b", "--policy", "every-n", "--every-n", "7", "--max-nodes", "100",
+                           "--max-edges", "200", "--max-gps", "0", "--max-pending", "5",
+                           "--log", "x.log", "--recover", "--fsync", "--method", "decoupled",
+                           "--edge-channel", "E", "--status-period", "0.5", "--lcm-url",
+                           "memq://"};
+        assert_int_equal(parse(&o, a, 25), 1);
+        assert_int_equal(o.config.policy, VFSLAM_POLICY_EVERY_N_KEYFRAMES);
+        assert_int_equal(o.config.policy_every_n, 7);
+        assert_int_equal(o.limits.max_nodes, 100);
+        assert_int_equal(o.limits.max_edges, 200);
+        assert_int_equal(o.limits.max_gps_fixes, 0);
+        assert_int_equal(o.max_pending, 5);
+        assert_true(o.recover && o.fsync_each);
+        assert_string_equal(o.log_path, "x.log");
+        assert_string_equal(o.ch_edge, "E");
+        assert_int_equal(o.config.method, VFSLAM_METHOD_DECOUPLED);
+        assert_true(o.status_period_s == 0.5);
+    }
+    {
+        const char *a[] = {"b", "--policy", "sometimes"};
+        assert_int_equal(parse(&o, a, 3), 0);
+    }
+    {
+        const char *a[] = {"b", "--max-nodes", "-4"};
+        assert_int_equal(parse(&o, a, 3), 0);
+    }
+    {
+        const char *a[] = {"b", "--every-n"};
+        assert_int_equal(parse(&o, a, 2), 0);
+    }
+    {
+        const char *a[] = {"b", "--recover"};
+        assert_int_equal(parse(&o, a, 2), 0); /* needs --log */
+    }
+    {
+        const char *a[] = {"b", "--status-channel", "VFSLAM_EDGE"};
+        assert_int_equal(parse(&o, a, 3), 0); /* it would answer itself forever */
+    }
+    {
+        const char *a[] = {"b", "--edge-channel", "has space"};
+        assert_int_equal(parse(&o, a, 3), 0);
+    }
+    {
+        const char *a[] = {"b", "--frobnicate"};
+        assert_int_equal(parse(&o, a, 2), 0);
+    }
+    {
+        const char *a[] = {"b", "--help"};
+        assert_int_equal(parse(&o, a, 2), -1);
+    }
+}
+
+/* A channel name with regular-expression characters matches itself only. */
+static void test_channel_names_are_not_patterns(void **state)
+{
+    vfb_bridge b;
+    vfb_options o;
+    lt_capture c;
+    vfslam_edge_t e = lt_edge(0, 1, 1.0, 0.0, 0.0);
+    (void)state;
+    lt_options(&o);
+    o.ch_edge = "ROBOT.EDGE+";
+    lt_open(&b, &o, &c);
+    vfslam_edge_t_publish(b.lcm, "ROBOTxEDGEE", &e);
+    lt_pump(&b);
+    assert_int_equal(nodes(&b), 0);
+    vfslam_edge_t_publish(b.lcm, "ROBOT.EDGE+", &e);
+    lt_pump(&b);
+    assert_int_equal(nodes(&b), 2);
+    lt_close(&b, &c);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_first_edge_and_new_nodes),
+        cmocka_unit_test(test_pending_edges_wait_for_their_node),
+        cmocka_unit_test(test_pending_queue_full_is_refused),
+        cmocka_unit_test(test_gps_held_until_its_node),
+        cmocka_unit_test(test_refused_edges_leave_no_trace),
+        cmocka_unit_test(test_capacity_refusals_keep_the_graph_solvable),
+        cmocka_unit_test(test_malformed_messages_are_counted_and_answered),
+        cmocka_unit_test(test_solve_failures_are_reported),
+        cmocka_unit_test(test_every_n_policy_publishes_seq_zero),
+        cmocka_unit_test(test_loop_closure_policy),
+        cmocka_unit_test(test_streamed_city_equals_batch_solve),
+        cmocka_unit_test(test_command_line),
+        cmocka_unit_test(test_channel_names_are_not_patterns),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}

@@ -1,0 +1,681 @@
+/*
+ * §6 outlier removal: the cycle-consistency test before the solve, the chi2 test after it, and
+ * what the API reports.  Cities come from the project's simulator, whose truth says which edges
+ * are false; the public data sets (skipped when absent) must keep their chi2 targets with the
+ * default config, which rejects.
+ */
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "test_support.h"
+#include "core/internal.h"
+#include "outliers/cycle_internal.h"
+#include "vfslam/io.h"
+
+/* Position RMSE of the solved poses against `truth` after the best rigid 2-D motion (Kabsch). */
+static double ate(const vfslam_t *slam, const int64_t *ids, const vfslam_pose *truth, uint32_t n)
+{
+    double ca[2] = {0, 0}, cb[2] = {0, 0}, h00 = 0, h01 = 0, h10 = 0, h11 = 0, th, c, s, sum = 0;
+    vfslam_pose *est = malloc(sizeof *est * n);
+    uint32_t k;
+    assert_non_null(est);
+    for (k = 0; k < n; ++k) {
+        assert_int_equal(vfslam_get_pose(slam, ids[k], &est[k], NULL), VFSLAM_OK);
+        ca[0] += est[k].x; ca[1] += est[k].y;
+        cb[0] += truth[k].x; cb[1] += truth[k].y;
+    }
+    ca[0] /= n; ca[1] /= n; cb[0] /= n; cb[1] /= n;
+    for (k = 0; k < n; ++k) {
+        double ax = est[k].x - ca[0], ay = est[k].y - ca[1], bx = truth[k].x - cb[0], by = truth[k].y - cb[1];
+        h00 += ax * bx; h01 += ax * by; h10 += ay * bx; h11 += ay * by;
+    }
+    th = atan2(h01 - h10, h00 + h11);
+    c = cos(th); s = sin(th);
+    for (k = 0; k < n; ++k) {
+        double ax = est[k].x - ca[0], ay = est[k].y - ca[1];
+        double dx = c * ax - s * ay + cb[0] - truth[k].x, dy = s * ax + c * ay + cb[1] - truth[k].y;
+        sum += dx * dx + dy * dy;
+    }
+    free(est);
+    return sqrt(sum / n);
+}
+
+/* vt_graph_init with ids 0 .. n-1 */
+static void graph_init(vt_graph *g, uint32_t n, uint32_t mcap)
+{
+    uint32_t k;
+    vt_graph_init(g, n, mcap);
+    for (k = 0; k < n; ++k) g->ids[k] = (int64_t)k;
+}
+
+static int is_rejected(vfslam_verdict v)
+{
+    return v == VFSLAM_VERDICT_REJECTED_CYCLE || v == VFSLAM_VERDICT_REJECTED_CHI2;
+}
+
+/* Feed a simulated graph (optionally without its false closures) and solve it with `mode`. */
+static vfslam_t *sim_solve(const vfslam_sim_graph *g, int drop_false, vfslam_outlier_mode mode,
+                           vfslam_solve_stats *st)
+{
+    vfslam_sim_graph h = *g;
+    vfslam_limits lim = vfslam_sim_limits(g);
+    vfslam_config cfg;
+    vfslam_t *slam;
+    uint32_t k, m = 0;
+    int rc;
+    if (drop_false) {
+        h.edges = malloc(sizeof *h.edges * g->edge_count);
+        h.edge_is_false = calloc(g->edge_count, 1);
+        assert_non_null(h.edges);
+        assert_non_null(h.edge_is_false);
+        for (k = 0; k < g->edge_count; ++k)
+            if (!g->edge_is_false[k]) h.edges[m++] = g->edges[k];
+        h.edge_count = m;
+    }
+    vfslam_config_default(&cfg);
+    cfg.outliers = mode;
+    slam = vt_make(&lim, &cfg);
+    assert_int_equal(vfslam_sim_feed(&h, slam, 0), VFSLAM_OK);
+    rc = vfslam_solve(slam, st);
+    if (rc != VFSLAM_OK) fprintf(stderr, "solve: %s\n", vfslam_last_error(slam));
+    assert_int_equal(rc, VFSLAM_OK);
+    if (drop_false) {
+        free(h.edges);
+        free(h.edge_is_false);
+    }
+    return slam;
+}
+
+typedef struct score {
+    uint32_t n_false, n_true, rej_false, rej_true, rejected;
+} score;
+
+static score score_of(const vfslam_t *slam, const vfslam_sim_graph *g)
+{
+    score s;
+    uint32_t k;
+    memset(&s, 0, sizeof s);
+    for (k = 0; k < g->edge_count; ++k) {
+        vfslam_edge_status es;
+        int rej;
+        assert_int_equal(vfslam_get_edge_status(slam, k, &es), VFSLAM_OK);
+        rej = is_rejected(es.verdict);
+        s.rejected += (uint32_t)rej;
+        if (g->edge_is_false[k]) {
+            ++s.n_false;
+            s.rej_false += (uint32_t)rej;
+        } else if (g->edges[k].sensor == VFSLAM_SENSOR_LOOP_CLOSURE) {
+            ++s.n_true;
+            s.rej_true += (uint32_t)rej;
+        } else {
+            assert_false(rej); /* odometry is never rejected */
+        }
+    }
+    return s;
+}
+
+/* The issue's targets on one city: >= 95 % of false closures rejected, <= 2 % of true ones, final
+ * ATE <= 1.3 x the ATE of the optimum of the clean graph. */
+static void city_targets(const vfslam_sim_config *sc)
+{
+    vfslam_sim_graph g;
+    vfslam_solve_stats st, st_clean;
+    vfslam_t *slam, *clean;
+    score s;
+    double a, a_clean;
+    assert_int_equal(vfslam_sim_generate(sc, &g), VFSLAM_OK);
+    slam = sim_solve(&g, 0, VFSLAM_OUTLIERS_REJECT, &st);
+    clean = sim_solve(&g, 1, VFSLAM_OUTLIERS_KEEP, &st_clean);
+    s = score_of(slam, &g);
+    a = ate(slam, g.ids, g.truth, g.node_count);
+    a_clean = ate(clean, g.ids, g.truth, g.node_count);
+    fprintf(stderr, "city %u kf, seed %llu, false %.2f, loop p %.2f: false %u/%u rejected, true %u/%u "
+            "rejected, ATE %.4f (clean %.4f), outliers %.1f ms of %.1f\n", sc->keyframes,
+            (unsigned long long)sc->seed, sc->false_loop_fraction, sc->loop_probability, s.rej_false,
+            s.n_false, s.rej_true, s.n_true, a, a_clean, st.ms_outliers, st.ms_total);
+    assert_true(s.n_true > 0);
+    assert_true(s.n_false == 0 || (double)s.rej_false >= 0.95 * (double)s.n_false);
+    assert_true((double)s.rej_true <= 0.02 * (double)s.n_true);
+    assert_true(a <= 1.3 * a_clean);
+    assert_int_equal(st.edges_rejected, s.rejected);
+    vt_free(slam);
+    vt_free(clean);
+    vfslam_sim_free(&g);
+}
+
+static void noise_free_city_nothing_rejected_exact_recovery(void **state)
+{
+    vfslam_sim_config sc;
+    vfslam_sim_graph g;
+    vfslam_solve_stats st;
+    vfslam_t *slam;
+    double ep, ea;
+    uint32_t k;
+    (void)state;
+    vfslam_sim_config_default(&sc);
+    sc.keyframes = 2000;
+    sc.seed = 5;
+    sc.noise_free = 1;
+    assert_int_equal(vfslam_sim_generate(&sc, &g), VFSLAM_OK);
+    slam = sim_solve(&g, 0, VFSLAM_OUTLIERS_REJECT, &st);
+    assert_int_equal(st.edges_rejected, 0);
+    assert_int_equal(st.edges_readmitted, 0);
+    for (k = 0; k < g.edge_count; ++k) {
+        vfslam_edge_status es;
+        assert_int_equal(vfslam_get_edge_status(slam, k, &es), VFSLAM_OK);
+        assert_int_equal(es.verdict, VFSLAM_VERDICT_ACCEPTED);
+    }
+    vt_pose_errors(slam, g.ids, g.truth, g.node_count, &ep, &ea);
+    assert_true(ep < 1e-6);
+    assert_true(ea < 1e-6);
+    vt_free(slam);
+    vfslam_sim_free(&g);
+}
+
+/* Clean noisy cities: at most 2 % of the true closures rejected, and where nothing is rejected the
+ * solution is the KEEP solution. */
+static void clean_noisy_cities_keep_their_closures(void **state)
+{
+    const uint64_t seeds[3] = {3, 4, 11};
+    int i;
+    (void)state;
+    for (i = 0; i < 3; ++i) {
+        vfslam_sim_config sc;
+        vfslam_sim_graph g;
+        vfslam_solve_stats st, st_keep;
+        vfslam_t *slam, *keep;
+        score s;
+        vfslam_sim_config_default(&sc);
+        sc.keyframes = 3000;
+        sc.seed = seeds[i];
+        if (i == 2) { /* a noisier robot */
+            sc.sigma_xy_m = 0.1;
+            sc.sigma_theta_rad = 0.02;
+        }
+        assert_int_equal(vfslam_sim_generate(&sc, &g), VFSLAM_OK);
+        slam = sim_solve(&g, 0, VFSLAM_OUTLIERS_REJECT, &st);
+        keep = sim_solve(&g, 0, VFSLAM_OUTLIERS_KEEP, &st_keep);
+        s = score_of(slam, &g);
+        assert_true((double)s.rej_true <= 0.02 * (double)s.n_true);
+        if (s.rejected == 0) {
+            double c1, c2;
+            assert_int_equal(vfslam_chi2(slam, &c1), VFSLAM_OK);
+            assert_int_equal(vfslam_chi2(keep, &c2), VFSLAM_OK);
+            assert_true(fabs(c1 - c2) <= 1e-9 * c2);
+        }
+        vt_free(slam);
+        vt_free(keep);
+        vfslam_sim_free(&g);
+    }
+}
+
+static void cities_with_false_closures_meet_the_targets(void **state)
+{
+    const double fractions[3] = {0.05, 0.10, 0.20};
+    int i, seed;
+    (void)state;
+    for (seed = 1; seed <= 2; ++seed)
+        for (i = 0; i < 3; ++i) {
+            vfslam_sim_config sc;
+            vfslam_sim_config_default(&sc);
+            sc.keyframes = 3000;
+            sc.seed = (uint64_t)seed;
+            sc.false_loop_fraction = fractions[i];
+            city_targets(&sc);
+        }
+}
+
+/* Every revisit detected: a dense graph where the bounded searches cannot reach clean
+ * alternatives for some far-apart false closures; the chi2 test after the first solve takes
+ * them out, and the final solve on the accepted set is the clean optimum.  This needs solve.c to
+ * start that final solve from a fresh linear estimate: polished from the first solution, which
+ * the false closures bent, it stalls far from the optimum (ATE 15 m instead of 0.24 m). */
+static void dense_city_chi2_test_catches_what_the_cycle_test_cannot_reach(void **state)
+{
+    vfslam_sim_config sc;
+    (void)state;
+    vfslam_sim_config_default(&sc);
+    sc.keyframes = 3000;
+    sc.seed = 1;
+    sc.loop_probability = 1.0;
+    sc.false_loop_fraction = 0.2;
+    city_targets(&sc);
+}
+
+/* A square loop of 40 exact measurements, its closure, and one gross false closure across it. */
+static void single_gross_false_closure_on_a_small_loop(void **state)
+{
+    vt_graph g;
+    vt_rng r = {7};
+    vfslam_solve_stats st;
+    vfslam_t *slam;
+    vfslam_edge_status es;
+    double ep, ea;
+    uint32_t k;
+    (void)state;
+    graph_init(&g, 40, 64);
+    for (k = 0; k < 40; ++k) {
+        uint32_t side = k / 10, along = k % 10;
+        static const double cx[4] = {0, 10, 10, 0}, cy[4] = {0, 0, 10, 10}, dx[4] = {1, 0, -1, 0},
+                            dy[4] = {0, 1, 0, -1};
+        g.truth[k].x = cx[side] + dx[side] * along;
+        g.truth[k].y = cy[side] + dy[side] * along;
+        g.truth[k].theta = side * (VT_PI / 2);
+        if (g.truth[k].theta > VT_PI) g.truth[k].theta -= 2 * VT_PI;
+    }
+    for (k = 0; k + 1 < 40; ++k) vt_graph_edge(&g, k, k + 1, 0.05, 0.01, 0.0, &r);
+    vt_graph_edge(&g, 39, 0, 0.05, 0.01, 0.0, &r);
+    g.edges[g.m - 1].sensor = VFSLAM_SENSOR_LOOP_CLOSURE;
+    vt_graph_edge(&g, 10, 30, 0.05, 0.01, 0.0, &r); /* across the square, then made false: */
+    g.edges[g.m - 1].dx = 3.0;
+    g.edges[g.m - 1].dy = -4.0;
+    g.edges[g.m - 1].dtheta = 2.0;
+    g.edges[g.m - 1].sensor = VFSLAM_SENSOR_LOOP_CLOSURE;
+    slam = vt_graph_solve(&g, NULL, &st);
+    assert_int_equal(st.edges_rejected, 1);
+    for (k = 0; k < g.m; ++k) {
+        assert_int_equal(vfslam_get_edge_status(slam, k, &es), VFSLAM_OK);
+        assert_int_equal(es.verdict, k == g.m - 1 ? VFSLAM_VERDICT_REJECTED_CYCLE : VFSLAM_VERDICT_ACCEPTED);
+    }
+    assert_int_equal(vfslam_get_edge_status(slam, g.m - 1, &es), VFSLAM_OK);
+    assert_true(es.paths >= 2);
+    assert_true(es.paths_disagreeing == es.paths);
+    assert_non_null(strstr(es.reason, "cycle:"));
+    assert_true(es.chi2 > 1000.0); /* against the solution it was left out of */
+    /* the closure 39 -> 0 was compared and agreed */
+    assert_int_equal(vfslam_get_edge_status(slam, g.m - 2, &es), VFSLAM_OK);
+    assert_true(es.paths >= 1 && es.paths_disagreeing < es.paths);
+    vt_pose_errors(slam, g.ids, g.truth, g.n, &ep, &ea);
+    assert_true(ep < 1e-6 && ea < 1e-6);
+    vt_free(slam);
+    vt_graph_free(&g);
+}
+
+static void keep_mode_rejects_nothing(void **state)
+{
+    vfslam_sim_config sc;
+    vfslam_sim_graph g;
+    vfslam_solve_stats st;
+    vfslam_t *slam;
+    score s;
+    (void)state;
+    vfslam_sim_config_default(&sc);
+    sc.keyframes = 1500;
+    sc.false_loop_fraction = 0.1;
+    assert_int_equal(vfslam_sim_generate(&sc, &g), VFSLAM_OK);
+    slam = sim_solve(&g, 0, VFSLAM_OUTLIERS_KEEP, &st);
+    s = score_of(slam, &g);
+    assert_true(s.n_false > 0);
+    assert_int_equal(s.rejected, 0);
+    assert_int_equal(st.edges_rejected, 0);
+    assert_true(st.ms_outliers < 1.0);
+    vt_free(slam);
+    vfslam_sim_free(&g);
+}
+
+/* Every edge has a verdict and a reason line after a solve; rejected edges say why. */
+static void verdicts_have_reasons(void **state)
+{
+    vfslam_sim_config sc;
+    vfslam_sim_graph g;
+    vfslam_solve_stats st;
+    vfslam_t *slam;
+    uint32_t k, cycle = 0, backbone = 0;
+    (void)state;
+    vfslam_sim_config_default(&sc);
+    sc.keyframes = 2000;
+    sc.false_loop_fraction = 0.2;
+    assert_int_equal(vfslam_sim_generate(&sc, &g), VFSLAM_OK);
+    slam = sim_solve(&g, 0, VFSLAM_OUTLIERS_REJECT, &st);
+    for (k = 0; k < g.edge_count; ++k) {
+        vfslam_edge_status es;
+        assert_int_equal(vfslam_get_edge_status(slam, k, &es), VFSLAM_OK);
+        assert_true(es.verdict != VFSLAM_VERDICT_UNCHECKED);
+        assert_true(strlen(es.reason) > 10);
+        assert_true(isfinite(es.chi2) && es.chi2 >= 0.0);
+        if (es.verdict == VFSLAM_VERDICT_REJECTED_CYCLE) {
+            ++cycle;
+            assert_true(strncmp(es.reason, "cycle:", 6) == 0);
+            assert_true(es.paths >= 1);
+        }
+        if (es.verdict == VFSLAM_VERDICT_REJECTED_CHI2) assert_non_null(strstr(es.reason, "exceeds"));
+        if (es.verdict == VFSLAM_VERDICT_READMITTED) assert_non_null(strstr(es.reason, "re-admitted"));
+        if (g.edges[k].sensor == VFSLAM_SENSOR_ODOMETRY) {
+            ++backbone;
+            assert_non_null(strstr(es.reason, "backbone"));
+        }
+    }
+    assert_true(cycle > 0);
+    assert_int_equal(backbone, g.node_count - 1);
+    vt_free(slam);
+    vfslam_sim_free(&g);
+}
+
+/* Two rings with no odometry between them, joined by garbage: a single bridge is never rejected;
+ * two parallel edges that only together hold the rings together lose at most one. */
+static void bridges_are_never_rejected(void **state)
+{
+    int variant;
+    (void)state;
+    for (variant = 0; variant < 2; ++variant) {
+        vt_graph g;
+        vt_rng r = {3};
+        vfslam_solve_stats st;
+        vfslam_t *slam;
+        uint32_t k, accepted_links = 0;
+        graph_init(&g, 40, 64);
+        for (k = 0; k < 40; ++k) {
+            double a = 2 * VT_PI * (double)(k % 20) / 20.0;
+            g.truth[k].x = 5 * cos(a) + (k >= 20 ? 30.0 : 0.0);
+            g.truth[k].y = 5 * sin(a);
+            g.truth[k].theta = a + VT_PI / 2;
+            if (g.truth[k].theta > VT_PI) g.truth[k].theta -= 2 * VT_PI;
+        }
+        for (k = 0; k + 1 < 40; ++k)
+            if (k != 19) vt_graph_edge(&g, k, k + 1, 0.05, 0.01, 0.3, &r);
+        vt_graph_edge(&g, 19, 0, 0.05, 0.01, 0.3, &r);
+        vt_graph_edge(&g, 39, 20, 0.05, 0.01, 0.3, &r);
+        /* the link(s): measured, then replaced by nonsense */
+        for (k = 0; k <= (uint32_t)variant; ++k) {
+            vt_graph_edge(&g, 5 + k, 25 + k, 0.05, 0.01, 0.0, &r);
+            g.edges[g.m - 1].dx = 1.0 + 7.0 * k;
+            g.edges[g.m - 1].dy = -2.0 * k;
+            g.edges[g.m - 1].dtheta = 0.5 + k;
+            g.edges[g.m - 1].sensor = VFSLAM_SENSOR_LOOP_CLOSURE;
+        }
+        slam = vt_graph_solve(&g, NULL, &st); /* asserts success: the graph stayed connected */
+        for (k = g.m - 1 - (uint32_t)variant; k < g.m; ++k) {
+            vfslam_edge_status es;
+            assert_int_equal(vfslam_get_edge_status(slam, k, &es), VFSLAM_OK);
+            if (!is_rejected(es.verdict)) ++accepted_links;
+            if (variant == 0) assert_int_equal(es.verdict, VFSLAM_VERDICT_ACCEPTED);
+            if (variant == 1 && es.verdict == VFSLAM_VERDICT_ACCEPTED && es.paths > 0)
+                assert_non_null(strstr(es.reason, "connected"));
+        }
+        assert_true(accepted_links >= 1);
+        vt_free(slam);
+        vt_graph_free(&g);
+    }
+}
+
+/* vfs_outliers_recheck on its own: a true closure marked rejected comes back, an unvouched false
+ * one goes, a vouched-for one stays whatever its chi2. */
+static void recheck_readmits_and_rejects(void **state)
+{
+    vt_graph g;
+    vt_rng r = {9};
+    vfslam_solve_stats st;
+    vfslam_t *slam;
+    vfslam_pose *pose;
+    uint8_t *active;
+    vfs_check *checks;
+    uint32_t k, t, f;
+    (void)state;
+    graph_init(&g, 60, 80);
+    for (k = 0; k < 60; ++k) {
+        double a = 2 * VT_PI * (double)k / 60.0;
+        g.truth[k].x = 10 * cos(a);
+        g.truth[k].y = 10 * sin(a);
+        g.truth[k].theta = a + VT_PI / 2;
+        if (g.truth[k].theta > VT_PI) g.truth[k].theta -= 2 * VT_PI;
+    }
+    for (k = 0; k + 1 < 60; ++k) vt_graph_edge(&g, k, k + 1, 0.05, 0.01, 0.0, &r);
+    vt_graph_edge(&g, 59, 0, 0.05, 0.01, 0.0, &r);
+    t = g.m - 1;
+    vt_graph_edge(&g, 15, 45, 0.05, 0.01, 0.0, &r);
+    f = g.m - 1;
+    g.edges[f].dx += 10.0; /* false by 10 m and 1 rad */
+    g.edges[f].dtheta = g.edges[f].dtheta > 0 ? g.edges[f].dtheta - 1.0 : g.edges[f].dtheta + 1.0;
+    slam = vt_graph_solve(&g, NULL, &st);
+    assert_int_equal(st.edges_rejected, 1);
+    pose = malloc(sizeof *pose * g.n);
+    active = malloc(g.m);
+    checks = malloc(sizeof *checks * g.m);
+    assert_non_null(pose);
+    assert_non_null(active);
+    assert_non_null(checks);
+    for (k = 0; k < g.n; ++k) assert_int_equal(vfslam_get_pose(slam, g.ids[k], &pose[k], NULL), VFSLAM_OK);
+    for (k = 0; k < g.m; ++k) {
+        checks[k] = slam->checks[k];
+        active[k] = 1;
+    }
+    /* the true closure as if the cycle test had rejected it; the false one as if it had passed */
+    checks[t].verdict = VFSLAM_VERDICT_REJECTED_CYCLE;
+    active[t] = 0;
+    checks[f].verdict = VFSLAM_VERDICT_ACCEPTED;
+    checks[f].components = 0;
+    vfs_scratch_reset(&slam->scratch);
+    assert_int_equal(vfs_outliers_recheck(slam, pose, active, checks), 2);
+    assert_int_equal(checks[t].verdict, VFSLAM_VERDICT_READMITTED);
+    assert_int_equal(active[t], 1);
+    assert_true(checks[t].chi2 < 1e-6);
+    assert_int_equal(checks[f].verdict, VFSLAM_VERDICT_REJECTED_CHI2);
+    assert_int_equal(active[f], 0);
+    assert_true(checks[f].chi2 > 1000.0f);
+    for (k = 0; k < g.m; ++k)
+        if (k != t && k != f) assert_int_equal(checks[k].verdict, VFSLAM_VERDICT_ACCEPTED);
+    /* once more: nothing left to change */
+    assert_int_equal(vfs_outliers_recheck(slam, pose, active, checks), 0);
+    /* an edge its own comparison vouched for is not rejected by chi2 */
+    checks[f].verdict = VFSLAM_VERDICT_ACCEPTED;
+    checks[f].components = VFS_CHECK_VERIFIED;
+    active[f] = 1;
+    assert_int_equal(vfs_outliers_recheck(slam, pose, active, checks), 0);
+    assert_int_equal(checks[f].verdict, VFSLAM_VERDICT_ACCEPTED);
+    free(pose);
+    free(active);
+    free(checks);
+    vt_free(slam);
+    vt_graph_free(&g);
+}
+
+/* A tight chi2 gate makes the recheck change the accepted set on a clean noisy city: the solve
+ * then runs once more on that set and must succeed (and use none of the rejected edges). */
+static void recheck_changes_trigger_a_final_solve(void **state)
+{
+    vfslam_sim_config sc;
+    vfslam_sim_graph g;
+    vfslam_limits lim;
+    vfslam_config cfg;
+    vfslam_solve_stats st;
+    vfslam_t *slam;
+    uint32_t k, chi2_rejected = 0;
+    int method;
+    (void)state;
+    vfslam_sim_config_default(&sc);
+    sc.keyframes = 1500;
+    sc.seed = 2;
+    assert_int_equal(vfslam_sim_generate(&sc, &g), VFSLAM_OK);
+    lim = vfslam_sim_limits(&g);
+    for (method = VFSLAM_METHOD_DECOUPLED; method <= VFSLAM_METHOD_FULL; ++method) {
+        int rc;
+        vfslam_config_default(&cfg);
+        cfg.method = (vfslam_method)method;
+        cfg.outlier_chi2_reject = 1.0; /* far below the chi2 of many true closures */
+        slam = vt_make(&lim, &cfg);
+        assert_int_equal(vfslam_sim_feed(&g, slam, 0), VFSLAM_OK);
+        rc = vfslam_solve(slam, &st);
+        if (rc != VFSLAM_OK) fprintf(stderr, "solve: %s\n", vfslam_last_error(slam));
+        assert_int_equal(rc, VFSLAM_OK);
+        for (k = 0; k < g.edge_count; ++k) {
+            vfslam_edge_status es;
+            assert_int_equal(vfslam_get_edge_status(slam, k, &es), VFSLAM_OK);
+            chi2_rejected += es.verdict == VFSLAM_VERDICT_REJECTED_CHI2;
+        }
+        assert_true(st.edges_rejected > 0);
+        vt_free(slam);
+    }
+    assert_true(chi2_rejected > 0);
+    vfslam_sim_free(&g);
+}
+
+/* Tiny and odd graphs: no scratch shortage, no crash, the obvious verdict. */
+static void tiny_and_broken_chain_graphs(void **state)
+{
+    vt_rng r = {5};
+    vfslam_solve_stats st;
+    vfslam_t *slam;
+    vfslam_edge_status es;
+    vt_graph g;
+    uint32_t k;
+    (void)state;
+    /* a triangle of exact edges plus a gross parallel edge: two estimates that disagree, so the
+     * gross one cannot be told from its partner by cycles alone; the chi2 test decides */
+    graph_init(&g, 3, 8);
+    g.truth[1].x = 1.0;
+    g.truth[2].x = 1.0; g.truth[2].y = 1.0; g.truth[2].theta = 1.0;
+    vt_graph_edge(&g, 0, 1, 0.05, 0.01, 0.0, &r);
+    vt_graph_edge(&g, 1, 2, 0.05, 0.01, 0.0, &r);
+    vt_graph_edge(&g, 0, 2, 0.05, 0.01, 0.0, &r);
+    vt_graph_edge(&g, 0, 2, 0.05, 0.01, 0.0, &r);
+    g.edges[3].dx = -5.0;
+    slam = vt_graph_solve(&g, NULL, &st);
+    assert_int_equal(vfslam_get_edge_status(slam, 3, &es), VFSLAM_OK);
+    assert_true(is_rejected(es.verdict));
+    assert_int_equal(vfslam_get_edge_status(slam, 2, &es), VFSLAM_OK);
+    assert_false(is_rejected(es.verdict));
+    vt_free(slam);
+    vt_graph_free(&g);
+    /* two nodes, one edge: nothing to compare */
+    graph_init(&g, 2, 2);
+    g.truth[1].x = 1.0;
+    vt_graph_edge(&g, 0, 1, 0.05, 0.01, 0.0, &r);
+    slam = vt_graph_solve(&g, NULL, &st);
+    assert_int_equal(st.edges_rejected, 0);
+    vt_free(slam);
+    vt_graph_free(&g);
+    /* a chain broken in three places, held together by loop closures only */
+    graph_init(&g, 80, 120);
+    for (k = 0; k < 80; ++k) {
+        double a = 2 * VT_PI * (double)(k % 40) / 40.0;
+        g.truth[k].x = 8 * cos(a);
+        g.truth[k].y = 8 * sin(a);
+        g.truth[k].theta = a + VT_PI / 2;
+        if (g.truth[k].theta > VT_PI) g.truth[k].theta -= 2 * VT_PI;
+    }
+    for (k = 0; k + 1 < 80; ++k)
+        if (k != 19 && k != 39 && k != 59) vt_graph_edge(&g, k, k + 1, 0.05, 0.01, 0.0, &r);
+    for (k = 0; k < 40; k += 3) {
+        vt_graph_edge(&g, k, k + 40, 0.05, 0.01, 0.0, &r);
+        g.edges[g.m - 1].sensor = VFSLAM_SENSOR_LOOP_CLOSURE;
+    }
+    vt_graph_edge(&g, 19, 0, 0.05, 0.01, 0.0, &r);
+    vt_graph_edge(&g, 59, 40, 0.05, 0.01, 0.0, &r);
+    vt_graph_edge(&g, 15, 25, 0.05, 0.01, 0.0, &r); /* the runs 0-19 and 20-39 ... */
+    vt_graph_edge(&g, 55, 65, 0.05, 0.01, 0.0, &r); /* ... and 40-59 and 60-79 */
+    vt_graph_edge(&g, 10, 70, 0.05, 0.01, 0.0, &r); /* false */
+    g.edges[g.m - 1].dy += 3.0;
+    g.edges[g.m - 1].sensor = VFSLAM_SENSOR_LOOP_CLOSURE;
+    slam = vt_graph_solve(&g, NULL, &st);
+    for (k = 0; k < g.m; ++k) {
+        assert_int_equal(vfslam_get_edge_status(slam, k, &es), VFSLAM_OK);
+        assert_int_equal(is_rejected(es.verdict), k == g.m - 1);
+    }
+    vt_free(slam);
+    vt_graph_free(&g);
+}
+
+/* The knobs at their limits still work, and a solve repeats its verdicts exactly. */
+static void config_limits_and_determinism(void **state)
+{
+    vfslam_sim_config sc;
+    vfslam_sim_graph g;
+    vfslam_limits lim;
+    int variant;
+    (void)state;
+    vfslam_sim_config_default(&sc);
+    sc.keyframes = 1500;
+    sc.false_loop_fraction = 0.1;
+    assert_int_equal(vfslam_sim_generate(&sc, &g), VFSLAM_OK);
+    lim = vfslam_sim_limits(&g);
+    for (variant = 0; variant < 3; ++variant) {
+        vfslam_config cfg;
+        vfslam_solve_stats st1, st2;
+        vfslam_t *slam;
+        uint32_t k;
+        uint8_t *first = malloc(g.edge_count);
+        assert_non_null(first);
+        vfslam_config_default(&cfg);
+        if (variant == 0) { cfg.outlier_max_paths = 2; cfg.outlier_max_path_edges = 2; }
+        if (variant == 1) { cfg.outlier_max_paths = 1000; cfg.outlier_max_path_edges = 100000; }
+        if (variant == 2) { cfg.outlier_sigma2_low = 1e-9; cfg.outlier_sigma2_high = 1e-9; cfg.outlier_iqr_k = 100.0; }
+        slam = vt_make(&lim, &cfg);
+        assert_int_equal(vfslam_sim_feed(&g, slam, 0), VFSLAM_OK);
+        assert_int_equal(vfslam_solve(slam, &st1), VFSLAM_OK);
+        for (k = 0; k < g.edge_count; ++k) {
+            vfslam_edge_status es;
+            vfslam_get_edge_status(slam, k, &es);
+            first[k] = (uint8_t)es.verdict;
+        }
+        assert_int_equal(vfslam_solve(slam, &st2), VFSLAM_OK);
+        assert_int_equal(st1.edges_rejected, st2.edges_rejected);
+        for (k = 0; k < g.edge_count; ++k) {
+            vfslam_edge_status es;
+            vfslam_get_edge_status(slam, k, &es);
+            assert_int_equal(first[k], es.verdict);
+        }
+        if (variant == 1) { /* more and longer paths: the targets hold all the more */
+            score s = score_of(slam, &g);
+            assert_true((double)s.rej_false >= 0.95 * (double)s.n_false);
+            assert_true((double)s.rej_true <= 0.02 * (double)s.n_true);
+        }
+        free(first);
+        vt_free(slam);
+    }
+    vfslam_sim_free(&g);
+}
+
+/* The public data sets are clean: the default (reject) keeps every chi2 target over ALL edges. */
+static void public_data_sets_keep_their_chi2_targets(void **state)
+{
+    static const struct { const char *file; double best; } sets[] = {
+        {"intel.g2o", 45.0047}, {"MIT.g2o", 41.1633}, {"manhattan.g2o", 3549.04}, {"city10000.g2o", 511.985}};
+    size_t i;
+    int found = 0;
+    (void)state;
+    for (i = 0; i < sizeof sets / sizeof sets[0]; ++i) {
+        const char *path = vt_dataset(sets[i].file);
+        vfslam_limits lim;
+        vfslam_file_report rep;
+        vfslam_solve_stats st;
+        vfslam_t *slam;
+        double chi2;
+        if (!path) {
+            fprintf(stderr, "note: %s not found under VFSLAM_DATASETS; skipped\n", sets[i].file);
+            continue;
+        }
+        ++found;
+        assert_int_equal(vfslam_file_scan(path, &lim, &rep), VFSLAM_OK);
+        slam = vt_make(&lim, NULL);
+        assert_int_equal(vfslam_file_load(slam, path, &rep), VFSLAM_OK);
+        assert_int_equal(vfslam_solve(slam, &st), VFSLAM_OK);
+        assert_int_equal(vfslam_chi2(slam, &chi2), VFSLAM_OK); /* every edge, rejected or not */
+        fprintf(stderr, "%s: chi2 %.6f over all edges (best %.6g), %u rejected, outliers %.1f ms of %.1f\n",
+                sets[i].file, chi2, sets[i].best, st.edges_rejected, st.ms_outliers, st.ms_total);
+        assert_true(chi2 <= 1.001 * sets[i].best);
+        vt_free(slam);
+    }
+    if (!found) skip();
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(noise_free_city_nothing_rejected_exact_recovery),
+        cmocka_unit_test(clean_noisy_cities_keep_their_closures),
+        cmocka_unit_test(cities_with_false_closures_meet_the_targets),
+        cmocka_unit_test(dense_city_chi2_test_catches_what_the_cycle_test_cannot_reach),
+        cmocka_unit_test(single_gross_false_closure_on_a_small_loop),
+        cmocka_unit_test(keep_mode_rejects_nothing),
+        cmocka_unit_test(verdicts_have_reasons),
+        cmocka_unit_test(bridges_are_never_rejected),
+        cmocka_unit_test(recheck_readmits_and_rejects),
+        cmocka_unit_test(recheck_changes_trigger_a_final_solve),
+        cmocka_unit_test(tiny_and_broken_chain_graphs),
+        cmocka_unit_test(config_limits_and_determinism),
+        cmocka_unit_test(public_data_sets_keep_their_chi2_targets),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
