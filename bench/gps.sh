@@ -69,7 +69,7 @@ mkdir -p "$build"
 note "building in $build"
 # shellcheck disable=SC2086  # VFSLAM_CMAKE_ARGS is a list of words
 run "$build/gps-configure.log" cmake -S . -B "$build" -DCMAKE_BUILD_TYPE=Release ${VFSLAM_CMAKE_ARGS:-}
-run "$build/gps-build.log" cmake --build "$build" -j2
+run "$build/gps-build.log" cmake --build "$build" -j2 --target vfslam-solve vfslam-sim
 sim=$build/bin/vfslam-sim solve=$build/bin/vfslam-solve
 [ -x "$sim" ] && [ -x "$solve" ] || die "the build made no $sim / $solve"
 rm -rf "$work"
