@@ -68,29 +68,6 @@ void vfs_qr_free(vfs_qr *qr);
 
 
 /*
- * Least squares min |A x - b| by either backend, one interface for the solvers:
- * QR (cs_sqr / cs_qr / cs_happly / cs_usolve: the paper's choice, robust to the ill-conditioned
- * similar-triangle system) or Cholesky of the normal equations A'A (cs_schol / cs_chol: several
- * times faster on the well-conditioned decoupled and Gauss-Newton systems; DESIGN.md).
- */
-typedef struct vfs_lsq {
-    int use_cholesky;
-    vfs_qr qr;
-    cs_dis *S;           /* Cholesky: symbolic analysis of A'A */
-    cs_din *N;
-    cs_di *AT, *AtA;
-    double *work;        /* length max(m2, n) */
-    double *ywork;       /* length n */
-    size_t bytes;        /* the factor's bytes */
-    int failed_column;   /* on RANK_DEFICIENT: an original column of A, or -1 */
-} vfs_lsq;
-
-int vfs_lsq_analyze(vfs_lsq *L, int use_cholesky, const cs_di *A, vfs_scratch *scratch);
-int vfs_lsq_factor(vfs_lsq *L, const cs_di *A);
-void vfs_lsq_solve(vfs_lsq *L, const double *b, double *x);
-void vfs_lsq_free(vfs_lsq *L);
-
-/*
  * Up-looking sparse Cholesky C = L L' of a symmetric matrix given by its upper triangle in
  * natural order (cholesky.c), on CSparse's symbolic analysis (cs_schol(0, C): elimination tree
  * and column counts).  Unlike cs_chol it allocates L once and refactorises into it, and it says
@@ -111,5 +88,29 @@ int vfs_chol_alloc(vfs_chol *F, const cs_dis *S, int n);
 int vfs_chol_factor(vfs_chol *F, const cs_di *C, const cs_dis *S);
 void vfs_chol_solve(const vfs_chol *F, double *b); /* b := C^-1 b */
 void vfs_chol_free(vfs_chol *F);
+
+/*
+ * Least squares min |A x - b| by either backend, one interface for the solvers:
+ * QR (cs_sqr / cs_qr / cs_happly / cs_usolve: the paper's choice, robust to the ill-conditioned
+ * similar-triangle system) or Cholesky of the normal equations A'A (cs_schol / cs_chol: several
+ * times faster on the well-conditioned decoupled and Gauss-Newton systems; DESIGN.md).
+ */
+typedef struct vfs_lsq {
+    int use_cholesky;
+    vfs_qr qr;
+    cs_dis *S;           /* Cholesky: symbolic analysis of A'A (AMD order) */
+    cs_di *AT, *AtA, *C; /* A', A'A, and A'A permuted (upper triangle) */
+    struct vfs_chol *F;  /* the numeric factor (heap, one block) */
+    double *work;        /* length max(m2, n) */
+    double *ywork;       /* length n */
+    size_t bytes;        /* the factor's bytes */
+    int failed_column;   /* on RANK_DEFICIENT: an original column of A, or -1 */
+} vfs_lsq;
+
+int vfs_lsq_analyze(vfs_lsq *L, int use_cholesky, const cs_di *A, vfs_scratch *scratch);
+int vfs_lsq_factor(vfs_lsq *L, const cs_di *A);
+void vfs_lsq_solve(vfs_lsq *L, const double *b, double *x);
+void vfs_lsq_free(vfs_lsq *L);
+
 
 #endif /* VFSLAM_LINALG_H */

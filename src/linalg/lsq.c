@@ -6,21 +6,26 @@
 
 static void free_normal(vfs_lsq *L)
 {
-    if (L->N) cs_di_nfree(L->N);
+    if (L->C) cs_di_spfree(L->C);
     if (L->AtA) cs_di_spfree(L->AtA);
     if (L->AT) cs_di_spfree(L->AT);
-    L->N = NULL;
-    L->AtA = L->AT = NULL;
+    L->C = L->AtA = L->AT = NULL;
 }
 
-/* A' and A'A; the pattern of A'A depends only on A's, so the analysis stays valid */
+/* A', A'A, and (once the analysis exists) its permuted upper triangle; the pattern of A'A
+ * depends only on A's, so the analysis stays valid */
 static int form_normal(vfs_lsq *L, const cs_di *A)
 {
     free_normal(L);
     L->AT = cs_di_transpose(A, 1);
     if (!L->AT) return VFSLAM_ERR_OUT_OF_MEMORY;
     L->AtA = cs_di_multiply(L->AT, A);
-    return L->AtA ? VFSLAM_OK : VFSLAM_ERR_OUT_OF_MEMORY;
+    if (!L->AtA) return VFSLAM_ERR_OUT_OF_MEMORY;
+    if (L->S) {
+        L->C = cs_di_symperm(L->AtA, L->S->pinv, 1);
+        if (!L->C) return VFSLAM_ERR_OUT_OF_MEMORY;
+    }
+    return VFSLAM_OK;
 }
 
 int vfs_lsq_analyze(vfs_lsq *L, int use_cholesky, const cs_di *A, vfs_scratch *scratch)
@@ -38,9 +43,11 @@ int vfs_lsq_analyze(vfs_lsq *L, int use_cholesky, const cs_di *A, vfs_scratch *s
     L->S = cs_di_schol(1, L->AtA); /* AMD on A'A */
     L->work = vfs_scratch_alloc(scratch, sizeof(double) * (size_t)(A->n > 0 ? A->n : 1));
     L->ywork = vfs_scratch_alloc(scratch, sizeof(double) * (size_t)(A->n > 0 ? A->n : 1));
+    L->F = vfs_scratch_alloc(scratch, sizeof(vfs_chol));
     if (!L->S) return VFSLAM_ERR_OUT_OF_MEMORY;
-    if (!L->work || !L->ywork) return VFSLAM_ERR_CAPACITY;
-    return VFSLAM_OK;
+    if (!L->work || !L->ywork || !L->F) return VFSLAM_ERR_CAPACITY;
+    memset(L->F, 0, sizeof *L->F);
+    return vfs_chol_alloc(L->F, L->S, A->n);
 }
 
 int vfs_lsq_factor(vfs_lsq *L, const cs_di *A)
@@ -54,14 +61,16 @@ int vfs_lsq_factor(vfs_lsq *L, const cs_di *A)
     }
     rc = form_normal(L, A);
     if (rc != VFSLAM_OK) return rc;
-    L->N = cs_di_chol(L->AtA, L->S);
-    if (!L->N) {
-        /* cs_chol fails on a non-positive pivot, or on memory; tell them apart by the matrix */
-        return VFSLAM_ERR_RANK_DEFICIENT;
+    rc = vfs_chol_factor(L->F, L->C, L->S);
+    if (rc == VFSLAM_ERR_RANK_DEFICIENT && L->S->pinv) {
+        /* the failing pivot's column of the permuted matrix, back to A's column */
+        int j;
+        for (j = 0; j < A->n; ++j)
+            if (L->S->pinv[j] == L->F->failed_column) L->failed_column = j;
     }
-    L->bytes = (size_t)L->N->L->p[L->N->L->n] * (sizeof(int) + sizeof(double)) +
-               (size_t)(L->AtA->p[L->AtA->n] + L->AT->p[L->AT->n]) * (sizeof(int) + sizeof(double));
-    return VFSLAM_OK;
+    L->bytes = L->F->bytes + (size_t)(L->AtA->p[L->AtA->n] + L->AT->p[L->AT->n] + L->C->p[L->C->n]) *
+                                 (sizeof(int) + sizeof(double));
+    return rc;
 }
 
 void vfs_lsq_solve(vfs_lsq *L, const double *b, double *x)
@@ -74,9 +83,9 @@ void vfs_lsq_solve(vfs_lsq *L, const double *b, double *x)
     n = L->AtA->n;
     for (k = 0; k < n; ++k) L->ywork[k] = 0.0;
     cs_di_gaxpy(L->AT, b, L->ywork); /* y = A' b */
+    /* C(pinv[i], pinv[j]) = (A'A)(i, j): scatter y into C's order, solve, gather back */
     cs_di_ipvec(L->S->pinv, L->ywork, L->work, n);
-    cs_di_lsolve(L->N->L, L->work);
-    cs_di_ltsolve(L->N->L, L->work);
+    vfs_chol_solve(L->F, L->work);
     cs_di_pvec(L->S->pinv, L->work, x, n);
 }
 
@@ -87,6 +96,7 @@ void vfs_lsq_free(vfs_lsq *L)
         return;
     }
     free_normal(L);
+    if (L->F && L->F->Lx) vfs_chol_free(L->F);
     if (L->S) cs_di_sfree(L->S);
     L->S = NULL;
 }

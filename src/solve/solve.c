@@ -31,7 +31,7 @@ void vfs_note_lsq(vfslam_solve_stats *st, const vfs_lsq *L)
 {
     if (L->bytes > st->qr_bytes) {
         st->qr_bytes = L->bytes;
-        st->qr_nnz_r = L->use_cholesky ? (size_t)L->N->L->p[L->N->L->n] : L->qr.nnz_r;
+        st->qr_nnz_r = L->use_cholesky ? (size_t)L->S->cp[L->AtA->n] : L->qr.nnz_r;
         st->qr_nnz_v = L->use_cholesky ? 0 : L->qr.nnz_v;
     }
 }
