@@ -3,6 +3,7 @@
  *
  *   vfslam-stream FILE.g2o [-o OUT.g2o] [--stats]
  *                 [--policy on-demand|every-n|loop-closure|budget] [--every N] [--budget-ms X]
+ *                 [--outliers keep|reject] [--check]
  *
  * The file is read up front (not timed) and then replayed through the public streaming API the way
  * a robot would produce it: keyframes in ascending id order (the first is the gauge), each edge
@@ -16,13 +17,19 @@
  * order needs the lines themselves, so a small reader here keeps them (vfslam_file_load() adds all
  * keyframes before any edge, which is not a stream).
  *
- * Timing: CLOCK_MONOTONIC around every step (add_* calls + vfslam_update) and around every
+ * Timing: CLOCK_MONOTONIC around every step (the add_* calls of one keyframe + vfslam_update;
+ * total_ms is their sum, ms_per_keyframe = total_ms / keyframes; cpu_ms_per_keyframe the same with
+ * CLOCK_PROCESS_CPUTIME_ID, for loaded machines) and around every
  * vfslam_update() that solved ("solve latency").  "Loop-closure latency" runs from just before a
  * keyframe's first loop-closure edge is added to the end of the first update that solved with it:
  * the time until corrected poses are readable (a replay has no sensor waits, so under every-n it
  * counts only the processing of the keyframes in between).  A loop closure is what the library
  * counts as one: sensor LOOP_CLOSURE (the g2o convention: |i - j| != 1) or an edge that is not
  * between consecutive keyframes.  The heap meter linked in measures each solve's heap peak.
+ *
+ * --check feeds a twin handle (policy on-demand) the same stream and, after every update that
+ * solved, solves it from scratch: the JSON then says how far the streaming solves' chi2 ever was
+ * above the batch chi2 of the same graph at the same moment (outside the timed steps; slow).
  *
  * Exit status: 0 done, 1 a file or library error, 2 a bad command line.
  */
@@ -48,21 +55,24 @@ typedef struct options {
     int stats;
     int check;
     vfslam_policy policy;
+    vfslam_outlier_mode outliers;
     unsigned long every_n;
     double budget_ms;
 } options;
 
 static const char *const k_policies[] = {"on-demand", "every-n", "loop-closure", "budget"};
+static const char *const k_outliers[] = {"keep", "reject"};
 
 static void usage(FILE *out)
 {
     fprintf(out,
             "usage: vfslam-stream FILE.g2o [-o OUT.g2o] [--stats] [--check]\n"
             "                     [--policy on-demand|every-n|loop-closure|budget] [--every N]\n"
-            "                     [--budget-ms X]\n"
+            "                     [--budget-ms X] [--outliers keep|reject]\n"
             "  --policy P     when vfslam_update() solves (default loop-closure)\n"
             "  --every N      every-n: solve every N keyframes (default 10)\n"
             "  --budget-ms X  budget: cap on the Gauss-Newton polish per solve (default 20)\n"
+            "  --outliers M   config.outliers: keep every edge, or reject (the library default)\n"
             "  -o OUT.g2o     write the poses (VERTEX_SE2) after a final vfslam_solve()\n"
             "  --stats        print one JSON line of figures to stdout\n"
             "  --check        also solve a twin handle from scratch at every update solve and\n"
@@ -95,6 +105,9 @@ static int parse_args(int argc, char **argv, options *o)
             ++i;
         } else if (strcmp(a, "--policy") == 0 && (k = lookup(v, k_policies, 4)) >= 0) {
             o->policy = (vfslam_policy)k;
+            ++i;
+        } else if (strcmp(a, "--outliers") == 0 && (k = lookup(v, k_outliers, 2)) >= 0) {
+            o->outliers = (vfslam_outlier_mode)k;
             ++i;
         } else if (strcmp(a, "--every") == 0 && v != NULL && v[0] >= '0' && v[0] <= '9' &&
                    (errno = 0, o->every_n = strtoul(v, &end, 10), errno == 0) && *end == '\0' &&
@@ -200,8 +213,8 @@ static int parse_num(const char *s, double *x)
 
 /* Keep the lines vfslam_file_scan() has checked: ids, edges and fixes in file order. */
 static int read_lines(const char *path, const vfslam_limits *lim, int64_t *raw_ids,
-                      uint32_t *n_raw, vfslam_edge *edges, uint32_t *ne, gps_line *gps,
-                      uint32_t *ng)
+                      size_t raw_cap, uint32_t *n_raw, vfslam_edge *edges, uint32_t *ne,
+                      gps_line *gps, uint32_t *ng)
 {
     FILE *f = fopen(path, "r");
     char *line = NULL, *tok[13];
@@ -222,12 +235,12 @@ static int read_lines(const char *path, const vfslam_limits *lim, int64_t *raw_i
         nf = split(line, tok, 12);
         if (nf < 0) continue; /* blank */
         if (strcmp(tok[0], "VERTEX_SE2") == 0 || strcmp(tok[0], "VERTEX2") == 0) {
-            ok = nf == 4 && parse_id(tok[1], &raw_ids[*n_raw]);
+            ok = nf == 4 && *n_raw < raw_cap && parse_id(tok[1], &raw_ids[*n_raw]);
             if (ok) ++*n_raw;
         } else if (strcmp(tok[0], "EDGE_SE2") == 0 || strcmp(tok[0], "EDGE2") == 0) {
             vfslam_edge *e = &edges[*ne];
-            ok = nf == 11 && *ne < lim->max_edges && parse_id(tok[1], &e->from_id) &&
-                 parse_id(tok[2], &e->to_id);
+            ok = nf == 11 && *ne < lim->max_edges && *n_raw + 2 <= raw_cap &&
+                 parse_id(tok[1], &e->from_id) && parse_id(tok[2], &e->to_id);
             for (k = 0; ok && k < 9; ++k) ok = parse_num(tok[3 + k], &v[k]);
             if (ok) {
                 e->dx = v[0];
@@ -271,9 +284,10 @@ static int read_lines(const char *path, const vfslam_limits *lim, int64_t *raw_i
 
 /* The replay order: keyframes ascending, each edge after the newer of its keyframes, each fix
  * after its keyframe's edges. */
-static int read_recording(const char *path, const vfslam_limits *lim, recording *r)
+static int read_recording(const char *path, const vfslam_limits *lim, uint32_t vertex_lines,
+                          recording *r)
 {
-    size_t raw_cap = (size_t)lim->max_nodes + 2 * (size_t)lim->max_edges + 1;
+    size_t raw_cap = (size_t)vertex_lines + 2 * (size_t)lim->max_edges + 1;
     int64_t *raw = malloc(sizeof(int64_t) * raw_cap);
     vfslam_edge *edges = malloc(sizeof(vfslam_edge) * (lim->max_edges + 1u));
     gps_line *gps = malloc(sizeof(gps_line) * (lim->max_gps_fixes + 1u));
@@ -282,7 +296,7 @@ static int read_recording(const char *path, const vfslam_limits *lim, recording 
 
     memset(r, 0, sizeof *r);
     if (!raw || !edges || !gps) goto done;
-    rc = read_lines(path, lim, raw, &n_raw, edges, &ne, gps, &ng);
+    rc = read_lines(path, lim, raw, raw_cap, &n_raw, edges, &ne, gps, &ng);
     if (rc != VFSLAM_OK) goto done;
     rc = VFSLAM_ERR_OUT_OF_MEMORY;
     qsort(raw, n_raw, sizeof *raw, cmp_i64);
@@ -344,6 +358,14 @@ static double now_ms(void)
     return (double)t.tv_sec * 1e3 + (double)t.tv_nsec * 1e-6;
 }
 
+/* CPU time of this process: on a loaded machine, less noisy than wall time */
+static double cpu_ms(void)
+{
+    struct timespec t;
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
+    return (double)t.tv_sec * 1e3 + (double)t.tv_nsec * 1e-6;
+}
+
 typedef struct series {
     double *v;
     size_t n, cap;
@@ -396,7 +418,7 @@ static void json_number(const char *key, double v, int digits)
 
 static void json_series(const char *key, series *s)
 {
-    qsort(s->v, s->n, sizeof(double), cmp_double);
+    if (s->n > 0) qsort(s->v, s->n, sizeof(double), cmp_double);
     printf(",\"%s\":{\"count\":%lu", key, (unsigned long)s->n);
     json_number("p50_ms", percentile(s, 0.50), 6);
     json_number("p99_ms", percentile(s, 0.99), 6);
@@ -405,9 +427,10 @@ static void json_series(const char *key, series *s)
     printf("}");
 }
 
-static void json_string(const char *key, const char *s)
+/* A JSON string literal. */
+static void json_quoted(const char *s)
 {
-    printf(",\"%s\":\"", key);
+    putchar('"');
     for (; *s != '\0'; ++s) {
         unsigned char c = (unsigned char)*s;
         if (c == '"' || c == '\\') printf("\\%c", c);
@@ -417,12 +440,24 @@ static void json_string(const char *key, const char *s)
     putchar('"');
 }
 
+static void json_string(const char *key, const char *s)
+{
+    printf(",\"%s\":", key);
+    json_quoted(s);
+}
+
 /* --- the robot loop ----------------------------------------------------------------------- */
 
 typedef struct replay {
     uint32_t closures, closure_keyframes, solves, failed_solves, warm_starts, without_pose;
     uint32_t gn_iterations;
-    double total_ms, update_ms, last_solve_chi2, ms_linear, ms_polish, ms_outliers;
+    double total_ms;  /* sum of the steps: every add_* call and every vfslam_update() */
+    double loop_ms;   /* wall time of the whole loop (bookkeeping and --check included) */
+    double cpu_total_ms; /* CPU time of the steps */
+    double update_ms, last_solve_chi2, ms_linear, ms_polish, ms_outliers;
+    double max_linear, max_polish;  /* the slowest linear stage and polish of one solve */
+    uint32_t polish_over_budget;    /* solves whose polish took longer than config.policy_budget_ms */
+    double budget_ms;
     size_t heap_peak_max;
     series step, solve, closure, warm, cold;
     int last_error;
@@ -484,7 +519,8 @@ static int check_against_batch(replay *out, int64_t keyframe, double chi2_stream
         return rc;
     }
     if (!series_push(&out->check_ms, now_ms() - t0)) return VFSLAM_ERR_OUT_OF_MEMORY;
-    ratio = chi2_stream / cst.chi2_final;
+    /* a tree (no closure yet) has chi2 ~1e-26 either way: below 1e-9 both count as equal */
+    ratio = (chi2_stream <= 1e-9 && cst.chi2_final <= 1e-9) ? 1.0 : chi2_stream / cst.chi2_final;
     if (ratio > 1.0 + 1e-6) out->worse_solves++;
     if (ratio > out->worst_ratio) {
         out->worst_ratio = ratio;
@@ -504,8 +540,11 @@ static int run_replay(vfslam_t *slam, const recording *r, replay *out)
         vfslam_solve_stats st;
         vfslam_pose pose;
         int solved = 0;
-        double t0 = now_ms(), tu0, t1, closure_at = -1.0;
-        size_t heap_before;
+        double t0, tu0, t1, c0, closure_at = -1.0;
+        size_t heap_before = vfslam_heap_meter_current();
+        vfslam_heap_meter_reset();
+        c0 = cpu_ms();
+        t0 = now_ms();
         rc = feed_keyframe(slam, r, k, &closure_at, &out->closures);
         if (rc != VFSLAM_OK) {
             fprintf(stderr, "vfslam-stream: keyframe %lld: %s: %s\n", (long long)r->ids[k],
@@ -516,12 +555,12 @@ static int run_replay(vfslam_t *slam, const recording *r, replay *out)
             arrivals[pending++] = closure_at;
             out->closure_keyframes++;
         }
-        heap_before = vfslam_heap_meter_current();
-        vfslam_heap_meter_reset();
         tu0 = now_ms();
         rc = vfslam_update(slam, &solved, &st);
         t1 = now_ms();
+        out->cpu_total_ms += cpu_ms() - c0;
         out->update_ms += t1 - tu0;
+        out->total_ms += t1 - t0;
         if (!series_push(&out->step, t1 - t0)) goto oom;
         if (rc != VFSLAM_OK) {
             /* the last good poses stay; the policy asks again after the next keyframe */
@@ -538,6 +577,9 @@ static int run_replay(vfslam_t *slam, const recording *r, replay *out)
             out->ms_linear += st.ms_linear;
             out->ms_polish += st.ms_polish;
             out->ms_outliers += st.ms_outliers;
+            out->max_linear = fmax(out->max_linear, st.ms_linear);
+            out->max_polish = fmax(out->max_polish, st.ms_polish);
+            out->polish_over_budget += (uint32_t)(st.ms_polish > out->budget_ms);
             if (peak > out->heap_peak_max) out->heap_peak_max = peak;
             if (!series_push(&out->solve, t1 - tu0)) goto oom;
             if (!series_push(st.warm_start ? &out->warm : &out->cold, t1 - tu0)) goto oom;
@@ -552,10 +594,9 @@ static int run_replay(vfslam_t *slam, const recording *r, replay *out)
             rc = feed_keyframe(out->check, r, k, NULL, NULL);
             if (rc == VFSLAM_OK && solved) rc = check_against_batch(out, r->ids[k], st.chi2_final);
             if (rc != VFSLAM_OK) goto done;
-            t_start += now_ms() - t1; /* keep the checker out of total_ms */
         }
     }
-    out->total_ms = now_ms() - t_start;
+    out->loop_ms = now_ms() - t_start;
     rc = VFSLAM_OK;
     goto done;
 oom:
@@ -593,6 +634,7 @@ static int batch_reference(const options *o, const vfslam_limits *lim, double *c
     double t0;
     int rc;
     vfslam_config_default(&cfg);
+    cfg.outliers = o->outliers; /* the same problem as the stream's */
     rc = make_handle(lim, &cfg, &arena, &bytes, &slam);
     if (rc != VFSLAM_OK) return rc;
     rc = vfslam_file_load(slam, o->input, NULL);
@@ -625,19 +667,21 @@ int main(int argc, char **argv)
     o.policy = VFSLAM_POLICY_LOOP_CLOSURE;
     o.every_n = cfg.policy_every_n;
     o.budget_ms = cfg.policy_budget_ms;
+    o.outliers = cfg.outliers;
     if (!parse_args(argc, argv, &o)) {
         usage(stderr);
         return 2;
     }
     memset(&rp, 0, sizeof rp);
     memset(&rec, 0, sizeof rec);
+    rp.budget_ms = o.budget_ms;
 
     rc = vfslam_file_scan(o.input, &lim, &rep);
     if (rc != VFSLAM_OK) {
         fprintf(stderr, "vfslam-stream: %s\n", rep.message[0] ? rep.message : vfslam_strerror(rc));
         return 1;
     }
-    rc = read_recording(o.input, &lim, &rec);
+    rc = read_recording(o.input, &lim, rep.vertices, &rec);
     if (rc != VFSLAM_OK) {
         if (rc == VFSLAM_ERR_OUT_OF_MEMORY) fprintf(stderr, "vfslam-stream: out of memory\n");
         return 1;
@@ -645,6 +689,7 @@ int main(int argc, char **argv)
     cfg.policy = o.policy;
     cfg.policy_every_n = (uint32_t)o.every_n;
     cfg.policy_budget_ms = o.budget_ms;
+    cfg.outliers = o.outliers;
     lim.max_nodes = rec.n_ids > 0 ? rec.n_ids : 1;
     rc = make_handle(&lim, &cfg, &arena, &arena_bytes, &slam);
     if (rc != VFSLAM_OK) {
@@ -703,19 +748,10 @@ int main(int argc, char **argv)
     fprintf(stderr, "vfslam-stream: chi2 stream %.9g, final %.9g\n", chi2_stream, fin.chi2_final);
 
     if (o.stats) {
-        printf("{");
-        printf("\"file\":\"");
-        {
-            const char *s;
-            for (s = o.input; *s; ++s) {
-                unsigned char c = (unsigned char)*s;
-                if (c == '"' || c == '\\') printf("\\%c", c);
-                else if (c < 0x20) printf("\\u%04x", c);
-                else putchar(c);
-            }
-        }
-        printf("\"");
+        printf("{\"file\":");
+        json_quoted(o.input);
         json_string("policy", k_policies[o.policy]);
+        json_string("outliers", k_outliers[o.outliers]);
         printf(",\"every_n\":%lu", o.every_n);
         json_number("budget_ms", o.budget_ms, 6);
         printf(",\"keyframes\":%u,\"edges\":%u,\"gps\":%u,\"loop_closures\":%u,"
@@ -725,7 +761,9 @@ int main(int argc, char **argv)
                rp.failed_solves, rp.warm_starts, rp.gn_iterations, rp.without_pose);
         json_number("total_ms", rp.total_ms, 6);
         json_number("ms_per_keyframe", rec.n_ids ? rp.total_ms / rec.n_ids : NAN, 6);
+        json_number("cpu_ms_per_keyframe", rec.n_ids ? rp.cpu_total_ms / rec.n_ids : NAN, 6);
         json_number("update_ms", rp.update_ms, 6);
+        json_number("loop_ms", rp.loop_ms, 6);
         json_series("step", &rp.step);
         json_series("latency", &rp.solve);
         json_series("loop_closure_latency", &rp.closure);
@@ -734,6 +772,9 @@ int main(int argc, char **argv)
         json_number("solve_ms_linear", rp.ms_linear, 6);
         json_number("solve_ms_polish", rp.ms_polish, 6);
         json_number("solve_ms_outliers", rp.ms_outliers, 6);
+        json_number("solve_linear_max_ms", rp.max_linear, 6);
+        json_number("solve_polish_max_ms", rp.max_polish, 6);
+        printf(",\"solves_polish_over_budget\":%u", rp.polish_over_budget);
         if (o.check) {
             json_series("check_batch", &rp.check_ms);
             json_number("check_worst_chi2_ratio", rp.worst_ratio, 17);

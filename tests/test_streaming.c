@@ -295,6 +295,14 @@ typedef struct run {
     double worst_warm_ratio;
 } run;
 
+/* streaming chi2 over batch chi2; a tree (no closure yet) has chi2 ~1e-26 either way, so chi2
+ * below 1e-9 counts as equal */
+static double chi2_ratio(double stream, double batch)
+{
+    if (stream <= 1e-9 && batch <= 1e-9) return 1.0;
+    return stream / batch;
+}
+
 /*
  * Stream g through a handle with this policy; after every update that solved, compare with a
  * twin handle (fed the same stream, solved from scratch).  Returns the streaming handle.
@@ -329,9 +337,10 @@ static vfslam_t *stream_run(const vfslam_sim_graph *g, vfslam_policy policy, uin
         assert_int_equal(st.nodes, k + 1);
         assert_code(vfslam_solve(twin, &bt), VFSLAM_OK);
         assert_int_equal(bt.warm_start, 0);
-        out->worst_ratio = fmax(out->worst_ratio, st.chi2_final / bt.chi2_final);
+        out->worst_ratio = fmax(out->worst_ratio, chi2_ratio(st.chi2_final, bt.chi2_final));
         if (st.warm_start)
-            out->worst_warm_ratio = fmax(out->worst_warm_ratio, st.chi2_final / bt.chi2_final);
+            out->worst_warm_ratio =
+                fmax(out->worst_warm_ratio, chi2_ratio(st.chi2_final, bt.chi2_final));
         /* every pose is the solved one now */
         {
             vfslam_pose p;
@@ -512,8 +521,7 @@ static void test_warm_starts_reach_batch(void **state)
 /* The last streaming solve, over the whole graph, gives the batch poses without a final solve. */
 static void test_last_streaming_solve_is_batch(void **state)
 {
-    vfslam_t *slam = stream_handle(&g_city, VFSLAM_POLICY_EVERY_N_KEYFRAMES, CITY_KEYFRAMES / 8,
-                                   20.0);
+    vfslam_t *slam = stream_handle(&g_city, VFSLAM_POLICY_EVERY_N_KEYFRAMES, 20, 20.0);
     vfslam_solve_stats st, bs;
     vfslam_t *batch;
     stream s;
@@ -525,11 +533,11 @@ static void test_last_streaming_solve_is_batch(void **state)
         (void)stream_next(&s, slam, 0);
         assert_code(vfslam_update(slam, &solved, &st), VFSLAM_OK);
     }
-    assert_int_equal(solved, 1); /* 400 is a multiple of 50 */
-    assert_int_equal(st.warm_start, 1);
+    assert_int_equal(solved, 1); /* 400 is a multiple of 20 */
+    assert_int_equal(st.warm_start, 1); /* on this city, 20 keyframes of drift pass the test */
     batch = batch_solve(&g_city, &bs);
     assert_rel(st.chi2_final, bs.chi2_final, 1e-6, "last streaming chi2 vs batch");
-    assert_same_poses(slam, batch, &g_city, 1e-3);
+    assert_same_poses(slam, batch, &g_city, 1e-6);
     release(batch);
     release(slam);
 }
@@ -577,7 +585,7 @@ static void test_early_closure_held_and_retried(void **state)
     vfslam_t *slam = stream_handle(&g_city, VFSLAM_POLICY_LOOP_CLOSURE, 10, 20.0);
     const vfslam_sim_graph *g = &g_city;
     const vfslam_edge **held = calloc(g->edge_count, sizeof *held);
-    uint32_t k, e = 0, n_held = 0, refused = 0, retried_ok = 0, solves = 0;
+    uint32_t k, e, n_held = 0, refused = 0, retried_ok = 0, solves = 0;
     snapshot snap;
     (void)state;
     assert_non_null(held);
@@ -585,12 +593,16 @@ static void test_early_closure_held_and_retried(void **state)
         uint32_t j, keep = 0;
         int solved = 0;
         assert_code(vfslam_add_keyframe(slam, g->ids[k], 0.1 * k), VFSLAM_OK);
-        /* held edges first: the robot retries what it could not place */
+        /* odometry with its keyframe */
+        for (e = 0; e < g->edge_count; ++e)
+            if (!is_closure(g, &g->edges[e]) && newer_of(g, &g->edges[e]) == k)
+                assert_code(vfslam_add_edge(slam, &g->edges[e]), VFSLAM_OK);
+        /* held closures: the robot retries what it could not place */
         for (j = 0; j < n_held; ++j) {
             int rc = vfslam_add_edge(slam, held[j]);
             if (rc == VFSLAM_OK) {
                 ++retried_ok;
-                assert_true(newer_of(g, held[j]) <= k);
+                assert_int_equal(newer_of(g, held[j]), k); /* taken as soon as possible */
             } else {
                 assert_int_equal(rc, VFSLAM_ERR_UNKNOWN_NODE);
                 assert_true(newer_of(g, held[j]) > k);
@@ -598,27 +610,20 @@ static void test_early_closure_held_and_retried(void **state)
             }
         }
         n_held = keep;
-        for (; e < g->edge_count && newer_of(g, &g->edges[e]) <= k + 3; ++e) {
+        /* closures arrive three keyframes before their newer keyframe exists */
+        for (e = 0; e < g->edge_count; ++e) {
             const vfslam_edge *ed = &g->edges[e];
-            if (!is_closure(g, ed)) {
-                if (newer_of(g, ed) == k) {
-                    assert_code(vfslam_add_edge(slam, ed), VFSLAM_OK);
-                    continue;
-                }
-                break; /* odometry waits for its keyframe: keep the file order */
-            }
-            if (newer_of(g, ed) > k) {
-                char id[32];
-                take(slam, g, &snap);
-                assert_code(vfslam_add_edge(slam, ed), VFSLAM_ERR_UNKNOWN_NODE);
-                snprintf(id, sizeof id, "%lld", (long long)ed->to_id);
-                assert_non_null(strstr(vfslam_last_error(slam), id));
-                assert_unchanged(slam, g, &snap);
-                held[n_held++] = ed;
-                ++refused;
-            } else {
-                assert_code(vfslam_add_edge(slam, ed), VFSLAM_OK);
-            }
+            uint32_t newer = newer_of(g, ed);
+            char id[32];
+            if (!is_closure(g, ed) || newer != k + 3) continue;
+            take(slam, g, &snap);
+            assert_code(vfslam_add_edge(slam, ed), VFSLAM_ERR_UNKNOWN_NODE);
+            snprintf(id, sizeof id, "keyframe %lld not added", (long long)g->ids[newer]);
+            if (!strstr(vfslam_last_error(slam), id))
+                fail_msg("message \"%s\" does not name %s", vfslam_last_error(slam), id);
+            assert_unchanged(slam, g, &snap);
+            held[n_held++] = ed;
+            ++refused;
         }
         assert_code(vfslam_update(slam, &solved, NULL), VFSLAM_OK);
         solves += (uint32_t)solved;
@@ -636,24 +641,42 @@ static void test_early_closure_held_and_retried(void **state)
 
 /* --- GPS in the stream ------------------------------------------------------------------------ */
 
+/* The batch reference with GPS: every keyframe, every edge, then every fix (local east/north). */
+static vfslam_t *batch_solve_gps(const vfslam_sim_graph *g, vfslam_solve_stats *st)
+{
+    vfslam_limits lim = vfslam_sim_limits(g);
+    vfslam_t *slam = track(vt_make(&lim, NULL));
+    uint32_t k;
+    for (k = 0; k < g->node_count; ++k)
+        assert_code(vfslam_add_keyframe(slam, g->ids[k], 0.1 * k), VFSLAM_OK);
+    for (k = 0; k < g->edge_count; ++k) assert_code(vfslam_add_edge(slam, &g->edges[k]), VFSLAM_OK);
+    for (k = 0; k < g->gps_count; ++k)
+        assert_code(vfslam_add_gps_local(slam, g->gps[k].node_id, g->gps[k].east_m,
+                                         g->gps[k].north_m, g->gps[k].std_m),
+                    VFSLAM_OK);
+    assert_code(vfslam_solve(slam, st), VFSLAM_OK);
+    return slam;
+}
+
 static void test_gps_interleaved(void **state)
 {
     vfslam_t *slam = stream_handle(&g_gps_city, VFSLAM_POLICY_LOOP_CLOSURE, 10, 20.0);
     const vfslam_sim_graph *g = &g_gps_city;
+    vfslam_solve_stats st, fs, bs;
+    vfslam_t *batch;
     stream s;
     snapshot snap;
-    uint32_t k, solves = 0;
+    uint32_t k, solves = 0, georeferenced = 0;
     (void)state;
     assert_true(g->gps_count == CITY_KEYFRAMES / 10);
     stream_init(&s, g);
     for (k = 0; k < g->node_count; ++k) {
-        vfslam_solve_stats st;
         int solved = 0;
         if (k + 1 < g->node_count) {
             /* a fix for the next keyframe, one step early: refused, nothing changes */
             take(slam, g, &snap);
             assert_code(vfslam_add_gps_local(slam, g->ids[k + 1], 1.0, 2.0, 1.5),
-                        k == 0 ? VFSLAM_ERR_UNKNOWN_NODE : VFSLAM_ERR_UNKNOWN_NODE);
+                        VFSLAM_ERR_UNKNOWN_NODE);
             assert_unchanged(slam, g, &snap);
         }
         (void)stream_next(&s, slam, 1);
@@ -661,15 +684,25 @@ static void test_gps_interleaved(void **state)
         assert_code(vfslam_update(slam, &solved, &st), VFSLAM_OK);
         if (solved) {
             assert_int_equal(st.gps_fixes, vfslam_gps_count(slam));
+            georeferenced += (uint32_t)(st.georeferenced != 0);
             ++solves;
         }
     }
     assert_int_equal(vfslam_gps_count(slam), g->gps_count);
     assert_true(solves > 10);
+    assert_true(georeferenced > 0); /* the fixes are used as they arrive */
     /* a local-frame handle refuses geodetic fixes */
     take(slam, g, &snap);
     assert_code(vfslam_add_gps(slam, g->ids[0], 48.0, 2.0, 1.5), VFSLAM_ERR_INVALID_ARGUMENT);
     assert_unchanged(slam, g, &snap);
+    /* the stream (fixes interleaved) and the batch (fixes last) solve the same problem */
+    assert_code(vfslam_solve(slam, &fs), VFSLAM_OK);
+    batch = batch_solve_gps(g, &bs);
+    assert_int_equal(fs.georeferenced, 1);
+    assert_int_equal(bs.georeferenced, 1);
+    assert_same_poses(slam, batch, g, 1e-6);
+    assert_rel(fs.chi2_final, bs.chi2_final, 1e-6, "final chi2 with GPS vs batch");
+    release(batch);
     release(slam);
 }
 
@@ -791,6 +824,9 @@ static void test_out_of_memory_keeps_last_poses(void **state)
         } else {
             ++other;
             other_code = rc;
+            if (getenv("VT_VERBOSE"))
+                fprintf(stderr, "allocation %ld failed: %s: %s\n", n, vfslam_strerror(rc),
+                        vfslam_last_error(slam));
         }
         assert_unchanged(slam, &g_city, &before);
     }

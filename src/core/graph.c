@@ -68,6 +68,7 @@ static void propagate_pose(struct vfslam *slam, uint32_t k)
 {
     const vfs_edge_rec *E = &slam->edges[k];
     vfslam_pose z;
+    int extends = 1;
     z.x = E->dx; z.y = E->dy; z.theta = E->dtheta;
     if (slam->pose_source[E->to] == VFSLAM_POSE_NONE && slam->pose_source[E->from] != VFSLAM_POSE_NONE) {
         slam->pose[E->to] = vfs_se2_compose(slam->pose[E->from], z);
@@ -78,7 +79,12 @@ static void propagate_pose(struct vfslam *slam, uint32_t k)
         slam->pose[E->from] = vfs_se2_compose(slam->pose[E->to], vfs_se2_inverse(z));
         slam->pose_source[E->from] = VFSLAM_POSE_PROPAGATED;
         slam->pose_edge[E->from] = k;
+    } else {
+        extends = 0;
     }
+    /* an edge that placed no new keyframe closes a cycle (or joins posed parts): a solve has
+     * something to do (vfslam_update) */
+    if (!extends) slam->cycle_edges_since_solve++;
 }
 
 int vfslam_add_edge(vfslam_t *slam, const vfslam_edge *edge)
@@ -243,6 +249,8 @@ void vfs_checkpoint_take(const struct vfslam *slam, vfs_checkpoint *cp)
     cp->edge_count = slam->edge_count;
     cp->gps_count = slam->gps_count;
     cp->gps_mode = slam->gps_mode;
+    cp->closures_since_solve = slam->closures_since_solve;
+    cp->cycle_edges_since_solve = slam->cycle_edges_since_solve;
     cp->gps_origin_lat = slam->gps_origin_lat;
     cp->gps_origin_lon = slam->gps_origin_lon;
 }
@@ -259,6 +267,8 @@ void vfs_checkpoint_restore(struct vfslam *slam, const vfs_checkpoint *cp)
     slam->edge_count = cp->edge_count;
     slam->gps_count = cp->gps_count;
     slam->gps_mode = cp->gps_mode;
+    slam->closures_since_solve = cp->closures_since_solve;
+    slam->cycle_edges_since_solve = cp->cycle_edges_since_solve;
     slam->gps_origin_lat = cp->gps_origin_lat;
     slam->gps_origin_lon = cp->gps_origin_lon;
     /* poses that only the removed edges had propagated go back to none */

@@ -111,6 +111,9 @@ struct vfslam {
     int has_solution;
     uint32_t solved_nodes, solved_edges; /* the graph's size at the last successful solve */
     uint32_t closures_since_solve;       /* loop closures added since then (streaming policy) */
+    uint32_t cycle_edges_since_solve;    /* edges since then that did not bring a new pose */
+    uint32_t solved_gps;                 /* GPS fixes at the last successful solve */
+    int cycle_tested;                    /* the last solve's verdicts came from the §6 test */
     vfs_georef georef;                   /* §5: committed with the last solve that had GPS */
     int georef_valid;
     vfslam_solve_stats last_stats;
@@ -139,6 +142,7 @@ typedef struct vfs_checkpoint {
     uint32_t node_count, edge_count, gps_count;
     int gps_mode;
     double gps_origin_lat, gps_origin_lon;
+    uint32_t closures_since_solve, cycle_edges_since_solve;
 } vfs_checkpoint;
 void vfs_checkpoint_take(const struct vfslam *slam, vfs_checkpoint *cp);
 void vfs_checkpoint_restore(struct vfslam *slam, const vfs_checkpoint *cp);

@@ -143,8 +143,12 @@ static int warm_start_allowed(const struct vfslam *slam)
     for (k = 0; k < slam->node_count; ++k)
         if (slam->pose_source[k] == VFSLAM_POSE_NONE) return 0;
     chi2_now = vfs_chi2_of(slam, slam->pose);
+    /* 10 per new edge above the last optimum, or plainly within what noise explains
+     * (3x the degrees of freedom + 100: the second-start test's bound) */
     allowance = 10.0 * (double)(slam->edge_count - slam->solved_edges);
-    return isfinite(chi2_now) && chi2_now <= slam->last_stats.chi2_final + allowance;
+    return isfinite(chi2_now) &&
+           (chi2_now <= slam->last_stats.chi2_final + allowance ||
+            chi2_now <= 3.0 * fmax(3.0 * slam->edge_count - 3.0 * (slam->node_count - 1.0), 1.0) + 100.0);
 }
 
 /*
@@ -248,7 +252,16 @@ static int solve_internal(struct vfslam *slam, vfslam_solve_stats *stats, int ma
         t1 = vfs_now_ms();
         goto commit;
     }
-    if (slam->config.outliers == VFSLAM_OUTLIERS_REJECT) {
+    if (slam->config.outliers == VFSLAM_OUTLIERS_REJECT && warm && slam->cycle_tested) {
+        /* streaming: the edges the last solve judged keep their verdicts; the ones added since
+         * are judged by the chi2 test against this solution (the cycle test is a whole-graph
+         * pass, too slow to repeat at every closure; vfslam_solve() always repeats it) */
+        for (k = 0; k < slam->solved_edges; ++k) {
+            checks[k] = slam->checks[k];
+            active[k] = checks[k].verdict == VFSLAM_VERDICT_ACCEPTED ||
+                        checks[k].verdict == VFSLAM_VERDICT_READMITTED;
+        }
+    } else if (slam->config.outliers == VFSLAM_OUTLIERS_REJECT) {
         rc = vfs_outliers_cycle(slam, active, checks);
         slam->scratch.used = pose_mark;
         if (rc != VFSLAM_OK) return vfs_fail(slam, rc, "outliers: solve scratch exhausted");
@@ -266,7 +279,7 @@ static int solve_internal(struct vfslam *slam, vfslam_solve_stats *stats, int ma
     st.chi2_linear = vfs_chi2_of(slam, pose);
     st.warm_start = warm;
     if (slam->config.policy == VFSLAM_POLICY_TIME_BUDGET && may_warm)
-        deadline = t1 + slam->config.policy_budget_ms;
+        deadline = t0 + slam->config.policy_budget_ms; /* from the start of the solve */
     /* beyond §6: test every edge against the solution, re-admit or reject, then solve once more
      * on the accepted set if that changed it */
     for (round = 0; round < 2; ++round) {
@@ -323,6 +336,9 @@ commit:
     slam->solved_nodes = n;
     slam->solved_edges = m;
     slam->closures_since_solve = 0;
+    slam->cycle_edges_since_solve = 0;
+    slam->solved_gps = slam->gps_count;
+    slam->cycle_tested = slam->config.outliers == VFSLAM_OUTLIERS_REJECT;
     st.ms_total = vfs_now_ms() - t0;
     slam->last_stats = st;
     if (stats) *stats = st;
@@ -360,6 +376,35 @@ int vfslam_update(vfslam_t *slam, int *solved, vfslam_solve_stats *stats)
     if (solved) *solved = 0;
     if (!slam || slam->magic != VFS_MAGIC) return VFSLAM_ERR_INVALID_ARGUMENT;
     if (!vfslam_solve_due(slam)) {
+        vfs_clear_error(slam);
+        return VFSLAM_OK;
+    }
+    if (slam->config.method == VFSLAM_METHOD_FULL && slam->has_solution && slam->cycle_edges_since_solve == 0 &&
+        slam->gps_count == slam->solved_gps) {
+        /* only edges that brought new keyframes since the last solve: each new pose is its edge
+         * composed onto the old optimum, which leaves every residual as it was, so the
+         * propagated poses are the optimum of the larger graph too (no solve needed) */
+        uint32_t k;
+        for (k = 0; k < slam->node_count; ++k) {
+            slam->pose_source[k] = VFSLAM_POSE_SOLVED;
+            slam->pose_edge[k] = VFS_NO_INDEX;
+        }
+        for (k = slam->solved_edges; k < slam->edge_count; ++k) {
+            slam->checks[k].verdict = VFSLAM_VERDICT_ACCEPTED; /* each one's residual is zero */
+            slam->checks[k].chi2 = 0.0f;
+        }
+        slam->solved_nodes = slam->node_count;
+        slam->solved_edges = slam->edge_count;
+        slam->closures_since_solve = 0;
+        if (stats) {
+            *stats = slam->last_stats;
+            stats->nodes = slam->node_count;
+            stats->edges = slam->edge_count;
+            stats->iterations = 0;
+            stats->warm_start = 1;
+            stats->ms_linear = stats->ms_polish = stats->ms_outliers = stats->ms_total = 0.0;
+        }
+        if (solved) *solved = 1;
         vfs_clear_error(slam);
         return VFSLAM_OK;
     }
