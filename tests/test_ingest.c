@@ -1177,7 +1177,7 @@ static void test_get_edge_returns_exactly_what_was_added(void **state)
     in[0].sensor = VFSLAM_SENSOR_LIDAR;
     in[1] = make_edge(42, INT64_MAX, -0.0, 123456.789, -3.0 * PI);
     in[1].sensor = VFSLAM_SENSOR_LOOP_CLOSURE;
-    in[2] = make_edge(INT64_MAX, -5, 1e-300, -1e300, PI);
+    in[2] = make_edge(INT64_MAX, -5, 1e-300, -1e9, PI); /* -1e9: the largest magnitude accepted */
     in[2].sensor = VFSLAM_SENSOR_CAMERA;
     for (k = 0; k < 3; ++k) EXPECT_OK(slam, vfslam_add_edge(slam, &in[k]));
     assert_int_equal(vfslam_edge_count(slam), 3);

@@ -101,6 +101,12 @@ int vfslam_add_edge(vfslam_t *slam, const vfslam_edge *edge)
     if (!isfinite(edge->dx) || !isfinite(edge->dy) || !isfinite(edge->dtheta))
         return vfs_fail(slam, VFSLAM_ERR_NOT_FINITE, "edge %lld->%lld: measurement is not finite",
                         (long long)edge->from_id, (long long)edge->to_id);
+    /* beyond this the squares in chi2 and the propagated poses overflow */
+    if (fabs(edge->dx) > VFS_MAX_TRANSLATION || fabs(edge->dy) > VFS_MAX_TRANSLATION ||
+        fabs(edge->dtheta) > VFS_MAX_TRANSLATION)
+        return vfs_fail(slam, VFSLAM_ERR_NOT_FINITE,
+                        "edge %lld->%lld: |dx|, |dy| and |dtheta| must be at most %g",
+                        (long long)edge->from_id, (long long)edge->to_id, VFS_MAX_TRANSLATION);
     for (i = 0; i < 6; ++i)
         if (!isfinite(edge->information[i]))
             return vfs_fail(slam, VFSLAM_ERR_NOT_FINITE,
@@ -136,7 +142,9 @@ int vfslam_add_edge(vfslam_t *slam, const vfslam_edge *edge)
     rc = vfs_edge_equations(&rec, k, slam->config.eps_thres,
                             &slam->triplets[(size_t)k * VFS_TRIPLETS_PER_EDGE]);
     if (rc != VFSLAM_OK)
-        return vfs_fail(slam, rc, "edge %lld->%lld: equation coefficients are not finite",
+        /* finite, positive definite, but so small an information that its covariance overflows */
+        return vfs_fail(slam, VFSLAM_ERR_NOT_POSITIVE_DEFINITE,
+                        "edge %lld->%lld: information too small, its covariance overflows",
                         (long long)edge->from_id, (long long)edge->to_id);
     slam->edges[k] = rec;
     memset(&slam->checks[k], 0, sizeof slam->checks[k]);
@@ -151,10 +159,13 @@ int vfslam_add_edge(vfslam_t *slam, const vfslam_edge *edge)
 }
 
 static int check_gps(struct vfslam *slam, int64_t node_id, double a, double b, double std_m,
-                     uint32_t *node)
+                     int local, uint32_t *node)
 {
-    if (!isfinite(a) || !isfinite(b) || !isfinite(std_m))
-        return vfs_fail(slam, VFSLAM_ERR_NOT_FINITE, "GPS fix on %lld: not finite", (long long)node_id);
+    if (!isfinite(a) || !isfinite(b) || !isfinite(std_m) ||
+        (local && (fabs(a) > VFS_MAX_TRANSLATION || fabs(b) > VFS_MAX_TRANSLATION)) ||
+        std_m > VFS_MAX_TRANSLATION)
+        return vfs_fail(slam, VFSLAM_ERR_NOT_FINITE, "GPS fix on %lld: not finite or beyond %g",
+                        (long long)node_id, VFS_MAX_TRANSLATION);
     if (!(std_m > 0.0))
         return vfs_fail(slam, VFSLAM_ERR_BAD_GPS, "GPS fix on %lld: std_m = %g must be > 0",
                         (long long)node_id, std_m);
@@ -181,7 +192,7 @@ int vfslam_add_gps(vfslam_t *slam, int64_t node_id, double latitude_deg, double 
     uint32_t node = VFS_NO_INDEX;
     int rc;
     CHECK_HANDLE(slam);
-    rc = check_gps(slam, node_id, latitude_deg, longitude_deg, std_m, &node);
+    rc = check_gps(slam, node_id, latitude_deg, longitude_deg, std_m, 0, &node);
     if (rc != VFSLAM_OK) return rc;
     if (!(latitude_deg >= -90.0 && latitude_deg <= 90.0) ||
         !(longitude_deg >= -180.0 && longitude_deg <= 180.0))
@@ -226,7 +237,7 @@ int vfslam_add_gps_local(vfslam_t *slam, int64_t node_id, double east_m, double 
     uint32_t node = VFS_NO_INDEX;
     int rc;
     CHECK_HANDLE(slam);
-    rc = check_gps(slam, node_id, east_m, north_m, std_m, &node);
+    rc = check_gps(slam, node_id, east_m, north_m, std_m, 1, &node);
     if (rc != VFSLAM_OK) return rc;
     if (slam->gps_mode == 1)
         return vfs_fail(slam, VFSLAM_ERR_INVALID_ARGUMENT,

@@ -16,6 +16,8 @@ extern "C" {
 #endif
 
 #define VFS_NO_INDEX UINT32_MAX
+/* largest |dx|, |dy|, |dtheta|, GPS coordinate or std accepted (vfslam_add_*: NOT_FINITE beyond) */
+#define VFS_MAX_TRANSLATION 1e9
 #define VFS_ERROR_MESSAGE_BYTES 256
 
 /* One complex coefficient of one equation: row `row`, unknown `col` (a virtual node). */

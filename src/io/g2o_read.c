@@ -526,11 +526,11 @@ int vfslam_file_load(vfslam_t *slam, const char *path, vfslam_file_report *repor
 
     if (report == NULL)
         report = &local;
-    if (slam == NULL || path == NULL) {
+    if (slam == NULL || slam->magic != VFS_MAGIC || path == NULL) {
         memset(report, 0, sizeof *report);
-        (void)snprintf(report->message, sizeof report->message, "vfslam_file_load: %s is NULL",
-                       slam == NULL ? "slam" : "path");
-        if (slam != NULL)
+        (void)snprintf(report->message, sizeof report->message, "vfslam_file_load: %s",
+                       slam == NULL ? "slam is NULL" : slam->magic != VFS_MAGIC ? "slam is not an initialised handle" : "path is NULL");
+        if (slam != NULL && slam->magic == VFS_MAGIC)
             (void)vfs_fail(slam, VFSLAM_ERR_INVALID_ARGUMENT, "%s", report->message);
         return VFSLAM_ERR_INVALID_ARGUMENT;
     }

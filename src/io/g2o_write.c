@@ -4,6 +4,7 @@
  * read-back API is used, so the writers see exactly what a caller would.
  */
 #include "vfslam/io.h"
+#include "core/internal.h"
 
 #include <inttypes.h>
 #include <stdio.h>
@@ -89,7 +90,7 @@ static int write_gps(const vfslam_t *slam, FILE *fp)
 int vfslam_write_poses_g2o(const vfslam_t *slam, const char *path)
 {
     FILE *fp;
-    if (slam == NULL || path == NULL)
+    if (slam == NULL || slam->magic != VFS_MAGIC || path == NULL)
         return VFSLAM_ERR_INVALID_ARGUMENT;
     if ((fp = open_out(path)) == NULL)
         return VFSLAM_ERR_IO;
@@ -100,7 +101,7 @@ int vfslam_write_graph_g2o(const vfslam_t *slam, const char *path)
 {
     FILE *fp;
     int ok;
-    if (slam == NULL || path == NULL)
+    if (slam == NULL || slam->magic != VFS_MAGIC || path == NULL)
         return VFSLAM_ERR_INVALID_ARGUMENT;
     if ((fp = open_out(path)) == NULL)
         return VFSLAM_ERR_IO;

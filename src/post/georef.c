@@ -12,15 +12,17 @@
 
 int vfs_gps_usable(const struct vfslam *slam)
 {
-    uint32_t q;
-    double e0, n0;
-    if (slam->gps_count < 2) return 0;
-    e0 = slam->gps[0].east_m;
-    n0 = slam->gps[0].north_m;
-    /* at least two fixes apart: coincident fixes give no heading (collinear ones are fine) */
-    for (q = 1; q < slam->gps_count; ++q)
-        if (hypot(slam->gps[q].east_m - e0, slam->gps[q].north_m - n0) > fmax(slam->config.gps_eps_m, 1e-9))
-            return 1;
+    uint32_t p, q, g = slam->gps_count;
+    double eps = fmax(slam->config.gps_eps_m, 1e-9);
+    /* two fixes apart, on two different keyframes: coincident fixes, or fixes that all sit on one
+     * keyframe, give no heading (collinear ones are fine).  The second index only scans until a
+     * pair is found, so this is O(g) unless almost every fix is on one spot. */
+    for (p = 0; p + 1 < g && p < 64; ++p)
+        for (q = p + 1; q < g; ++q)
+            if (slam->gps[q].node != slam->gps[p].node &&
+                hypot(slam->gps[q].east_m - slam->gps[p].east_m,
+                      slam->gps[q].north_m - slam->gps[p].north_m) > eps)
+                return 1;
     return 0;
 }
 

@@ -1,0 +1,33 @@
+/*
+ * libFuzzer target: a sequence of API calls decoded from the input (fuzz/api_sequence.h), with
+ * hostile numbers and ids, on a small arena; an invariant that fails aborts with its reason.
+ */
+#include "api_sequence.h"
+#include "fuzz_common.h"
+
+#include <stdio.h>
+#include <stdlib.h>
+
+int LLVMFuzzerInitialize(int *argc, char ***argv);
+int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
+
+static char g_path[256];
+
+int LLVMFuzzerInitialize(int *argc, char ***argv)
+{
+    (void)argc;
+    (void)argv;
+    vfz_set_strict(vfz_env_strict());
+    vfz_tmp_path("api", g_path, sizeof g_path);
+    return 0;
+}
+
+int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
+{
+    char why[1024];
+    if (vfz_api_sequence(data, size, g_path, why, sizeof why, NULL) != 0) {
+        fprintf(stderr, "vfslam invariant violated: %s\n", why);
+        abort();
+    }
+    return 0;
+}

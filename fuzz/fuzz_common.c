@@ -1,0 +1,24 @@
+/* Helpers the libFuzzer targets share (fuzz_common.h). */
+#define _POSIX_C_SOURCE 200809L
+
+#include "fuzz_common.h"
+
+#include <stdio.h>
+#include <stdlib.h>
+#include <unistd.h>
+
+void vfz_tmp_path(const char *tag, char *out, size_t len)
+{
+    const char *dir = "/dev/shm";
+    if (access(dir, W_OK) != 0) {
+        dir = getenv("TMPDIR");
+        if (dir == NULL || dir[0] == '\0') dir = "/tmp";
+    }
+    snprintf(out, len, "%s/vfslam-fuzz-%s-%ld.g2o", dir, tag, (long)getpid());
+}
+
+unsigned vfz_env_strict(void)
+{
+    const char *s = getenv("VFSLAM_FUZZ_STRICT");
+    return s != NULL && s[0] == '1' ? 0xffu : 0u;
+}
