@@ -780,6 +780,8 @@ static int op_edge(run *r)
           (int)e.sensor);
     if ((int)e.sensor < 0 || (int)e.sensor >= VFSLAM_SENSOR_COUNT) expect |= B(VFSLAM_ERR_INVALID_ARGUMENT);
     if (!isfinite(e.dx) || !isfinite(e.dy) || !isfinite(e.dtheta)) expect |= B(VFSLAM_ERR_NOT_FINITE);
+    /* the library's documented bound on a measurement (1e9, beyond which chi2 overflows) */
+    if (fabs(e.dx) > 1e9 || fabs(e.dy) > 1e9 || fabs(e.dtheta) > 1e9) expect |= B(VFSLAM_ERR_NOT_FINITE);
     for (k = 0; k < 6; ++k)
         if (!isfinite(e.information[k])) expect |= B(VFSLAM_ERR_NOT_FINITE);
     if (e.from_id == e.to_id) expect |= B(VFSLAM_ERR_SELF_LOOP);
@@ -824,6 +826,7 @@ static int op_gps(run *r, int local)
     r->op = local ? "add_gps_local" : "add_gps";
     trace("%lu %s(%lld, %.17g, %.17g, %.17g)", r->opno, r->op, (long long)id, a, b, s);
     if (!isfinite(a) || !isfinite(b) || !isfinite(s)) expect |= B(VFSLAM_ERR_NOT_FINITE);
+    if ((local && (fabs(a) > 1e9 || fabs(b) > 1e9)) || s > 1e9) expect |= B(VFSLAM_ERR_NOT_FINITE);
     if (!(s > 0.0)) expect |= B(VFSLAM_ERR_BAD_GPS);
     if (!local && !(a >= -90.0 && a <= 90.0 && b >= -180.0 && b <= 180.0)) expect |= B(VFSLAM_ERR_BAD_GPS);
     if (!known_id(r, id)) expect |= B(VFSLAM_ERR_UNKNOWN_NODE);
