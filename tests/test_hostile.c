@@ -485,6 +485,11 @@ static void test_allocator_wrapper_counts_and_fails(void **state)
     void *volatile p, *volatile q;
     size_t live0 = g_alloc.live, live1;
     (void)state;
+#ifdef VFT_ASAN
+    /* the wrapper's own bookkeeping is checked in the plain build; under ASan its interceptors
+     * answer some of these calls themselves (the sweeps below still run and pass here) */
+    skip();
+#endif
     p = malloc(1000);
     assert_non_null(p);
     live1 = g_alloc.live;
@@ -501,8 +506,12 @@ static void test_allocator_wrapper_counts_and_fails(void **state)
     free(q);
     assert_int_equal(g_alloc.failed, 1);
     alloc_arm(1, 1);
-    assert_null(realloc(p, 5000)); /* p stays valid */
-    assert_null(malloc(1));
+    /* every result goes through a volatile: clang may drop an allocation whose result is only
+     * compared with NULL, and fold the comparison as if it had succeeded */
+    q = realloc(p, 5000);
+    assert_null(q); /* p stays valid */
+    q = malloc(1);
+    assert_null(q);
     alloc_disarm();
     free(p);
     assert_true(g_alloc.live == live0);
@@ -645,8 +654,8 @@ static void oom_sweep(int strict)
     for (k = 0; k < N_SETTINGS; ++k) {
         vfslam_config cfg = setting(k);
         char name[64];
-        /* KNOWN BUG oom_free_uninitialised_cholesky: decoupled / full with Cholesky free an
-         * uninitialised pointer when cs_schol fails; only --known-bug runs them */
+        /* ONLY_CHOLESKY: decoupled and full with Cholesky (where oom_free_uninitialised_cholesky
+         * was, and oom_absorbed_by_second_start is); otherwise every other setting */
         int chol = cfg.method != VFSLAM_METHOD_SEED && cfg.linear_solver == VFSLAM_LINEAR_CHOLESKY;
         if (chol != ((strict & ONLY_CHOLESKY) != 0)) continue;
         setting_name(k, name, sizeof name);
@@ -665,6 +674,9 @@ static void test_solve_allocation_failure_every_call_every_setting(void **state)
 {
     (void)state;
     oom_sweep(STRICT_SUITE);
+    /* the Cholesky settings: strict on leaks and codes; OK with another answer is the known bug
+     * oom_absorbed_by_second_start, counted and printed here */
+    oom_sweep(STRICT_LEAKS | STRICT_CODES | ONLY_CHOLESKY);
 }
 
 /*
@@ -684,10 +696,24 @@ static void known_bug_oom_free_uninitialised_cholesky(void **state)
 {
     (void)state;
     g_fill_arenas = 1;
-    oom_sweep(STRICT_SUITE | ONLY_CHOLESKY);
+    oom_sweep(STRICT_LEAKS | STRICT_CODES | ONLY_CHOLESKY);
     g_fill_arenas = 0;
     /* (the same sweep without the fill: the crash depends on what the scratch held) */
-    oom_sweep(STRICT_SUITE | ONLY_CHOLESKY);
+    oom_sweep(STRICT_LEAKS | STRICT_CODES | ONLY_CHOLESKY);
+}
+
+/*
+ * KNOWN BUG oom_absorbed_by_second_start: src/solve/solve.c second_start() drops every error of
+ * the full method's second start, OUT_OF_MEMORY included (vfs_clear_error, return VFSLAM_OK), and
+ * keeps the first start's poses: an allocation failure during it makes vfslam_solve return OK with
+ * another answer (full/cholesky/covariance/keep: allocation 314 of 417 fails, node 1 moves by
+ * 5e-8 m).  A transient out-of-memory is then invisible and the result depends on it.
+ */
+static void known_bug_oom_absorbed_by_second_start(void **state)
+{
+    (void)state;
+    oom_sweep(STRICT_LEAKS | STRICT_ABSORB | ONLY_CHOLESKY);
+    oom_sweep(STRICT_SUITE);
 }
 
 /* --- allocation failure in a file load -------------------------------------------------------- */
@@ -1632,6 +1658,7 @@ int main(int argc, char **argv)
         {"solve_gps_fixes_on_one_node", T(known_bug_solve_gps_fixes_on_one_node)},
         {"chi2_nan_huge_measurement", T(known_bug_chi2_nan_huge_measurement)},
         {"oom_free_uninitialised_cholesky", T(known_bug_oom_free_uninitialised_cholesky)},
+        {"oom_absorbed_by_second_start", T(known_bug_oom_absorbed_by_second_start)},
     };
     size_t k;
     g_alloc.ready = 1;
