@@ -277,8 +277,9 @@ int vfslam_add_keyframe(vfslam_t *slam, int64_t id, double timestamp);
 
 /**
  * Add a relative-pose edge between two existing keyframes and append its two complex equations
- * (§2) to the arena.  Errors: INVALID_ARGUMENT (NULL, sensor out of range), NOT_FINITE,
- * NOT_POSITIVE_DEFINITE, SELF_LOOP, UNKNOWN_NODE, CAPACITY.
+ * (§2) to the arena.  Errors: INVALID_ARGUMENT (NULL, sensor out of range), NOT_FINITE (also
+ * |dx|, |dy| or |dtheta| above 1e9, where chi2 would overflow), NOT_POSITIVE_DEFINITE (also an
+ * information so small that its covariance overflows), SELF_LOOP, UNKNOWN_NODE, CAPACITY.
  * Memory: O(1) in the arena (the edge record and its complex triplets); no heap.
  */
 int vfslam_add_edge(vfslam_t *slam, const vfslam_edge *edge);
