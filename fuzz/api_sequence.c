@@ -875,6 +875,10 @@ static int op_solve(run *r, int update)
     due = vfslam_solve_due(r->slam);
     CHECK(r, due == 0 || due == 1, "vfslam_solve_due returned %d", due);
     if (update && !due) expect = B(VFSLAM_OK);
+    /* KNOWN BUG VFZ_BUG_UPDATE_SHORTCUT: vfslam_update's "only new tree edges" shortcut
+     * (src/solve/solve.c) marks every keyframe SOLVED without a solve, also keyframes that no edge
+     * reaches, and answers OK where a solve says EMPTY or DISCONNECTED */
+    if (update && due && !(g_strict & VFZ_BUG_UPDATE_SHORTCUT)) expect |= B(VFSLAM_OK);
     if (small_arena_bug(&r->lim, &r->cfg)) expect |= B(VFSLAM_ERR_CAPACITY);
     /* KNOWN BUG VFZ_BUG_GPS_ONE_NODE: two fixes on one keyframe, apart, pass vfs_gps_usable()
      * but leave the fit degenerate, and decoupled / full fail with GPS_DEGENERATE (not a code

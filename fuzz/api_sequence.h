@@ -75,6 +75,7 @@ enum {
     VFZ_BUG_GPS_ONE_NODE = 8u,   /* solve GPS_DEGENERATE for two fixes on one keyframe */
     VFZ_BUG_SOLVE_SCRATCH = 16u, /* solve CAPACITY: less solve scratch planned than used */
     VFZ_BUG_EDGE_NUMERICAL = 32u,/* vfslam_add_edge NUMERICAL, undocumented, for DBL_MIN info */
+    VFZ_BUG_UPDATE_SHORTCUT = 64u, /* vfslam_update marks unreached keyframes SOLVED, says OK */
     VFZ_BUG_ALL = 0xffu
 };
 void vfz_set_strict(unsigned bugs);

@@ -47,6 +47,11 @@ fi
 # --- build and test ---------------------------------------------------------------------------------
 cmake -S . -B "$build" -DCMAKE_TOOLCHAIN_FILE=cmake/toolchain-aarch64.cmake "${options[@]}" >/dev/null
 cmake --build "$build" -j"$jobs" >/dev/null
+if [ "${CROSS_SKIP_COMPARE:-0}" != 1 ]; then
+  # the native side of the comparison, from the same tree as the aarch64 build, built now
+  cmake -S . -B "$native" "${options[@]}" >/dev/null
+  cmake --build "$native" -j"$jobs" --target vfslam-solve >/dev/null
+fi
 # Tests that run the tools themselves (test_tools, test_formats: popen of $VFSLAM_BIN_DIR/...) exec
 # aarch64 binaries from an emulated process; without a binfmt_misc handler (a host-wide setting
 # this script leaves alone) the kernel refuses them.  So each tool in bin/ becomes a small script
@@ -73,8 +78,6 @@ fi
 [ "${CROSS_SKIP_COMPARE:-0}" = 1 ] && exit $status
 
 # --- numerical comparison -------------------------------------------------------------------------
-cmake -S . -B "$native" "${options[@]}" >/dev/null
-cmake --build "$native" -j"$jobs" --target vfslam-solve >/dev/null
 work=$build/compare
 mkdir -p "$work"
 found=0

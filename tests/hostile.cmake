@@ -30,14 +30,14 @@ endif()
 get_test_property(test_hostile ENVIRONMENT _vfslam_hostile_env)
 # Bugs these tests found and that are fixed: they now run as ordinary regression tests.
 foreach(_bug io_uninitialised_handle add_edge_undocumented_numerical solve_gps_fixes_on_one_node
-             chi2_nan_huge_measurement oom_free_uninitialised_cholesky)
+             chi2_nan_huge_measurement oom_free_uninitialised_cholesky
+             update_marks_unconnected_keyframes_solved)
   add_test(NAME test_hostile_fixed_${_bug} COMMAND test_hostile --known-bug ${_bug})
   set_tests_properties(test_hostile_fixed_${_bug} PROPERTIES
     ENVIRONMENT "${_vfslam_hostile_env}" TIMEOUT 900 LABELS "hostile;regression")
 endforeach()
 # Bugs still open: each test reproduces its bug (WILL_FAIL), so it turns red the day it is fixed.
-foreach(_bug write_graph_gps_on_node_without_pose small_arena_scratch oom_absorbed_by_second_start
-             update_marks_unconnected_keyframes_solved)
+foreach(_bug write_graph_gps_on_node_without_pose small_arena_scratch oom_absorbed_by_second_start)
   add_test(NAME test_hostile_bug_${_bug} COMMAND test_hostile --known-bug ${_bug})
   set_tests_properties(test_hostile_bug_${_bug} PROPERTIES
     ENVIRONMENT "${_vfslam_hostile_env}" WILL_FAIL TRUE TIMEOUT 900 LABELS "hostile;known_bug")

@@ -1538,6 +1538,40 @@ static void known_bug_add_edge_undocumented_numerical(void **state)
     release(slam);
 }
 
+/*
+ * vfslam_update's shortcut for "only edges that brought new keyframes since the last solve"
+ * (src/solve/solve.c, commit dc7a608) marks every keyframe SOLVED without solving, also one that
+ * no edge reaches: after a solve, a keyframe added without an edge is read back as SOLVED at the
+ * origin and vfslam_update says OK and *solved = 1, where vfslam_solve says DISCONNECTED.  Found
+ * by fuzz_api_sequence (tests/corpus/known_bugs/api_sequence/update_marks_unconnected_keyframes_solved).
+ */
+static void known_bug_update_marks_unconnected_keyframes_solved(void **state)
+{
+    vfslam_config cfg;
+    vfslam_t *slam;
+    vfslam_edge e = edge_of(0, 1, 1.0, 0.0, 0.0);
+    vfslam_pose p;
+    vfslam_pose_source src = VFSLAM_POSE_NONE;
+    int solved = 0, rc;
+    (void)state;
+    vfslam_config_default(&cfg);
+    cfg.policy = VFSLAM_POLICY_EVERY_N_KEYFRAMES;
+    cfg.policy_every_n = 1;
+    slam = make(4, 4, 0, &cfg);
+    assert_code(vfslam_add_keyframe(slam, 0, 0.0), VFSLAM_OK);
+    assert_code(vfslam_add_keyframe(slam, 1, 0.0), VFSLAM_OK);
+    assert_code(vfslam_add_edge(slam, &e), VFSLAM_OK);
+    assert_code(vfslam_solve(slam, NULL), VFSLAM_OK);
+    assert_code(vfslam_add_keyframe(slam, 2, 0.0), VFSLAM_OK); /* no edge reaches it */
+    assert_int_equal(vfslam_solve_due(slam), 1);
+    rc = vfslam_update(slam, &solved, NULL);
+    (void)vfslam_get_pose(slam, 2, &p, &src);
+    if (rc == VFSLAM_OK && src == VFSLAM_POSE_SOLVED)
+        fail_msg("vfslam_update: OK, solved %d, and keyframe 2 (no edge) is SOLVED at (%g, %g)", solved,
+                 p.x, p.y);
+    release(slam);
+}
+
 /* Two GPS fixes on one keyframe, far apart (a robot standing while its GPS wanders): they pass
  * vfs_gps_usable() (two fixes apart), the decoupled stage's fit then has one source point and
  * fails with GPS_DEGENERATE, which vfslam_solve does not document; decoupled and full can never
@@ -1659,6 +1693,7 @@ int main(int argc, char **argv)
         {"chi2_nan_huge_measurement", T(known_bug_chi2_nan_huge_measurement)},
         {"oom_free_uninitialised_cholesky", T(known_bug_oom_free_uninitialised_cholesky)},
         {"oom_absorbed_by_second_start", T(known_bug_oom_absorbed_by_second_start)},
+        {"update_marks_unconnected_keyframes_solved", T(known_bug_update_marks_unconnected_keyframes_solved)},
     };
     size_t k;
     g_alloc.ready = 1;

@@ -370,6 +370,15 @@ int vfslam_solve_due(const vfslam_t *slam)
     }
 }
 
+/* a keyframe without a pose is not connected to the solved graph: only a real solve can say so */
+static int every_node_has_a_pose(const struct vfslam *slam)
+{
+    uint32_t k;
+    for (k = 0; k < slam->node_count; ++k)
+        if (slam->pose_source[k] == VFSLAM_POSE_NONE) return 0;
+    return 1;
+}
+
 int vfslam_update(vfslam_t *slam, int *solved, vfslam_solve_stats *stats)
 {
     int rc;
@@ -380,7 +389,7 @@ int vfslam_update(vfslam_t *slam, int *solved, vfslam_solve_stats *stats)
         return VFSLAM_OK;
     }
     if (slam->config.method == VFSLAM_METHOD_FULL && slam->has_solution && slam->cycle_edges_since_solve == 0 &&
-        slam->gps_count == slam->solved_gps) {
+        slam->gps_count == slam->solved_gps && every_node_has_a_pose(slam)) {
         /* only edges that brought new keyframes since the last solve: each new pose is its edge
          * composed onto the old optimum, which leaves every residual as it was, so the
          * propagated poses are the optimum of the larger graph too (no solve needed) */
