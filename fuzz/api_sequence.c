@@ -123,16 +123,7 @@ static int config_bits(const vfslam_config *a, const vfslam_config *b)
            same_bits(a->policy_budget_ms, b->policy_budget_ms);
 }
 
-/* Known library bugs (VFZ_BUG_*): unless its bit is set (vfz_set_strict, or VFSLAM_FUZZ_STRICT=1
- * for the fuzz targets: all of them), the harnesses step around a bug, so that fuzzing goes on
- * finding new ones.  Each is listed in fuzz/README.md with its test in tests/test_hostile.c. */
-static unsigned g_strict;
 static FILE *g_trace;
-
-void vfz_set_strict(unsigned bugs)
-{
-    g_strict = bugs;
-}
 
 void vfz_set_trace(FILE *out)
 {
@@ -147,20 +138,6 @@ static void trace(const char *fmt, ...)
     vfprintf(g_trace, fmt, ap);
     va_end(ap);
     fputc('\n', g_trace);
-}
-
-/* KNOWN BUG VFZ_BUG_SOLVE_SCRATCH: vfs_scratch_bytes() (src/core/arena.c) plans less solve scratch
- * than some solves use, and they fail with CAPACITY ("... scratch exhausted", not a code
- * vfslam_solve documents) on graphs that fit their arena: the seed method on {2, 1, 0}, the
- * section 6 stage with a loop closure or parallel edges on arenas up to about {4, 4}, the polish
- * with QR after section 6 rejected edges on an arena filled exactly ({5, 17, 0},
- * tests/corpus/known_bugs/g2o_reader/polish_small_arena_scratch).  Stepped around everywhere: the
- * cases have no simple envelope. */
-static int small_arena_bug(const vfslam_limits *lim, const vfslam_config *cfg)
-{
-    (void)lim;
-    (void)cfg;
-    return !(g_strict & VFZ_BUG_SOLVE_SCRATCH);
 }
 
 /* --- everything readable through the public API ------------------------------------------- */
@@ -789,10 +766,6 @@ static int op_edge(run *r)
     if (r->ne >= r->lim.max_edges) expect |= B(VFSLAM_ERR_CAPACITY);
     /* nothing the caller can see wrong: accepted, or the information is not positive definite */
     if (!expect) expect = B(VFSLAM_OK) | B(VFSLAM_ERR_NOT_POSITIVE_DEFINITE);
-    /* KNOWN BUG VFZ_BUG_EDGE_NUMERICAL: NUMERICAL ("equation coefficients are not finite"), not a
-     * code vfslam_add_edge documents, for information so small that its inverse overflows */
-    if (!(g_strict & VFZ_BUG_EDGE_NUMERICAL) && (expect & B(VFSLAM_OK)))
-        expect |= B(VFSLAM_ERR_NUMERICAL);
     state_take(r->slam, &before);
     rc = vfslam_add_edge(r->slam, &e);
     r->stats->calls++;
@@ -875,16 +848,6 @@ static int op_solve(run *r, int update)
     due = vfslam_solve_due(r->slam);
     CHECK(r, due == 0 || due == 1, "vfslam_solve_due returned %d", due);
     if (update && !due) expect = B(VFSLAM_OK);
-    /* KNOWN BUG VFZ_BUG_UPDATE_SHORTCUT: vfslam_update's "only new tree edges" shortcut
-     * (src/solve/solve.c) marks every keyframe SOLVED without a solve, also keyframes that no edge
-     * reaches, and answers OK where a solve says EMPTY or DISCONNECTED */
-    if (update && due && !(g_strict & VFZ_BUG_UPDATE_SHORTCUT)) expect |= B(VFSLAM_OK);
-    if (small_arena_bug(&r->lim, &r->cfg)) expect |= B(VFSLAM_ERR_CAPACITY);
-    /* KNOWN BUG VFZ_BUG_GPS_ONE_NODE: two fixes on one keyframe, apart, pass vfs_gps_usable()
-     * but leave the fit degenerate, and decoupled / full fail with GPS_DEGENERATE (not a code
-     * vfslam_solve documents) for good: fixes cannot be taken back. */
-    if (!(g_strict & VFZ_BUG_GPS_ONE_NODE) && r->nn > 1 && r->ne > 0 && r->ng > 1)
-        expect |= B(VFSLAM_ERR_GPS_DEGENERATE);
     state_take(r->slam, &before);
     rc = update ? vfslam_update(r->slam, (flags & 2) ? NULL : &solved, use_stats ? &st : NULL)
                 : vfslam_solve(r->slam, use_stats ? &st : NULL);
@@ -1015,26 +978,6 @@ static int op_read(run *r)
     return 0;
 }
 
-/* 1 when every pose the handle has is finite and every accepted number is below 1e100 in
- * magnitude: then no e' Omega e can overflow. */
-static int no_extremes(const run *r)
-{
-    uint32_t k;
-    int i;
-    for (k = 0; k < r->nn; ++k) {
-        vfslam_pose p;
-        if (vfslam_get_pose(r->slam, r->node_id[k], &p, NULL) == VFSLAM_OK && !pose_finite(&p))
-            return 0;
-    }
-    for (k = 0; k < r->ne; ++k) {
-        const vfslam_edge *e = &r->edge[k];
-        if (fabs(e->dx) > 1e100 || fabs(e->dy) > 1e100 || fabs(e->dtheta) > 1e100) return 0;
-        for (i = 0; i < 6; ++i)
-            if (fabs(e->information[i]) > 1e100) return 0;
-    }
-    return 1;
-}
-
 /* chi2, georeference, east/north and geodetic poses. */
 static int op_geo(run *r)
 {
@@ -1048,10 +991,7 @@ static int op_geo(run *r)
     r->stats->calls += 5;
     rc = vfslam_chi2(r->slam, &chi2);
     CHECK(r, rc == VFSLAM_OK || rc == VFSLAM_ERR_NO_SOLUTION, "vfslam_chi2 = %d", rc);
-    /* KNOWN BUG VFZ_BUG_CHI2_NAN: measurements up to DBL_MAX are accepted, the edge errors (or
-     * the poses propagated along them) overflow, and vfslam_chi2 says OK with NaN. */
-    CHECK(r, rc != VFSLAM_OK || !isnan(chi2) || (!(g_strict & VFZ_BUG_CHI2_NAN) && !no_extremes(r)),
-          "vfslam_chi2 is NaN (VFSLAM_OK)");
+    CHECK(r, rc != VFSLAM_OK || !isnan(chi2), "vfslam_chi2 is NaN (VFSLAM_OK)");
     rc = vfslam_get_georef(r->slam, &g);
     CHECK(r, rc == VFSLAM_OK || rc == VFSLAM_ERR_NO_SOLUTION || rc == VFSLAM_ERR_GPS_DEGENERATE,
           "vfslam_get_georef = %d", rc);
@@ -1185,24 +1125,6 @@ static int round_trip(const vfslam_t *slam, const char *path, char *why, size_t 
     void *arena;
     uint32_t k, m = vfslam_edge_count(slam), g = vfslam_gps_count(slam);
     int rc;
-    if (!(g_strict & VFZ_BUG_WRITE_GRAPH)) {
-        /* KNOWN BUG VFZ_BUG_WRITE_GRAPH: the writer gives VERTEX_SE2 lines only to nodes
-         * with a pose, so a fix on a keyframe without one names an id the file never declares,
-         * and a pose that is not finite is written as "inf" / "nan", which the reader refuses. */
-        for (k = 0; k < vfslam_node_count(slam); ++k) {
-            int64_t id;
-            vfslam_pose p;
-            if (vfslam_node_id(slam, k, &id) != VFSLAM_OK) continue;
-            if (vfslam_get_pose(slam, id, &p, NULL) == VFSLAM_OK && !pose_finite(&p)) return 0;
-        }
-        for (k = 0; k < g; ++k) {
-            vfslam_gps_fix f;
-            vfslam_pose p;
-            if (vfslam_get_gps(slam, k, &f) == VFSLAM_OK &&
-                vfslam_get_pose(slam, f.node_id, &p, NULL) != VFSLAM_OK)
-                return 0;
-        }
-    }
     rc = vfslam_write_graph_g2o(slam, path);
     if (rc == VFSLAM_ERR_IO) return 0;
     if (rc != VFSLAM_OK) {
@@ -1382,11 +1304,8 @@ static int op_null_probe(run *r)
     CHECK(r, vfslam_chi2(h, &d) == VFSLAM_ERR_INVALID_ARGUMENT, "chi2(bad)");
     CHECK(r, vfslam_solve_due(h) == 0, "solve_due(bad)");
     CHECK(r, vfslam_last_error(h) != NULL, "last_error(bad) is NULL");
-    /* KNOWN BUG VFZ_BUG_IO_UNINIT: vfslam_file_load checks the handle for NULL only, so an
-     * uninitialised one is dereferenced.  Probed with NULL only until it is fixed. */
-    if (h == NULL || (g_strict & VFZ_BUG_IO_UNINIT))
-        CHECK(r, vfslam_file_load(h, r->tmp ? r->tmp : "/nonexistent", NULL) == VFSLAM_ERR_INVALID_ARGUMENT,
-              "file_load(bad handle)");
+    CHECK(r, vfslam_file_load(h, r->tmp ? r->tmp : "/nonexistent", NULL) == VFSLAM_ERR_INVALID_ARGUMENT,
+          "file_load(bad handle)");
     /* NULL outputs on the real handle: refused, and nothing changes (checked by the ledger) */
     CHECK(r, vfslam_add_edge(r->slam, NULL) == VFSLAM_ERR_INVALID_ARGUMENT, "add_edge(NULL)");
     CHECK(r, vfslam_set_config(r->slam, NULL) == VFSLAM_ERR_INVALID_ARGUMENT, "set_config(NULL)");
@@ -1626,10 +1545,6 @@ int vfz_g2o_reader(const uint8_t *data, size_t size, const char *tmp_path, char 
             unsigned long expect = CODES_SOLVE;
             rc = vfslam_solve(slam, &st);
             stats->calls++;
-            if (small_arena_bug(&lim, &cfg)) expect |= B(VFSLAM_ERR_CAPACITY);
-            /* KNOWN BUG VFZ_BUG_GPS_ONE_NODE, as in op_solve */
-            if (!(g_strict & VFZ_BUG_GPS_ONE_NODE) && vfslam_gps_count(slam) > 1)
-                expect |= B(VFSLAM_ERR_GPS_DEGENERATE);
             if (!code_in(rc, expect)) {
                 fail = loader_bad(why, why_len, "solve returned %d (%s)", rc, vfslam_last_error(slam));
             } else if (rc == VFSLAM_OK) {

@@ -63,23 +63,6 @@ int vfz_api_sequence(const uint8_t *data, size_t size, const char *tmp_path, cha
 int vfz_g2o_reader(const uint8_t *data, size_t size, const char *tmp_path, char *why,
                    size_t why_len, vfz_stats *stats);
 
-/*
- * Known library bugs, which the harnesses step around unless asked to check them: a fuzzer then
- * keeps finding new failures instead of the same one.  fuzz/README.md describes each; tests/
- * test_hostile.c has a WILL_FAIL test for each.  Drop a bit when its bug is fixed.
- */
-enum {
-    VFZ_BUG_IO_UNINIT = 1u,      /* vfslam_file_load dereferences an uninitialised handle */
-    VFZ_BUG_WRITE_GRAPH = 2u,    /* vfslam_write_graph_g2o output that does not load back */
-    VFZ_BUG_CHI2_NAN = 4u,       /* vfslam_chi2 OK with NaN after extreme finite measurements */
-    VFZ_BUG_GPS_ONE_NODE = 8u,   /* solve GPS_DEGENERATE for two fixes on one keyframe */
-    VFZ_BUG_SOLVE_SCRATCH = 16u, /* solve CAPACITY: less solve scratch planned than used */
-    VFZ_BUG_EDGE_NUMERICAL = 32u,/* vfslam_add_edge NUMERICAL, undocumented, for DBL_MIN info */
-    VFZ_BUG_UPDATE_SHORTCUT = 64u, /* vfslam_update marks unreached keyframes SOLVED, says OK */
-    VFZ_BUG_ALL = 0xffu
-};
-void vfz_set_strict(unsigned bugs);
-
 /* Print every mutating call and its arguments to `out` (NULL: quiet), to read a crash input. */
 void vfz_set_trace(FILE *out);
 

@@ -16,9 +16,3 @@ void vfz_tmp_path(const char *tag, char *out, size_t len)
     }
     snprintf(out, len, "%s/vfslam-fuzz-%s-%ld.g2o", dir, tag, (long)getpid());
 }
-
-unsigned vfz_env_strict(void)
-{
-    const char *s = getenv("VFSLAM_FUZZ_STRICT");
-    return s != NULL && s[0] == '1' ? 0xffu : 0u;
-}

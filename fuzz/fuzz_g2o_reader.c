@@ -18,7 +18,6 @@ int LLVMFuzzerInitialize(int *argc, char ***argv)
 {
     (void)argc;
     (void)argv;
-    vfz_set_strict(vfz_env_strict());
     vfz_tmp_path("g2o", g_path, sizeof g_path);
     return 0;
 }

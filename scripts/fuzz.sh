@@ -8,8 +8,6 @@
 #   FUZZ_SECONDS=600 scripts/fuzz.sh                 longer runs
 #   FUZZ_TARGETS="fuzz_api_sequence" scripts/fuzz.sh one target
 #   FUZZ_JOBS=2 scripts/fuzz.sh                      targets in parallel (default: nproc)
-#   VFSLAM_FUZZ_STRICT=1 scripts/fuzz.sh             also check the known bugs the harnesses step
-#                                                    around (fuzz/README.md)
 # New interesting inputs go to build-fuzz/fuzz-out/<target>/corpus, crashes to
 # build-fuzz/fuzz-out/<target>/crash-*; replay one with  build-fuzz/fuzz/<target> FILE.
 set -euo pipefail
@@ -45,7 +43,6 @@ done
 regressions() {
   local short=${1#fuzz_}
   [ -d "tests/corpus/$short" ] && echo "tests/corpus/$short"
-  [ -d "tests/corpus/known_bugs/$short" ] && echo "tests/corpus/known_bugs/$short"
   return 0
 }
 

@@ -4,10 +4,9 @@
 #                         setting and of a file load; nothing accepted is lost; 10^6 duplicate
 #                         edges; one node / no edges / hostile information through every setting;
 #                         tests/corpus/ and fuzz/corpus/ replayed through the fuzzers' harnesses
-#   test_hostile_bug_*    one known library bug each (test_hostile --known-bug NAME).  WILL_FAIL:
-#                         green while the bug is there, red the day it is fixed; then delete
-#                         WILL_FAIL here and the matching KNOWN BUG step-around in
-#                         fuzz/api_sequence.c, and the entry guards the fix.
+#   test_hostile_fixed_*  one library bug these tests or the fuzzers found (test_hostile
+#                         --regression NAME), each fixed: the check guards the fix.  A bug found
+#                         and not fixed at once gets its check registered with WILL_FAIL first.
 #
 # test_hostile defines malloc/calloc/realloc/free itself (fault injection), so it must not link
 # the heap meter, which does the same.
@@ -28,17 +27,11 @@ if(CMAKE_CROSSCOMPILING)
 endif()
 
 get_test_property(test_hostile ENVIRONMENT _vfslam_hostile_env)
-# Bugs these tests found and that are fixed: they now run as ordinary regression tests.
+# Bugs these tests and the fuzzers found, all fixed: each check runs as a regression test.
 foreach(_bug io_uninitialised_handle add_edge_undocumented_numerical solve_gps_fixes_on_one_node
              chi2_nan_huge_measurement oom_free_uninitialised_cholesky
-             update_marks_unconnected_keyframes_solved)
-  add_test(NAME test_hostile_fixed_${_bug} COMMAND test_hostile --known-bug ${_bug})
+             update_marks_unconnected_keyframes_solved write_graph_gps_on_node_without_pose)
+  add_test(NAME test_hostile_fixed_${_bug} COMMAND test_hostile --regression ${_bug})
   set_tests_properties(test_hostile_fixed_${_bug} PROPERTIES
     ENVIRONMENT "${_vfslam_hostile_env}" TIMEOUT 900 LABELS "hostile;regression")
-endforeach()
-# Bugs still open: each test reproduces its bug (WILL_FAIL), so it turns red the day it is fixed.
-foreach(_bug write_graph_gps_on_node_without_pose small_arena_scratch oom_absorbed_by_second_start)
-  add_test(NAME test_hostile_bug_${_bug} COMMAND test_hostile --known-bug ${_bug})
-  set_tests_properties(test_hostile_bug_${_bug} PROPERTIES
-    ENVIRONMENT "${_vfslam_hostile_env}" WILL_FAIL TRUE TIMEOUT 900 LABELS "hostile;known_bug")
 endforeach()

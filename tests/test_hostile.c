@@ -19,10 +19,10 @@
  * __libc_* entry points, or to AddressSanitizer's interceptors in a sanitizer build), so every
  * allocation of the process, CSparse's and libc's included, can be counted and made to fail.
  *
- * `test_hostile` runs the suite, which holds today.  `test_hostile --known-bug NAME` runs one
- * check that a known library bug breaks (tests/hostile.cmake registers each with WILL_FAIL, so
- * the suite stays green and the entry turns red the day the bug is fixed: then drop WILL_FAIL and
- * the matching step-around in fuzz/api_sequence.c).  `--list` names them.
+ * `test_hostile` runs the suite.  `test_hostile --regression NAME` runs the check for one library
+ * bug these tests or the fuzzers found, in a child process so that a crash is a failed check
+ * (tests/hostile.cmake registers each as test_hostile_fixed_NAME); `--list` names them.  Every
+ * one is fixed; a bug found and not fixed at once gets its check here first, registered WILL_FAIL.
  */
 #define _GNU_SOURCE 1 /* malloc_usable_size, fork */
 
@@ -519,22 +519,16 @@ static void test_allocator_wrapper_counts_and_fails(void **state)
 
 typedef struct oom_tally {
     unsigned long solves, tolerated, misclassified, leaks, changed, absorbed_different;
-    char first_leak[200], first_misclassified[300], first_absorbed[600];
 } oom_tally;
-
-/* Which known bugs an allocation sweep checks (the others are counted and reported). */
-enum { STRICT_LEAKS = 1, STRICT_CODES = 2, STRICT_ABSORB = 4, ONLY_CHOLESKY = 8 };
-/* the suite is strict about all three on the settings it sweeps (no known bug there) */
-#define STRICT_SUITE (STRICT_LEAKS | STRICT_CODES | STRICT_ABSORB)
 
 /*
  * One setting: a healthy solve (the reference), then for k = 1..N (N: allocation calls of the
  * healthy solve) a solve whose k-th allocation fails (once, or from then on).  After each: the
- * code, the state, the heap; after the sweep a healthy solve must equal the reference.
- * `strict` (STRICT_*): fail on the first leak / code other than OUT_OF_MEMORY / OK with another
- * result (the known bugs); otherwise those are counted in `t` and printed.
+ * code, the state, the heap; after the sweep a healthy solve must equal the reference.  The
+ * first leak, code other than OUT_OF_MEMORY, or OK with another result fails the test; `t`
+ * counts what was seen.
  */
-static void oom_sweep_setting(const vfslam_config *cfg, const char *name, int strict, oom_tally *t)
+static void oom_sweep_setting(const vfslam_config *cfg, const char *name, oom_tally *t)
 {
     vfslam_t *slam = city_handle(cfg);
     solution ref, now;
@@ -566,15 +560,10 @@ static void oom_sweep_setting(const vfslam_config *cfg, const char *name, int st
             t->solves++;
             if (g_alloc.live != live0) {
                 t->leaks++;
-                if (t->first_leak[0] == '\0')
-                    snprintf(t->first_leak, sizeof t->first_leak,
-                             "%s: allocation %lu of %lu failed%s: solve returned %d and kept %ld bytes",
-                             name, k, n_calls, persistent ? " (and every later one)" : "", rc,
-                             (long)(g_alloc.live - live0));
-                if (strict & STRICT_LEAKS) {
-                    print_error("%s\n", t->first_leak);
-                    fail();
-                }
+                print_error("%s: allocation %lu of %lu failed%s: solve returned %d and kept %ld bytes\n",
+                            name, k, n_calls, persistent ? " (and every later one)" : "", rc,
+                            (long)(g_alloc.live - live0));
+                fail();
             }
             solution_take(slam, &now);
             if (rc == VFSLAM_OK) {
@@ -582,22 +571,13 @@ static void oom_sweep_setting(const vfslam_config *cfg, const char *name, int st
                  * then the result must be the reference's */
                 t->tolerated++;
                 if (!solution_same(&ref, &now, why, sizeof why)) {
-                    /* KNOWN BUG oom_absorbed_by_second_start: solve.c second_start() drops any
-                     * error of the full method's second start, OUT_OF_MEMORY included, and keeps
-                     * the first start's poses: OK, with another answer */
+                    /* (regression oom_absorbed_by_second_start: the full method's second start
+                     * once dropped an OUT_OF_MEMORY and kept the first start's poses) */
                     t->absorbed_different++;
-                    if (t->first_absorbed[0] == '\0')
-                        snprintf(t->first_absorbed, sizeof t->first_absorbed,
-                                 "%s: allocation %lu of %lu failed%s, the solve said OK with another "
-                                 "result: %s",
-                                 name, k, n_calls, persistent ? " (and every later one)" : "", why);
-                    if ((strict & STRICT_ABSORB) || cfg->method != VFSLAM_METHOD_FULL) {
-                        print_error("%s\n", t->first_absorbed);
-                        fail();
-                    }
-                    assert_solved_finite(slam, name);
-                    /* back to the reference for the next round */
-                    assert_code(vfslam_solve(slam, NULL), VFSLAM_OK);
+                    print_error("%s: allocation %lu of %lu failed%s, the solve said OK with another "
+                                "result: %s\n",
+                                name, k, n_calls, persistent ? " (and every later one)" : "", why);
+                    fail();
                 }
             } else {
                 if (!solve_code_documented(rc)) {
@@ -611,16 +591,10 @@ static void oom_sweep_setting(const vfslam_config *cfg, const char *name, int st
                 }
                 if (rc != VFSLAM_ERR_OUT_OF_MEMORY) {
                     t->misclassified++;
-                    if (t->first_misclassified[0] == '\0')
-                        snprintf(t->first_misclassified, sizeof t->first_misclassified,
-                                 "%s: allocation %lu of %lu failed: %s", name, k, n_calls,
-                                 vfslam_last_error(slam));
-                    if (strict & STRICT_CODES) {
-                        print_error("%s: allocation %lu failed, the solve said %d (%s), not "
-                                    "OUT_OF_MEMORY: \"%s\"\n",
-                                    name, k, rc, vfslam_strerror(rc), vfslam_last_error(slam));
-                        fail();
-                    }
+                    print_error("%s: allocation %lu failed, the solve said %d (%s), not "
+                                "OUT_OF_MEMORY: \"%s\"\n",
+                                name, k, rc, vfslam_strerror(rc), vfslam_last_error(slam));
+                    fail();
                 }
                 /* the last good state, bit for bit */
                 if (!solution_same(&ref, &now, why, sizeof why)) {
@@ -646,7 +620,8 @@ static void oom_sweep_setting(const vfslam_config *cfg, const char *name, int st
     release(slam);
 }
 
-static void oom_sweep(int strict)
+/* Every setting, every allocation of its solve. */
+static void oom_sweep(void)
 {
     oom_tally t;
     unsigned k;
@@ -654,66 +629,39 @@ static void oom_sweep(int strict)
     for (k = 0; k < N_SETTINGS; ++k) {
         vfslam_config cfg = setting(k);
         char name[64];
-        /* ONLY_CHOLESKY: decoupled and full with Cholesky (where oom_free_uninitialised_cholesky
-         * was, and oom_absorbed_by_second_start is); otherwise every other setting */
-        int chol = cfg.method != VFSLAM_METHOD_SEED && cfg.linear_solver == VFSLAM_LINEAR_CHOLESKY;
-        if (chol != ((strict & ONLY_CHOLESKY) != 0)) continue;
         setting_name(k, name, sizeof name);
-        oom_sweep_setting(&cfg, name, strict, &t);
+        oom_sweep_setting(&cfg, name, &t);
     }
-    print_message("allocation sweep: %lu failing solves; %lu said OK (%lu of them with another "
-                  "result), %lu not OUT_OF_MEMORY, %lu leaked\n",
-                  t.solves, t.tolerated, t.absorbed_different, t.misclassified, t.leaks);
-    if (t.first_absorbed[0]) print_message("  first OK with another result: %s\n", t.first_absorbed);
-    if (t.first_misclassified[0]) print_message("  first not OUT_OF_MEMORY: %s\n", t.first_misclassified);
-    if (t.first_leak[0]) print_message("  first leak: %s\n", t.first_leak);
+    print_message("allocation sweep: %lu failing solves; %lu said OK with the same result (an "
+                  "allocation libc or CSparse can do without)\n",
+                  t.solves, t.tolerated);
 }
 
-/* The contract that holds today: documented codes, the last good state, the healthy re-solve. */
+/* Documented codes, the last good state, the healthy re-solve. */
 static void test_solve_allocation_failure_every_call_every_setting(void **state)
 {
     (void)state;
-    oom_sweep(STRICT_SUITE);
-    /* the Cholesky settings: strict on leaks and codes; OK with another answer is the known bug
-     * oom_absorbed_by_second_start, counted and printed here */
-    oom_sweep(STRICT_LEAKS | STRICT_CODES | ONLY_CHOLESKY);
+    oom_sweep();
 }
 
 /*
- * KNOWN BUG oom_free_uninitialised_cholesky: src/linalg/lsq.c vfs_lsq_analyze() takes L->F from
- * the solve scratch and returns OUT_OF_MEMORY when cs_di_schol() fails *before* it zeroes L->F;
- * vfs_lsq_free() then reads L->F->Lx from uninitialised scratch (what earlier stages left there)
- * and free()s it: heap corruption.  Found by this sweep under AddressSanitizer ("attempting to call
- * __sanitizer_get_allocated_size() for pointer which is not owned: 0x3fcc42fba2e15b6f", a double's
- * bits; stack vfs_chol_free <- vfs_lsq_free <- vfs_lsq_solve_once <- solve_axes).  The arena is
- * filled with that pattern first, so that a Release build crashes too.  (Before the crash could
- * be seen, this sweep also found, on the same settings, a Cholesky out of memory reported as
- * RANK_DEFICIENT and the full method's second start returning OK with the first start's poses
- * after an allocation failed; commit a642952 addresses the first.  The sweep is strict on both:
- * it will say whether they are gone once the crash is.)
+ * REGRESSION oom_free_uninitialised_cholesky: src/linalg/lsq.c vfs_lsq_analyze() took L->F from
+ * the solve scratch and returned OUT_OF_MEMORY when cs_di_schol() failed *before* it zeroed L->F;
+ * vfs_lsq_free() then read L->F->Lx from uninitialised scratch (what earlier stages left there)
+ * and free()d it: heap corruption.  Found by this sweep under AddressSanitizer ("attempting to
+ * call __sanitizer_get_allocated_size() for pointer which is not owned: 0x3fcc42fba2e15b6f", a
+ * double's bits; stack vfs_chol_free <- vfs_lsq_free <- vfs_lsq_solve_once <- solve_axes).  The
+ * arena is filled with that pattern first, so that a Release build would crash too.  The same
+ * sweep found a Cholesky out of memory reported as RANK_DEFICIENT, and the full method's second
+ * start returning OK with the first start's poses after an allocation failed (fixed: solve.c
+ * second_start() passes resource failures on); the sweep above guards both.
  */
-static void known_bug_oom_free_uninitialised_cholesky(void **state)
+static void regression_oom_free_uninitialised_cholesky(void **state)
 {
     (void)state;
     g_fill_arenas = 1;
-    oom_sweep(STRICT_LEAKS | STRICT_CODES | ONLY_CHOLESKY);
+    oom_sweep();
     g_fill_arenas = 0;
-    /* (the same sweep without the fill: the crash depends on what the scratch held) */
-    oom_sweep(STRICT_LEAKS | STRICT_CODES | ONLY_CHOLESKY);
-}
-
-/*
- * KNOWN BUG oom_absorbed_by_second_start: src/solve/solve.c second_start() drops every error of
- * the full method's second start, OUT_OF_MEMORY included (vfs_clear_error, return VFSLAM_OK), and
- * keeps the first start's poses: an allocation failure during it makes vfslam_solve return OK with
- * another answer (full/cholesky/covariance/keep: allocation 314 of 417 fails, node 1 moves by
- * 5e-8 m).  A transient out-of-memory is then invisible and the result depends on it.
- */
-static void known_bug_oom_absorbed_by_second_start(void **state)
-{
-    (void)state;
-    oom_sweep(STRICT_LEAKS | STRICT_ABSORB | ONLY_CHOLESKY);
-    oom_sweep(STRICT_SUITE);
 }
 
 /* --- allocation failure in a file load -------------------------------------------------------- */
@@ -1128,17 +1076,14 @@ static void test_one_node_graph_every_setting(void **state)
 
 /*
  * Arenas of exactly vfslam_required_bytes() for the graph they hold, the smallest first: every
- * setting must solve them (the solve scratch is planned from the limits alone).
- * KNOWN BUG small_arena_scratch: on the smallest arenas the plan is short and vfslam_solve fails
- * with CAPACITY (not a code it documents) on a graph that fits: the seed method on {2, 1, 0}
- * ("seed: solve scratch exhausted"), and the §6 cycle stage whenever a loop closure is in an
- * arena of up to 4 keyframes and 3 edges ("outliers: solve scratch exhausted"), and the polish
- * after section 6 rejections on an arena filled exactly ("polish: scratch exhausted"; found by
- * fuzz_api_sequence and fuzz_g2o_reader, tests/corpus/known_bugs/).  The suite runs odometry edges
- * and leaves out the seed method's {2, 1, 0}; test_hostile --known-bug small_arena_scratch runs it
- * all with closures.
+ * setting must solve them (the solve scratch is planned from the limits alone), with odometry
+ * edges only and with loop closures.  (Regression: the plan was once short on such arenas, and
+ * vfslam_solve failed with CAPACITY on graphs that fit: the seed method on {2, 1, 0}, the §6
+ * cycle stage with a loop closure on arenas up to {4, 3}, the QR polish after §6 rejections on an
+ * exactly full {5, 17, 0}; the fuzzers' inputs are tests/corpus/{api_sequence,g2o_reader}/
+ * *_small_arena_scratch, replayed by test_corpus_replay.)
  */
-static void smallest_arenas(int closures, int strict)
+static void smallest_arenas(int closures)
 {
     unsigned k, failures = 0;
     uint32_t m, g;
@@ -1150,7 +1095,6 @@ static void smallest_arenas(int closures, int strict)
                 uint32_t j;
                 int rc;
                 char name[64];
-                if (!strict && cfg.method == VFSLAM_METHOD_SEED && m == 1 && g == 0) continue;
                 setting_name(k, name, sizeof name);
                 slam = make(m == 1 ? 2 : 3, m, g, &cfg);
                 assert_code(vfslam_add_keyframe(slam, INT64_MIN, 0.0), VFSLAM_OK);
@@ -1185,19 +1129,61 @@ static void smallest_arenas(int closures, int strict)
 static void test_smallest_arenas_every_setting(void **state)
 {
     (void)state;
-    smallest_arenas(0, 0);
+    smallest_arenas(0);
+    smallest_arenas(1);
 }
 
-static void replay_strict(const char *rel, harness_fn fn, unsigned bug);
+/* The widest §6 search the config allows (63 walks of any length) on small arenas filled
+ * exactly with loop closures between every pair of keyframes (9: fewer edges than a walk may
+ * hold; 17: more): the scratch plan must cover the walk pool and the per-comparison arrays at
+ * their largest. */
+static void widest_outlier_search(uint32_t n)
+{
+    unsigned k;
+    for (k = 0; k < N_SETTINGS; ++k) {
+        vfslam_config cfg = setting(k);
+        const uint32_t m = n * (n - 1) / 2 + (n - 1);
+        vfslam_t *slam;
+        uint32_t i, j;
+        int rc;
+        char name[64];
+        if (cfg.outliers == VFSLAM_OUTLIERS_KEEP) continue;
+        cfg.outlier_max_paths = 1000;
+        cfg.outlier_max_path_edges = 100000;
+        setting_name(k, name, sizeof name);
+        slam = make(n, m, 0, &cfg);
+        for (i = 0; i < n; ++i) assert_code(vfslam_add_keyframe(slam, (int64_t)i, (double)i), VFSLAM_OK);
+        /* a ring of odometry, then a closure between every pair, consistent up to rounding */
+        for (i = 0; i + 1 < n; ++i) {
+            vfslam_edge e = edge_of((int64_t)i, (int64_t)i + 1, 1.0, 0.0, 2.0 * PI / n);
+            assert_code(vfslam_add_edge(slam, &e), VFSLAM_OK);
+        }
+        for (i = 0; i < n; ++i)
+            for (j = i + 1; j < n; ++j) {
+                /* keyframe j seen from keyframe i: the unit steps between them, summed */
+                double step = 2.0 * PI / n, cx = 0.0, cy = 0.0;
+                vfslam_edge e;
+                uint32_t l;
+                for (l = 0; l < j - i; ++l) {
+                    cx += cos(l * step);
+                    cy += sin(l * step);
+                }
+                e = edge_of((int64_t)i, (int64_t)j, cx, cy, (j - i) * step);
+                e.sensor = VFSLAM_SENSOR_LOOP_CLOSURE;
+                assert_code(vfslam_add_edge(slam, &e), VFSLAM_OK);
+            }
+        rc = vfslam_solve(slam, NULL);
+        if (rc != VFSLAM_OK) fail_msg("%s, %u keyframes: %d %s", name, n, rc, vfslam_last_error(slam));
+        assert_solved_finite(slam, name);
+        release(slam);
+    }
+}
 
-static void known_bug_small_arena_scratch(void **state)
+static void test_small_arena_widest_outlier_search(void **state)
 {
     (void)state;
-    replay_strict("tests/corpus/known_bugs/g2o_reader/polish_small_arena_scratch", vfz_g2o_reader,
-                  VFZ_BUG_SOLVE_SCRATCH);
-    replay_strict("tests/corpus/known_bugs/g2o_reader/outliers_small_arena_scratch", vfz_g2o_reader,
-                  VFZ_BUG_SOLVE_SCRATCH);
-    smallest_arenas(1, 1);
+    widest_outlier_search(9);
+    widest_outlier_search(17);
 }
 
 static void test_no_edges_every_setting(void **state)
@@ -1405,17 +1391,15 @@ static unsigned replay_dir(const char *dir, harness_fn fn, const char *what)
     return files;
 }
 
-/* Crash inputs the fuzzers found (tests/corpus/<target>/) and the seed corpora (fuzz/corpus/);
- * the known-bug inputs too, with the fuzzers' step-arounds in force. */
+/* Crash and bug inputs the fuzzers found (tests/corpus/<target>/) and the seed corpora
+ * (fuzz/corpus/), with every invariant the harnesses know checked. */
 static void test_corpus_replay(void **state)
 {
     static const char *const sub[] = {"tests/corpus/api_sequence", "fuzz/corpus/fuzz_api_sequence",
-                                      "tests/corpus/known_bugs/api_sequence", "tests/corpus/g2o_reader",
-                                      "fuzz/corpus/fuzz_g2o_reader", "tests/corpus/known_bugs/g2o_reader"};
+                                      "tests/corpus/g2o_reader", "fuzz/corpus/fuzz_g2o_reader"};
     char dir[1024];
     unsigned k, n, total = 0;
     (void)state;
-    vfz_set_strict(0);
     for (k = 0; k < sizeof sub / sizeof sub[0]; ++k) {
         snprintf(dir, sizeof dir, "%s/%s", source_dir(), sub[k]);
         n = replay_dir(dir, strstr(sub[k], "api") ? vfz_api_sequence : vfz_g2o_reader,
@@ -1426,30 +1410,12 @@ static void test_corpus_replay(void **state)
     if (total == 0) fail_msg("no corpus found under %s (set VFSLAM_SOURCE_DIR)", source_dir());
 }
 
-/* --- known bugs: each a check that fails today ------------------------------------------------ */
-
-/* One known-bug input replayed with every invariant checked. */
-static void replay_strict(const char *rel, harness_fn fn, unsigned bug)
-{
-    char path[1024], tmp[512], why[1024];
-    unsigned char *data;
-    size_t size;
-    int rc;
-    snprintf(path, sizeof path, "%s/%s", source_dir(), rel);
-    snprintf(tmp, sizeof tmp, "%s/known-bug.g2o", vfs_test_tmpdir());
-    data = slurp(path, &size);
-    if (data == NULL) fail_msg("%s: cannot read", path);
-    vfz_set_strict(bug);
-    rc = fn(data, size, tmp, why, sizeof why, NULL);
-    vfz_set_strict(0);
-    free(data);
-    if (rc != 0) fail_msg("%s: %s", rel, why);
-}
+/* --- regressions: the bugs these tests and the fuzzers found, one check each ---------------- */
 
 /* vfslam_file_load checks only for NULL, then dereferences an uninitialised handle (graph.c
  * id_slot via add_nodes); the writers answer OK with an empty file.  The load runs in a child,
  * so the crash is a failed check, not a dead test. */
-static void known_bug_io_uninitialised_handle(void **state)
+static void regression_io_uninitialised_handle(void **state)
 {
     static uint64_t zero[8192];
     vfslam_t *bad = (vfslam_t *)(void *)zero;
@@ -1492,7 +1458,7 @@ static void known_bug_io_uninitialised_handle(void **state)
 /* A GPS fix on a keyframe without a pose: vfslam_write_graph_g2o writes its GPS line but no
  * VERTEX_SE2 for the node, so the file names an id it never declares and does not load back
  * (io.h promises the same edges and fixes). */
-static void known_bug_write_graph_gps_on_node_without_pose(void **state)
+static void regression_write_graph_gps_on_node_without_pose(void **state)
 {
     vfslam_t *slam = make(3, 2, 2, NULL), *copy;
     vfslam_edge e = edge_of(1, 2, 1.0, 0.0, 0.0);
@@ -1522,7 +1488,7 @@ static void known_bug_write_graph_gps_on_node_without_pose(void **state)
  * that its inverse overflows (DBL_MIN * I: Sigma = 4.5e307 I, the section 8.1 covariances are
  * infinite).  Found by fuzz_api_sequence.  NOT_POSITIVE_DEFINITE or NOT_FINITE would be the
  * documented answer (or the header lists NUMERICAL). */
-static void known_bug_add_edge_undocumented_numerical(void **state)
+static void regression_add_edge_undocumented_numerical(void **state)
 {
     vfslam_t *slam = make(2, 1, 0, NULL);
     vfslam_edge e = edge_of(0, 1, -0.0, 0.0, 1.0);
@@ -1543,9 +1509,9 @@ static void known_bug_add_edge_undocumented_numerical(void **state)
  * (src/solve/solve.c, commit dc7a608) marks every keyframe SOLVED without solving, also one that
  * no edge reaches: after a solve, a keyframe added without an edge is read back as SOLVED at the
  * origin and vfslam_update says OK and *solved = 1, where vfslam_solve says DISCONNECTED.  Found
- * by fuzz_api_sequence (tests/corpus/known_bugs/api_sequence/update_marks_unconnected_keyframes_solved).
+ * by fuzz_api_sequence (tests/corpus/api_sequence/update_marks_unconnected_keyframes_solved).
  */
-static void known_bug_update_marks_unconnected_keyframes_solved(void **state)
+static void regression_update_marks_unconnected_keyframes_solved(void **state)
 {
     vfslam_config cfg;
     vfslam_t *slam;
@@ -1576,7 +1542,7 @@ static void known_bug_update_marks_unconnected_keyframes_solved(void **state)
  * vfs_gps_usable() (two fixes apart), the decoupled stage's fit then has one source point and
  * fails with GPS_DEGENERATE, which vfslam_solve does not document; decoupled and full can never
  * solve this handle again, since fixes cannot be removed. */
-static void known_bug_solve_gps_fixes_on_one_node(void **state)
+static void regression_solve_gps_fixes_on_one_node(void **state)
 {
     unsigned k;
     int bad = 0;
@@ -1607,7 +1573,7 @@ static void known_bug_solve_gps_fixes_on_one_node(void **state)
 /* Finite but extreme measurements (|dy| = DBL_MAX) are accepted; the propagated pose is finite
  * (8.6e307, 1.6e308), the edge error overflows, and vfslam_chi2 answers VFSLAM_OK with NaN.
  * (Along two such edges the propagated poses themselves are infinite.) */
-static void known_bug_chi2_nan_huge_measurement(void **state)
+static void regression_chi2_nan_huge_measurement(void **state)
 {
     vfslam_t *slam = make(2, 1, 0, NULL);
     vfslam_edge e = edge_of(1, 0, 1.0, -DBL_MAX, 0.5); /* into the gauge: 1 gets the inverse */
@@ -1664,10 +1630,10 @@ static void test_failed_load_leaves_solve_due(void **state)
 
 #define T(f) cmocka_unit_test_teardown(f, teardown)
 
-typedef struct known_bug {
+typedef struct regression {
     const char *name;
     struct CMUnitTest test;
-} known_bug;
+} regression;
 
 int main(int argc, char **argv)
 {
@@ -1679,21 +1645,20 @@ int main(int argc, char **argv)
         T(test_million_duplicate_edges_then_solve_every_method),
         T(test_one_node_graph_every_setting),
         T(test_smallest_arenas_every_setting),
+        T(test_small_arena_widest_outlier_search),
         T(test_no_edges_every_setting),
         T(test_hostile_information_every_setting),
         T(test_failed_load_leaves_solve_due),
         T(test_corpus_replay),
     };
-    const known_bug bugs[] = {
-        {"io_uninitialised_handle", T(known_bug_io_uninitialised_handle)},
-        {"write_graph_gps_on_node_without_pose", T(known_bug_write_graph_gps_on_node_without_pose)},
-        {"small_arena_scratch", T(known_bug_small_arena_scratch)},
-        {"add_edge_undocumented_numerical", T(known_bug_add_edge_undocumented_numerical)},
-        {"solve_gps_fixes_on_one_node", T(known_bug_solve_gps_fixes_on_one_node)},
-        {"chi2_nan_huge_measurement", T(known_bug_chi2_nan_huge_measurement)},
-        {"oom_free_uninitialised_cholesky", T(known_bug_oom_free_uninitialised_cholesky)},
-        {"oom_absorbed_by_second_start", T(known_bug_oom_absorbed_by_second_start)},
-        {"update_marks_unconnected_keyframes_solved", T(known_bug_update_marks_unconnected_keyframes_solved)},
+    const regression bugs[] = {
+        {"io_uninitialised_handle", T(regression_io_uninitialised_handle)},
+        {"write_graph_gps_on_node_without_pose", T(regression_write_graph_gps_on_node_without_pose)},
+        {"add_edge_undocumented_numerical", T(regression_add_edge_undocumented_numerical)},
+        {"solve_gps_fixes_on_one_node", T(regression_solve_gps_fixes_on_one_node)},
+        {"chi2_nan_huge_measurement", T(regression_chi2_nan_huge_measurement)},
+        {"oom_free_uninitialised_cholesky", T(regression_oom_free_uninitialised_cholesky)},
+        {"update_marks_unconnected_keyframes_solved", T(regression_update_marks_unconnected_keyframes_solved)},
     };
     size_t k;
     g_alloc.ready = 1;
@@ -1701,11 +1666,11 @@ int main(int argc, char **argv)
         for (k = 0; k < sizeof bugs / sizeof bugs[0]; ++k) printf("%s\n", bugs[k].name);
         return 0;
     }
-    if (argc >= 3 && strcmp(argv[1], "--known-bug") == 0) {
+    if (argc >= 3 && strcmp(argv[1], "--regression") == 0) {
         for (k = 0; k < sizeof bugs / sizeof bugs[0]; ++k)
             if (strcmp(argv[2], bugs[k].name) == 0) {
-                /* in a child: a bug that crashes (or hangs: 600 s) is a failed check too, so
-                 * ctest's WILL_FAIL sees an ordinary exit status either way */
+                /* in a child: a bug that crashes (or hangs: 600 s) is a failed check too, an
+                 * ordinary exit status (also for WILL_FAIL, while a bug is open) */
                 struct CMUnitTest one[1];
                 int status = 0;
                 pid_t pid;
@@ -1719,13 +1684,13 @@ int main(int argc, char **argv)
                 }
                 if (waitpid(pid, &status, 0) != pid) return 2;
                 if (WIFSIGNALED(status)) {
-                    fprintf(stderr, "known bug %s: the check died of signal %d\n", bugs[k].name,
+                    fprintf(stderr, "regression %s: the check died of signal %d\n", bugs[k].name,
                             WTERMSIG(status));
                     return 1;
                 }
                 return WIFEXITED(status) && WEXITSTATUS(status) == 0 ? 0 : 1;
             }
-        fprintf(stderr, "unknown known bug '%s' (--list names them)\n", argv[2]);
+        fprintf(stderr, "unknown regression '%s' (--list names them)\n", argv[2]);
         return 2;
     }
     /* VFT_FILTER / VFT_SKIP: cmocka glob patterns of test names to run / to leave out */

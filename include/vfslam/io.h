@@ -84,7 +84,9 @@ int vfslam_file_load(vfslam_t *slam, const char *path, vfslam_file_report *repor
 int vfslam_write_poses_g2o(const vfslam_t *slam, const char *path);
 
 /**
- * Write the graph: VERTEX_SE2 (where a pose exists), then EDGE_SE2 in the order added, then
+ * Write the graph: VERTEX_SE2 for every node (its pose, or 0 0 0 where it has no finite pose:
+ * g2o has no vertex without an estimate, and vfslam's reader ignores the estimates), then
+ * EDGE_SE2 in the order added, then
  * GPS_FIX (geodetic fixes) or GPS_LOCAL (local fixes) lines, all %.17g: loading the file into an
  * empty handle gives back the same edges and fixes bit for bit.  Errors: INVALID_ARGUMENT, IO.
  * Memory: stdio only.

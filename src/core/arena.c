@@ -15,17 +15,8 @@
 
 #define VFS_ALIGN 16u
 
-/* a + b, or SIZE_MAX on overflow (SIZE_MAX then stays SIZE_MAX) */
-static size_t add_size(size_t a, size_t b)
-{
-    return (a > SIZE_MAX - b) ? SIZE_MAX : a + b;
-}
-
-static size_t mul_size(size_t a, size_t b)
-{
-    if (a != 0 && b > SIZE_MAX / a) return SIZE_MAX;
-    return a * b;
-}
+#define add_size vfs_size_add
+#define mul_size vfs_size_mul
 
 static size_t align_up(size_t x)
 {
@@ -45,11 +36,16 @@ static uint32_t id_table_capacity(uint32_t max_nodes)
  * Scratch for the largest system a solve builds (DESIGN.md "Solve scratch"): the seed system has
  * 4 real rows and 24 nonzeros per edge; GPS adds at most 3 triangles per fix, 24 nonzeros each;
  * Gauss-Newton adds 3 damping entries per node.  Each nonzero costs a triplet (16 B) and a CSC
- * entry (12 B); rows and columns carry a few vectors each.
+ * entry (12 B); rows and columns carry a few vectors each.  The §6 cycle test has its own bound
+ * (vfs_outlier_scratch_bytes, for the widest search any config allows), which decides on graphs
+ * dense in loop closures and on small ones.  On top, a fixed part for the alignment padding of
+ * the ~150 sub-allocations of a solve.
  */
+#define VFS_SCRATCH_FIXED_BYTES ((size_t)4096)
 size_t vfs_scratch_bytes(const vfslam_limits *limits)
 {
     size_t nodes = limits->max_nodes, edges = limits->max_edges, gps = limits->max_gps_fixes;
+    size_t top, outliers;
     size_t nnz = add_size(add_size(mul_size(24, edges), mul_size(72, gps)), mul_size(3, nodes));
     size_t rows = add_size(add_size(mul_size(4, edges), mul_size(6, gps)), mul_size(3, nodes));
     size_t cols = mul_size(4, nodes);
@@ -59,7 +55,14 @@ size_t vfs_scratch_bytes(const vfslam_limits *limits)
     bytes = add_size(bytes, mul_size(nodes, 96));   /* adjacency, queues, per-node complex values */
     bytes = add_size(bytes, mul_size(edges, 24));
     bytes = add_size(bytes, mul_size(gps, 64));
-    return add_size(bytes, 64 * VFS_ALIGN);         /* alignment padding of the sub-allocations */
+    /* the solve's poses and the full method's second start (solve.c), under every stage */
+    bytes = add_size(bytes, mul_size(nodes, 2 * sizeof(vfslam_pose)));
+    /* the §6 stage runs alone after the solve's poses, use flags and verdicts */
+    top = add_size(add_size(mul_size(nodes, sizeof(vfslam_pose)), edges),
+                   mul_size(edges, sizeof(vfs_check)));
+    outliers = add_size(top, vfs_outlier_scratch_bytes(nodes, edges));
+    if (outliers > bytes) bytes = outliers;
+    return add_size(bytes, VFS_SCRATCH_FIXED_BYTES);
 }
 
 typedef struct layout {

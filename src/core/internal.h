@@ -16,6 +16,16 @@ extern "C" {
 #endif
 
 #define VFS_NO_INDEX UINT32_MAX
+
+/* Saturating size arithmetic for the memory plans: SIZE_MAX on overflow, and it stays there. */
+static inline size_t vfs_size_add(size_t a, size_t b)
+{
+    return (a > SIZE_MAX - b) ? SIZE_MAX : a + b;
+}
+static inline size_t vfs_size_mul(size_t a, size_t b)
+{
+    return (a != 0 && b > SIZE_MAX / a) ? SIZE_MAX : a * b;
+}
 /* largest |dx|, |dy|, |dtheta|, GPS coordinate or std accepted (vfslam_add_*: NOT_FINITE beyond) */
 #define VFS_MAX_TRANSLATION 1e9
 #define VFS_ERROR_MESSAGE_BYTES 256
@@ -164,6 +174,8 @@ int vfs_edge_weights(vfs_edge_rec *E, double *bad_pivot);
 void vfs_scratch_reset(vfs_scratch *s);
 void *vfs_scratch_alloc(vfs_scratch *s, size_t bytes); /* 16-byte aligned, NULL when full */
 size_t vfs_scratch_bytes(const vfslam_limits *limits);
+/* outliers/cycle.c: an upper bound on the §6 stage's scratch for any valid config */
+size_t vfs_outlier_scratch_bytes(size_t nodes, size_t edges);
 
 /* geo: WGS84 geodetic <-> local east/north about an origin (GeographicLib or unavailable). */
 int vfs_geo_available(void);

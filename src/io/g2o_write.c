@@ -7,6 +7,7 @@
 #include "core/internal.h"
 
 #include <inttypes.h>
+#include <math.h>
 #include <stdio.h>
 
 /* Open `path` for writing text; NULL on failure. */
@@ -30,8 +31,14 @@ static int close_out(FILE *fp, const char *path, int ok)
     return VFSLAM_OK;
 }
 
-/* "VERTEX_SE2 id x y theta" for every node with a pose; 1 if every line was written. */
-static int write_vertices(const vfslam_t *slam, FILE *fp)
+/*
+ * "VERTEX_SE2 id x y theta" for every node with a pose; 1 if every line was written.  With
+ * declare_all (the graph writer) every node gets a line, so that a fix or an edge never names an
+ * id the file does not declare: a node without a finite pose (not reached by any edge yet, or a
+ * solve that overflowed) is declared at the origin, since g2o has no vertex without an estimate
+ * and the reader, needing no initial guess, ignores vertex estimates anyway.
+ */
+static int write_vertices(const vfslam_t *slam, FILE *fp, int declare_all)
 {
     uint32_t k, n = vfslam_node_count(slam);
     for (k = 0; k < n; ++k) {
@@ -39,8 +46,12 @@ static int write_vertices(const vfslam_t *slam, FILE *fp)
         vfslam_pose p;
         if (vfslam_node_id(slam, k, &id) < 0)
             return 0;
-        if (vfslam_get_pose(slam, id, &p, NULL) < 0)
-            continue; /* no pose yet: nothing to say about this node */
+        if (vfslam_get_pose(slam, id, &p, NULL) < 0 ||
+            !(isfinite(p.x) && isfinite(p.y) && isfinite(p.theta))) {
+            if (!declare_all)
+                continue; /* no pose yet: nothing to say about this node */
+            p.x = p.y = p.theta = 0.0;
+        }
         if (fprintf(fp, "VERTEX_SE2 %" PRId64 " %.17g %.17g %.17g\n", id, p.x, p.y, p.theta) < 0)
             return 0;
     }
@@ -94,7 +105,7 @@ int vfslam_write_poses_g2o(const vfslam_t *slam, const char *path)
         return VFSLAM_ERR_INVALID_ARGUMENT;
     if ((fp = open_out(path)) == NULL)
         return VFSLAM_ERR_IO;
-    return close_out(fp, path, write_vertices(slam, fp));
+    return close_out(fp, path, write_vertices(slam, fp, 0));
 }
 
 int vfslam_write_graph_g2o(const vfslam_t *slam, const char *path)
@@ -105,6 +116,6 @@ int vfslam_write_graph_g2o(const vfslam_t *slam, const char *path)
         return VFSLAM_ERR_INVALID_ARGUMENT;
     if ((fp = open_out(path)) == NULL)
         return VFSLAM_ERR_IO;
-    ok = write_vertices(slam, fp) && write_edges(slam, fp) && write_gps(slam, fp);
+    ok = write_vertices(slam, fp, 1) && write_edges(slam, fp) && write_gps(slam, fp);
     return close_out(fp, path, ok);
 }

@@ -158,6 +158,35 @@ typedef struct vfs_cycle {
     uint32_t *list_off, *list_len, *blamed;
 } vfs_cycle;
 
+/*
+ * An upper bound on the scratch vfs_outliers_cycle() takes on a graph of `nodes` and `edges`,
+ * whatever the config (at most 63 walks a comparison, up to 128 candidate edges a walk), for
+ * vfs_scratch_bytes(): it mirrors vfs_paths_build() and cycle_alloc() with every key node and
+ * every edge a candidate, each array padded for its alignment.  The vote log takes what is left
+ * (none needed), so it is not counted.
+ */
+size_t vfs_outlier_scratch_bytes(size_t nodes, size_t edges)
+{
+    const size_t walks = 64, pad = 16; /* walk_cap + 1; one alignment per array */
+    size_t n1 = vfs_size_add(nodes, 1), m1 = vfs_size_add(edges, 1), n2 = vfs_size_mul(2, n1);
+    size_t adj = vfs_size_add(vfs_size_mul(2, edges), vfs_size_mul(2, nodes)) + 3;
+    size_t per_walk = edges < 128 ? edges : 128;
+    size_t pool = vfs_size_add(vfs_size_mul(walks - 1, per_walk), 129);
+    size_t per_node = 4 + 4 + sizeof(vfs_rt) + sizeof(vfs_cov3) + sizeof(double) + 4 /* bb..key_of */
+                      + 4 + 4 + 4 + 4 + 4;                    /* key_node, adj_start, fill, climb, parent */
+    size_t per_edge = 2 * sizeof(double) + 1 + sizeof(vfs_est) /* paths: w, p, excluded, Z */
+                      + 2 * sizeof(float) + 2 * 4 + 2 + 2 * 2 + 2 * 4 /* cycle: votes .. log_len */
+                      + 4 + sizeof(double);                  /* the final order and key */
+    size_t per_walk_slot = sizeof(vfs_est) + 3 * sizeof(double) + 4 + 8 + 3 + 2 * 4 + sizeof(vfs_walk);
+    size_t bytes = vfs_size_mul(n1, per_node);
+    bytes = vfs_size_add(bytes, vfs_size_mul(m1, per_edge));
+    bytes = vfs_size_add(bytes, vfs_size_mul(n2, sizeof(vfs_reach) + sizeof(vfs_est)));
+    bytes = vfs_size_add(bytes, vfs_size_mul(adj, sizeof(vfs_adj) + 2 * sizeof(vfs_heap_item)));
+    bytes = vfs_size_add(bytes, vfs_size_mul(pool, 4 + 4 + sizeof(vfs_vote))); /* pool, blamed, touch */
+    bytes = vfs_size_add(bytes, vfs_size_mul(walks, per_walk_slot));
+    return vfs_size_add(bytes, 64 * pad);
+}
+
 /* Everything beyond the paths (built first, in Cy->G). */
 static int cycle_alloc(vfs_cycle *Cy, struct vfslam *slam)
 {

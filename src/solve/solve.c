@@ -194,7 +194,7 @@ static int second_start(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_sta
     dof = 3.0 * m + (gauge ? 0.0 : 2.0 * slam->gps_count) - 3.0 * (double)(gauge ? n - 1 : n);
     if (!(f > 3.0 * fmax(dof, 1.0) + 100.0)) return VFSLAM_OK;
     alt = vfs_scratch_alloc(&slam->scratch, sizeof(vfslam_pose) * n);
-    if (!alt) return VFSLAM_OK; /* no room for a second start: keep the first */
+    if (!alt) return vfs_fail(slam, VFSLAM_ERR_CAPACITY, "second start: solve scratch exhausted");
     alt_st = *st;
     rc = vfs_solve_seed(slam, alt, &alt_st);
     if (rc == VFSLAM_OK && !gauge) {
@@ -204,6 +204,13 @@ static int second_start(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_sta
         for (k = 0; rc == VFSLAM_OK && k < n; ++k) alt[k] = vfs_georef_apply(&T, alt[k]);
     }
     if (rc == VFSLAM_OK) rc = vfs_polish(slam, alt, &alt_st, deadline);
+    /* A resource failure is the solve's failure: the answer must not depend on whether memory
+     * was there.  Any other failure of the second start (its linear system rank-deficient, its
+     * polish diverging) only means that start is no better: keep the first. */
+    if (rc == VFSLAM_ERR_OUT_OF_MEMORY || rc == VFSLAM_ERR_CAPACITY) {
+        slam->scratch.used = mark;
+        return rc;
+    }
     vfs_clear_error(slam);
     if (rc == VFSLAM_OK && (f_alt = vfs_polish_objective(slam, alt, gauge)) < f) {
         memcpy(pose, alt, sizeof(vfslam_pose) * n);
@@ -285,7 +292,10 @@ static int solve_internal(struct vfslam *slam, vfslam_solve_stats *stats, int ma
     for (round = 0; round < 2; ++round) {
         if (slam->config.method == VFSLAM_METHOD_FULL) {
             rc = vfs_polish(slam, pose, &st, deadline);
-            if (rc == VFSLAM_OK && !warm) rc = second_start(slam, pose, &st, deadline);
+            if (rc == VFSLAM_OK && !warm) {
+                slam->scratch.used = pose_mark; /* the first polish's systems are dead too */
+                rc = second_start(slam, pose, &st, deadline);
+            }
             if (rc != VFSLAM_OK) goto fail;
         }
         if (slam->config.outliers != VFSLAM_OUTLIERS_REJECT || round == 1) break;
