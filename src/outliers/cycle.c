@@ -167,7 +167,8 @@ typedef struct vfs_cycle {
  */
 size_t vfs_outlier_scratch_bytes(size_t nodes, size_t edges)
 {
-    const size_t walks = 64, pad = 16; /* walk_cap + 1; one alignment per array */
+    /* walk_cap + 1: at most 64, and at most one more than the candidates (paths.c) */
+    const size_t walks = edges < 62 ? edges + 2 : 64, pad = 16; /* pad: one alignment per array */
     size_t n1 = vfs_size_add(nodes, 1), m1 = vfs_size_add(edges, 1), n2 = vfs_size_mul(2, n1);
     size_t adj = vfs_size_add(vfs_size_mul(2, edges), vfs_size_mul(2, nodes)) + 3;
     size_t per_walk = edges < 128 ? edges : 128;

@@ -187,7 +187,7 @@ static int second_start(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_sta
     uint32_t n = slam->node_count, m = 0, k;
     int gauge = !st->georeferenced, rc;
     double f = vfs_polish_objective(slam, pose, gauge), dof, f_alt;
-    size_t mark = slam->scratch.used;
+    size_t mark = slam->scratch.used, alt_mark;
     vfslam_solve_stats alt_st;
     vfslam_pose *alt;
     for (k = 0; k < slam->edge_count; ++k) m += vfs_edge_used(slam, k) ? 1u : 0u;
@@ -195,6 +195,7 @@ static int second_start(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_sta
     if (!(f > 3.0 * fmax(dof, 1.0) + 100.0)) return VFSLAM_OK;
     alt = vfs_scratch_alloc(&slam->scratch, sizeof(vfslam_pose) * n);
     if (!alt) return vfs_fail(slam, VFSLAM_ERR_CAPACITY, "second start: solve scratch exhausted");
+    alt_mark = slam->scratch.used;
     alt_st = *st;
     rc = vfs_solve_seed(slam, alt, &alt_st);
     if (rc == VFSLAM_OK && !gauge) {
@@ -203,6 +204,8 @@ static int second_start(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_sta
         rc = vfs_fit_georef(slam, alt, 1, &T);
         for (k = 0; rc == VFSLAM_OK && k < n; ++k) alt[k] = vfs_georef_apply(&T, alt[k]);
     }
+    /* the seed's systems are dead: the polish gets the scratch above the second start's poses */
+    slam->scratch.used = alt_mark;
     if (rc == VFSLAM_OK) rc = vfs_polish(slam, alt, &alt_st, deadline);
     /* A resource failure is the solve's failure: the answer must not depend on whether memory
      * was there.  Any other failure of the second start (its linear system rank-deficient, its
