@@ -31,25 +31,6 @@
 /* about 3 ulp of pi (1.4e-15): the heading passes through sin, cos and atan2 */
 #define HEADING_TOL (4.0 * DBL_EPSILON * VT_PI / 2.0)
 
-static const char *tmp_path(const char *name)
-{
-    static char paths[4][512];
-    static int next;
-    char *p = paths[next++ & 3];
-    snprintf(p, sizeof paths[0], "%s/%s", vfs_test_tmpdir(), name);
-    return p;
-}
-
-static const char *write_text(const char *name, const char *text, size_t len)
-{
-    const char *path = tmp_path(name);
-    FILE *fp = fopen(path, "wb");
-    assert_non_null(fp);
-    assert_int_equal(fwrite(text, 1, len, fp), len);
-    assert_int_equal(fclose(fp), 0);
-    return path;
-}
-
 static int same_bits(double a, double b)
 {
     return memcmp(&a, &b, sizeof a) == 0;
@@ -135,7 +116,7 @@ static void test_tum_round_trip(void **state)
     vfslam_t *slam;
     vfslam_tum_pose *tum;
     size_t n;
-    const char *path = tmp_path("city.tum");
+    const char *path = vt_tmp_path("city.tum");
     (void)state;
     slam = solved_city(&g, 600);
     assert_int_equal(vfslam_write_poses_tum(slam, path), VFSLAM_OK);
@@ -162,7 +143,7 @@ static void test_heading_quadrants(void **state)
     int quadrant[4] = {0, 0, 0, 0};
     size_t n;
     uint32_t k;
-    const char *path = tmp_path("star.tum");
+    const char *path = vt_tmp_path("star.tum");
     (void)state;
     assert_int_equal(vfslam_add_keyframe(slam, 0, 0.0), VFSLAM_OK);
     for (k = 1; k <= STEPS + SPECIAL; ++k) {
@@ -235,7 +216,7 @@ static void test_tum_external_file(void **state)
     vfslam_tum_pose p[3];
     size_t n = 0;
     int k;
-    const char *path = write_text("ext.tum", text, sizeof text - 1);
+    const char *path = vt_write_file("ext.tum", text, sizeof text - 1);
     (void)state;
     assert_int_equal(vfslam_read_tum(path, p, 3, &n, NULL), VFSLAM_OK);
     assert_int_equal(n, 3);
@@ -258,7 +239,7 @@ static void expect_tum_error(const char *name, const char *text, size_t len, int
     vfslam_file_report rep;
     vfslam_tum_pose p[4];
     size_t n = 99;
-    const char *path = write_text(name, text, len);
+    const char *path = vt_write_file(name, text, len);
     char where[600];
     assert_int_equal(vfslam_read_tum(path, p, 4, &n, &rep), code);
     assert_int_equal(n, 0);
@@ -297,12 +278,12 @@ static void test_tum_errors(void **state)
     memset(long_comment, 'c', sizeof long_comment);
     memcpy(long_comment, GOOD "#", 17);
     memcpy(long_comment + sizeof long_comment - 17, "\n" GOOD, 17);
-    path = write_text("comment.tum", long_comment, sizeof long_comment);
+    path = vt_write_file("comment.tum", long_comment, sizeof long_comment);
     assert_int_equal(vfslam_read_tum(path, p, 2, &n, NULL), VFSLAM_OK);
     assert_int_equal(n, 2);
 
     /* capacity: the first ones filled, the count says how many there are */
-    path = write_text("three.tum", GOOD "2 0 0 0 0 0 0 1\n3 0 0 0 0 0 0 1\n", 48);
+    path = vt_write_file("three.tum", GOOD "2 0 0 0 0 0 0 1\n3 0 0 0 0 0 0 1\n", 48);
     assert_int_equal(vfslam_read_tum(path, p, 2, &n, &rep), VFSLAM_ERR_CAPACITY);
     assert_int_equal(n, 3);
     assert_true(p[0].timestamp == 1.0 && p[1].timestamp == 2.0);
@@ -312,7 +293,7 @@ static void test_tum_errors(void **state)
     assert_int_equal(vfslam_read_tum(NULL, p, 2, &n, NULL), VFSLAM_ERR_INVALID_ARGUMENT);
     assert_int_equal(vfslam_read_tum(path, p, 2, NULL, NULL), VFSLAM_ERR_INVALID_ARGUMENT);
     assert_int_equal(vfslam_read_tum(path, NULL, 2, &n, NULL), VFSLAM_ERR_INVALID_ARGUMENT);
-    assert_int_equal(vfslam_read_tum(tmp_path("missing.tum"), p, 2, &n, &rep), VFSLAM_ERR_IO);
+    assert_int_equal(vfslam_read_tum(vt_tmp_path("missing.tum"), p, 2, &n, &rep), VFSLAM_ERR_IO);
     assert_non_null(strstr(rep.message, "missing.tum"));
     assert_int_equal(vfslam_write_poses_tum(NULL, path), VFSLAM_ERR_INVALID_ARGUMENT);
     {
@@ -332,7 +313,7 @@ static void test_g2o_vertices_round_trip(void **state)
     vfslam_t *slam, *back;
     vfslam_limits lim;
     vfslam_file_report rep;
-    const char *path = tmp_path("graph.g2o");
+    const char *path = vt_tmp_path("graph.g2o");
     char line[512];
     FILE *fp;
     uint32_t k, vertices = 0;
@@ -425,23 +406,6 @@ static int sh(const char *cmd)
     return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
 }
 
-static char *slurp(const char *path)
-{
-    FILE *fp = fopen(path, "rb");
-    char *buf;
-    long n;
-    assert_non_null(fp);
-    fseek(fp, 0, SEEK_END);
-    n = ftell(fp);
-    rewind(fp);
-    buf = malloc((size_t)n + 1);
-    assert_non_null(buf);
-    assert_int_equal(fread(buf, 1, (size_t)n, fp), (size_t)n);
-    buf[n] = '\0';
-    fclose(fp);
-    return buf;
-}
-
 static void test_solve_tool_tum_and_svg(void **state)
 {
     vfslam_tum_pose *tum;
@@ -451,10 +415,10 @@ static void test_solve_tool_tum_and_svg(void **state)
     assert_int_equal(sh("vfslam-sim --keyframes 800 --seed 5 --gps-every 10 --false-loops 0.2 "
                         "-o tool.g2o"), 0);
     assert_int_equal(sh("vfslam-solve tool.g2o --svg tool.svg --tum tool.tum --rejected tool.rej"), 0);
-    tum = read_all_tum(tmp_path("tool.tum"), &n);
+    tum = read_all_tum(vt_tmp_path("tool.tum"), &n);
     assert_int_equal(n, 800);
     free(tum);
-    svg = slurp(tmp_path("tool.svg"));
+    svg = vt_read_file(vt_tmp_path("tool.svg"), NULL);
     assert_non_null(strstr(svg, "<svg "));
     assert_non_null(strstr(svg, "</svg>\n"));
     assert_non_null(strstr(svg, "before the solve"));

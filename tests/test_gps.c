@@ -22,6 +22,20 @@ static vfslam_sim_config drive(uint32_t n, uint64_t seed, int noise_free)
     return sc;
 }
 
+/* A simulated fix given in the local frame (vfslam_add_gps_local), accepted. */
+static void add_local_fix(vfslam_t *slam, const vfslam_sim_gps *fix)
+{
+    assert_int_equal(vfslam_add_gps_local(slam, fix->node_id, fix->east_m, fix->north_m, fix->std_m),
+                     VFSLAM_OK);
+}
+
+/* An empty handle sized for g, with the default config. */
+static vfslam_t *handle_for(const vfslam_sim_graph *g)
+{
+    vfslam_limits lim = vfslam_sim_limits(g);
+    return vt_make(&lim, NULL);
+}
+
 /* feed keyframes, edges and GPS (as local east/north, so the test needs no GeographicLib) */
 static vfslam_t *feed(const vfslam_sim_graph *g, vfslam_method method, int with_gps)
 {
@@ -34,8 +48,7 @@ static vfslam_t *feed(const vfslam_sim_graph *g, vfslam_method method, int with_
     slam = vt_make(&lim, &cfg);
     assert_int_equal(vfslam_sim_feed(g, slam, 0), VFSLAM_OK);
     for (q = 0; with_gps && q < g->gps_count; ++q)
-        assert_int_equal(vfslam_add_gps_local(slam, g->gps[q].node_id, g->gps[q].east_m,
-                                              g->gps[q].north_m, g->gps[q].std_m), VFSLAM_OK);
+        add_local_fix(slam, &g->gps[q]);
     return slam;
 }
 
@@ -160,19 +173,16 @@ static void gps_dropouts(void **state)
 {
     vfslam_sim_config sc = drive(2000, 13, 0);
     vfslam_sim_graph g;
-    vfslam_limits lim;
     vfslam_t *slam;
     vfslam_solve_stats st;
     uint32_t q, kept = 0;
     (void)state;
     assert_int_equal(vfslam_sim_generate(&sc, &g), VFSLAM_OK);
-    lim = vfslam_sim_limits(&g);
-    slam = vt_make(&lim, NULL);
+    slam = handle_for(&g);
     assert_int_equal(vfslam_sim_feed(&g, slam, 0), VFSLAM_OK);
     for (q = 0; q < g.gps_count; ++q) {
         if (q > g.gps_count / 5 && q < 4 * g.gps_count / 5) continue;
-        assert_int_equal(vfslam_add_gps_local(slam, g.gps[q].node_id, g.gps[q].east_m,
-                                              g.gps[q].north_m, g.gps[q].std_m), VFSLAM_OK);
+        add_local_fix(slam, &g.gps[q]);
         ++kept;
     }
     assert_true(kept < g.gps_count / 2);
@@ -188,20 +198,17 @@ static void fixes_before_their_odometry(void **state)
 {
     vfslam_sim_config sc = drive(600, 4, 1);
     vfslam_sim_graph g;
-    vfslam_limits lim;
     vfslam_t *slam;
     uint32_t k, e = 0, q = 0;
     double ep, ea;
     (void)state;
     assert_int_equal(vfslam_sim_generate(&sc, &g), VFSLAM_OK);
-    lim = vfslam_sim_limits(&g);
-    slam = vt_make(&lim, NULL);
+    slam = handle_for(&g);
     for (k = 0; k < g.node_count; ++k) {
         assert_int_equal(vfslam_add_keyframe(slam, g.ids[k], k), VFSLAM_OK);
         /* the fix first, then the edges that reach this keyframe */
         for (; q < g.gps_count && g.gps[q].node_id == g.ids[k]; ++q)
-            assert_int_equal(vfslam_add_gps_local(slam, g.gps[q].node_id, g.gps[q].east_m,
-                                                  g.gps[q].north_m, g.gps[q].std_m), VFSLAM_OK);
+            add_local_fix(slam, &g.gps[q]);
         for (; e < g.edge_count; ++e) {
             uint32_t a, b;
             if (vfslam_node_index(slam, g.edges[e].from_id, &a) != VFSLAM_OK ||
@@ -223,7 +230,6 @@ static void coincident_fixes_fall_back_to_the_local_frame(void **state)
 {
     vfslam_sim_config sc = drive(300, 8, 1);
     vfslam_sim_graph g;
-    vfslam_limits lim;
     vfslam_t *slam;
     vfslam_solve_stats st;
     vfslam_georef T;
@@ -231,8 +237,7 @@ static void coincident_fixes_fall_back_to_the_local_frame(void **state)
     double ep, ea;
     (void)state;
     assert_int_equal(vfslam_sim_generate(&sc, &g), VFSLAM_OK);
-    lim = vfslam_sim_limits(&g);
-    slam = vt_make(&lim, NULL);
+    slam = handle_for(&g);
     assert_int_equal(vfslam_sim_feed(&g, slam, 0), VFSLAM_OK);
     assert_int_equal(vfslam_add_gps_local(slam, g.ids[5], 10, 20, 1), VFSLAM_OK);
     assert_int_equal(vfslam_add_gps_local(slam, g.ids[9], 10, 20, 1), VFSLAM_OK);
@@ -284,7 +289,6 @@ static void geodetic_read_back(void **state)
 {
     vfslam_sim_config sc = drive(500, 2, 1);
     vfslam_sim_graph g;
-    vfslam_limits lim;
     vfslam_t *slam;
     uint32_t q;
     (void)state;
@@ -293,8 +297,7 @@ static void geodetic_read_back(void **state)
         vfslam_sim_free(&g);
         skip(); /* built without GeographicLib */
     }
-    lim = vfslam_sim_limits(&g);
-    slam = vt_make(&lim, NULL);
+    slam = handle_for(&g);
     assert_int_equal(vfslam_sim_feed(&g, slam, 1), VFSLAM_OK);
     assert_int_equal(vfslam_solve(slam, NULL), VFSLAM_OK);
     for (q = 0; q < g.gps_count; ++q) {

@@ -233,41 +233,15 @@ static vfslam_limits limits_of(uint32_t nodes, uint32_t edges, uint32_t gps)
     return l;
 }
 
-/* Handles still open when an assertion jumps out of a test are freed by the teardown. */
-#define MAX_LIVE 8
-static vfslam_t *g_open[MAX_LIVE];
-
-static vfslam_t *track(vfslam_t *slam)
-{
-    int k;
-    for (k = 0; k < MAX_LIVE; ++k)
-        if (g_open[k] == NULL) {
-            g_open[k] = slam;
-            return slam;
-        }
-    fail_msg("more than %d open handles", MAX_LIVE);
-    return slam;
-}
-
-static void release(vfslam_t *slam)
-{
-    int k;
-    for (k = 0; k < MAX_LIVE; ++k)
-        if (g_open[k] == slam) g_open[k] = NULL;
-    vt_free(slam);
-}
+/* Handles still open when an assertion jumps out of a test are freed by the teardown: the shared
+ * registry of tests/support (vt_track), under this file's short names. */
+static vfslam_t *track(vfslam_t *slam) { return vt_track(slam); }
+static void release(vfslam_t *slam) { vt_release(slam); }
 
 static int teardown(void **state)
 {
-    int k;
-    (void)state;
     alloc_disarm();
-    for (k = 0; k < MAX_LIVE; ++k)
-        if (g_open[k] != NULL) {
-            vt_free(g_open[k]);
-            g_open[k] = NULL;
-        }
-    return 0;
+    return vt_release_tracked(state);
 }
 
 static vfslam_t *make(uint32_t nodes, uint32_t edges, uint32_t gps, const vfslam_config *cfg)

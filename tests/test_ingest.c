@@ -58,46 +58,11 @@ static vfslam_limits limits_of(uint32_t nodes, uint32_t edges, uint32_t gps)
     return l;
 }
 
-/* Handles still open when a test fails (an assertion jumps out of it) are freed by the teardown. */
-#define MAX_LIVE 8
-static vfslam_t *g_live[MAX_LIVE];
-
-static vfslam_t *track(vfslam_t *slam)
-{
-    int k;
-    for (k = 0; k < MAX_LIVE; ++k)
-        if (!g_live[k]) {
-            g_live[k] = slam;
-            return slam;
-        }
-    fail_msg("more than %d live handles", MAX_LIVE);
-    return slam;
-}
-
-static void release(vfslam_t *slam)
-{
-    int k;
-    for (k = 0; k < MAX_LIVE; ++k)
-        if (g_live[k] == slam) g_live[k] = NULL;
-    vt_free(slam);
-}
-
-static int release_all(void **state)
-{
-    int k;
-    (void)state;
-    for (k = 0; k < MAX_LIVE; ++k)
-        if (g_live[k]) {
-            vt_free(g_live[k]);
-            g_live[k] = NULL;
-        }
-    return 0;
-}
-
+/* A tracked handle with the default config: the teardown frees it if an assertion jumps out. */
 static vfslam_t *make(uint32_t nodes, uint32_t edges, uint32_t gps)
 {
     vfslam_limits l = limits_of(nodes, edges, gps);
-    return track(vt_make(&l, NULL));
+    return vt_track(vt_make(&l, NULL));
 }
 
 static vfslam_edge make_edge(int64_t from, int64_t to, double dx, double dy, double dtheta)
@@ -276,6 +241,14 @@ static void clear_error(vfslam_t *slam)
         assert_string_equal(vfslam_last_error(slam), "");              \
     } while (0)
 
+/* Keyframes first_id, first_id + 1, ... (count of them) at timestamps 0, dt, 2 dt, ...: each
+ * accepted with an empty message. */
+static void add_keyframes(vfslam_t *slam, int64_t first_id, uint32_t count, double dt)
+{
+    uint32_t k;
+    for (k = 0; k < count; ++k) EXPECT_OK(slam, vfslam_add_keyframe(slam, first_id + k, dt * k));
+}
+
 /*
  * The fixture most rejection tests start from: keyframes 10 (the gauge), 11 and 12, one edge
  * 10->11, and 12 left unconnected, so a rejected edge that leaked into the graph would give 12 a
@@ -340,7 +313,7 @@ static int geo_available(void)
         assert_string_not_equal(vfslam_last_error(slam), "");
         assert_int_equal(vfslam_gps_count(slam), 0);
     }
-    release(slam);
+    vt_release(slam);
     return rc == VFSLAM_OK;
 }
 
@@ -490,9 +463,7 @@ static void test_init_accepts_buffer_aligned_to_8_not_16(void **state)
     assert_int_equal((uintptr_t)mem & 15u, 8);
     assert_code(vfslam_init(mem, bytes, &l, NULL, &slam), VFSLAM_OK);
     assert_ptr_equal((void *)slam, (void *)mem);
-    EXPECT_OK(slam, vfslam_add_keyframe(slam, 0, 0.0));
-    EXPECT_OK(slam, vfslam_add_keyframe(slam, 1, 1.0));
-    EXPECT_OK(slam, vfslam_add_keyframe(slam, 2, 2.0));
+    add_keyframes(slam, 0, 3, 1.0);
     e = make_edge(0, 1, 1.0, 0.0, 0.1);
     EXPECT_OK(slam, vfslam_add_edge(slam, &e));
     e = make_edge(1, 2, 1.0, 0.2, 0.1);
@@ -652,7 +623,7 @@ static void test_init_null_config_means_defaults(void **state)
     assert_int_equal(vfslam_edge_count(slam), 0);
     assert_int_equal(vfslam_gps_count(slam), 0);
     assert_string_equal(vfslam_last_error(slam), "");
-    release(slam);
+    vt_release(slam);
 }
 
 static void test_set_config_rejects_invalid_fields_and_keeps_old(void **state)
@@ -678,7 +649,7 @@ static void test_set_config_rejects_invalid_fields_and_keeps_old(void **state)
         assert_code(vfslam_get_config(slam, &got), VFSLAM_OK);
         assert_true(config_equal(&got, &mine));
     }
-    release(slam);
+    vt_release(slam);
 }
 
 /* vfslam_set_config(slam, NULL) is a failure on a valid handle: it must leave a message. */
@@ -687,7 +658,20 @@ static void test_set_config_null_config_rejected_with_message(void **state)
     vfslam_t *slam = make_base();
     (void)state;
     EXPECT_REJECT(slam, vfslam_set_config(slam, NULL), VFSLAM_ERR_INVALID_ARGUMENT);
-    release(slam);
+    vt_release(slam);
+}
+
+/* A handle made with eps_thres = 0 (room for 3 nodes, 3 edges), holding keyframes 0 and 1. */
+static vfslam_t *make_eps_zero_with_two_keyframes(void)
+{
+    vfslam_limits l = limits_of(3, 3, 0);
+    vfslam_config cfg;
+    vfslam_t *slam;
+    vfslam_config_default(&cfg);
+    cfg.eps_thres = 0.0;
+    slam = vt_track(vt_make(&l, &cfg));
+    add_keyframes(slam, 0, 2, 1.0);
+    return slam;
 }
 
 /*
@@ -697,19 +681,12 @@ static void test_set_config_null_config_rejected_with_message(void **state)
  */
 static void test_add_edge_zero_motion_accepted_with_eps_zero(void **state)
 {
-    vfslam_limits l = limits_of(3, 3, 0);
-    vfslam_config cfg;
-    vfslam_t *slam;
+    vfslam_t *slam = make_eps_zero_with_two_keyframes();
     vfslam_edge e = make_edge(0, 1, 0.0, 0.0, 0.0);
     (void)state;
-    vfslam_config_default(&cfg);
-    cfg.eps_thres = 0.0;
-    slam = track(vt_make(&l, &cfg));
-    EXPECT_OK(slam, vfslam_add_keyframe(slam, 0, 0.0));
-    EXPECT_OK(slam, vfslam_add_keyframe(slam, 1, 1.0));
     EXPECT_OK(slam, vfslam_add_edge(slam, &e));
     assert_pose_near(slam, 1, pose_of(0.0, 0.0, 0.0), 0.0);
-    release(slam);
+    vt_release(slam);
 }
 
 /*
@@ -723,9 +700,7 @@ static void check_eps_zero_after(double dx, double dy)
     vfslam_edge e;
     vfslam_config cfg;
     int rc;
-    EXPECT_OK(slam, vfslam_add_keyframe(slam, 0, 0.0));
-    EXPECT_OK(slam, vfslam_add_keyframe(slam, 1, 1.0));
-    EXPECT_OK(slam, vfslam_add_keyframe(slam, 2, 2.0));
+    add_keyframes(slam, 0, 3, 1.0);
     e = make_edge(0, 1, dx, dy, 0.0);
     EXPECT_OK(slam, vfslam_add_edge(slam, &e));
     e = make_edge(1, 2, 1.0, 0.0, 0.1);
@@ -750,7 +725,7 @@ static void check_eps_zero_after(double dx, double dy)
         assert_code(rc, VFSLAM_OK);
         assert_pose_near(slam, 2, compose(pose_of(dx, dy, 0.0), pose_of(1.0, 0.0, 0.1)), 1e-9);
     }
-    release(slam);
+    vt_release(slam);
 }
 
 static void test_set_config_eps_zero_keeps_zero_motion_edges_solvable(void **state)
@@ -770,18 +745,11 @@ static void test_set_config_eps_zero_keeps_tiny_translation_edges_solvable(void 
  * (NUMERICAL is not one) that changes nothing. */
 static void test_add_edge_tiny_translation_with_eps_zero_gives_a_documented_result(void **state)
 {
-    vfslam_limits l = limits_of(3, 3, 0);
-    vfslam_config cfg;
-    vfslam_t *slam;
+    vfslam_t *slam = make_eps_zero_with_two_keyframes();
     vfslam_edge e = make_edge(0, 1, 0.0, 1e-310, 0.0);
     snapshot before;
     int rc;
     (void)state;
-    vfslam_config_default(&cfg);
-    cfg.eps_thres = 0.0;
-    slam = track(vt_make(&l, &cfg));
-    EXPECT_OK(slam, vfslam_add_keyframe(slam, 0, 0.0));
-    EXPECT_OK(slam, vfslam_add_keyframe(slam, 1, 1.0));
     snap_take(slam, &before);
     rc = vfslam_add_edge(slam, &e);
     if (rc == VFSLAM_OK) {
@@ -796,7 +764,7 @@ static void test_add_edge_tiny_translation_with_eps_zero_gives_a_documented_resu
         }
         snap_check(slam, &before, __FILE__, __LINE__);
     }
-    release(slam);
+    vt_release(slam);
 }
 
 /* --- keyframes ---------------------------------------------------------------------------------- */
@@ -810,7 +778,7 @@ static void test_keyframe_duplicate_id_rejected(void **state)
     EXPECT_REJECT(slam, vfslam_add_keyframe(slam, 12, 3.0), VFSLAM_ERR_DUPLICATE_NODE);
     assert_code(vfslam_node_timestamp(slam, 10, &ts), VFSLAM_OK);
     assert_true(ts == 1.0);
-    release(slam);
+    vt_release(slam);
 }
 
 static void test_keyframe_non_finite_timestamp_rejected(void **state)
@@ -826,7 +794,7 @@ static void test_keyframe_non_finite_timestamp_rejected(void **state)
     EXPECT_OK(slam, vfslam_add_keyframe(slam, 20, 4.0));
     assert_code(vfslam_node_index(slam, 20, &index), VFSLAM_OK);
     assert_int_equal(index, 3);
-    release(slam);
+    vt_release(slam);
 }
 
 static void test_keyframe_capacity_rejected(void **state)
@@ -834,14 +802,12 @@ static void test_keyframe_capacity_rejected(void **state)
     vfslam_t *slam = make(3, 4, 0);
     uint32_t index;
     (void)state;
-    EXPECT_OK(slam, vfslam_add_keyframe(slam, 1, 0.0));
-    EXPECT_OK(slam, vfslam_add_keyframe(slam, 2, 0.0));
-    EXPECT_OK(slam, vfslam_add_keyframe(slam, 3, 0.0));
+    add_keyframes(slam, 1, 3, 0.0);
     EXPECT_REJECT(slam, vfslam_add_keyframe(slam, 4, 0.0), VFSLAM_ERR_CAPACITY);
     EXPECT_REJECT(slam, vfslam_add_keyframe(slam, -4, 0.0), VFSLAM_ERR_CAPACITY);
     assert_code(vfslam_node_index(slam, 4, &index), VFSLAM_ERR_UNKNOWN_NODE);
     assert_int_equal(vfslam_node_count(slam), 3);
-    release(slam);
+    vt_release(slam);
 }
 
 static void test_keyframe_extreme_ids_round_trip(void **state)
@@ -865,7 +831,7 @@ static void test_keyframe_extreme_ids_round_trip(void **state)
         assert_code(vfslam_node_timestamp(slam, ids[k], &t), VFSLAM_OK);
         assert_true(same_bits(t, ts[k]));
     }
-    release(slam);
+    vt_release(slam);
 }
 
 static void test_readback_unknown_id_reports_unknown_node(void **state)
@@ -892,7 +858,7 @@ static void test_readback_unknown_id_reports_unknown_node(void **state)
         assert_code(vfslam_node_id(slam, UINT32_MAX, &id), VFSLAM_ERR_INVALID_ARGUMENT);
         assert_true(id == 5);
     }
-    release(slam);
+    vt_release(slam);
 }
 
 /* 100 000 ids first + k * stride: all found at their index, the ids between them are unknown
@@ -930,7 +896,7 @@ static void check_strided_ids(int64_t first, int64_t stride)
         }
     }
     EXPECT_REJECT(slam, vfslam_add_keyframe(slam, first + 1, 0.0), VFSLAM_ERR_CAPACITY);
-    release(slam);
+    vt_release(slam);
 }
 
 static void test_keyframe_100k_strided_ids_all_found(void **state)
@@ -950,7 +916,7 @@ static void test_edge_null_rejected(void **state)
     vfslam_t *slam = make_base();
     (void)state;
     EXPECT_REJECT(slam, vfslam_add_edge(slam, NULL), VFSLAM_ERR_INVALID_ARGUMENT);
-    release(slam);
+    vt_release(slam);
 }
 
 static void test_edge_sensor_out_of_range_rejected(void **state)
@@ -959,9 +925,7 @@ static void test_edge_sensor_out_of_range_rejected(void **state)
     vfslam_edge e = make_edge(0, 1, 1.0, 0.0, 0.0), got;
     int s;
     (void)state;
-    EXPECT_OK(slam, vfslam_add_keyframe(slam, 0, 0.0));
-    EXPECT_OK(slam, vfslam_add_keyframe(slam, 1, 0.0));
-    EXPECT_OK(slam, vfslam_add_keyframe(slam, 2, 0.0));
+    add_keyframes(slam, 0, 3, 0.0);
     e.to_id = 2;
     e.sensor = (vfslam_sensor)-1;
     EXPECT_REJECT(slam, vfslam_add_edge(slam, &e), VFSLAM_ERR_INVALID_ARGUMENT);
@@ -977,7 +941,7 @@ static void test_edge_sensor_out_of_range_rejected(void **state)
         assert_code(vfslam_get_edge(slam, (uint32_t)s, &got), VFSLAM_OK);
         assert_int_equal(got.sensor, s);
     }
-    release(slam);
+    vt_release(slam);
 }
 
 static void test_edge_non_finite_rejected(void **state)
@@ -996,7 +960,7 @@ static void test_edge_non_finite_rejected(void **state)
             else e.information[field - 3] = bad[v];
             EXPECT_REJECT(slam, vfslam_add_edge(slam, &e), VFSLAM_ERR_NOT_FINITE);
         }
-    release(slam);
+    vt_release(slam);
 }
 
 static void test_edge_self_loop_rejected(void **state)
@@ -1007,7 +971,7 @@ static void test_edge_self_loop_rejected(void **state)
     EXPECT_REJECT(slam, vfslam_add_edge(slam, &e), VFSLAM_ERR_SELF_LOOP);
     e = make_edge(12, 12, 0.0, 0.0, 0.0);
     EXPECT_REJECT(slam, vfslam_add_edge(slam, &e), VFSLAM_ERR_SELF_LOOP);
-    release(slam);
+    vt_release(slam);
 }
 
 static void test_edge_unknown_endpoint_rejected(void **state)
@@ -1022,7 +986,7 @@ static void test_edge_unknown_endpoint_rejected(void **state)
     EXPECT_REJECT(slam, vfslam_add_edge(slam, &e), VFSLAM_ERR_UNKNOWN_NODE);
     e = make_edge(INT64_MIN, 10, 1.0, 0.0, 0.0);
     EXPECT_REJECT(slam, vfslam_add_edge(slam, &e), VFSLAM_ERR_UNKNOWN_NODE);
-    release(slam);
+    vt_release(slam);
 }
 
 static void test_edge_information_not_positive_definite_rejected(void **state)
@@ -1053,7 +1017,7 @@ static void test_edge_information_not_positive_definite_rejected(void **state)
         memcpy(e.information, infos[k], sizeof e.information);
         EXPECT_REJECT(slam, vfslam_add_edge(slam, &e), VFSLAM_ERR_NOT_POSITIVE_DEFINITE);
     }
-    release(slam);
+    vt_release(slam);
 }
 
 static int all_finite_poses(const vfslam_t *slam)
@@ -1098,9 +1062,7 @@ static void test_edge_tiny_and_huge_information_never_give_nan(void **state)
             vfslam_config_default(&cfg);
             cfg.method = methods[m];
             EXPECT_OK(slam, vfslam_set_config(slam, &cfg));
-            EXPECT_OK(slam, vfslam_add_keyframe(slam, 0, 0.0));
-            EXPECT_OK(slam, vfslam_add_keyframe(slam, 1, 1.0));
-            EXPECT_OK(slam, vfslam_add_keyframe(slam, 2, 2.0));
+            add_keyframes(slam, 0, 3, 1.0);
             EXPECT_OK(slam, vfslam_add_edge(slam, &e1));
             EXPECT_OK(slam, vfslam_add_edge(slam, &e2));
             EXPECT_OK(slam, vfslam_add_edge(slam, &e3));
@@ -1138,7 +1100,7 @@ static void test_edge_tiny_and_huge_information_never_give_nan(void **state)
                 assert_string_not_equal(vfslam_last_error(slam), "");
                 snap_check(slam, &before, __FILE__, __LINE__);
             }
-            release(slam);
+            vt_release(slam);
         }
 }
 
@@ -1147,15 +1109,13 @@ static void test_edge_capacity_rejected(void **state)
     vfslam_t *slam = make(3, 2, 0);
     vfslam_edge e = make_edge(0, 1, 1.0, 0.0, 0.0);
     (void)state;
-    EXPECT_OK(slam, vfslam_add_keyframe(slam, 0, 0.0));
-    EXPECT_OK(slam, vfslam_add_keyframe(slam, 1, 0.0));
-    EXPECT_OK(slam, vfslam_add_keyframe(slam, 2, 0.0));
+    add_keyframes(slam, 0, 3, 0.0);
     EXPECT_OK(slam, vfslam_add_edge(slam, &e));
     EXPECT_OK(slam, vfslam_add_edge(slam, &e));
     EXPECT_REJECT(slam, vfslam_add_edge(slam, &e), VFSLAM_ERR_CAPACITY);
     e = make_edge(1, 2, 1.0, 0.0, 0.0); /* would give node 2 a pose if it leaked */
     EXPECT_REJECT(slam, vfslam_add_edge(slam, &e), VFSLAM_ERR_CAPACITY);
-    release(slam);
+    vt_release(slam);
 }
 
 static void test_get_edge_returns_exactly_what_was_added(void **state)
@@ -1203,7 +1163,7 @@ static void test_get_edge_returns_exactly_what_was_added(void **state)
         vfslam_edge_status st;
         assert_code(vfslam_get_edge_status(slam, 3, &st), VFSLAM_ERR_INVALID_ARGUMENT);
     }
-    release(slam);
+    vt_release(slam);
 }
 
 static void test_edge_100k_duplicates_accepted_to_capacity(void **state)
@@ -1232,7 +1192,7 @@ static void test_edge_100k_duplicates_accepted_to_capacity(void **state)
     e.sensor = (vfslam_sensor)((m - 1) % VFSLAM_SENSOR_COUNT);
     assert_true(edge_equal(&got, &e));
     assert_pose_near(slam, 8, pose_of(1.5, -0.5, 0.75), 1e-12);
-    release(slam);
+    vt_release(slam);
 }
 
 /* A rejected loop closure is not a loop closure: it does not make a streaming solve due. */
@@ -1260,7 +1220,7 @@ static void test_rejected_closures_do_not_make_a_solve_due(void **state)
     e.to_id = 10;
     EXPECT_OK(slam, vfslam_add_edge(slam, &e));
     assert_int_equal(vfslam_solve_due(slam), 1);
-    release(slam);
+    vt_release(slam);
 }
 
 /* vfslam_update with nothing due succeeds: like every success it leaves an empty message. */
@@ -1274,7 +1234,7 @@ static void test_update_with_nothing_due_clears_the_message(void **state)
     assert_int_equal(vfslam_solve_due(slam), 0);
     EXPECT_OK(slam, vfslam_update(slam, &solved, NULL));
     assert_int_equal(solved, 0);
-    release(slam);
+    vt_release(slam);
 }
 
 /* --- pose propagation --------------------------------------------------------------------------- */
@@ -1286,9 +1246,7 @@ static void test_propagation_follows_forward_and_reverse_edges(void **state)
     vfslam_pose p0 = pose_of(0.0, 0.0, 0.0), p1, p2, got;
     vfslam_pose_source src;
     (void)state;
-    EXPECT_OK(slam, vfslam_add_keyframe(slam, 0, 0.0));
-    EXPECT_OK(slam, vfslam_add_keyframe(slam, 1, 1.0));
-    EXPECT_OK(slam, vfslam_add_keyframe(slam, 2, 2.0));
+    add_keyframes(slam, 0, 3, 1.0);
     /* the first keyframe is the gauge: at the origin from the start */
     assert_code(vfslam_get_pose(slam, 0, &got, &src), VFSLAM_OK);
     assert_int_equal(src, VFSLAM_POSE_PROPAGATED);
@@ -1315,7 +1273,7 @@ static void test_propagation_follows_forward_and_reverse_edges(void **state)
     /* source may be NULL */
     assert_code(vfslam_get_pose(slam, 2, &got, NULL), VFSLAM_OK);
     assert_code(vfslam_get_pose(slam, 2, NULL, &src), VFSLAM_ERR_INVALID_ARGUMENT);
-    release(slam);
+    vt_release(slam);
 }
 
 static void test_unconnected_keyframe_has_no_pose(void **state)
@@ -1334,7 +1292,7 @@ static void test_unconnected_keyframe_has_no_pose(void **state)
     /* and the objective needs every pose */
     assert_code(vfslam_chi2(slam, &chi2), VFSLAM_ERR_NO_SOLUTION);
     assert_true(chi2 == 42.0);
-    release(slam);
+    vt_release(slam);
 }
 
 /* --- GPS ---------------------------------------------------------------------------------------- */
@@ -1349,7 +1307,7 @@ static void test_gps_latitude_longitude_out_of_range_rejected(void **state)
     EXPECT_REJECT(slam, vfslam_add_gps(slam, 11, 48.0, 181.0, 1.0), VFSLAM_ERR_BAD_GPS);
     EXPECT_REJECT(slam, vfslam_add_gps(slam, 11, 48.0, -181.0, 1.0), VFSLAM_ERR_BAD_GPS);
     EXPECT_REJECT(slam, vfslam_add_gps(slam, 11, 1e300, -1e300, 1.0), VFSLAM_ERR_BAD_GPS);
-    release(slam);
+    vt_release(slam);
 }
 
 static void test_gps_nonpositive_std_rejected(void **state)
@@ -1362,7 +1320,7 @@ static void test_gps_nonpositive_std_rejected(void **state)
         EXPECT_REJECT(slam, vfslam_add_gps(slam, 11, 48.0, 2.0, bad[k]), VFSLAM_ERR_BAD_GPS);
         EXPECT_REJECT(slam, vfslam_add_gps_local(slam, 11, 3.0, 4.0, bad[k]), VFSLAM_ERR_BAD_GPS);
     }
-    release(slam);
+    vt_release(slam);
 }
 
 static void test_gps_non_finite_rejected(void **state)
@@ -1379,7 +1337,7 @@ static void test_gps_non_finite_rejected(void **state)
         EXPECT_REJECT(slam, vfslam_add_gps_local(slam, 11, 3.0, bad[k], 1.0), VFSLAM_ERR_NOT_FINITE);
         EXPECT_REJECT(slam, vfslam_add_gps_local(slam, 11, 3.0, 2.0, bad[k]), VFSLAM_ERR_NOT_FINITE);
     }
-    release(slam);
+    vt_release(slam);
 }
 
 static void test_gps_unknown_node_rejected(void **state)
@@ -1390,7 +1348,7 @@ static void test_gps_unknown_node_rejected(void **state)
     EXPECT_REJECT(slam, vfslam_add_gps_local(slam, 13, 1.0, 2.0, 1.0), VFSLAM_ERR_UNKNOWN_NODE);
     EXPECT_REJECT(slam, vfslam_add_gps_local(slam, INT64_MIN, 1.0, 2.0, 1.0),
                   VFSLAM_ERR_UNKNOWN_NODE);
-    release(slam);
+    vt_release(slam);
 }
 
 static void test_gps_capacity_rejected(void **state)
@@ -1406,8 +1364,8 @@ static void test_gps_capacity_rejected(void **state)
     EXPECT_OK(none, vfslam_add_keyframe(none, 1, 0.0));
     EXPECT_REJECT(none, vfslam_add_gps_local(none, 1, 1.0, 2.0, 1.0), VFSLAM_ERR_CAPACITY);
     EXPECT_REJECT(none, vfslam_add_gps(none, 1, 48.0, 2.0, 1.0), VFSLAM_ERR_CAPACITY);
-    release(none);
-    release(slam);
+    vt_release(none);
+    vt_release(slam);
 }
 
 static void test_gps_geodetic_capacity_rejected(void **state)
@@ -1421,7 +1379,7 @@ static void test_gps_geodetic_capacity_rejected(void **state)
     EXPECT_OK(slam, vfslam_add_gps(slam, 12, 48.0, 2.001, 1.0));
     EXPECT_OK(slam, vfslam_add_gps(slam, 12, 48.001, 2.001, 1.0));
     EXPECT_REJECT(slam, vfslam_add_gps(slam, 11, 48.0, 2.0, 1.0), VFSLAM_ERR_CAPACITY);
-    release(slam);
+    vt_release(slam);
 }
 
 static void test_gps_local_then_geodetic_rejected(void **state)
@@ -1433,7 +1391,7 @@ static void test_gps_local_then_geodetic_rejected(void **state)
     EXPECT_REJECT(slam, vfslam_add_gps(slam, 10, 0.0, 0.0, 1.0), VFSLAM_ERR_INVALID_ARGUMENT);
     /* the handle is still a local one */
     EXPECT_OK(slam, vfslam_add_gps_local(slam, 10, 1.0, 1.0, 2.0));
-    release(slam);
+    vt_release(slam);
 }
 
 static void test_gps_geodetic_then_local_rejected(void **state)
@@ -1445,7 +1403,7 @@ static void test_gps_geodetic_then_local_rejected(void **state)
     EXPECT_OK(slam, vfslam_add_gps(slam, 11, 48.0, 2.0, 1.0));
     EXPECT_REJECT(slam, vfslam_add_gps_local(slam, 11, 5.0, -3.0, 2.0), VFSLAM_ERR_INVALID_ARGUMENT);
     EXPECT_OK(slam, vfslam_add_gps(slam, 10, 48.0001, 2.0, 1.0));
-    release(slam);
+    vt_release(slam);
 }
 
 /* Rejected fixes (and a NOT_AVAILABLE geodetic one) do not lock a fresh handle into either mode. */
@@ -1467,13 +1425,13 @@ static void test_gps_rejected_fix_does_not_choose_the_mode(void **state)
         assert_int_equal(vfslam_gps_count(slam), 0);
         EXPECT_OK(slam, vfslam_add_gps_local(slam, 11, 5.0, -3.0, 1.0));
     }
-    release(slam);
+    vt_release(slam);
 
     slam = make_base();
     EXPECT_REJECT(slam, vfslam_add_gps(slam, 11, 95.0, 2.0, 1.0), VFSLAM_ERR_BAD_GPS);
     EXPECT_REJECT(slam, vfslam_add_gps(slam, 11, 48.0, 2.0, -1.0), VFSLAM_ERR_BAD_GPS);
     EXPECT_OK(slam, vfslam_add_gps_local(slam, 11, 5.0, -3.0, 1.0));
-    release(slam);
+    vt_release(slam);
 }
 
 static void test_gps_local_read_back(void **state)
@@ -1494,7 +1452,7 @@ static void test_gps_local_read_back(void **state)
     assert_true(same_bits(fix.std_m, 1e-9));
     assert_code(vfslam_get_gps(slam, 2, &fix), VFSLAM_ERR_INVALID_ARGUMENT);
     assert_code(vfslam_get_gps(slam, 0, NULL), VFSLAM_ERR_INVALID_ARGUMENT);
-    release(slam);
+    vt_release(slam);
 }
 
 static void test_gps_geodetic_read_back(void **state)
@@ -1521,7 +1479,7 @@ static void test_gps_geodetic_read_back(void **state)
     assert_true(fix.node_id == 12 && fix.latitude_deg == 48.8566 && fix.longitude_deg == 2.3537);
     assert_near(fix.east_m, 0.0015 * 111320.0 * cos(48.8566 * PI / 180.0), 0.5);
     assert_near(fix.north_m, 0.0, 0.01);
-    release(slam);
+    vt_release(slam);
 }
 
 /* The ends of the ranges are valid coordinates. */
@@ -1535,7 +1493,7 @@ static void test_gps_range_ends_accepted(void **state)
     EXPECT_OK(slam, vfslam_add_gps(slam, 11, 89.999, -180.0, 1.0));
     EXPECT_OK(slam, vfslam_add_gps(slam, 12, 89.999, 0.0, 1.0));
     assert_int_equal(vfslam_gps_count(slam), 3);
-    release(slam);
+    vt_release(slam);
 }
 
 /* --- vfslam_strerror ---------------------------------------------------------------------------- */
@@ -1575,18 +1533,16 @@ static void test_solve_without_keyframes_is_empty(void **state)
     (void)state;
     EXPECT_REJECT(slam, vfslam_solve(slam, NULL), VFSLAM_ERR_EMPTY);
     EXPECT_REJECT(slam, vfslam_solve(slam, &st), VFSLAM_ERR_EMPTY);
-    release(slam);
+    vt_release(slam);
 }
 
 static void test_solve_without_edges_is_empty(void **state)
 {
     vfslam_t *slam = make(4, 4, 0);
     (void)state;
-    EXPECT_OK(slam, vfslam_add_keyframe(slam, 1, 0.0));
-    EXPECT_OK(slam, vfslam_add_keyframe(slam, 2, 0.0));
-    EXPECT_OK(slam, vfslam_add_keyframe(slam, 3, 0.0));
+    add_keyframes(slam, 1, 3, 0.0);
     EXPECT_REJECT(slam, vfslam_solve(slam, NULL), VFSLAM_ERR_EMPTY);
-    release(slam);
+    vt_release(slam);
 }
 
 static int names_node(const char *msg, const int64_t *ids, size_t n)
@@ -1626,7 +1582,7 @@ static void test_solve_two_components_is_disconnected_and_names_a_node(void **st
                     vfslam_last_error(slam));
         fail();
     }
-    release(slam);
+    vt_release(slam);
 }
 
 static void test_failed_solve_keeps_previous_poses_bit_exact(void **state)
@@ -1673,7 +1629,7 @@ static void test_failed_solve_keeps_previous_poses_bit_exact(void **state)
     assert_int_equal(src, VFSLAM_POSE_NONE);
     assert_code(vfslam_get_pose(slam, far[1], &p, &src), VFSLAM_ERR_NO_SOLUTION);
     assert_int_equal(src, VFSLAM_POSE_NONE);
-    release(slam);
+    vt_release(slam);
 }
 
 static void test_solve_single_keyframe_is_origin(void **state)
@@ -1693,7 +1649,7 @@ static void test_solve_single_keyframe_is_origin(void **state)
     assert_int_equal(st.edges, 0);
     assert_code(vfslam_chi2(slam, &chi2), VFSLAM_OK);
     assert_true(chi2 == 0.0);
-    release(slam);
+    vt_release(slam);
 }
 
 static void test_chi2_with_a_node_lacking_a_pose_is_no_solution(void **state)
@@ -1713,7 +1669,7 @@ static void test_chi2_with_a_node_lacking_a_pose_is_no_solution(void **state)
     assert_code(vfslam_chi2(slam, &chi2), VFSLAM_ERR_NO_SOLUTION);
     assert_true(chi2 == 5.0);
     assert_code(vfslam_chi2(slam, NULL), VFSLAM_ERR_INVALID_ARGUMENT);
-    release(slam);
+    vt_release(slam);
 }
 
 /* --- NULL and never-initialised handles --------------------------------------------------------- */
@@ -1792,11 +1748,11 @@ static void test_null_outputs_rejected(void **state)
     assert_code(vfslam_get_edge(slam, 0, NULL), VFSLAM_ERR_INVALID_ARGUMENT);
     assert_code(vfslam_get_gps(slam, 0, NULL), VFSLAM_ERR_INVALID_ARGUMENT);
     assert_code(vfslam_get_edge_status(slam, 0, NULL), VFSLAM_ERR_INVALID_ARGUMENT);
-    release(slam);
+    vt_release(slam);
 }
 
-/* every test frees, through release_all, the handles a failed assertion left open */
-#define T(f) cmocka_unit_test_teardown(f, release_all)
+/* every test frees, through vt_release_tracked, the handles a failed assertion left open */
+#define T(f) cmocka_unit_test_teardown(f, vt_release_tracked)
 
 int main(void)
 {

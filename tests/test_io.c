@@ -21,65 +21,16 @@
 static vfslam_t *make_handle(uint32_t nodes, uint32_t edges, uint32_t gps)
 {
     vfslam_limits limits;
-    size_t bytes;
-    void *arena;
-    vfslam_t *slam = NULL;
     limits.max_nodes = nodes;
     limits.max_edges = edges;
     limits.max_gps_fixes = gps;
-    bytes = vfslam_required_bytes(&limits);
-    assert_true(bytes > 0);
-    arena = malloc(bytes);
-    assert_non_null(arena);
-    assert_int_equal(vfslam_init(arena, bytes, &limits, NULL, &slam), VFSLAM_OK);
-    return slam;
+    return vt_make(&limits, NULL);
 }
 
-static void free_handle(vfslam_t *slam)
-{
-    free(slam); /* the handle sits at the start of its arena */
-}
-
-static const char *tmp_path(const char *name)
-{
-    static char paths[4][512];
-    static int next;
-    char *p = paths[next++ & 3];
-    snprintf(p, sizeof paths[0], "%s/%s", vfs_test_tmpdir(), name);
-    return p;
-}
-
-/* Write `len` bytes (the text may hold NULs) to a fresh file. */
-static const char *write_bytes(const char *name, const char *text, size_t len)
-{
-    const char *path = tmp_path(name);
-    FILE *fp = fopen(path, "wb");
-    assert_non_null(fp);
-    assert_int_equal(fwrite(text, 1, len, fp), len);
-    assert_int_equal(fclose(fp), 0);
-    return path;
-}
-
+/* A text file (NUL-terminated `text`) in the test directory; its path. */
 static const char *write_text(const char *name, const char *text)
 {
-    return write_bytes(name, text, strlen(text));
-}
-
-static char *read_all(const char *path)
-{
-    FILE *fp = fopen(path, "rb");
-    char *buf;
-    long n;
-    assert_non_null(fp);
-    fseek(fp, 0, SEEK_END);
-    n = ftell(fp);
-    rewind(fp);
-    buf = malloc((size_t)n + 1);
-    assert_non_null(buf);
-    assert_int_equal(fread(buf, 1, (size_t)n, fp), (size_t)n);
-    buf[n] = '\0';
-    fclose(fp);
-    return buf;
+    return vt_write_file(name, text, strlen(text));
 }
 
 /* Bit-identical doubles (== would accept -0 for 0). */
@@ -131,8 +82,8 @@ static void test_sim_round_trip(void **state)
     vfslam_limits limits;
     vfslam_file_report rep;
     vfslam_t *a, *b;
-    const char *sim_path = tmp_path("rt_sim.g2o"), *out1 = tmp_path("rt_1.g2o"),
-               *out2 = tmp_path("rt_2.g2o");
+    const char *sim_path = vt_tmp_path("rt_sim.g2o"), *out1 = vt_tmp_path("rt_1.g2o"),
+               *out2 = vt_tmp_path("rt_2.g2o");
     char *text1, *text2;
     uint32_t k;
     (void)state;
@@ -189,13 +140,13 @@ static void test_sim_round_trip(void **state)
     assert_same_edges(a, b);
     assert_int_equal(vfslam_gps_count(b), g.gps_count);
     assert_int_equal(vfslam_write_graph_g2o(b, out2), VFSLAM_OK);
-    text1 = read_all(out1);
-    text2 = read_all(out2);
+    text1 = vt_read_file(out1, NULL);
+    text2 = vt_read_file(out2, NULL);
     assert_string_equal(text1, text2);
     free(text1);
     free(text2);
-    free_handle(a);
-    free_handle(b);
+    vt_free(a);
+    vt_free(b);
     vfslam_sim_free(&g);
 }
 
@@ -230,9 +181,9 @@ static void test_toro_equals_g2o(void **state)
     assert_int_equal(e.sensor, VFSLAM_SENSOR_ODOMETRY);
     assert_int_equal(vfslam_get_edge(b, 2, &e), VFSLAM_OK);
     assert_int_equal(e.sensor, VFSLAM_SENSOR_LOOP_CLOSURE); /* |2 - 0| != 1 */
-    free_handle(a);
-    free_handle(b);
-    free_handle(c);
+    vt_free(a);
+    vt_free(b);
+    vt_free(c);
 }
 
 /* --- what a file may contain ------------------------------------------------------------- */
@@ -267,7 +218,7 @@ static void test_vertices_any_order(void **state)
         assert_int_equal(vfslam_node_id(slam, k, &id), VFSLAM_OK);
         assert_int_equal(id, want[k]); /* ascending: the smallest id is the gauge */
     }
-    free_handle(slam);
+    vt_free(slam);
 
     slam = make_handle(10, 10, 0);
     assert_int_equal(vfslam_file_load(slam, absent, &rep), VFSLAM_OK);
@@ -276,7 +227,7 @@ static void test_vertices_any_order(void **state)
     assert_int_equal(vfslam_node_count(slam), 3);
     assert_int_equal(vfslam_node_id(slam, 0, &id), VFSLAM_OK);
     assert_int_equal(id, 2);
-    free_handle(slam);
+    vt_free(slam);
 }
 
 static void test_comments_blank_crlf_unknown(void **state)
@@ -310,7 +261,7 @@ static void test_comments_blank_crlf_unknown(void **state)
     assert_true(e.dx == 0.5 && e.dy == 0.25 && e.dtheta == 0.125 && e.information[5] == 1.0);
     assert_int_equal(vfslam_get_gps(slam, 0, &f), VFSLAM_OK);
     assert_true(f.is_local && f.east_m == 10.5 && f.north_m == -3 && f.std_m == 2);
-    free_handle(slam);
+    vt_free(slam);
 }
 
 /* Lines far longer than any fixed buffer: read whole, never cut. */
@@ -334,13 +285,13 @@ static void test_long_lines(void **state)
     memset(text + len, ' ', pad); /* a blank line of spaces */
     len += pad;
     len += (size_t)sprintf(text + len, "\nEDGE_SE2 1 2 1 0 0 1 0 0 1 0 1 %s\n", "#tail");
-    path = write_bytes("long.g2o", text, len);
+    path = vt_write_file("long.g2o", text, len);
     free(text);
     assert_int_equal(vfslam_file_load(slam, path, &rep), VFSLAM_OK);
     assert_int_equal(vfslam_edge_count(slam), 2);
     assert_int_equal(vfslam_get_edge(slam, 0, &e), VFSLAM_OK);
     assert_true(e.dx == 0.5 && e.dy == 0.25);
-    free_handle(slam);
+    vt_free(slam);
 }
 
 static void test_int64_ids(void **state)
@@ -365,7 +316,7 @@ static void test_int64_ids(void **state)
     assert_int_equal(vfslam_file_load(slam, bad, &rep), VFSLAM_ERR_PARSE);
     assert_int_equal(rep.error_line, 1);
     assert_non_null(strstr(rep.message, "int64"));
-    free_handle(slam);
+    vt_free(slam);
 }
 
 /* A second file may use ids the handle already holds: they are reused, not re-added. */
@@ -381,7 +332,7 @@ static void test_load_extends_graph(void **state)
     assert_int_equal(vfslam_file_load(slam, second, NULL), VFSLAM_OK);
     assert_int_equal(vfslam_node_count(slam), 3);
     assert_int_equal(vfslam_edge_count(slam), 2);
-    free_handle(slam);
+    vt_free(slam);
 }
 
 /* --- malformed input: the right error, where, and nothing changed ------------------------ */
@@ -487,7 +438,7 @@ static void test_malformed_lines(void **state)
     assert_int_equal(vfslam_file_load(slam, good, NULL), VFSLAM_OK);
     assert_int_equal(vfslam_node_count(slam), 11);
     assert_string_equal(vfslam_last_error(slam), "");
-    free_handle(slam);
+    vt_free(slam);
 }
 
 static void test_nul_byte(void **state)
@@ -495,9 +446,9 @@ static void test_nul_byte(void **state)
     static const char text[] = "EDGE_SE2 100 101" UNIT "\nEDGE_SE2 101 102 1\0 0 0 1 0 0 1 0 1\n";
     vfslam_t *slam = preloaded_handle(100, 100, 10);
     (void)state;
-    expect_rejected(slam, write_bytes("nul.g2o", text, sizeof text - 1), 2, VFSLAM_ERR_PARSE,
+    expect_rejected(slam, vt_write_file("nul.g2o", text, sizeof text - 1), 2, VFSLAM_ERR_PARSE,
                     "NUL");
-    free_handle(slam);
+    vt_free(slam);
 }
 
 /* A graph too big for the arena fails as a whole, pointing at the line that overflowed. */
@@ -515,12 +466,12 @@ static void test_capacity_rolls_back(void **state)
         len += (size_t)snprintf(text + len, sizeof text - len, "EDGE_SE2 %d %d" UNIT "\n",
                                 200 + k, 201 + k);
     expect_rejected(slam, write_text("cap.g2o", text), 90, VFSLAM_ERR_CAPACITY, NULL);
-    free_handle(slam);
+    vt_free(slam);
 
     /* edges: room for one more, the file has two; its three new nodes are rolled back too */
     slam = preloaded_handle(20, 10, 2);
     expect_rejected(slam, nodes, 2, VFSLAM_ERR_CAPACITY, NULL);
-    free_handle(slam);
+    vt_free(slam);
 }
 
 static void test_io_errors(void **state)
@@ -528,7 +479,7 @@ static void test_io_errors(void **state)
     vfslam_t *slam = preloaded_handle(100, 100, 10);
     vfslam_file_report rep;
     vfslam_limits limits;
-    const char *missing = tmp_path("does-not-exist.g2o");
+    const char *missing = vt_tmp_path("does-not-exist.g2o");
     (void)state;
     assert_int_equal(vfslam_file_scan(missing, &limits, &rep), VFSLAM_ERR_IO);
     assert_non_null(strstr(rep.message, missing));
@@ -547,14 +498,14 @@ static void test_io_errors(void **state)
     assert_int_equal(limits.max_nodes, 1);
     assert_int_equal(limits.max_edges, 1);
     assert_int_equal(limits.max_gps_fixes, 0);
-    free_handle(slam);
+    vt_free(slam);
 }
 
 /* write_poses_g2o writes exactly the nodes that have a pose, and the numbers read back exactly. */
 static void test_write_poses(void **state)
 {
     vfslam_t *slam = preloaded_handle(100, 100, 10);
-    const char *out = tmp_path("poses.g2o");
+    const char *out = vt_tmp_path("poses.g2o");
     FILE *fp;
     char tag[32];
     long long id;
@@ -579,7 +530,7 @@ static void test_write_poses(void **state)
     }
     fclose(fp);
     assert_int_equal(lines, with_pose);
-    free_handle(slam);
+    vt_free(slam);
 }
 
 int main(void)

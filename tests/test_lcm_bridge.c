@@ -19,25 +19,36 @@ static int have_geodetic(void)
 
 static uint32_t nodes(const vfb_bridge *b) { return vfslam_node_count(b->slam); }
 
+/* A bridge (lt_options) that solves only when asked, so a test sees what each message did. */
+static void open_on_demand(vfb_bridge *b, lt_capture *c)
+{
+    vfb_options o;
+    lt_options(&o);
+    o.config.policy = VFSLAM_POLICY_ON_DEMAND;
+    lt_open(b, &o, c);
+}
+
+/* Send the edge lt_edge() builds from these arguments (information, sensor, utime). */
+static void send_edge(vfb_bridge *b, int64_t from, int64_t to, double dx, double dy, double dth)
+{
+    vfslam_edge_t e = lt_edge(from, to, dx, dy, dth);
+    lt_send_edge(b, &e);
+}
+
 static void test_first_edge_and_new_nodes(void **state)
 {
     vfb_bridge b;
-    vfb_options o;
     lt_capture c;
     vfslam_edge_t e;
     vfslam_pose p;
     (void)state;
-    lt_options(&o);
-    o.config.policy = VFSLAM_POLICY_ON_DEMAND;
-    lt_open(&b, &o, &c);
+    open_on_demand(&b, &c);
     lt_pump(&b);
     assert_int_equal(c.n_status, 1);
     assert_int_equal(c.codes[0], VFSLAM_STATUS_T_STARTED);
-    e = lt_edge(10, 11, 1.0, 0.0, 0.0);
-    lt_send_edge(&b, &e); /* rule 1: both */
+    send_edge(&b, 10, 11, 1.0, 0.0, 0.0); /* rule 1: both */
     assert_int_equal(nodes(&b), 2);
-    e = lt_edge(11, 12, 1.0, 0.0, 0.5);
-    lt_send_edge(&b, &e); /* rule 2: to_id */
+    send_edge(&b, 11, 12, 1.0, 0.0, 0.5); /* rule 2: to_id */
     e = lt_edge(10, 12, 2.0, 0.0, 0.5);
     e.sensor = VFSLAM_EDGE_T_LOOP_CLOSURE;
     lt_send_edge(&b, &e); /* rule 3 */
@@ -62,26 +73,17 @@ static void test_first_edge_and_new_nodes(void **state)
 static void test_pending_edges_wait_for_their_node(void **state)
 {
     vfb_bridge b;
-    vfb_options o;
     lt_capture c;
-    vfslam_edge_t e;
     (void)state;
-    lt_options(&o);
-    o.config.policy = VFSLAM_POLICY_ON_DEMAND;
-    lt_open(&b, &o, &c);
-    e = lt_edge(0, 1, 1.0, 0.0, 0.0);
-    lt_send_edge(&b, &e);
-    e = lt_edge(3, 4, 1.0, 0.0, 0.0); /* from 3 unknown: held */
-    lt_send_edge(&b, &e);
-    e = lt_edge(2, 3, 1.0, 0.0, 0.0); /* from 2 unknown: held */
-    lt_send_edge(&b, &e);
-    e = lt_edge(4, 1, -3.0, 0.0, 0.0); /* from 4 unknown, to 1 known: held */
-    lt_send_edge(&b, &e);
+    open_on_demand(&b, &c);
+    send_edge(&b, 0, 1, 1.0, 0.0, 0.0);
+    send_edge(&b, 3, 4, 1.0, 0.0, 0.0); /* from 3 unknown: held */
+    send_edge(&b, 2, 3, 1.0, 0.0, 0.0); /* from 2 unknown: held */
+    send_edge(&b, 4, 1, -3.0, 0.0, 0.0); /* from 4 unknown, to 1 known: held */
     assert_int_equal(nodes(&b), 2);
     assert_int_equal(b.n_pend_edge, 3);
     assert_int_equal(b.c.edges_accepted, 1);
-    e = lt_edge(1, 2, 1.0, 0.0, 0.0); /* creates 2 -> drains 2->3, then 3->4, then 4->1 */
-    lt_send_edge(&b, &e);
+    send_edge(&b, 1, 2, 1.0, 0.0, 0.0); /* creates 2 -> drains 2->3, then 3->4, then 4->1 */
     assert_int_equal(nodes(&b), 5);
     assert_int_equal(b.n_pend_edge, 0);
     assert_int_equal(b.c.edges_accepted, 5);
@@ -100,20 +102,15 @@ static void test_pending_queue_full_is_refused(void **state)
     vfb_bridge b;
     vfb_options o;
     lt_capture c;
-    vfslam_edge_t e;
     (void)state;
     lt_options(&o);
     o.max_pending = 2;
     lt_open(&b, &o, &c);
-    e = lt_edge(0, 1, 1.0, 0.0, 0.0);
-    lt_send_edge(&b, &e);
-    e = lt_edge(5, 6, 1.0, 0.0, 0.0);
-    lt_send_edge(&b, &e);
-    e = lt_edge(6, 7, 1.0, 0.0, 0.0);
-    lt_send_edge(&b, &e);
+    send_edge(&b, 0, 1, 1.0, 0.0, 0.0);
+    send_edge(&b, 5, 6, 1.0, 0.0, 0.0);
+    send_edge(&b, 6, 7, 1.0, 0.0, 0.0);
     assert_int_equal(b.n_pend_edge, 2);
-    e = lt_edge(7, 8, 1.0, 0.0, 0.0);
-    lt_send_edge(&b, &e);
+    send_edge(&b, 7, 8, 1.0, 0.0, 0.0);
     assert_int_equal(lt_last_code(&c), VFSLAM_STATUS_T_PENDING_FULL);
     assert_int_equal(c.last_status.edges_rejected, 1);
     assert_int_equal(c.last_status.edges_pending, 2);
@@ -125,21 +122,15 @@ static void test_pending_queue_full_is_refused(void **state)
 static void test_gps_held_until_its_node(void **state)
 {
     vfb_bridge b;
-    vfb_options o;
     lt_capture c;
-    vfslam_edge_t e;
     (void)state;
     if (!have_geodetic()) skip(); /* built without GeographicLib: geodetic fixes are refused */
-    lt_options(&o);
-    o.config.policy = VFSLAM_POLICY_ON_DEMAND;
-    lt_open(&b, &o, &c);
+    open_on_demand(&b, &c);
     lt_send_gps(&b, 2, 48.8566, 2.3522, 2.0); /* graph empty: held */
     assert_int_equal(b.n_pend_gps, 1);
-    e = lt_edge(0, 1, 1.0, 0.0, 0.0);
-    lt_send_edge(&b, &e);
+    send_edge(&b, 0, 1, 1.0, 0.0, 0.0);
     assert_int_equal(b.n_pend_gps, 1);
-    e = lt_edge(1, 2, 1.0, 0.0, 0.0);
-    lt_send_edge(&b, &e);
+    send_edge(&b, 1, 2, 1.0, 0.0, 0.0);
     assert_int_equal(b.n_pend_gps, 0);
     assert_int_equal(b.c.gps_accepted, 1);
     assert_int_equal(vfslam_gps_count(b.slam), 1);
@@ -159,32 +150,26 @@ static void test_gps_held_until_its_node(void **state)
 static void test_refused_edges_leave_no_trace(void **state)
 {
     vfb_bridge b;
-    vfb_options o;
     lt_capture c;
     vfslam_edge_t e;
     (void)state;
-    lt_options(&o);
-    o.config.policy = VFSLAM_POLICY_ON_DEMAND;
-    lt_open(&b, &o, &c);
+    open_on_demand(&b, &c);
     e = lt_edge(0, 1, 1.0, 0.0, 0.0);
     e.information[0] = -1.0; /* not positive definite, on the first edge */
     lt_send_edge(&b, &e);
     assert_int_equal(nodes(&b), 0);
     assert_int_equal(lt_last_code(&c), VFSLAM_STATUS_T_REFUSED);
     assert_int_equal(c.last_status.library_error, VFSLAM_ERR_NOT_POSITIVE_DEFINITE);
-    e = lt_edge(5, 5, 1.0, 0.0, 0.0); /* a self loop into an empty graph */
-    lt_send_edge(&b, &e);
+    send_edge(&b, 5, 5, 1.0, 0.0, 0.0); /* a self loop into an empty graph */
     assert_int_equal(nodes(&b), 0);
     assert_int_equal(c.last_status.library_error, VFSLAM_ERR_SELF_LOOP);
-    e = lt_edge(0, 1, 1.0, 0.0, 0.0);
-    lt_send_edge(&b, &e);
+    send_edge(&b, 0, 1, 1.0, 0.0, 0.0);
     e = lt_edge(1, 2, 1.0, 0.0, 0.0);
     e.information[3] = 0.0; /* singular, on an edge that would create node 2 */
     lt_send_edge(&b, &e);
     assert_int_equal(nodes(&b), 2);
     assert_int_equal(c.last_status.library_error, VFSLAM_ERR_NOT_POSITIVE_DEFINITE);
-    e = lt_edge(1, 1, 0.0, 0.0, 0.0); /* a self loop on a known node */
-    lt_send_edge(&b, &e);
+    send_edge(&b, 1, 1, 0.0, 0.0, 0.0); /* a self loop on a known node */
     assert_int_equal(c.last_status.library_error, VFSLAM_ERR_SELF_LOOP);
     e = lt_edge(8, 9, 1.0, 0.0, 0.0);
     e.information[5] = -5.0; /* would be held: refused at once instead */
@@ -205,26 +190,20 @@ static void test_capacity_refusals_keep_the_graph_solvable(void **state)
     vfb_bridge b;
     vfb_options o;
     lt_capture c;
-    vfslam_edge_t e;
     (void)state;
     lt_options(&o);
     o.config.policy = VFSLAM_POLICY_ON_DEMAND;
     o.limits.max_nodes = 3;
     o.limits.max_edges = 3;
     lt_open(&b, &o, &c);
-    e = lt_edge(0, 1, 1.0, 0.0, 0.0);
-    lt_send_edge(&b, &e);
-    e = lt_edge(1, 2, 1.0, 0.0, 0.0);
-    lt_send_edge(&b, &e);
-    e = lt_edge(2, 3, 1.0, 0.0, 0.0);
-    lt_send_edge(&b, &e);
+    send_edge(&b, 0, 1, 1.0, 0.0, 0.0);
+    send_edge(&b, 1, 2, 1.0, 0.0, 0.0);
+    send_edge(&b, 2, 3, 1.0, 0.0, 0.0);
     assert_int_equal(lt_last_code(&c), VFSLAM_STATUS_T_REFUSED);
     assert_int_equal(c.last_status.library_error, VFSLAM_ERR_CAPACITY);
     assert_int_equal(nodes(&b), 3);
-    e = lt_edge(0, 2, 2.0, 0.0, 0.0);
-    lt_send_edge(&b, &e); /* the third edge fits */
-    e = lt_edge(2, 0, -2.0, 0.0, 0.0);
-    lt_send_edge(&b, &e); /* the fourth does not */
+    send_edge(&b, 0, 2, 2.0, 0.0, 0.0); /* the third edge fits */
+    send_edge(&b, 2, 0, -2.0, 0.0, 0.0); /* the fourth does not */
     assert_int_equal(c.last_status.library_error, VFSLAM_ERR_CAPACITY);
     assert_int_equal(b.c.edges_accepted, 3);
     assert_int_equal(b.c.edges_rejected, 2);
@@ -238,16 +217,13 @@ static void test_capacity_refusals_keep_the_graph_solvable(void **state)
 static void test_malformed_messages_are_counted_and_answered(void **state)
 {
     vfb_bridge b;
-    vfb_options o;
     lt_capture c;
     vfslam_edge_t e;
     vfslam_status_t st;
     unsigned char buf[512];
     int n, k, before;
     (void)state;
-    lt_options(&o);
-    o.config.policy = VFSLAM_POLICY_ON_DEMAND;
-    lt_open(&b, &o, &c);
+    open_on_demand(&b, &c);
     lt_pump(&b);
     before = c.n_status;
     lt_send_raw(&b, "VFSLAM_EDGE", "garbage", 7);
@@ -257,8 +233,7 @@ static void test_malformed_messages_are_counted_and_answered(void **state)
     n = vfslam_status_t_encode(buf, 0, (int)sizeof buf, &st);
     lt_send_raw(&b, "VFSLAM_EDGE", buf, (unsigned)n);
     assert_int_equal(lt_last_code(&c), VFSLAM_STATUS_T_BAD_FINGERPRINT);
-    e = lt_edge(0, 1, NAN, 0.0, 0.0);
-    lt_send_edge(&b, &e);
+    send_edge(&b, 0, 1, NAN, 0.0, 0.0);
     assert_int_equal(lt_last_code(&c), VFSLAM_STATUS_T_NOT_FINITE);
     assert_non_null(strstr(c.last_message, "dx"));
     e = lt_edge(0, 1, 1.0, 0.0, 0.0);
@@ -288,8 +263,7 @@ static void test_malformed_messages_are_counted_and_answered(void **state)
     assert_int_equal(b.c.inputs, 0); /* none of it was taken */
     assert_int_equal(nodes(&b), 0);
     /* still working */
-    e = lt_edge(0, 1, 1.0, 0.0, 0.0);
-    lt_send_edge(&b, &e);
+    send_edge(&b, 0, 1, 1.0, 0.0, 0.0);
     lt_send_solve(&b, 5);
     assert_int_equal(c.n_poses, 1);
     assert_int_equal(c.poses->seq, 5);
@@ -301,7 +275,6 @@ static void test_solve_failures_are_reported(void **state)
     vfb_bridge b;
     vfb_options o;
     lt_capture c;
-    vfslam_edge_t e;
     (void)state;
     lt_options(&o);
     lt_open(&b, &o, &c);
@@ -310,8 +283,7 @@ static void test_solve_failures_are_reported(void **state)
     assert_int_equal(c.last_status.library_error, VFSLAM_ERR_EMPTY);
     assert_non_null(strstr(c.last_message, "seq 3"));
     assert_int_equal(c.last_status.solve_failures, 1);
-    e = lt_edge(0, 1, 1.0, 0.0, 0.0);
-    lt_send_edge(&b, &e);
+    send_edge(&b, 0, 1, 1.0, 0.0, 0.0);
     lt_send_solve(&b, 4);
     assert_int_equal(c.poses->seq, 4);
     assert_int_equal(b.c.solves, 1);
@@ -323,7 +295,6 @@ static void test_every_n_policy_publishes_seq_zero(void **state)
     vfb_bridge b;
     vfb_options o;
     lt_capture c;
-    vfslam_edge_t e;
     int k;
     (void)state;
     lt_options(&o);
@@ -331,8 +302,7 @@ static void test_every_n_policy_publishes_seq_zero(void **state)
     o.config.policy_every_n = 5;
     lt_open(&b, &o, &c);
     for (k = 0; k < 11; ++k) { /* 12 keyframes */
-        e = lt_edge(k, k + 1, 1.0, 0.0, 0.1);
-        lt_send_edge(&b, &e);
+        send_edge(&b, k, k + 1, 1.0, 0.0, 0.1);
     }
     assert_int_equal(c.n_poses, 2);
     assert_int_equal(c.pose_seqs[0], 0);
@@ -353,8 +323,7 @@ static void test_loop_closure_policy(void **state)
     assert_int_equal(o.config.policy, VFSLAM_POLICY_LOOP_CLOSURE);
     lt_open(&b, &o, &c);
     for (k = 0; k < 4; ++k) { /* a square */
-        e = lt_edge(k, k + 1, 1.0, 0.0, 1.5707963267948966);
-        lt_send_edge(&b, &e);
+        send_edge(&b, k, k + 1, 1.0, 0.0, 1.5707963267948966);
     }
     assert_int_equal(c.n_poses, 0);
     e = lt_edge(4, 0, 0.0, 0.0, 0.0);

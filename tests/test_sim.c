@@ -22,22 +22,10 @@ static double wrap(double a)
     return a - 2.0 * PI * floor((a + PI) / (2.0 * PI));
 }
 
-/* A handle on a malloc'd arena sized for `limits`. */
+/* A handle sized for `limits`, with the default config (vt_free releases it). */
 static vfslam_t *make_handle(vfslam_limits limits)
 {
-    size_t bytes = vfslam_required_bytes(&limits);
-    void *arena;
-    vfslam_t *slam = NULL;
-    assert_true(bytes > 0);
-    arena = malloc(bytes);
-    assert_non_null(arena);
-    assert_int_equal(vfslam_init(arena, bytes, &limits, NULL, &slam), VFSLAM_OK);
-    return slam;
-}
-
-static void free_handle(vfslam_t *slam)
-{
-    free(slam); /* the handle sits at the start of its arena */
+    return vt_make(&limits, NULL);
 }
 
 /* Keyframe index of an id (ids are first_id + k * stride). */
@@ -66,43 +54,17 @@ static void generate(const vfslam_sim_config *c, vfslam_sim_graph *g)
     assert_int_equal(vfslam_sim_generate(c, g), VFSLAM_OK);
 }
 
-static char *read_all(const char *path, size_t *size)
-{
-    FILE *fp = fopen(path, "rb");
-    char *buf;
-    long n;
-    assert_non_null(fp);
-    assert_int_equal(fseek(fp, 0, SEEK_END), 0);
-    n = ftell(fp);
-    assert_true(n >= 0);
-    rewind(fp);
-    buf = malloc((size_t)n + 1);
-    assert_non_null(buf);
-    assert_int_equal(fread(buf, 1, (size_t)n, fp), (size_t)n);
-    fclose(fp);
-    buf[n] = '\0';
-    *size = (size_t)n;
-    return buf;
-}
-
-static void tmp_path(char *out, size_t cap, const char *name)
-{
-    snprintf(out, cap, "%s/%s", vfs_test_tmpdir(), name);
-}
-
 /* 1 if two generated graphs write identical g2o bytes. */
 static int same_bytes(const vfslam_sim_graph *a, const vfslam_sim_graph *b)
 {
-    char pa[512], pb[512];
+    const char *pa = vt_tmp_path("sim_a.g2o"), *pb = vt_tmp_path("sim_b.g2o");
     size_t na, nb;
     char *ba, *bb;
     int same;
-    tmp_path(pa, sizeof pa, "sim_a.g2o");
-    tmp_path(pb, sizeof pb, "sim_b.g2o");
     assert_int_equal(vfslam_sim_write_g2o(a, pa), VFSLAM_OK);
     assert_int_equal(vfslam_sim_write_g2o(b, pb), VFSLAM_OK);
-    ba = read_all(pa, &na);
-    bb = read_all(pb, &nb);
+    ba = vt_read_file(pa, &na);
+    bb = vt_read_file(pb, &nb);
     same = na == nb && memcmp(ba, bb, na) == 0;
     free(ba);
     free(bb);
@@ -191,15 +153,14 @@ static void test_golden_values(void **state)
 {
     vfslam_sim_config c;
     vfslam_sim_graph g;
-    char path[512];
+    const char *path = vt_tmp_path("sim_golden.g2o");
     size_t n;
     char *text;
     (void)state;
     vfslam_sim_config_default(&c);
     generate(&c, &g);
-    tmp_path(path, sizeof path, "sim_golden.g2o");
     assert_int_equal(vfslam_sim_write_g2o(&g, path), VFSLAM_OK);
-    text = read_all(path, &n);
+    text = vt_read_file(path, &n);
     assert_non_null(strstr(text, "\nEDGE_SE2 0 1 1.0048167852672407 0.047939022499681516 "
                                  "0.0030129926942570055 "));
     free(text);
@@ -418,7 +379,7 @@ static void test_negative_stride_feeds(void **state)
         assert_int_equal(e.to_id, g.edges[k].to_id);
         assert_true(e.dx == g.edges[k].dx && e.dtheta == g.edges[k].dtheta);
     }
-    free_handle(slam);
+    vt_free(slam);
     vfslam_sim_free(&g);
 }
 
@@ -454,11 +415,11 @@ static void test_gps(void **state)
     slam = make_handle(vfslam_sim_limits(&g));
     assert_int_equal(vfslam_sim_feed(&g, slam, 1), VFSLAM_OK);
     assert_int_equal(vfslam_gps_count(slam), g.gps_count);
-    free_handle(slam);
+    vt_free(slam);
     slam = make_handle(vfslam_sim_limits(&g));
     assert_int_equal(vfslam_sim_feed(&g, slam, 0), VFSLAM_OK);
     assert_int_equal(vfslam_gps_count(slam), 0);
-    free_handle(slam);
+    vt_free(slam);
     vfslam_sim_free(&g);
 
     /* noise-free fixes sit on the truth */
@@ -509,7 +470,7 @@ static void test_write_truth(void **state)
 {
     vfslam_sim_config c;
     vfslam_sim_graph g;
-    char path[512];
+    const char *path = vt_tmp_path("truth.txt");
     FILE *fp;
     long long id;
     double x, y, th;
@@ -519,7 +480,6 @@ static void test_write_truth(void **state)
     c.keyframes = 50;
     c.first_id = 7;
     generate(&c, &g);
-    tmp_path(path, sizeof path, "truth.txt");
     assert_int_equal(vfslam_sim_write_truth(&g, path), VFSLAM_OK);
     fp = fopen(path, "r");
     assert_non_null(fp);

@@ -104,43 +104,14 @@ static double wrap(double a)
     return a - 2.0 * VT_PI * floor((a + VT_PI) / (2.0 * VT_PI));
 }
 
-/* Handles still open when an assertion jumps out of a test are freed by the teardown. */
-#define MAX_LIVE 8
-static vfslam_t *g_live[MAX_LIVE];
 static vfslam_sim_graph g_city;      /* 400 keyframes, loop closures, no GPS */
 static vfslam_sim_graph g_gps_city;  /* the same drive with a GPS fix every 10 keyframes */
 
-static vfslam_t *track(vfslam_t *slam)
-{
-    int k;
-    for (k = 0; k < MAX_LIVE; ++k)
-        if (!g_live[k]) {
-            g_live[k] = slam;
-            return slam;
-        }
-    fail_msg("more than %d live handles", MAX_LIVE);
-    return slam;
-}
-
-static void release(vfslam_t *slam)
-{
-    int k;
-    for (k = 0; k < MAX_LIVE; ++k)
-        if (g_live[k] == slam) g_live[k] = NULL;
-    vt_free(slam);
-}
-
+/* Stop failing allocations and free the handles an assertion left open (vt_track). */
 static int teardown(void **state)
 {
-    int k;
-    (void)state;
     g_fail_after = -1;
-    for (k = 0; k < MAX_LIVE; ++k)
-        if (g_live[k]) {
-            vt_free(g_live[k]);
-            g_live[k] = NULL;
-        }
-    return 0;
+    return vt_release_tracked(state);
 }
 
 static int group_setup(void **state)
@@ -248,14 +219,14 @@ static vfslam_t *stream_handle(const vfslam_sim_graph *g, vfslam_policy policy, 
     cfg.policy_every_n = every_n;
     cfg.policy_budget_ms = budget_ms;
     lim.max_gps_fixes += 1;
-    return track(vt_make(&lim, &cfg));
+    return vt_track(vt_make(&lim, &cfg));
 }
 
 /* The batch reference: the whole graph in one handle, one solve. */
 static vfslam_t *batch_solve(const vfslam_sim_graph *g, vfslam_solve_stats *st)
 {
     vfslam_limits lim = vfslam_sim_limits(g);
-    vfslam_t *slam = track(vt_make(&lim, NULL));
+    vfslam_t *slam = vt_track(vt_make(&lim, NULL));
     assert_code(vfslam_sim_feed(g, slam, 0), VFSLAM_OK);
     assert_code(vfslam_solve(slam, st), VFSLAM_OK);
     return slam;
@@ -352,7 +323,7 @@ static vfslam_t *stream_run(const vfslam_sim_graph *g, vfslam_policy policy, uin
             }
         }
     }
-    release(twin);
+    vt_release(twin);
     return slam;
 }
 
@@ -368,7 +339,7 @@ static void assert_final_is_batch(vfslam_t *slam, const vfslam_sim_graph *g)
     assert_rel(fs.chi2_final, bs.chi2_final, 1e-6, "final chi2 vs batch");
     assert_code(vfslam_chi2(slam, &chi2), VFSLAM_OK);
     assert_rel(chi2, bs.chi2_final, 1e-6, "vfslam_chi2 vs batch");
-    release(batch);
+    vt_release(batch);
 }
 
 /* --- policies ------------------------------------------------------------------------------ */
@@ -382,7 +353,7 @@ static void test_on_demand_never_fires(void **state)
     assert_true(r.closure_keyframes > 10); /* the city has closures to ignore */
     assert_int_equal(r.solves, 0);
     assert_final_is_batch(slam, &g_city);
-    release(slam);
+    vt_release(slam);
 }
 
 static void test_every_n_fires_every_n(void **state)
@@ -399,7 +370,7 @@ static void test_every_n_fires_every_n(void **state)
         if (!(r.worst_ratio <= 1.0 + 1e-6))
             fail_msg("every %u: a streaming solve ends %.3g above batch", ns[i], r.worst_ratio - 1);
         assert_final_is_batch(slam, &g_city);
-        release(slam);
+        vt_release(slam);
     }
 }
 
@@ -416,7 +387,7 @@ static void test_loop_closure_fires_on_closures(void **state)
     if (!(r.worst_ratio <= 1.0 + 1e-6))
         fail_msg("a streaming solve ends %.3g above the batch chi2", r.worst_ratio - 1.0);
     assert_final_is_batch(slam, &g_city);
-    release(slam);
+    vt_release(slam);
 }
 
 static void test_budget_fires_on_closures(void **state)
@@ -429,7 +400,7 @@ static void test_budget_fires_on_closures(void **state)
     assert_int_equal(r.closure_without_fire, 0);
     assert_int_equal(r.solves, r.closure_keyframes);
     assert_final_is_batch(slam, &g_city);
-    release(slam);
+    vt_release(slam);
 }
 
 /* A closure declared by its sensor counts even between consecutive keyframes; odometry alone
@@ -467,7 +438,7 @@ static void test_due_follows_closures(void **state)
     e.sensor = VFSLAM_SENSOR_LIDAR; /* not consecutive: a closure whatever the sensor */
     assert_code(vfslam_add_edge(slam, &e), VFSLAM_OK);
     assert_int_equal(vfslam_solve_due(slam), 1);
-    release(slam);
+    vt_release(slam);
 }
 
 /* --- poses at once, warm starts ------------------------------------------------------------ */
@@ -502,7 +473,7 @@ static void test_propagated_pose_is_odometry(void **state)
         assert_code(vfslam_update(slam, NULL, NULL), VFSLAM_OK);
     }
     assert_true(propagated > CITY_KEYFRAMES / 2);
-    release(slam);
+    vt_release(slam);
 }
 
 static void test_warm_starts_reach_batch(void **state)
@@ -515,7 +486,7 @@ static void test_warm_starts_reach_batch(void **state)
     if (!(r.warm * 2 > r.solves)) fail_msg("%u warm starts in %u solves", r.warm, r.solves);
     if (!(r.worst_warm_ratio > 0.0 && r.worst_warm_ratio <= 1.0 + 1e-6))
         fail_msg("a warm-started solve ends at %.9g x the batch chi2", r.worst_warm_ratio);
-    release(slam);
+    vt_release(slam);
 }
 
 /* The last streaming solve, over the whole graph, gives the batch poses without a final solve. */
@@ -538,8 +509,8 @@ static void test_last_streaming_solve_is_batch(void **state)
     batch = batch_solve(&g_city, &bs);
     assert_rel(st.chi2_final, bs.chi2_final, 1e-6, "last streaming chi2 vs batch");
     assert_same_poses(slam, batch, &g_city, 1e-6);
-    release(batch);
-    release(slam);
+    vt_release(batch);
+    vt_release(slam);
 }
 
 /* --- out of order ---------------------------------------------------------------------------- */
@@ -636,7 +607,7 @@ static void test_early_closure_held_and_retried(void **state)
     free(held);
     /* the same graph, edges in another order: the batch solution */
     assert_final_is_batch(slam, g);
-    release(slam);
+    vt_release(slam);
 }
 
 /* --- GPS in the stream ------------------------------------------------------------------------ */
@@ -645,7 +616,7 @@ static void test_early_closure_held_and_retried(void **state)
 static vfslam_t *batch_solve_gps(const vfslam_sim_graph *g, vfslam_solve_stats *st)
 {
     vfslam_limits lim = vfslam_sim_limits(g);
-    vfslam_t *slam = track(vt_make(&lim, NULL));
+    vfslam_t *slam = vt_track(vt_make(&lim, NULL));
     uint32_t k;
     for (k = 0; k < g->node_count; ++k)
         assert_code(vfslam_add_keyframe(slam, g->ids[k], 0.1 * k), VFSLAM_OK);
@@ -702,8 +673,8 @@ static void test_gps_interleaved(void **state)
     assert_int_equal(bs.georeferenced, 1);
     assert_same_poses(slam, batch, g, 1e-6);
     assert_rel(fs.chi2_final, bs.chi2_final, 1e-6, "final chi2 with GPS vs batch");
-    release(batch);
-    release(slam);
+    vt_release(batch);
+    vt_release(slam);
 }
 
 /* --- failed solves -------------------------------------------------------------------------- */
@@ -781,7 +752,7 @@ static void test_disconnected_keeps_last_poses(void **state)
     assert_int_equal(st.nodes, n + 1);
     assert_code(vfslam_get_pose(slam, 1, &p, &src), VFSLAM_OK);
     assert_int_equal(src, VFSLAM_POSE_SOLVED);
-    release(slam);
+    vt_release(slam);
 }
 
 /*
@@ -836,7 +807,7 @@ static void test_out_of_memory_keeps_last_poses(void **state)
         fail_msg("%u of %ld failed allocations reported as %s, not out of memory", other, n,
                  vfslam_strerror(other_code));
     assert_int_equal(oom, (uint32_t)n);
-    release(slam);
+    vt_release(slam);
 }
 
 int main(void)

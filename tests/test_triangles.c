@@ -50,6 +50,29 @@ static void virtual_nodes(double dx, double dy, double dth, double s, double phi
     pv[3] = g * (R * I + t) + c;
 }
 
+/* Solve g with each method (the rest of the config from `base`, or the defaults when NULL) and
+ * require every pose within max_pos / max_ang of the truth. */
+static void solve_with_every_method(const vt_graph *g, const vfslam_config *base, double max_pos,
+                                    double max_ang)
+{
+    int mi;
+    for (mi = 0; mi < 3; ++mi) {
+        vfslam_config cfg;
+        vfslam_t *slam;
+        double ep, ea;
+        if (base) cfg = *base;
+        else vfslam_config_default(&cfg);
+        cfg.method = methods[mi];
+        slam = vt_graph_solve(g, &cfg, NULL);
+        vt_pose_errors(slam, g->ids, g->truth, g->n, &ep, &ea);
+        if (!(ep < max_pos && ea < max_ang))
+            print_error("method %d: position error %g (limit %g), heading error %g (limit %g)\n",
+                        (int)methods[mi], ep, max_pos, ea, max_ang);
+        assert_true(ep < max_pos && ea < max_ang);
+        vt_free(slam);
+    }
+}
+
 static void regular_equations_hold_for_any_similarity(void **state)
 {
     vt_rng r = {7};
@@ -122,7 +145,7 @@ static void degenerate_edges_solve_exactly(void **state)
     vt_graph g;
     vt_rng r = {3};
     uint32_t k;
-    int mi;
+    vfslam_config noisy;
     (void)state;
     vt_graph_init(&g, 41, 41);
     for (k = 0; k < g.n; ++k) g.ids[k] = 5 * (int64_t)k - 100;
@@ -135,33 +158,14 @@ static void degenerate_edges_solve_exactly(void **state)
     }
     for (k = 0; k + 1 < g.n; ++k) vt_graph_edge(&g, k, k + 1, 0.05, 0.01, 0.0, &r);
     vt_graph_edge(&g, 0, g.n - 1, 0.05, 0.01, 0.0, &r);
-    for (mi = 0; mi < 3; ++mi) {
-        vfslam_config cfg;
-        vfslam_t *slam;
-        double ep, ea;
-        vfslam_config_default(&cfg);
-        cfg.method = methods[mi];
-        slam = vt_graph_solve(&g, &cfg, NULL);
-        vt_pose_errors(slam, g.ids, g.truth, g.n, &ep, &ea);
-        assert_true(ep < 1e-6 && ea < 1e-6);
-        vt_free(slam);
-    }
+    solve_with_every_method(&g, NULL, 1e-6, 1e-6);
     /* with noise the degenerate rows are approximations: still a sane map */
     g.m = 0;
     for (k = 0; k + 1 < g.n; ++k) vt_graph_edge(&g, k, k + 1, 0.05, 0.01, 0.2, &r);
     vt_graph_edge(&g, 0, g.n - 1, 0.05, 0.01, 0.2, &r);
-    for (mi = 0; mi < 3; ++mi) {
-        vfslam_config cfg;
-        vfslam_t *slam;
-        double ep, ea;
-        vfslam_config_default(&cfg);
-        cfg.method = methods[mi];
-        cfg.eps_thres = 1e-3;
-        slam = vt_graph_solve(&g, &cfg, NULL);
-        vt_pose_errors(slam, g.ids, g.truth, g.n, &ep, &ea);
-        assert_true(ep < 0.5 && ea < 0.1);
-        vt_free(slam);
-    }
+    vfslam_config_default(&noisy);
+    noisy.eps_thres = 1e-3;
+    solve_with_every_method(&g, &noisy, 0.5, 0.1);
     vt_graph_free(&g);
 }
 
@@ -171,7 +175,6 @@ static void turning_in_place_solves_exactly(void **state)
     vt_graph g;
     vt_rng r = {11};
     uint32_t k;
-    int mi;
     (void)state;
     vt_graph_init(&g, 60, 80);
     for (k = 0; k < g.n; ++k) g.ids[k] = (int64_t)k;
@@ -185,17 +188,7 @@ static void turning_in_place_solves_exactly(void **state)
     }
     for (k = 0; k + 1 < g.n; ++k) vt_graph_edge(&g, k, k + 1, 0.05, 0.01, 0.0, &r);
     for (k = 0; k + 10 < g.n; k += 7) vt_graph_edge(&g, k, k + 10, 0.05, 0.01, 0.0, &r);
-    for (mi = 0; mi < 3; ++mi) {
-        vfslam_config cfg;
-        vfslam_t *slam;
-        double ep, ea;
-        vfslam_config_default(&cfg);
-        cfg.method = methods[mi];
-        slam = vt_graph_solve(&g, &cfg, NULL);
-        vt_pose_errors(slam, g.ids, g.truth, g.n, &ep, &ea);
-        assert_true(ep < 1e-6 && ea < 1e-6);
-        vt_free(slam);
-    }
+    solve_with_every_method(&g, NULL, 1e-6, 1e-6);
     vt_graph_free(&g);
 }
 
@@ -204,7 +197,6 @@ static void repeated_edges_between_one_pair(void **state)
     vt_graph g;
     vt_rng r = {5};
     uint32_t k;
-    int mi;
     (void)state;
     vt_graph_init(&g, 30, 200);
     for (k = 0; k < g.n; ++k) {
@@ -216,17 +208,7 @@ static void repeated_edges_between_one_pair(void **state)
         vt_graph_edge(&g, k, k + 1, 0.05, 0.01, 0.0, &r); /* the same measurement twice */
         vt_graph_edge(&g, k + 1, k, 0.05, 0.01, 0.0, &r); /* and reversed */
     }
-    for (mi = 0; mi < 3; ++mi) {
-        vfslam_config cfg;
-        vfslam_t *slam;
-        double ep, ea;
-        vfslam_config_default(&cfg);
-        cfg.method = methods[mi];
-        slam = vt_graph_solve(&g, &cfg, NULL);
-        vt_pose_errors(slam, g.ids, g.truth, g.n, &ep, &ea);
-        assert_true(ep < 1e-6 && ea < 1e-6);
-        vt_free(slam);
-    }
+    solve_with_every_method(&g, NULL, 1e-6, 1e-6);
     vt_graph_free(&g);
 }
 

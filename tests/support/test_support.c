@@ -30,6 +30,40 @@ void vt_free(vfslam_t *slam)
     free(slam); /* the handle sits at the start of its arena */
 }
 
+static vfslam_t *g_tracked[VT_MAX_TRACKED];
+
+vfslam_t *vt_track(vfslam_t *slam)
+{
+    int k;
+    for (k = 0; k < VT_MAX_TRACKED; ++k)
+        if (g_tracked[k] == NULL) {
+            g_tracked[k] = slam;
+            return slam;
+        }
+    fail_msg("more than %d tracked handles", VT_MAX_TRACKED);
+    return slam;
+}
+
+void vt_release(vfslam_t *slam)
+{
+    int k;
+    for (k = 0; k < VT_MAX_TRACKED; ++k)
+        if (g_tracked[k] == slam) g_tracked[k] = NULL;
+    vt_free(slam);
+}
+
+int vt_release_tracked(void **state)
+{
+    int k;
+    (void)state;
+    for (k = 0; k < VT_MAX_TRACKED; ++k)
+        if (g_tracked[k] != NULL) {
+            vt_free(g_tracked[k]);
+            g_tracked[k] = NULL;
+        }
+    return 0;
+}
+
 const char *vfs_test_tmpdir(void)
 {
     static char dir[256];
@@ -42,6 +76,44 @@ const char *vfs_test_tmpdir(void)
         }
     }
     return dir;
+}
+
+const char *vt_tmp_path(const char *name)
+{
+    static char paths[4][512];
+    static int next;
+    char *p = paths[next++ & 3];
+    snprintf(p, sizeof paths[0], "%s/%s", vfs_test_tmpdir(), name);
+    return p;
+}
+
+const char *vt_write_file(const char *name, const void *data, size_t len)
+{
+    const char *path = vt_tmp_path(name);
+    FILE *fp = fopen(path, "wb");
+    assert_non_null(fp);
+    assert_int_equal(fwrite(data, 1, len, fp), len);
+    assert_int_equal(fclose(fp), 0);
+    return path;
+}
+
+char *vt_read_file(const char *path, size_t *size)
+{
+    FILE *fp = fopen(path, "rb");
+    char *buf;
+    long n;
+    assert_non_null(fp);
+    assert_int_equal(fseek(fp, 0, SEEK_END), 0);
+    n = ftell(fp);
+    assert_true(n >= 0);
+    rewind(fp);
+    buf = malloc((size_t)n + 1);
+    assert_non_null(buf);
+    assert_int_equal(fread(buf, 1, (size_t)n, fp), (size_t)n);
+    fclose(fp);
+    buf[n] = '\0';
+    if (size) *size = (size_t)n;
+    return buf;
 }
 
 static double wrap(double a)

@@ -40,8 +40,23 @@ vfslam_t *vt_graph_solve(const vt_graph *g, const vfslam_config *cfg, vfslam_sol
 vfslam_t *vt_make(const vfslam_limits *limits, const vfslam_config *config);
 void vt_free(vfslam_t *slam);
 
+/* Handles still open when an assertion jumps out of a test (cmocka longjmps past its frees):
+ * vt_track() registers one (at most VT_MAX_TRACKED at a time), vt_release() frees one and forgets
+ * it, and vt_release_tracked() is a cmocka teardown that frees whatever is left. */
+#define VT_MAX_TRACKED 8
+vfslam_t *vt_track(vfslam_t *slam);
+void vt_release(vfslam_t *slam);
+int vt_release_tracked(void **state);
+
 /* A writable directory for this test process (created once). */
 const char *vfs_test_tmpdir(void);
+/* `name` inside vfs_test_tmpdir(); the last four results stay valid. */
+const char *vt_tmp_path(const char *name);
+/* Write `len` bytes (they may hold NULs) to a fresh file `name` in the test directory; its path. */
+const char *vt_write_file(const char *name, const void *data, size_t len);
+/* The whole file, NUL-terminated, in a malloc'd buffer the caller frees; its length in *size
+ * unless size is NULL (the file may hold NULs). */
+char *vt_read_file(const char *path, size_t *size);
 
 /* Largest position and heading error of the solved poses against `truth` after moving the truth
  * so its first pose is the origin (the solver's gauge). */
