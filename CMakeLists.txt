@@ -43,6 +43,7 @@ add_library(vfslam STATIC
   src/linalg/qr.c
   src/linalg/lsq.c
   src/linalg/cholesky.c
+  src/linalg/block_cholesky.c
   src/post/scale.c
   src/post/frames.c
   src/post/georef.c

@@ -508,7 +508,9 @@ static void test_last_streaming_solve_is_batch(void **state)
     assert_int_equal(st.warm_start, 1); /* on this city, 20 keyframes of drift pass the test */
     batch = batch_solve(&g_city, &bs);
     assert_rel(st.chi2_final, bs.chi2_final, 1e-6, "last streaming chi2 vs batch");
-    assert_same_poses(slam, batch, &g_city, 1e-6);
+    /* two starts, one optimum: both polishes stop once chi2 falls by less than 1e-6 of itself
+     * (gn_relative_tolerance), which leaves each a few micrometres from it on this city */
+    assert_same_poses(slam, batch, &g_city, 1e-5);
     vt_release(batch);
     vt_release(slam);
 }

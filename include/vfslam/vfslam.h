@@ -142,7 +142,7 @@ typedef struct vfslam_config {
                                            its two fixes, are skipped (default 1 m) */
     double gps_ratio_max;             /**< p_thres: longest/shortest side at a vertex, default 8 */
     uint32_t gps_cross_draws;         /**< f_max: random draws, 0 = 20 x fixes (default) */
-    uint32_t gps_cross_triangles;     /**< Delta_req: accepted triangles, 0 = a quarter of the fixes */
+    uint32_t gps_cross_triangles;     /**< Delta_req: accepted triangles, 0 = a quarter of the fixes; at most 2x the fixes */
     uint64_t gps_seed;                /**< cross-map triangle generator seed, default 1 */
 
     /* streaming */

@@ -4,17 +4,39 @@
 #include "core/internal.h"
 #include "core/se2.h"
 
+static vfslam_pose measurement(const vfs_edge_rec *E)
+{
+    vfslam_pose z;
+    z.x = E->dx;
+    z.y = E->dy;
+    z.theta = E->dtheta;
+    return z;
+}
+
+void vfs_edge_error(const vfs_edge_rec *E, const vfslam_pose *pose, double e[3])
+{
+    const vfslam_pose *xi = &pose[E->from];
+    vfs_se2_edge_error_cs(*xi, pose[E->to], measurement(E), cos(xi->theta), sin(xi->theta),
+                          E->cos_dtheta, E->sin_dtheta, e);
+}
+
+void vfs_edge_jacobians(const vfs_edge_rec *E, const vfslam_pose *pose, double e[3], double Ji[9],
+                        double Jj[9])
+{
+    const vfslam_pose *xi = &pose[E->from];
+    vfs_se2_edge_jacobians_cs(*xi, pose[E->to], measurement(E), cos(xi->theta), sin(xi->theta),
+                              E->cos_dtheta, E->sin_dtheta, e, Ji, Jj);
+}
+
 double vfs_chi2_of(const struct vfslam *slam, const vfslam_pose *poses)
 {
     double sum = 0.0;
     uint32_t k;
     for (k = 0; k < slam->edge_count; ++k) {
         const vfs_edge_rec *E = &slam->edges[k];
-        vfslam_pose z;
-        if (!vfs_edge_used(slam, k)) continue;
         double e[3];
-        z.x = E->dx; z.y = E->dy; z.theta = E->dtheta;
-        vfs_se2_edge_error(poses[E->from], poses[E->to], z, e);
+        if (!vfs_edge_used(slam, k)) continue;
+        vfs_edge_error(E, poses, e);
         sum += vfs_quadratic_form3(E->info, e);
     }
     return sum;

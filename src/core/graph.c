@@ -131,6 +131,8 @@ int vfslam_add_edge(vfslam_t *slam, const vfslam_edge *edge)
     rec.dx = edge->dx;
     rec.dy = edge->dy;
     rec.dtheta = edge->dtheta;
+    rec.cos_dtheta = cos(edge->dtheta);
+    rec.sin_dtheta = sin(edge->dtheta);
     memcpy(rec.info, edge->information, sizeof rec.info);
     rec.sensor = (uint8_t)edge->sensor;
     rc = vfs_edge_weights(&rec, &bad_pivot);

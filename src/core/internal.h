@@ -56,6 +56,7 @@ typedef struct vfs_edge_rec {
     double cov[6];              /* covariance of (dx, dy, dtheta) in i's frame (weights.c), same order */
     double sqrt_info[6];        /* upper-triangular U with U'U = info: U11 U12 U13 U22 U23 U33 */
     double sigma2_scalar;       /* §3: (tr Sigma_tt + Sigma_thth) / 2 */
+    double cos_dtheta, sin_dtheta; /* of the measured rotation, for the error's every evaluation */
     /* §8.1: each equation's residual covariance in i's frame, 2x2 upper triangle (xx, xy, yy) */
     double eq_cov[VFS_EQ_PER_EDGE][3];
     uint8_t sensor;
@@ -161,6 +162,11 @@ void vfs_checkpoint_restore(struct vfslam *slam, const vfs_checkpoint *cp);
 
 /* chi2.c: the g2o objective at the given poses (one per node) */
 double vfs_chi2_of(const struct vfslam *slam, const vfslam_pose *poses);
+/* chi2.c: the g2o error of edge E at the poses (and its Jacobians), the measurement's cos/sin
+ * taken from the record */
+void vfs_edge_error(const vfs_edge_rec *E, const vfslam_pose *pose, double e[3]);
+void vfs_edge_jacobians(const vfs_edge_rec *E, const vfslam_pose *pose, double e[3], double Ji[9],
+                        double Jj[9]);
 
 /* equations/triangles.c: §2, an edge's two equations (E->kind, E->eq_cov, the triplets) */
 int vfs_edge_equations(vfs_edge_rec *E, uint32_t edge_index, double eps_thres,

@@ -42,26 +42,39 @@ vfslam_pose vfs_se2_between(vfslam_pose a, vfslam_pose b)
     return r;
 }
 
-void vfs_se2_edge_error(vfslam_pose xi, vfslam_pose xj, vfslam_pose z, double e[3])
+void vfs_se2_edge_error_cs(vfslam_pose xi, vfslam_pose xj, vfslam_pose z, double ci, double si,
+                           double cz, double sz, double e[3])
 {
-    vfslam_pose d = vfs_se2_between(xi, xj);
-    double cz = cos(z.theta), sz = sin(z.theta), ex = d.x - z.x, ey = d.y - z.y;
+    /* vfs_se2_between(xi, xj) with its cosine and sine given */
+    double dx = xj.x - xi.x, dy = xj.y - xi.y;
+    double ex = (ci * dx + si * dy) - z.x, ey = (-si * dx + ci * dy) - z.y;
     e[0] = cz * ex + sz * ey;
     e[1] = -sz * ex + cz * ey;
-    e[2] = vfs_wrap_angle(d.theta - z.theta);
+    e[2] = vfs_wrap_angle(vfs_wrap_angle(xj.theta - xi.theta) - z.theta);
+}
+
+void vfs_se2_edge_error(vfslam_pose xi, vfslam_pose xj, vfslam_pose z, double e[3])
+{
+    vfs_se2_edge_error_cs(xi, xj, z, cos(xi.theta), sin(xi.theta), cos(z.theta), sin(z.theta), e);
 }
 
 void vfs_se2_edge_jacobians(vfslam_pose xi, vfslam_pose xj, vfslam_pose z, double e[3],
                             double Ji[9], double Jj[9])
 {
-    double ci = cos(xi.theta), si = sin(xi.theta), cz = cos(z.theta), sz = sin(z.theta);
+    vfs_se2_edge_jacobians_cs(xi, xj, z, cos(xi.theta), sin(xi.theta), cos(z.theta), sin(z.theta),
+                              e, Ji, Jj);
+}
+
+void vfs_se2_edge_jacobians_cs(vfslam_pose xi, vfslam_pose xj, vfslam_pose z, double ci, double si,
+                               double cz, double sz, double e[3], double Ji[9], double Jj[9])
+{
     double dx = xj.x - xi.x, dy = xj.y - xi.y;
     /* M = Rz' Ri' maps a global displacement into the error's translation */
     double m00 = cz * ci + sz * -si, m01 = cz * si + sz * ci;
     double m10 = -sz * ci + cz * -si, m11 = -sz * si + cz * ci;
     /* d(Ri')/dtheta (dx, dy) = (-si dx + ci dy, -ci dx - si dy), then rotated by Rz' */
     double gx = -si * dx + ci * dy, gy = -ci * dx - si * dy;
-    vfs_se2_edge_error(xi, xj, z, e);
+    vfs_se2_edge_error_cs(xi, xj, z, ci, si, cz, sz, e);
     Ji[0] = -m00; Ji[1] = -m01; Ji[2] = cz * gx + sz * gy;
     Ji[3] = -m10; Ji[4] = -m11; Ji[5] = -sz * gx + cz * gy;
     Ji[6] = 0.0;  Ji[7] = 0.0;  Ji[8] = -1.0;

@@ -26,6 +26,13 @@ void vfs_se2_edge_error(vfslam_pose xi, vfslam_pose xj, vfslam_pose z, double e[
 void vfs_se2_edge_jacobians(vfslam_pose xi, vfslam_pose xj, vfslam_pose z, double e[3],
                             double Ji[9], double Jj[9]);
 
+/* The same two with cos/sin of xi.theta (ci, si) and of z.theta (cz, sz) given: the solver's
+ * loops take the measurement's from the edge record instead of computing them again. */
+void vfs_se2_edge_error_cs(vfslam_pose xi, vfslam_pose xj, vfslam_pose z, double ci, double si,
+                           double cz, double sz, double e[3]);
+void vfs_se2_edge_jacobians_cs(vfslam_pose xi, vfslam_pose xj, vfslam_pose z, double ci, double si,
+                               double cz, double sz, double e[3], double Ji[9], double Jj[9]);
+
 /* e' Omega e with Omega given as the g2o upper triangle I11 I12 I13 I22 I23 I33 */
 double vfs_quadratic_form3(const double info[6], const double e[3]);
 

@@ -98,17 +98,20 @@ static void add_triangle(const struct vfslam *slam, vfs_rsys *sys, uint32_t fi, 
 }
 
 /* Delta_req: as configured, else a quarter of the fixes (at least 3); more triangles let the
- * least squares bend more of the scale-free local frames toward GPS noise (DESIGN.md, GPS) */
+ * least squares bend more of the scale-free local frames toward GPS noise (DESIGN.md, GPS).
+ * Never more than twice the fixes: with procedure 5's g - 2 that keeps within the 3 triangles a
+ * fix the solve scratch is planned for (vfs_scratch_bytes). */
 static uint32_t cross_wanted(const struct vfslam *slam)
 {
-    uint32_t want = slam->gps_count / 4;
-    if (slam->config.gps_cross_triangles) return slam->config.gps_cross_triangles;
-    return want < 3 ? 3 : want;
+    uint32_t want = slam->gps_count / 4, cap = 2u * slam->gps_count;
+    if (slam->config.gps_cross_triangles) want = slam->config.gps_cross_triangles;
+    else if (want < 3) want = 3;
+    return want < cap ? want : cap;
 }
 
 uint32_t vfs_gps_max_triangles(const struct vfslam *slam)
 {
-    return slam->gps_count + cross_wanted(slam);
+    return slam->gps_count < 3 ? 0 : slam->gps_count + cross_wanted(slam);
 }
 
 uint32_t vfs_gps_add_triangles(const struct vfslam *slam, vfs_rsys *sys)

@@ -90,6 +90,28 @@ void vfs_chol_solve(const vfs_chol *F, double *b); /* b := C^-1 b */
 void vfs_chol_free(vfs_chol *F);
 
 /*
+ * The same factorisation in 3x3 blocks (block_cholesky.c), for systems with three unknowns a node:
+ * H is given by its block pattern (an nb x nb CSC upper triangle, columns sorted) and 9 values a
+ * block entry in Hx (row-major; diagonal blocks whole), S = cs_schol(0, pattern).  L is stored
+ * the same way, 9 values a block, the lower-triangular diagonal block first in each column.
+ */
+typedef struct vfs_bchol {
+    int nb;
+    int *Lp, *Li;
+    double *Lx;
+    double *Hx;          /* H's values, filled by the caller, 9 a block entry of the pattern */
+    double *X;           /* dense block work vector, 9 nb */
+    int *cursor, *stack, *mark;
+    int failed_block;    /* on RANK_DEFICIENT */
+    size_t bytes;        /* heap of this factor (H's values included) */
+} vfs_bchol;
+
+int vfs_bchol_alloc(vfs_bchol *F, const cs_dis *S, int nb, int hnz);
+int vfs_bchol_factor(vfs_bchol *F, const cs_di *H, const cs_dis *S);
+void vfs_bchol_solve(const vfs_bchol *F, double *b); /* b := H^-1 b, 3 nb values */
+void vfs_bchol_free(vfs_bchol *F);
+
+/*
  * Least squares min |A x - b| by either backend, one interface for the solvers:
  * QR (cs_sqr / cs_qr / cs_happly / cs_usolve: the paper's choice, robust to the ill-conditioned
  * similar-triangle system) or Cholesky of the normal equations A'A (cs_schol / cs_chol: several

@@ -20,10 +20,8 @@ int vfs_outliers_recheck(struct vfslam *slam, const vfslam_pose *pose, uint8_t *
     for (k = 0; k < m; ++k) {
         const vfs_edge_rec *E = &slam->edges[k];
         vfs_check *c = &checks[k];
-        vfslam_pose z;
         double e[3], chi2;
-        z.x = E->dx; z.y = E->dy; z.theta = E->dtheta;
-        vfs_se2_edge_error(pose[E->from], pose[E->to], z, e);
+        vfs_edge_error(E, pose, e);
         chi2 = vfs_quadratic_form3(E->info, e);
         c->chi2 = (float)chi2;
         if (c->components & VFS_CHECK_BACKBONE) continue; /* trusted (cycle.c) */

@@ -1,11 +1,13 @@
 /*
  * §8.2 decoupled frames.  First the axes u_i = p_ix - p_i alone: u_j = e^{i theta_ij} u_i with
- * u_1 = 1 (one complex unknown a node, weighted by the heading variance), normalised to headings.
- * Then, with the headings fixed, the metric positions p_j - p_i = u_i t_ij with p_1 = 0, whitened
- * by the translational information rotated into the global frame.  No scale is left to recover.
+ * u_1 = 1 (one complex unknown a node, weighted by the heading variance), normalised to headings,
+ * and a linear refinement of the headings.  Then the metric poses, p_1 = 0: positions alone with
+ * the headings fixed, and positions with heading corrections jointly (LAGO's linear step), the
+ * lower objective kept (DESIGN.md "decoupled").  No scale is left to recover.
  */
 #include <complex.h>
 #include <math.h>
+#include <string.h>
 
 #include "core/se2.h"
 #include "post/post.h"
@@ -96,72 +98,94 @@ static int refine_headings(struct vfslam *slam, double *theta, vfslam_solve_stat
     return rc;
 }
 
-/* upper L with L'L = R Omega_tt R', Omega_tt = (Sigma_tt)^-1, R the rotation by theta */
-static void global_translation_whitener(const vfs_edge_rec *E, double theta, double L[3])
+/*
+ * Whitening of one edge's global-frame residual (p_j - p_i - R(theta_i) t_ij, heading) at the
+ * headings theta, rows W.  joint: g2o's error is e = B r with B = diag(R(-(theta_i +
+ * dtheta_ij)), 1) (its translation lives in the frame of the measurement's end), so W = U B with
+ * U'U = Omega.  Positions alone: the upper 2x2 L with L'L = R Omega_tt R', Omega_tt the inverse
+ * of the marginal translational covariance (in i's frame) and R the rotation by theta_i.  The §3
+ * scalar weighting: one 1/sigma on every row.
+ */
+static void global_whitener(const struct vfslam *slam, const vfs_edge_rec *E, double theta_i,
+                            int joint, double W[3][3])
 {
-    double s00 = E->cov[0], s01 = E->cov[1], s11 = E->cov[3];
-    double det = s00 * s11 - s01 * s01;
-    double o00 = s11 / det, o01 = -s01 / det, o11 = s00 / det;
-    double c = cos(theta), s = sin(theta);
-    /* G = R O R' */
-    double a00 = c * o00 - s * o01, a01 = c * o01 - s * o11;
-    double a10 = s * o00 + c * o01, a11 = s * o01 + c * o11;
-    double g00 = a00 * c - a01 * s, g01 = a00 * s + a01 * c, g11 = a10 * s + a11 * c;
-    L[0] = sqrt(g00);
-    L[1] = g01 / L[0];
-    L[2] = sqrt(fmax(g11 - L[1] * L[1], 0.0));
+    memset(W, 0, sizeof(double[3][3]));
+    if (slam->config.weighting != VFSLAM_WEIGHTS_COVARIANCE) {
+        W[0][0] = W[1][1] = W[2][2] = 1.0 / sqrt(E->sigma2_scalar);
+    } else if (joint) {
+        const double *U = E->sqrt_info;
+        double phi = theta_i + E->dtheta, c = cos(phi), s = sin(phi);
+        W[0][0] = U[0] * c - U[1] * s; W[0][1] = U[0] * s + U[1] * c; W[0][2] = U[2];
+        W[1][0] = -U[3] * s;           W[1][1] = U[3] * c;            W[1][2] = U[4];
+        W[2][2] = U[5];
+    } else {
+        double s00 = E->cov[0], s01 = E->cov[1], s11 = E->cov[3];
+        double det = s00 * s11 - s01 * s01;
+        double o00 = s11 / det, o01 = -s01 / det, o11 = s00 / det;
+        double c = cos(theta_i), s = sin(theta_i);
+        /* G = R O R' */
+        double a00 = c * o00 - s * o01, a01 = c * o01 - s * o11;
+        double a10 = s * o00 + c * o01, a11 = s * o01 + c * o11;
+        double g00 = a00 * c - a01 * s, g01 = a00 * s + a01 * c, g11 = a10 * s + a11 * c;
+        W[0][0] = sqrt(g00);
+        W[0][1] = g01 / W[0][0];
+        W[1][1] = sqrt(fmax(g11 - W[0][1] * W[0][1], 0.0));
+    }
 }
 
-/* unknown column of node k's x (y is the next one); -1 for the gauge node */
-static int position_column(uint32_t k, int gauge)
+/* first unknown column of node k (x, then y, then with `per` = 3 the heading correction); -1 for
+ * the gauge node */
+static int node_column(uint32_t k, int gauge, int per)
 {
-    return gauge ? 2 * ((int)k - 1) : 2 * (int)k;
+    return gauge ? per * ((int)k - 1) : per * (int)k;
 }
 
 /*
- * Metric positions with the headings fixed.  gauge: p_1 = 0 (headings in the gauge frame); or,
- * with GPS, no gauge: the headings are already in east/north and each fix adds the two rows
- * (p_i - g) / sigma, which pin position and, through the odometry, nothing else.
+ * The metric poses at the headings theta, one linear solve.  joint = 0: positions alone, the
+ * headings held fixed.  joint = 1: positions and heading corrections d together, linear at theta
+ * (LAGO's second stage, here with each edge's full information):
+ *   p_j - p_i - R(theta_i + d_i) t_ij ~ p_j - p_i - R(theta_i) t_ij - R'(theta_i) t_ij d_i,
+ *   d_j - d_i = wrap(dtheta_ij - (theta_j - theta_i)).
+ * gauge: node 1 fixed (p_1 = 0, d_1 = 0); or, with GPS, no gauge: the headings are already in
+ * east/north and each fix adds the two rows (p_i - g) / sigma.
  */
-static int solve_positions(struct vfslam *slam, const double *theta, vfslam_pose *pose,
-                           vfslam_solve_stats *st, int gauge)
+static int solve_poses(struct vfslam *slam, const double *theta, vfslam_pose *pose,
+                       vfslam_solve_stats *st, int gauge, int joint)
 {
     uint32_t n = slam->node_count, m = slam->edge_count, g = gauge ? 0 : slam->gps_count, k;
-    int cols = gauge ? 2 * (int)(n - 1) : 2 * (int)n, rc, a;
+    int per = joint ? 3 : 2, cols = gauge ? per * (int)(n - 1) : per * (int)n, rc, a;
     vfs_rsys sys;
     double *x;
     size_t mark = slam->scratch.used;
-    rc = vfs_rsys_init(&sys, &slam->scratch, 2 * (int)(m + g), cols, 8 * (int)m + 2 * (int)g, 1);
+    rc = vfs_rsys_init(&sys, &slam->scratch, per * (int)m + 2 * (int)g, cols,
+                       (joint ? 18 : 8) * (int)m + 2 * (int)g, 1);
     x = vfs_scratch_alloc(&slam->scratch, sizeof(double) * (size_t)(cols > 0 ? cols : 1));
     if (rc != VFSLAM_OK || !x) return vfs_fail(slam, VFSLAM_ERR_CAPACITY, "positions: scratch exhausted");
     for (k = 0; k < m; ++k) {
         const vfs_edge_rec *E = &slam->edges[k];
         double ti = theta[E->from], c = cos(ti), s = sin(ti);
-        double gx = c * E->dx - s * E->dy, gy = s * E->dx + c * E->dy; /* u_i t_ij */
-        double L[3], Lrow[2][2];
-        int row;
+        double gx = c * E->dx - s * E->dy, gy = s * E->dx + c * E->dy; /* R(theta_i) t_ij */
+        double h = vfs_wrap_angle(E->dtheta - (theta[E->to] - theta[E->from]));
+        double W[3][3];
+        int row, ci = node_column(E->from, gauge, per), cj = node_column(E->to, gauge, per);
         double *rhs = vfs_rsys_rhs(&sys, 0);
         if (!vfs_edge_used(slam, k)) continue;
+        global_whitener(slam, E, ti, joint, W);
         row = vfs_rsys_new_row(&sys);
-        (void)vfs_rsys_new_row(&sys);
-        if (slam->config.weighting == VFSLAM_WEIGHTS_COVARIANCE) {
-            global_translation_whitener(E, ti, L);
-        } else {
-            L[0] = L[2] = 1.0 / sqrt(E->sigma2_scalar);
-            L[1] = 0.0;
-        }
-        Lrow[0][0] = L[0]; Lrow[0][1] = L[1];
-        Lrow[1][0] = 0.0;  Lrow[1][1] = L[2];
-        /* L (p_j - p_i) = L u_i t_ij, rows in order so each column's rows stay sorted */
-        for (a = 0; a < 2; ++a) {
-            rhs[row + a] = Lrow[a][0] * gx + Lrow[a][1] * gy;
-            if (!gauge || E->from != 0) {
-                vfs_rsys_add(&sys, row + a, position_column(E->from, gauge), -Lrow[a][0]);
-                vfs_rsys_add(&sys, row + a, position_column(E->from, gauge) + 1, -Lrow[a][1]);
+        for (a = 1; a < per; ++a) (void)vfs_rsys_new_row(&sys);
+        /* rows in order, so each column's rows stay sorted */
+        for (a = 0; a < per; ++a) {
+            const double *w = W[a];
+            rhs[row + a] = w[0] * gx + w[1] * gy + w[2] * h;
+            if (ci >= 0) {
+                vfs_rsys_add(&sys, row + a, ci, -w[0]);
+                vfs_rsys_add(&sys, row + a, ci + 1, -w[1]);
+                if (joint) vfs_rsys_add(&sys, row + a, ci + 2, w[0] * gy - w[1] * gx - w[2]);
             }
-            if (!gauge || E->to != 0) {
-                vfs_rsys_add(&sys, row + a, position_column(E->to, gauge), Lrow[a][0]);
-                vfs_rsys_add(&sys, row + a, position_column(E->to, gauge) + 1, Lrow[a][1]);
+            if (cj >= 0) {
+                vfs_rsys_add(&sys, row + a, cj, w[0]);
+                vfs_rsys_add(&sys, row + a, cj + 1, w[1]);
+                if (joint) vfs_rsys_add(&sys, row + a, cj + 2, w[2]);
             }
         }
     }
@@ -170,24 +194,46 @@ static int solve_positions(struct vfslam *slam, const double *theta, vfslam_pose
         double w = 1.0 / G->std_m;
         int row = vfs_rsys_new_row(&sys);
         (void)vfs_rsys_new_row(&sys);
-        vfs_rsys_add(&sys, row, position_column(G->node, 0), w);
-        vfs_rsys_add(&sys, row + 1, position_column(G->node, 0) + 1, w);
+        vfs_rsys_add(&sys, row, node_column(G->node, 0, per), w);
+        vfs_rsys_add(&sys, row + 1, node_column(G->node, 0, per) + 1, w);
         vfs_rsys_rhs(&sys, 0)[row] = w * G->east_m;
         vfs_rsys_rhs(&sys, 0)[row + 1] = w * G->north_m;
     }
-    rc = solve_once(slam, &sys, x, st, 2, "positions");
+    rc = solve_once(slam, &sys, x, st, per, "positions");
     if (rc != VFSLAM_OK) return rc;
     for (k = 0; k < n; ++k) {
-        int c = position_column(k, gauge);
+        int c = node_column(k, gauge, per);
         pose[k].x = c < 0 ? 0.0 : x[c];
         pose[k].y = c < 0 ? 0.0 : x[c + 1];
-        pose[k].theta = theta[k];
-        if (!isfinite(pose[k].x) || !isfinite(pose[k].y))
+        pose[k].theta = joint && c >= 0 ? vfs_wrap_angle(theta[k] + x[c + 2]) : theta[k];
+        if (!isfinite(pose[k].x) || !isfinite(pose[k].y) || !isfinite(pose[k].theta))
             return vfs_fail(slam, VFSLAM_ERR_NUMERICAL, "positions: node %lld came out non-finite",
                             (long long)slam->node_ids[k]);
     }
     slam->scratch.used = mark;
     return VFSLAM_OK;
+}
+
+/*
+ * Both linear pose estimates at the headings theta, the lower objective kept.  The joint one is
+ * usually much better (intel chi2 45.01 against 47.43, city10000 512.05 against 604.7: the
+ * translation residuals pull the headings too); where the headings are far off, its
+ * linearisation is poor and holding them fixed does better (MIT 49.8 against 568).
+ */
+static int solve_poses_best(struct vfslam *slam, const double *theta, vfslam_pose *pose,
+                            vfslam_solve_stats *st, int gauge)
+{
+    uint32_t n = slam->node_count;
+    size_t mark = slam->scratch.used;
+    vfslam_pose *joint = vfs_scratch_alloc(&slam->scratch, sizeof(vfslam_pose) * n);
+    int rc;
+    if (!joint) return vfs_fail(slam, VFSLAM_ERR_CAPACITY, "positions: scratch exhausted");
+    rc = solve_poses(slam, theta, pose, st, gauge, 0);
+    if (rc == VFSLAM_OK) rc = solve_poses(slam, theta, joint, st, gauge, 1);
+    if (rc == VFSLAM_OK && vfs_polish_objective(slam, joint, gauge) < vfs_polish_objective(slam, pose, gauge))
+        memcpy(pose, joint, sizeof(vfslam_pose) * n);
+    slam->scratch.used = mark;
+    return rc;
 }
 
 int vfs_solve_decoupled(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_stats *st)
@@ -198,15 +244,19 @@ int vfs_solve_decoupled(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_sta
     uint32_t k;
     rc = solve_axes(slam, theta, st);
     if (rc == VFSLAM_OK) rc = refine_headings(slam, theta, st);
-    if (rc == VFSLAM_OK) rc = solve_positions(slam, theta, pose, st, 1);
+    if (rc == VFSLAM_OK) rc = solve_poses_best(slam, theta, pose, st, 1);
     if (rc == VFSLAM_OK && vfs_gps_usable(slam)) {
         /* §5 beyond the paper: turn the gauge-frame headings into east/north with a rigid fit of
          * the map to the fixes, then solve the positions again anchored by the fixes themselves */
         vfs_georef T;
         rc = vfs_fit_georef(slam, pose, 0, &T);
+        /* the fixes apart, but not on this map (their keyframes coincide in it, or the weights
+         * leave one effective point): no heading from them, so the map stays in the gauge frame
+         * without GPS, as with fewer than two fixes apart (DESIGN.md "GPS") */
+        if (rc == VFSLAM_ERR_GPS_DEGENERATE) return VFSLAM_OK;
         if (rc != VFSLAM_OK) return vfs_fail(slam, rc, "decoupled: GPS fit failed");
-        for (k = 0; k < slam->node_count; ++k) theta[k] = vfs_wrap_angle(theta[k] + T.rotation);
-        rc = solve_positions(slam, theta, pose, st, 0);
+        for (k = 0; k < slam->node_count; ++k) theta[k] = vfs_wrap_angle(pose[k].theta + T.rotation);
+        rc = solve_poses_best(slam, theta, pose, st, 0);
         if (rc == VFSLAM_OK) st->georeferenced = 1;
     }
     return rc;

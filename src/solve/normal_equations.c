@@ -4,9 +4,10 @@
  *
  * Forming J'J from the Jacobian every iteration (transpose, multiply, and cs_chol's own symmetric
  * permutation) costs more than the factorisation itself on these graphs.  Here the ordering (AMD
- * on the node graph, each node's three unknowns kept together) and the pattern of the permuted
- * upper triangle are computed once per polish; each iteration only zeroes the values, adds every
- * edge's blocks U J_i, U J_j into precomputed slots, and calls cs_chol with the natural order.
+ * on the node graph) and the pattern of the permuted upper triangle, one entry a node pair, are
+ * computed once per polish; each iteration only zeroes the values, adds every edge's 3x3 blocks
+ * (U J_i)'(U J_j) into precomputed block slots, and factorises in 3x3 blocks
+ * (linalg/block_cholesky.c: a third of the scalar factor's time on these graphs).
  * Levenberg-Marquardt damping is H + lambda diag(H): the same pattern, so the same analysis.
  */
 #include <math.h>
@@ -60,99 +61,76 @@ static int order_nodes(vfs_normal *N, const struct vfslam *slam, int gauge)
     return VFSLAM_OK;
 }
 
-/* add the 3x3 block (br, bc) of the permuted upper triangle to the triplet form */
-static void pattern_block(cs_di *T, int br, int bc)
-{
-    int a, b;
-    if (br > bc) { int t = br; br = bc; bc = t; }
-    for (a = 0; a < 3; ++a)
-        for (b = 0; b < 3; ++b)
-            if (br != bc || a <= b) cs_di_entry(T, 3 * br + a, 3 * bc + b, 0.0);
-}
-
-/* slot of H entry (r, c) of the pair of blocks (bi, bj) of one edge, as stored in the upper half */
-static int pair_slot(const cs_di *C, int bi, int bj, int r, int c)
-{
-    int row = 3 * bi + r, col = 3 * bj + c;
-    if (row > col) { int t = row; row = col; col = t; }
-    return find_slot(C, row, col);
-}
-
 int vfs_normal_analyze(vfs_normal *N, const struct vfslam *slam, int gauge, vfs_scratch *sc)
 {
     uint32_t n = slam->node_count, m = slam->edge_count, k;
-    int rc, b, r, c;
+    int rc, b;
     cs_di *T, *C1;
     memset(N, 0, sizeof *N);
     N->gauge = gauge;
     N->blocks = gauge ? (int)n - 1 : (int)n;
     N->n = 3 * N->blocks;
     N->block_of = vfs_scratch_alloc(sc, sizeof(int) * (size_t)N->blocks);
-    N->edge_slot = vfs_scratch_alloc(sc, sizeof(int) * 9 * (size_t)(m ? m : 1));
-    N->diag_slot = vfs_scratch_alloc(sc, sizeof(int) * 6 * (size_t)N->blocks);
+    N->edge_slot = vfs_scratch_alloc(sc, sizeof(int) * (size_t)(m ? m : 1));
+    N->diag_slot = vfs_scratch_alloc(sc, sizeof(int) * (size_t)N->blocks);
     N->g = vfs_scratch_alloc(sc, sizeof(double) * (size_t)N->n);
     N->w = vfs_scratch_alloc(sc, sizeof(double) * (size_t)N->n);
     if (!N->block_of || !N->edge_slot || !N->diag_slot || !N->g || !N->w) return VFSLAM_ERR_CAPACITY;
     rc = order_nodes(N, slam, gauge);
     if (rc != VFSLAM_OK) return rc;
 
-    /* the permuted upper triangle: every node's diagonal block and every edge's pair block */
-    T = cs_di_spalloc(N->n, N->n, 6 * N->blocks + 9 * (int)m + 1, 1, 1);
+    /* the permuted upper triangle of the node graph: every diagonal block, every edge's pair */
+    T = cs_di_spalloc(N->blocks, N->blocks, N->blocks + (int)m + 1, 1, 1);
     if (!T) return VFSLAM_ERR_OUT_OF_MEMORY;
-    for (b = 0; b < N->blocks; ++b) pattern_block(T, N->block_of[b], N->block_of[b]);
+    for (b = 0; b < N->blocks; ++b) cs_di_entry(T, N->block_of[b], N->block_of[b], 0.0);
     for (k = 0; k < m; ++k) {
         const vfs_edge_rec *E = &slam->edges[k];
-        int a = natural_column(E->from, gauge), d = natural_column(E->to, gauge);
+        int a = natural_column(E->from, gauge), d = natural_column(E->to, gauge), bi, bj;
         if (!vfs_edge_used(slam, k) || a < 0 || d < 0) continue;
-        pattern_block(T, N->block_of[a / 3], N->block_of[d / 3]);
+        bi = N->block_of[a / 3];
+        bj = N->block_of[d / 3];
+        cs_di_entry(T, bi < bj ? bi : bj, bi < bj ? bj : bi, 0.0);
     }
     C1 = cs_di_compress(T);
     cs_di_spfree(T);
     if (!C1 || !cs_di_dupl(C1)) { cs_di_spfree(C1); return VFSLAM_ERR_OUT_OF_MEMORY; }
     /* two transposes sort the row indices of every column, for the slot search */
-    T = cs_di_transpose(C1, 1);
+    T = cs_di_transpose(C1, 0);
     cs_di_spfree(C1);
     if (!T) return VFSLAM_ERR_OUT_OF_MEMORY;
-    N->C = cs_di_transpose(T, 1);
+    N->C = cs_di_transpose(T, 0);
     cs_di_spfree(T);
     if (!N->C) return VFSLAM_ERR_OUT_OF_MEMORY;
 
-    for (b = 0; b < N->blocks; ++b) {
-        int pb = N->block_of[b], s = 0;
-        for (r = 0; r < 3; ++r)
-            for (c = r; c < 3; ++c) N->diag_slot[6 * b + s++] = find_slot(N->C, 3 * pb + r, 3 * pb + c);
-    }
+    for (b = 0; b < N->blocks; ++b)
+        N->diag_slot[b] = find_slot(N->C, N->block_of[b], N->block_of[b]);
     for (k = 0; k < m; ++k) {
         const vfs_edge_rec *E = &slam->edges[k];
-        int a = natural_column(E->from, gauge), d = natural_column(E->to, gauge);
-        for (r = 0; r < 9; ++r) N->edge_slot[9 * k + r] = -1;
+        int a = natural_column(E->from, gauge), d = natural_column(E->to, gauge), bi, bj;
+        N->edge_slot[k] = -1;
         if (!vfs_edge_used(slam, k) || a < 0 || d < 0) continue;
-        for (r = 0; r < 3; ++r)
-            for (c = 0; c < 3; ++c)
-                N->edge_slot[9 * k + 3 * r + c] = pair_slot(N->C, N->block_of[a / 3], N->block_of[d / 3], r, c);
+        bi = N->block_of[a / 3];
+        bj = N->block_of[d / 3];
+        /* 2 slot + 1 when the stored block is the mirror (i's block after j's) */
+        N->edge_slot[k] = bi < bj ? 2 * find_slot(N->C, bi, bj) : 2 * find_slot(N->C, bj, bi) + 1;
     }
     N->S = cs_di_schol(0, N->C); /* natural order: C is permuted already */
     if (!N->S) return VFSLAM_ERR_OUT_OF_MEMORY;
-    rc = vfs_chol_alloc(&N->F, N->S, N->n);
+    rc = vfs_bchol_alloc(&N->F, N->S, N->blocks, N->C->p[N->blocks]);
     if (rc == VFSLAM_OK) {
-        N->bytes = N->F.bytes + (size_t)N->C->p[N->n] * (sizeof(int) + sizeof(double));
-        N->nnz_l = (size_t)N->S->cp[N->n];
+        N->bytes = N->F.bytes + (size_t)N->C->p[N->blocks] * sizeof(int);
+        /* scalar entries of L: a lower-triangular diagonal block has 6, the others 9 */
+        N->nnz_l = 9 * (size_t)N->S->cp[N->blocks] - 3 * (size_t)N->blocks;
     }
     return rc;
 }
 
-/* the unique upper entries of a symmetric 3x3 block, in diag_slot order */
-static const int upper_r[6] = {0, 0, 0, 1, 1, 2}, upper_c[6] = {0, 1, 2, 1, 2, 2};
-
-/* H_block += X' Y (3x3), into the node's diagonal slots (X = Y) */
-static void add_diagonal(vfs_normal *N, int block, const double X[9])
+/* H(block) += X' Y, all 9 entries (diagonal blocks are kept whole) */
+static void add_block(double *H, const double *X, const double *Y)
 {
-    int s, t;
-    for (s = 0; s < 6; ++s) {
-        double v = 0.0;
-        for (t = 0; t < 3; ++t) v += X[3 * t + upper_r[s]] * X[3 * t + upper_c[s]];
-        N->C->x[N->diag_slot[6 * block + s]] += v;
-    }
+    int a, b;
+    for (a = 0; a < 3; ++a)
+        for (b = 0; b < 3; ++b) H[3 * a + b] += X[a] * Y[b] + X[3 + a] * Y[3 + b] + X[6 + a] * Y[6 + b];
 }
 
 /* g_block += X' r */
@@ -169,18 +147,17 @@ static void add_gradient(vfs_normal *N, int block, const double X[9], const doub
 void vfs_normal_assemble(vfs_normal *N, const struct vfslam *slam, const vfslam_pose *pose, double lambda)
 {
     uint32_t m = slam->edge_count, k;
-    int a, b, t, p;
-    memset(N->C->x, 0, sizeof(double) * (size_t)N->C->p[N->n]);
+    int a, b, p;
+    double *Hx = N->F.Hx;
+    memset(Hx, 0, sizeof(double) * 9 * (size_t)N->C->p[N->blocks]);
     memset(N->g, 0, sizeof(double) * (size_t)N->n);
     for (k = 0; k < m; ++k) {
         const vfs_edge_rec *E = &slam->edges[k];
         const double *U = E->sqrt_info;
         double e[3], Ji[9], Jj[9], Ai[9], Aj[9], r[3];
         int ci = natural_column(E->from, N->gauge), cj = natural_column(E->to, N->gauge);
-        vfslam_pose z;
         if (!vfs_edge_used(slam, k)) continue;
-        z.x = E->dx; z.y = E->dy; z.theta = E->dtheta;
-        vfs_se2_edge_jacobians(pose[E->from], pose[E->to], z, e, Ji, Jj);
+        vfs_edge_jacobians(E, pose, e, Ji, Jj);
         /* whiten: A = U J and r = U e with U upper triangular (U'U = Omega) */
         for (a = 0; a < 3; ++a) {
             const double u0 = a == 0 ? U[0] : 0.0, u1 = a == 0 ? U[1] : a == 1 ? U[3] : 0.0;
@@ -191,47 +168,41 @@ void vfs_normal_assemble(vfs_normal *N, const struct vfslam *slam, const vfslam_
                 Aj[3 * a + b] = u0 * Jj[b] + u1 * Jj[3 + b] + u2 * Jj[6 + b];
             }
         }
-        if (ci >= 0) { add_diagonal(N, ci / 3, Ai); add_gradient(N, ci / 3, Ai, r); }
-        if (cj >= 0) { add_diagonal(N, cj / 3, Aj); add_gradient(N, cj / 3, Aj, r); }
+        if (ci >= 0) { add_block(&Hx[9 * N->diag_slot[ci / 3]], Ai, Ai); add_gradient(N, ci / 3, Ai, r); }
+        if (cj >= 0) { add_block(&Hx[9 * N->diag_slot[cj / 3]], Aj, Aj); add_gradient(N, cj / 3, Aj, r); }
         if (ci >= 0 && cj >= 0) {
-            const int *slot = &N->edge_slot[9 * k];
-            for (a = 0; a < 3; ++a)
-                for (b = 0; b < 3; ++b) {
-                    /* (Ai' Aj)_ab: the slot is its mirror when i's block comes after j's */
-                    double v = 0.0;
-                    for (t = 0; t < 3; ++t) v += Ai[3 * t + a] * Aj[3 * t + b];
-                    N->C->x[slot[3 * a + b]] += v;
-                }
+            /* Ai' Aj, or its mirror Aj' Ai where the pattern holds the block (j, i) */
+            int slot = N->edge_slot[k];
+            if (slot & 1) add_block(&Hx[9 * (slot >> 1)], Aj, Ai);
+            else add_block(&Hx[9 * (slot >> 1)], Ai, Aj);
         }
     }
     /* GPS position factors (georeferenced: no gauge), residual (p - g) / sigma */
     for (k = 0; !N->gauge && k < slam->gps_count; ++k) {
         const vfs_gps_rec *G = &slam->gps[k];
-        double w2 = 1.0 / (G->std_m * G->std_m);
-        int blk = (int)G->node;
-        p = 3 * N->block_of[blk];
-        N->C->x[N->diag_slot[6 * blk + 0]] += w2;
-        N->C->x[N->diag_slot[6 * blk + 3]] += w2;
+        double w2 = 1.0 / (G->std_m * G->std_m), *D = &Hx[9 * N->diag_slot[G->node]];
+        p = 3 * N->block_of[G->node];
+        D[0] += w2;
+        D[4] += w2;
         N->g[p] += w2 * (pose[G->node].x - G->east_m);
         N->g[p + 1] += w2 * (pose[G->node].y - G->north_m);
     }
     if (lambda > 0.0)
         for (a = 0; a < N->blocks; ++a)
-            for (t = 0; t < 6; ++t)
-                if (upper_r[t] == upper_c[t]) N->C->x[N->diag_slot[6 * a + t]] *= 1.0 + lambda;
+            for (b = 0; b < 9; b += 4) Hx[9 * N->diag_slot[a] + b] *= 1.0 + lambda;
 }
 
 int vfs_normal_solve(vfs_normal *N, double *dx)
 {
-    int b, c, rc = vfs_chol_factor(&N->F, N->C, N->S);
+    int b, c, rc = vfs_bchol_factor(&N->F, N->C, N->S);
     if (rc != VFSLAM_OK) {
-        /* the failing pivot's permuted column back to a natural block */
+        /* the failing pivot's permuted block back to a natural block */
         for (b = 0; b < N->blocks; ++b)
-            if (N->block_of[b] == N->F.failed_column / 3) N->failed_block = b;
+            if (N->block_of[b] == N->F.failed_block) N->failed_block = b;
         return rc;
     }
     for (c = 0; c < N->n; ++c) N->w[c] = -N->g[c];
-    vfs_chol_solve(&N->F, N->w);
+    vfs_bchol_solve(&N->F, N->w);
     /* back to the natural order the caller indexes by */
     for (b = 0; b < N->blocks; ++b)
         for (c = 0; c < 3; ++c) dx[3 * b + c] = N->w[3 * N->block_of[b] + c];
@@ -240,7 +211,7 @@ int vfs_normal_solve(vfs_normal *N, double *dx)
 
 void vfs_normal_free(vfs_normal *N)
 {
-    if (N->F.Lx) vfs_chol_free(&N->F);
+    if (N->F.Lx) vfs_bchol_free(&N->F);
     if (N->S) cs_di_sfree(N->S);
     if (N->C) cs_di_spfree(N->C);
     N->S = NULL;

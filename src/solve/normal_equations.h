@@ -8,11 +8,11 @@ typedef struct vfs_normal {
     int gauge;          /* 1: node 0 is fixed and has no unknowns */
     int blocks, n;      /* unknown nodes, scalar unknowns (3 a node) */
     int *block_of;      /* natural block -> permuted block (AMD on the node graph) */
-    int *diag_slot;     /* per block: the 6 upper entries of its diagonal block in C->x */
-    int *edge_slot;     /* per edge: the 9 entries of its off-diagonal block (-1: none) */
-    cs_di *C;           /* H, permuted, upper triangle, columns sorted (CSparse heap) */
+    int *diag_slot;     /* per block: its diagonal block's entry in C (values: F.Hx) */
+    int *edge_slot;     /* per edge: 2 x its block entry in C, + 1 when the entry is (j, i) (-1: none) */
+    cs_di *C;           /* H's block pattern: node pairs, permuted, upper triangle, columns sorted */
     cs_dis *S;          /* cs_schol(0, C): done once */
-    vfs_chol F;         /* the numeric factor, allocated once, refactorised every iteration */
+    vfs_bchol F;        /* H's values and the 3x3-block factor, allocated once, refactorised every iteration */
     int failed_block;   /* on RANK_DEFICIENT: the natural block of the failing pivot */
     double *g, *w;      /* gradient (permuted) and the solve's work vector (scratch) */
     size_t bytes, nnz_l;

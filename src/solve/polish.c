@@ -37,11 +37,9 @@ static void build_system(const struct vfslam *slam, const vfslam_pose *pose, vfs
         const double *U = E->sqrt_info;
         double Uf[3][3] = {{0, 0, 0}, {0, 0, 0}, {0, 0, 0}};
         double e[3], Ji[9], Jj[9];
-        vfslam_pose z;
         int row0;
         if (!vfs_edge_used(slam, k)) continue;
-        z.x = E->dx; z.y = E->dy; z.theta = E->dtheta;
-        vfs_se2_edge_jacobians(pose[E->from], pose[E->to], z, e, Ji, Jj);
+        vfs_edge_jacobians(E, pose, e, Ji, Jj);
         Uf[0][0] = U[0]; Uf[0][1] = U[1]; Uf[0][2] = U[2];
         Uf[1][1] = U[3]; Uf[1][2] = U[4]; Uf[2][2] = U[5];
         row0 = vfs_rsys_new_row(sys);

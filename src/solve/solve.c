@@ -336,9 +336,7 @@ commit:
         if (c->verdict == VFSLAM_VERDICT_ACCEPTED || c->verdict == VFSLAM_VERDICT_READMITTED ||
             n == 1) {
             double e[3];
-            vfslam_pose z;
-            z.x = slam->edges[k].dx; z.y = slam->edges[k].dy; z.theta = slam->edges[k].dtheta;
-            vfs_se2_edge_error(pose[slam->edges[k].from], pose[slam->edges[k].to], z, e);
+            vfs_edge_error(&slam->edges[k], pose, e);
             c->chi2 = (float)vfs_quadratic_form3(slam->edges[k].info, e);
         }
         slam->checks[k] = *c;
