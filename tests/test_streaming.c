@@ -508,9 +508,10 @@ static void test_last_streaming_solve_is_batch(void **state)
     assert_int_equal(st.warm_start, 1); /* on this city, 20 keyframes of drift pass the test */
     batch = batch_solve(&g_city, &bs);
     assert_rel(st.chi2_final, bs.chi2_final, 1e-6, "last streaming chi2 vs batch");
-    /* two starts, one optimum: both polishes stop once chi2 falls by less than 1e-6 of itself
-     * (gn_relative_tolerance), which leaves each a few micrometres from it on this city */
-    assert_same_poses(slam, batch, &g_city, 1e-5);
+    /* two starts, one optimum: both polishes stop once chi2 falls, or the quadratic model
+     * promises it would fall, by less than 1e-6 of itself (gn_relative_tolerance), which leaves
+     * each some micrometres from it on this city (1.3e-5 m measured) */
+    assert_same_poses(slam, batch, &g_city, 5e-5);
     vt_release(batch);
     vt_release(slam);
 }

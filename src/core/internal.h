@@ -127,6 +127,7 @@ struct vfslam {
     uint32_t cycle_edges_since_solve;    /* edges since then that did not bring a new pose */
     uint32_t solved_gps;                 /* GPS fixes at the last successful solve */
     int cycle_tested;                    /* the last solve's verdicts came from the §6 test */
+    uint32_t cycle_test_edges;           /* edges at the last whole-graph §6 cycle test */
     vfs_georef georef;                   /* §5: committed with the last solve that had GPS */
     int georef_valid;
     vfslam_solve_stats last_stats;

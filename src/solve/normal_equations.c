@@ -209,6 +209,18 @@ int vfs_normal_solve(vfs_normal *N, double *dx)
     return VFSLAM_OK;
 }
 
+double vfs_normal_resolve(vfs_normal *N, double *dx)
+{
+    int b, c;
+    double promised = 0.0;
+    for (c = 0; c < N->n; ++c) N->w[c] = -N->g[c];
+    vfs_bchol_solve(&N->F, N->w);
+    for (c = 0; c < N->n; ++c) promised -= 0.5 * N->g[c] * N->w[c];
+    for (b = 0; b < N->blocks; ++b)
+        for (c = 0; c < 3; ++c) dx[3 * b + c] = N->w[3 * N->block_of[b] + c];
+    return promised;
+}
+
 void vfs_normal_free(vfs_normal *N)
 {
     if (N->F.Lx) vfs_bchol_free(&N->F);

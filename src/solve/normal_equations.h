@@ -29,6 +29,10 @@ void vfs_normal_assemble(vfs_normal *N, const struct vfslam *slam, const vfslam_
  * H is not positive definite (failed_block says where). */
 int vfs_normal_solve(vfs_normal *N, double *dx);
 
+/* dx = -F^-1 g with the factor of the last vfs_normal_solve (not refactorised) and the g of the
+ * last assembly; returns 1/2 g' F^-1 g, the decrease the quadratic model promises for dx. */
+double vfs_normal_resolve(vfs_normal *N, double *dx);
+
 void vfs_normal_free(vfs_normal *N);
 
 #endif /* VFSLAM_NORMAL_EQUATIONS_H */

@@ -102,6 +102,44 @@ double vfs_polish_objective(const struct vfslam *slam, const vfslam_pose *pose, 
     return f;
 }
 
+/* pose + dx into out, the headings wrapped */
+static void apply_step(const struct vfslam *slam, const vfslam_pose *pose, const double *dx,
+                       vfslam_pose *out, int gauge)
+{
+    uint32_t k, n = slam->node_count;
+    memcpy(out, pose, sizeof(vfslam_pose) * n);
+    for (k = gauge ? 1 : 0; k < n; ++k) {
+        int c = pose_column(k, gauge);
+        out[k].x += dx[c];
+        out[k].y += dx[c + 1];
+        out[k].theta = vfs_wrap_angle(out[k].theta + dx[c + 2]);
+    }
+}
+
+/*
+ * The convergence test that saves the last factorisation.  After a full Gauss-Newton step, H and
+ * g are assembled at the new pose (the next iteration needs them anyway) and solved with the
+ * factor of the step just taken: 1/2 g' H^-1 g, the decrease the quadratic model still promises,
+ * below the tolerance means the pose is converged.  That (chord) step is then taken if it lowers
+ * chi2, and the polish ends without the factorisation that would only have confirmed it.
+ * Otherwise H stays assembled for the next iteration's factorisation.
+ */
+static int converged_on_last_factor(struct vfslam *slam, vfs_normal *H, vfslam_pose *pose,
+                                    vfslam_pose *trial, double *dx, double *chi2, int gauge)
+{
+    double promised, chi2_trial;
+    vfs_normal_assemble(H, slam, pose, 0.0);
+    promised = vfs_normal_resolve(H, dx);
+    if (!(promised <= slam->config.gn_relative_tolerance * *chi2)) return 0;
+    apply_step(slam, pose, dx, trial, gauge);
+    chi2_trial = vfs_polish_objective(slam, trial, gauge);
+    if (isfinite(chi2_trial) && chi2_trial <= *chi2) {
+        memcpy(pose, trial, sizeof(vfslam_pose) * slam->node_count);
+        *chi2 = chi2_trial;
+    }
+    return 1;
+}
+
 static int step(struct vfslam *slam, vfs_lsq *L, int *analysed, vfs_rsys *sys, double *dx,
                 vfslam_solve_stats *st)
 {
@@ -124,7 +162,7 @@ static int step(struct vfslam *slam, vfs_lsq *L, int *analysed, vfs_rsys *sys, d
 int vfs_polish(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_stats *st, double deadline_ms)
 {
     vfs_scratch *sc = &slam->scratch;
-    uint32_t n = slam->node_count, m = slam->edge_count, k;
+    uint32_t n = slam->node_count, m = slam->edge_count;
     int gauge = !st->georeferenced, g = gauge ? 0 : (int)slam->gps_count;
     int cols = gauge ? 3 * (int)(n - 1) : 3 * (int)n, rc = VFSLAM_OK, it, j, have_plain = 0, have_damped = 0;
     int normal = slam->config.linear_solver == VFSLAM_LINEAR_CHOLESKY;
@@ -133,6 +171,8 @@ int vfs_polish(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_stats *st, d
     vfs_normal H;
     double *dx, *colnorm, *damp, chi2, lambda = 0.0;
     vfslam_pose *trial;
+    int assembled = 0;     /* H and g already assembled at pose (the decrement test did it) */
+    double lambda_used;
 
     if (cols == 0 || slam->config.gn_max_iterations == 0) return VFSLAM_OK;
     memset(&plain, 0, sizeof plain);
@@ -160,8 +200,10 @@ int vfs_polish(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_stats *st, d
     chi2 = vfs_polish_objective(slam, pose, gauge);
     for (it = 0; it < slam->config.gn_max_iterations;) {
         double chi2_trial;
+        lambda_used = lambda;
         if (normal) {
-            vfs_normal_assemble(&H, slam, pose, lambda);
+            if (!assembled) vfs_normal_assemble(&H, slam, pose, lambda);
+            assembled = 0;
             rc = vfs_normal_solve(&H, dx);
             if (rc == VFSLAM_OK && H.bytes > st->qr_bytes) {
                 st->qr_bytes = H.bytes;
@@ -180,13 +222,7 @@ int vfs_polish(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_stats *st, d
         }
         if (rc != VFSLAM_OK) break;
         ++it;
-        memcpy(trial, pose, sizeof(vfslam_pose) * n);
-        for (k = gauge ? 1 : 0; k < n; ++k) {
-            int c = pose_column(k, gauge);
-            trial[k].x += dx[c];
-            trial[k].y += dx[c + 1];
-            trial[k].theta = vfs_wrap_angle(trial[k].theta + dx[c + 2]);
-        }
+        apply_step(slam, pose, dx, trial, gauge);
         chi2_trial = vfs_polish_objective(slam, trial, gauge);
         if (isfinite(chi2_trial) && chi2_trial <= chi2) {
             double decrease = chi2 - chi2_trial;
@@ -196,6 +232,9 @@ int vfs_polish(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_stats *st, d
             lambda = lambda > VFS_LAMBDA_LAST ? lambda / 10.0 : 0.0;
             if (decrease <= slam->config.gn_relative_tolerance * chi2) break;
             if (deadline_ms > 0.0 && vfs_now_ms() > deadline_ms) break; /* streaming budget */
+            if (normal && lambda_used == 0.0 && lambda == 0.0 &&
+                converged_on_last_factor(slam, &H, pose, trial, dx, &chi2, gauge)) break;
+            assembled = normal && lambda == 0.0 && lambda_used == 0.0;
         } else {
             /* no measurable change: already at the minimum (chi2 may be exactly 0) */
             if (isfinite(chi2_trial) && chi2_trial - chi2 <= 1e-12 * chi2 + 1e-20) break;

@@ -134,6 +134,13 @@ static int initial_estimate(struct vfslam *slam, vfslam_pose *pose, vfslam_solve
  * above the last solution's).  A long loop closed after much drift fails the test and gets the
  * decoupled estimate, which needs no initial guess.
  */
+/* Edges a stream may add on §6 verdicts carried over before the whole-graph cycle test runs again:
+ * a quarter of the graph it last ran on (at least 64), so its O(m) cost stays O(1) an edge. */
+static uint32_t cycle_test_interval(uint32_t tested_edges)
+{
+    return tested_edges / 4 > 64 ? tested_edges / 4 : 64;
+}
+
 static int warm_start_allowed(const struct vfslam *slam)
 {
     uint32_t k;
@@ -233,7 +240,7 @@ static int solve_internal(struct vfslam *slam, vfslam_solve_stats *stats, int ma
     double t0, t1, deadline = 0.0;
     uint32_t n = slam->node_count, m = slam->edge_count, k;
     size_t pose_mark;
-    int rc = VFSLAM_OK, warm, round;
+    int rc = VFSLAM_OK, warm, round, cycle_tested_now = 0;
 
     memset(&st, 0, sizeof st);
     st.method = slam->config.method;
@@ -262,10 +269,12 @@ static int solve_internal(struct vfslam *slam, vfslam_solve_stats *stats, int ma
         t1 = vfs_now_ms();
         goto commit;
     }
-    if (slam->config.outliers == VFSLAM_OUTLIERS_REJECT && warm && slam->cycle_tested) {
+    if (slam->config.outliers == VFSLAM_OUTLIERS_REJECT && may_warm && slam->cycle_tested &&
+        m - slam->cycle_test_edges <= cycle_test_interval(slam->cycle_test_edges)) {
         /* streaming: the edges the last solve judged keep their verdicts; the ones added since
          * are judged by the chi2 test against this solution (the cycle test is a whole-graph
-         * pass, too slow to repeat at every closure; vfslam_solve() always repeats it) */
+         * pass, too slow to repeat at every closure: it runs again once the graph has grown by
+         * a quarter, and vfslam_solve() always repeats it) */
         for (k = 0; k < slam->solved_edges; ++k) {
             checks[k] = slam->checks[k];
             active[k] = checks[k].verdict == VFSLAM_VERDICT_ACCEPTED ||
@@ -275,6 +284,7 @@ static int solve_internal(struct vfslam *slam, vfslam_solve_stats *stats, int ma
         rc = vfs_outliers_cycle(slam, active, checks);
         slam->scratch.used = pose_mark;
         if (rc != VFSLAM_OK) return vfs_fail(slam, rc, "outliers: solve scratch exhausted");
+        cycle_tested_now = 1;
     }
     st.ms_outliers = vfs_now_ms() - t0;
     slam->active = active;
@@ -350,6 +360,7 @@ commit:
     slam->cycle_edges_since_solve = 0;
     slam->solved_gps = slam->gps_count;
     slam->cycle_tested = slam->config.outliers == VFSLAM_OUTLIERS_REJECT;
+    if (cycle_tested_now) slam->cycle_test_edges = m;
     st.ms_total = vfs_now_ms() - t0;
     slam->last_stats = st;
     if (stats) *stats = st;
