@@ -11,6 +11,7 @@
 
 #include "core/se2.h"
 #include "post/post.h"
+#include "solve/normal_equations.h"
 #include "solve/solve.h"
 
 /* Both stages are one factorise-and-solve with the configured backend. */
@@ -133,59 +134,49 @@ static void global_whitener(const struct vfslam *slam, const vfs_edge_rec *E, do
     }
 }
 
-/* first unknown column of node k (x, then y, then with `per` = 3 the heading correction); -1 for
- * the gauge node */
-static int node_column(uint32_t k, int gauge, int per)
+/* unknown column of node k's x (y is the next one); -1 for the gauge node */
+static int position_column(uint32_t k, int gauge)
 {
-    return gauge ? per * ((int)k - 1) : per * (int)k;
+    return gauge ? 2 * ((int)k - 1) : 2 * (int)k;
 }
 
 /*
- * The metric poses at the headings theta, one linear solve.  joint = 0: positions alone, the
- * headings held fixed.  joint = 1: positions and heading corrections d together, linear at theta
- * (LAGO's second stage, here with each edge's full information):
- *   p_j - p_i - R(theta_i + d_i) t_ij ~ p_j - p_i - R(theta_i) t_ij - R'(theta_i) t_ij d_i,
- *   d_j - d_i = wrap(dtheta_ij - (theta_j - theta_i)).
- * gauge: node 1 fixed (p_1 = 0, d_1 = 0); or, with GPS, no gauge: the headings are already in
- * east/north and each fix adds the two rows (p_i - g) / sigma.
+ * Metric positions with the headings theta fixed: p_j - p_i = R(theta_i) t_ij.  gauge: p_1 = 0;
+ * or, with GPS, no gauge: the headings are already in east/north and each fix adds the two rows
+ * (p_i - g) / sigma.
  */
-static int solve_poses(struct vfslam *slam, const double *theta, vfslam_pose *pose,
-                       vfslam_solve_stats *st, int gauge, int joint)
+static int solve_positions(struct vfslam *slam, const double *theta, vfslam_pose *pose,
+                           vfslam_solve_stats *st, int gauge)
 {
     uint32_t n = slam->node_count, m = slam->edge_count, g = gauge ? 0 : slam->gps_count, k;
-    int per = joint ? 3 : 2, cols = gauge ? per * (int)(n - 1) : per * (int)n, rc, a;
+    int cols = gauge ? 2 * (int)(n - 1) : 2 * (int)n, rc, a;
     vfs_rsys sys;
     double *x;
     size_t mark = slam->scratch.used;
-    rc = vfs_rsys_init(&sys, &slam->scratch, per * (int)m + 2 * (int)g, cols,
-                       (joint ? 18 : 8) * (int)m + 2 * (int)g, 1);
+    rc = vfs_rsys_init(&sys, &slam->scratch, 2 * (int)(m + g), cols, 8 * (int)m + 2 * (int)g, 1);
     x = vfs_scratch_alloc(&slam->scratch, sizeof(double) * (size_t)(cols > 0 ? cols : 1));
     if (rc != VFSLAM_OK || !x) return vfs_fail(slam, VFSLAM_ERR_CAPACITY, "positions: scratch exhausted");
     for (k = 0; k < m; ++k) {
         const vfs_edge_rec *E = &slam->edges[k];
         double ti = theta[E->from], c = cos(ti), s = sin(ti);
         double gx = c * E->dx - s * E->dy, gy = s * E->dx + c * E->dy; /* R(theta_i) t_ij */
-        double h = vfs_wrap_angle(E->dtheta - (theta[E->to] - theta[E->from]));
         double W[3][3];
-        int row, ci = node_column(E->from, gauge, per), cj = node_column(E->to, gauge, per);
+        int row, ci = position_column(E->from, gauge), cj = position_column(E->to, gauge);
         double *rhs = vfs_rsys_rhs(&sys, 0);
         if (!vfs_edge_used(slam, k)) continue;
-        global_whitener(slam, E, ti, joint, W);
+        global_whitener(slam, E, ti, 0, W);
         row = vfs_rsys_new_row(&sys);
-        for (a = 1; a < per; ++a) (void)vfs_rsys_new_row(&sys);
-        /* rows in order, so each column's rows stay sorted */
-        for (a = 0; a < per; ++a) {
-            const double *w = W[a];
-            rhs[row + a] = w[0] * gx + w[1] * gy + w[2] * h;
+        (void)vfs_rsys_new_row(&sys);
+        /* W (p_j - p_i) = W R t, rows in order so each column's rows stay sorted */
+        for (a = 0; a < 2; ++a) {
+            rhs[row + a] = W[a][0] * gx + W[a][1] * gy;
             if (ci >= 0) {
-                vfs_rsys_add(&sys, row + a, ci, -w[0]);
-                vfs_rsys_add(&sys, row + a, ci + 1, -w[1]);
-                if (joint) vfs_rsys_add(&sys, row + a, ci + 2, w[0] * gy - w[1] * gx - w[2]);
+                vfs_rsys_add(&sys, row + a, ci, -W[a][0]);
+                vfs_rsys_add(&sys, row + a, ci + 1, -W[a][1]);
             }
             if (cj >= 0) {
-                vfs_rsys_add(&sys, row + a, cj, w[0]);
-                vfs_rsys_add(&sys, row + a, cj + 1, w[1]);
-                if (joint) vfs_rsys_add(&sys, row + a, cj + 2, w[2]);
+                vfs_rsys_add(&sys, row + a, cj, W[a][0]);
+                vfs_rsys_add(&sys, row + a, cj + 1, W[a][1]);
             }
         }
     }
@@ -194,19 +185,19 @@ static int solve_poses(struct vfslam *slam, const double *theta, vfslam_pose *po
         double w = 1.0 / G->std_m;
         int row = vfs_rsys_new_row(&sys);
         (void)vfs_rsys_new_row(&sys);
-        vfs_rsys_add(&sys, row, node_column(G->node, 0, per), w);
-        vfs_rsys_add(&sys, row + 1, node_column(G->node, 0, per) + 1, w);
+        vfs_rsys_add(&sys, row, position_column(G->node, 0), w);
+        vfs_rsys_add(&sys, row + 1, position_column(G->node, 0) + 1, w);
         vfs_rsys_rhs(&sys, 0)[row] = w * G->east_m;
         vfs_rsys_rhs(&sys, 0)[row + 1] = w * G->north_m;
     }
-    rc = solve_once(slam, &sys, x, st, per, "positions");
+    rc = solve_once(slam, &sys, x, st, 2, "positions");
     if (rc != VFSLAM_OK) return rc;
     for (k = 0; k < n; ++k) {
-        int c = node_column(k, gauge, per);
+        int c = position_column(k, gauge);
         pose[k].x = c < 0 ? 0.0 : x[c];
         pose[k].y = c < 0 ? 0.0 : x[c + 1];
-        pose[k].theta = joint && c >= 0 ? vfs_wrap_angle(theta[k] + x[c + 2]) : theta[k];
-        if (!isfinite(pose[k].x) || !isfinite(pose[k].y) || !isfinite(pose[k].theta))
+        pose[k].theta = theta[k];
+        if (!isfinite(pose[k].x) || !isfinite(pose[k].y))
             return vfs_fail(slam, VFSLAM_ERR_NUMERICAL, "positions: node %lld came out non-finite",
                             (long long)slam->node_ids[k]);
     }
@@ -215,21 +206,96 @@ static int solve_poses(struct vfslam *slam, const double *theta, vfslam_pose *po
 }
 
 /*
- * Both linear pose estimates at the headings theta, the lower objective kept.  The joint one is
- * usually much better (intel chi2 45.01 against 47.43, city10000 512.05 against 604.7: the
- * translation residuals pull the headings too); where the headings are far off, its
- * linearisation is poor and holding them fixed does better (MIT 49.8 against 568).
+ * LAGO's rows for one edge, at a base pose (0, 0, theta) for every node, the unknowns being each
+ * node's position and heading correction d:
+ *   p_j - p_i - R(theta_i + d_i) t_ij ~ p_j - p_i - R(theta_i) t_ij - R'(theta_i) t_ij d_i,
+ *   d_j - d_i - wrap(dtheta_ij - (theta_j - theta_i)),
+ * whitened by W (global_whitener, joint).
  */
-static int solve_poses_best(struct vfslam *slam, const double *theta, vfslam_pose *pose,
-                            vfslam_solve_stats *st, int gauge)
+static void joint_rows(const struct vfslam *slam, const vfs_edge_rec *E, const vfslam_pose *base,
+                       double r[3], double Ai[9], double Aj[9])
+{
+    double ti = base[E->from].theta, c = cos(ti), s = sin(ti);
+    double gx = c * E->dx - s * E->dy, gy = s * E->dx + c * E->dy; /* R(theta_i) t_ij */
+    double h = vfs_wrap_angle(E->dtheta - (base[E->to].theta - ti));
+    double W[3][3];
+    int a;
+    global_whitener(slam, E, ti, 1, W);
+    for (a = 0; a < 3; ++a) {
+        const double *w = W[a];
+        r[a] = -(w[0] * gx + w[1] * gy + w[2] * h);
+        Ai[3 * a + 0] = -w[0];
+        Ai[3 * a + 1] = -w[1];
+        Ai[3 * a + 2] = w[0] * gy - w[1] * gx - w[2];
+        Aj[3 * a + 0] = w[0];
+        Aj[3 * a + 1] = w[1];
+        Aj[3 * a + 2] = w[2];
+    }
+}
+
+/*
+ * Positions and heading corrections together, linear at the headings theta (LAGO's second stage,
+ * here with each edge's full information), as one set of normal equations in 3x3 node blocks
+ * (normal_equations.c, the polish's machinery).  gauge: node 1 fixed (p_1 = 0, d_1 = 0); or, with
+ * GPS, no gauge and each fix's (p_i - g) / sigma.
+ */
+static int solve_joint(struct vfslam *slam, const double *theta, vfslam_pose *pose, int gauge)
+{
+    uint32_t n = slam->node_count, k;
+    size_t mark = slam->scratch.used;
+    vfslam_pose *base = vfs_scratch_alloc(&slam->scratch, sizeof(vfslam_pose) * n);
+    double *dx = vfs_scratch_alloc(&slam->scratch, sizeof(double) * 3 * (size_t)n);
+    vfs_normal H;
+    int rc;
+    if (!base || !dx) return vfs_fail(slam, VFSLAM_ERR_CAPACITY, "joint poses: scratch exhausted");
+    for (k = 0; k < n; ++k) {
+        base[k].x = base[k].y = 0.0;
+        base[k].theta = theta[k];
+    }
+    rc = vfs_normal_analyze(&H, slam, gauge, &slam->scratch);
+    if (rc == VFSLAM_OK) {
+        vfs_normal_assemble_with(&H, slam, base, 0.0, joint_rows);
+        rc = vfs_normal_solve(&H, dx);
+        if (rc == VFSLAM_ERR_RANK_DEFICIENT)
+            rc = vfs_fail(slam, rc, "joint poses: the pose of node %lld is not determined by the edges",
+                          (long long)slam->node_ids[(uint32_t)H.failed_block + (gauge ? 1u : 0u)]);
+    } else {
+        rc = vfs_fail(slam, rc, rc == VFSLAM_ERR_CAPACITY ? "joint poses: scratch exhausted"
+                                                          : "joint poses: CSparse could not allocate");
+    }
+    vfs_normal_free(&H);
+    for (k = 0; rc == VFSLAM_OK && k < n; ++k) {
+        int c = gauge ? 3 * ((int)k - 1) : 3 * (int)k;
+        pose[k].x = c < 0 ? 0.0 : dx[c];
+        pose[k].y = c < 0 ? 0.0 : dx[c + 1];
+        pose[k].theta = vfs_wrap_angle(theta[k] + (c < 0 ? 0.0 : dx[c + 2]));
+        if (!isfinite(pose[k].x) || !isfinite(pose[k].y) || !isfinite(pose[k].theta))
+            rc = vfs_fail(slam, VFSLAM_ERR_NUMERICAL, "joint poses: node %lld came out non-finite",
+                          (long long)slam->node_ids[k]);
+    }
+    slam->scratch.used = mark;
+    return rc;
+}
+
+/*
+ * The metric poses at the headings theta.  Method decoupled: both linear estimates, the lower
+ * objective kept.  The joint one is usually much better (intel chi2 45.01 against 47.43,
+ * city10000 512.05 against 604.7: the translation residuals pull the headings too); where the
+ * headings are far off, its linearisation is poor and holding them fixed does better (MIT 49.8
+ * against 568).  Method full: positions alone, a start the polish needs no better than (the same
+ * iterations from either), at half the linear stage's time.
+ */
+static int solve_poses(struct vfslam *slam, const double *theta, vfslam_pose *pose,
+                       vfslam_solve_stats *st, int gauge)
 {
     uint32_t n = slam->node_count;
     size_t mark = slam->scratch.used;
-    vfslam_pose *joint = vfs_scratch_alloc(&slam->scratch, sizeof(vfslam_pose) * n);
-    int rc;
-    if (!joint) return vfs_fail(slam, VFSLAM_ERR_CAPACITY, "positions: scratch exhausted");
-    rc = solve_poses(slam, theta, pose, st, gauge, 0);
-    if (rc == VFSLAM_OK) rc = solve_poses(slam, theta, joint, st, gauge, 1);
+    vfslam_pose *joint;
+    int rc = solve_positions(slam, theta, pose, st, gauge);
+    if (rc != VFSLAM_OK || slam->config.method != VFSLAM_METHOD_DECOUPLED) return rc;
+    joint = vfs_scratch_alloc(&slam->scratch, sizeof(vfslam_pose) * n);
+    if (!joint) return vfs_fail(slam, VFSLAM_ERR_CAPACITY, "joint poses: scratch exhausted");
+    rc = solve_joint(slam, theta, joint, gauge);
     if (rc == VFSLAM_OK && vfs_polish_objective(slam, joint, gauge) < vfs_polish_objective(slam, pose, gauge))
         memcpy(pose, joint, sizeof(vfslam_pose) * n);
     slam->scratch.used = mark;
@@ -244,7 +310,7 @@ int vfs_solve_decoupled(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_sta
     uint32_t k;
     rc = solve_axes(slam, theta, st);
     if (rc == VFSLAM_OK) rc = refine_headings(slam, theta, st);
-    if (rc == VFSLAM_OK) rc = solve_poses_best(slam, theta, pose, st, 1);
+    if (rc == VFSLAM_OK) rc = solve_poses(slam, theta, pose, st, 1);
     if (rc == VFSLAM_OK && vfs_gps_usable(slam)) {
         /* §5 beyond the paper: turn the gauge-frame headings into east/north with a rigid fit of
          * the map to the fixes, then solve the positions again anchored by the fixes themselves */
@@ -256,7 +322,7 @@ int vfs_solve_decoupled(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_sta
         if (rc == VFSLAM_ERR_GPS_DEGENERATE) return VFSLAM_OK;
         if (rc != VFSLAM_OK) return vfs_fail(slam, rc, "decoupled: GPS fit failed");
         for (k = 0; k < slam->node_count; ++k) theta[k] = vfs_wrap_angle(pose[k].theta + T.rotation);
-        rc = solve_poses_best(slam, theta, pose, st, 0);
+        rc = solve_poses(slam, theta, pose, st, 0);
         if (rc == VFSLAM_OK) st->georeferenced = 1;
     }
     return rc;

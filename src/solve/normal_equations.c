@@ -144,7 +144,33 @@ static void add_gradient(vfs_normal *N, int block, const double X[9], const doub
     }
 }
 
+void vfs_gauss_newton_rows(const struct vfslam *slam, const vfs_edge_rec *E, const vfslam_pose *pose,
+                           double r[3], double Ai[9], double Aj[9])
+{
+    const double *U = E->sqrt_info;
+    double e[3], Ji[9], Jj[9];
+    int a, b;
+    (void)slam;
+    vfs_edge_jacobians(E, pose, e, Ji, Jj);
+    /* whiten: A = U J and r = U e with U upper triangular (U'U = Omega) */
+    for (a = 0; a < 3; ++a) {
+        const double u0 = a == 0 ? U[0] : 0.0, u1 = a == 0 ? U[1] : a == 1 ? U[3] : 0.0;
+        const double u2 = a == 0 ? U[2] : a == 1 ? U[4] : U[5];
+        r[a] = u0 * e[0] + u1 * e[1] + u2 * e[2];
+        for (b = 0; b < 3; ++b) {
+            Ai[3 * a + b] = u0 * Ji[b] + u1 * Ji[3 + b] + u2 * Ji[6 + b];
+            Aj[3 * a + b] = u0 * Jj[b] + u1 * Jj[3 + b] + u2 * Jj[6 + b];
+        }
+    }
+}
+
 void vfs_normal_assemble(vfs_normal *N, const struct vfslam *slam, const vfslam_pose *pose, double lambda)
+{
+    vfs_normal_assemble_with(N, slam, pose, lambda, vfs_gauss_newton_rows);
+}
+
+void vfs_normal_assemble_with(vfs_normal *N, const struct vfslam *slam, const vfslam_pose *pose,
+                              double lambda, vfs_edge_rows rows)
 {
     uint32_t m = slam->edge_count, k;
     int a, b, p;
@@ -153,21 +179,10 @@ void vfs_normal_assemble(vfs_normal *N, const struct vfslam *slam, const vfslam_
     memset(N->g, 0, sizeof(double) * (size_t)N->n);
     for (k = 0; k < m; ++k) {
         const vfs_edge_rec *E = &slam->edges[k];
-        const double *U = E->sqrt_info;
-        double e[3], Ji[9], Jj[9], Ai[9], Aj[9], r[3];
+        double Ai[9], Aj[9], r[3];
         int ci = natural_column(E->from, N->gauge), cj = natural_column(E->to, N->gauge);
         if (!vfs_edge_used(slam, k)) continue;
-        vfs_edge_jacobians(E, pose, e, Ji, Jj);
-        /* whiten: A = U J and r = U e with U upper triangular (U'U = Omega) */
-        for (a = 0; a < 3; ++a) {
-            const double u0 = a == 0 ? U[0] : 0.0, u1 = a == 0 ? U[1] : a == 1 ? U[3] : 0.0;
-            const double u2 = a == 0 ? U[2] : a == 1 ? U[4] : U[5];
-            r[a] = u0 * e[0] + u1 * e[1] + u2 * e[2];
-            for (b = 0; b < 3; ++b) {
-                Ai[3 * a + b] = u0 * Ji[b] + u1 * Ji[3 + b] + u2 * Ji[6 + b];
-                Aj[3 * a + b] = u0 * Jj[b] + u1 * Jj[3 + b] + u2 * Jj[6 + b];
-            }
-        }
+        rows(slam, E, pose, r, Ai, Aj);
         if (ci >= 0) { add_block(&Hx[9 * N->diag_slot[ci / 3]], Ai, Ai); add_gradient(N, ci / 3, Ai, r); }
         if (cj >= 0) { add_block(&Hx[9 * N->diag_slot[cj / 3]], Aj, Aj); add_gradient(N, cj / 3, Aj, r); }
         if (ci >= 0 && cj >= 0) {

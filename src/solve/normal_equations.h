@@ -25,6 +25,19 @@ int vfs_normal_analyze(vfs_normal *N, const struct vfslam *slam, int gauge, vfs_
 /* H = J'WJ (+ GPS factors) and g = J'We at `pose`; with lambda > 0, H + lambda diag(H). */
 void vfs_normal_assemble(vfs_normal *N, const struct vfslam *slam, const vfslam_pose *pose, double lambda);
 
+/* One edge's whitened rows at `pose`: r (3) and the 3x3 blocks A_i, A_j (row-major) of
+ * min |r + A_i dx_i + A_j dx_j|^2. */
+typedef void (*vfs_edge_rows)(const struct vfslam *slam, const vfs_edge_rec *E, const vfslam_pose *pose,
+                              double r[3], double Ai[9], double Aj[9]);
+
+/* Gauss-Newton's: the g2o error and its Jacobians, whitened by U (U'U = Omega). */
+void vfs_gauss_newton_rows(const struct vfslam *slam, const vfs_edge_rec *E, const vfslam_pose *pose,
+                           double r[3], double Ai[9], double Aj[9]);
+
+/* vfs_normal_assemble with another linearisation of the edges (the GPS factors as there). */
+void vfs_normal_assemble_with(vfs_normal *N, const struct vfslam *slam, const vfslam_pose *pose,
+                              double lambda, vfs_edge_rows rows);
+
 /* dx = -H^-1 g in the natural order (node k's unknowns at 3 (k - gauge)).  RANK_DEFICIENT when
  * H is not positive definite (failed_block says where). */
 int vfs_normal_solve(vfs_normal *N, double *dx);
