@@ -37,23 +37,6 @@ int vfs_bchol_alloc(vfs_bchol *F, const cs_dis *S, int nb, int hnz)
     return VFSLAM_OK;
 }
 
-/* the pattern of block row k of L, in stack[top..nb-1] (topological order), from column k of H */
-static int block_row_reach(const cs_di *H, int k, const int *parent, int *stack, int *mark)
-{
-    int p, top = H->n, len;
-    mark[k] = k;
-    for (p = H->p[k]; p < H->p[k + 1]; ++p) {
-        int i = H->i[p];
-        if (i > k) continue;
-        for (len = 0; mark[i] != k; i = parent[i]) {
-            stack[len++] = i;
-            mark[i] = k;
-        }
-        while (len > 0) stack[--top] = stack[--len];
-    }
-    return top;
-}
-
 /* 3x3 row-major helpers.  Lower-triangular blocks keep their zeros above the diagonal. */
 
 /* Y = L^-1 X, L lower triangular */
@@ -121,7 +104,7 @@ int vfs_bchol_factor(vfs_bchol *F, const cs_di *H, const cs_dis *S)
     }
     memset(X, 0, sizeof(double) * 9 * (size_t)nb);
     for (k = 0; k < nb; ++k) {
-        top = block_row_reach(H, k, S->parent, F->stack, F->mark);
+        top = vfs_row_reach(H, k, S->parent, F->stack, F->mark);
         for (p = H->p[k]; p < H->p[k + 1]; ++p)
             if (H->i[p] <= k) memcpy(&X[9 * H->i[p]], &F->Hx[9 * p], sizeof(double) * 9);
         memcpy(D, &X[9 * k], sizeof D);

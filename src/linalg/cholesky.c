@@ -32,8 +32,7 @@ int vfs_chol_alloc(vfs_chol *F, const cs_dis *S, int n)
     return VFSLAM_OK;
 }
 
-/* the pattern of row k of L, in stack[top..n-1] (topological order), from column k of C */
-static int row_reach(const cs_di *C, int k, const int *parent, int *stack, int *mark)
+int vfs_row_reach(const cs_di *C, int k, const int *parent, int *stack, int *mark)
 {
     int p, top = C->n, len;
     mark[k] = k;
@@ -61,7 +60,7 @@ int vfs_chol_factor(vfs_chol *F, const cs_di *C, const cs_dis *S)
     }
     for (k = 0; k < n; ++k) {
         double d;
-        top = row_reach(C, k, S->parent, F->stack, F->mark);
+        top = vfs_row_reach(C, k, S->parent, F->stack, F->mark);
         for (p = C->p[k]; p < C->p[k + 1]; ++p)
             if (C->i[p] <= k) x[C->i[p]] = C->x[p];
         d = x[k];

@@ -84,6 +84,10 @@ typedef struct vfs_chol {
     size_t bytes;        /* heap of this factor */
 } vfs_chol;
 
+/* The pattern of row k of L, in stack[top..n-1] (topological order; returns top), from column k
+ * of the upper triangle C and the elimination tree `parent`; mark[] must hold no k yet. */
+int vfs_row_reach(const cs_di *C, int k, const int *parent, int *stack, int *mark);
+
 int vfs_chol_alloc(vfs_chol *F, const cs_dis *S, int n);
 int vfs_chol_factor(vfs_chol *F, const cs_di *C, const cs_dis *S);
 void vfs_chol_solve(const vfs_chol *F, double *b); /* b := C^-1 b */
