@@ -1,5 +1,7 @@
 /* The public benchmarks in ../shared/datasets (never committed): sizes, and the accuracy targets
- * of --method full (chi2 <= 1.001 x the best known).  Skipped when the files are absent. */
+ * of --method full (chi2 <= 1.001 x the best known) and of --method decoupled (chi2 no worse than
+ * GTSAM's LAGO on the same file, as bench/compare measured it).  Skipped when the files are
+ * absent. */
 #include <stdio.h>
 #include <stdlib.h>
 
@@ -10,13 +12,14 @@ typedef struct dataset {
     const char *file;
     uint32_t poses, edges;
     double best_chi2;
+    double lago_chi2; /* GTSAM 4.3 LAGO (bench/results/compare-2026-12-14.md) */
 } dataset;
 
 static const dataset sets[] = {
-    {"intel.g2o", 1728, 2512, 45.0047},
-    {"MIT.g2o", 808, 827, 41.1633},
-    {"manhattan.g2o", 3500, 5453, 3549.04},
-    {"city10000.g2o", 10000, 20687, 511.985},
+    {"intel.g2o", 1728, 2512, 45.0047, 46.7345},
+    {"MIT.g2o", 808, 827, 41.1633, 2611.53},
+    {"manhattan.g2o", 3500, 5453, 3549.04, 20547.2},
+    {"city10000.g2o", 10000, 20687, 511.985, 512.0485982},
 };
 
 static vfslam_t *load(const dataset *d, vfslam_method method)
@@ -61,10 +64,30 @@ static void public_sets_load_with_their_sizes_and_reach_the_best_chi2(void **sta
     if (!found) skip();
 }
 
+static void decoupled_is_no_worse_than_lago(void **state)
+{
+    size_t k;
+    int found = 0;
+    (void)state;
+    for (k = 0; k < sizeof sets / sizeof sets[0]; ++k) {
+        vfslam_solve_stats st;
+        vfslam_t *slam = load(&sets[k], VFSLAM_METHOD_DECOUPLED);
+        if (!slam) continue;
+        ++found;
+        assert_int_equal(vfslam_solve(slam, &st), VFSLAM_OK);
+        fprintf(stderr, "%s: decoupled chi2 %.6f (LAGO %.10g)\n", sets[k].file, st.chi2_final,
+                sets[k].lago_chi2);
+        assert_true(st.chi2_final <= sets[k].lago_chi2);
+        vt_free(slam);
+    }
+    if (!found) skip();
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(public_sets_load_with_their_sizes_and_reach_the_best_chi2),
+        cmocka_unit_test(decoupled_is_no_worse_than_lago),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -312,7 +312,11 @@ static int solve_poses(struct vfslam *slam, const double *theta, vfslam_pose *po
     if (rc == VFSLAM_OK && vfs_polish_objective(slam, joint, gauge) < vfs_polish_objective(slam, pose, gauge))
         memcpy(pose, joint, sizeof(vfslam_pose) * n);
     slam->scratch.used = mark;
-    return rc;
+    /* a resource failure is the solve's (its answer must not depend on memory); any other
+     * failure of the joint step leaves the positions-alone estimate, which stands on its own */
+    if (rc == VFSLAM_ERR_OUT_OF_MEMORY || rc == VFSLAM_ERR_CAPACITY) return rc;
+    vfs_clear_error(slam);
+    return VFSLAM_OK;
 }
 
 int vfs_solve_decoupled(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_stats *st)
