@@ -455,6 +455,7 @@ typedef struct replay {
     double loop_ms;   /* wall time of the whole loop (bookkeeping and --check included) */
     double cpu_total_ms; /* CPU time of the steps */
     double update_ms, last_solve_chi2, ms_linear, ms_polish, ms_outliers;
+    uint32_t last_solve_rejected;
     double max_linear, max_polish;  /* the slowest linear stage and polish of one solve */
     uint32_t polish_over_budget;    /* solves whose polish took longer than config.policy_budget_ms */
     double budget_ms;
@@ -574,6 +575,7 @@ static int run_replay(vfslam_t *slam, const recording *r, replay *out)
             out->warm_starts += (uint32_t)(st.warm_start != 0);
             out->gn_iterations += (uint32_t)st.iterations;
             out->last_solve_chi2 = st.chi2_final;
+            out->last_solve_rejected = st.edges_rejected;
             out->ms_linear += st.ms_linear;
             out->ms_polish += st.ms_polish;
             out->ms_outliers += st.ms_outliers;
@@ -782,6 +784,8 @@ int main(int argc, char **argv)
                    (long long)rp.worst_keyframe, rp.worse_solves);
         }
         json_number("chi2_last_solve", rp.solves ? rp.last_solve_chi2 : NAN, 17);
+        printf(",\"edges_rejected_last_solve\":%u,\"edges_rejected_final\":%u", rp.last_solve_rejected,
+               fin.edges_rejected);
         json_number("chi2_stream", chi2_stream, 17);
         json_number("chi2_final", fin.chi2_final, 17);
         json_number("final_solve_ms", final_ms, 6);

@@ -516,6 +516,51 @@ static void test_last_streaming_solve_is_batch(void **state)
     vt_release(slam);
 }
 
+/*
+ * False loop closures arriving in the stream (a fifth as many as true ones): the last streaming
+ * solve must reject what a batch solve rejects and give its poses.  Between two whole-graph
+ * cycle tests a stream judges new edges by the chi2 test alone; a new edge that fails it makes
+ * vfslam_update() solve again with the cycle test (solve.c), so that true closures a false one
+ * bent out of shape are not rejected with it.
+ */
+static void test_false_closures_stream_to_batch(void **state)
+{
+    vfslam_sim_config sc;
+    vfslam_sim_graph g;
+    vfslam_solve_stats st, bs;
+    vfslam_t *slam, *batch;
+    stream s;
+    uint32_t k, n_false = 0;
+    int solved = 0;
+    (void)state;
+    vfslam_sim_config_default(&sc);
+    sc.keyframes = 600;
+    sc.grid_blocks = 5;
+    sc.loop_probability = 0.5;
+    sc.seed = 3;
+    sc.false_loop_fraction = 0.2;
+    assert_code(vfslam_sim_generate(&sc, &g), VFSLAM_OK);
+    for (k = 0; k < g.edge_count; ++k) n_false += g.edge_is_false[k];
+    assert_true(n_false > 5);
+    slam = stream_handle(&g, VFSLAM_POLICY_EVERY_N_KEYFRAMES, 20, 20.0);
+    stream_init(&s, &g);
+    for (k = 0; k < g.node_count; ++k) {
+        (void)stream_next(&s, slam, 0);
+        assert_code(vfslam_update(slam, &solved, &st), VFSLAM_OK);
+    }
+    assert_int_equal(s.next_edge, g.edge_count); /* every edge went in */
+    assert_int_equal(solved, 1);                  /* 600 is a multiple of 20 */
+    batch = batch_solve(&g, &bs);
+    if (st.edges_rejected != bs.edges_rejected)
+        fail_msg("the last streaming solve rejected %u edges, the batch solve %u (%u false)",
+                 st.edges_rejected, bs.edges_rejected, n_false);
+    assert_rel(st.chi2_final, bs.chi2_final, 1e-6, "last streaming chi2 vs batch");
+    assert_same_poses(slam, batch, &g, 5e-5);
+    vt_release(batch);
+    vt_release(slam);
+    vfslam_sim_free(&g);
+}
+
 /* --- out of order ---------------------------------------------------------------------------- */
 
 /* Snapshot of everything a refused call must leave alone. */
@@ -824,6 +869,7 @@ int main(void)
         cmocka_unit_test_teardown(test_propagated_pose_is_odometry, teardown),
         cmocka_unit_test_teardown(test_warm_starts_reach_batch, teardown),
         cmocka_unit_test_teardown(test_last_streaming_solve_is_batch, teardown),
+        cmocka_unit_test_teardown(test_false_closures_stream_to_batch, teardown),
         cmocka_unit_test_teardown(test_early_closure_held_and_retried, teardown),
         cmocka_unit_test_teardown(test_gps_interleaved, teardown),
         cmocka_unit_test_teardown(test_disconnected_keeps_last_poses, teardown),

@@ -230,7 +230,10 @@ static int second_start(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_sta
     return VFSLAM_OK;
 }
 
-static int solve_internal(struct vfslam *slam, vfslam_solve_stats *stats, int may_warm)
+/* may_warm: a vfslam_update() solve (warm start, streaming shortcuts); carry_verdicts: it may also
+ * keep the last solve's §6 verdicts instead of running the cycle test */
+static int solve_internal(struct vfslam *slam, vfslam_solve_stats *stats, int may_warm,
+                          int carry_verdicts)
 {
     vfslam_solve_stats st;
     vfslam_pose *pose;
@@ -269,7 +272,7 @@ static int solve_internal(struct vfslam *slam, vfslam_solve_stats *stats, int ma
         t1 = vfs_now_ms();
         goto commit;
     }
-    if (slam->config.outliers == VFSLAM_OUTLIERS_REJECT && may_warm && slam->cycle_tested &&
+    if (slam->config.outliers == VFSLAM_OUTLIERS_REJECT && carry_verdicts && slam->cycle_tested &&
         m - slam->cycle_test_edges <= cycle_test_interval(slam->cycle_test_edges)) {
         /* streaming: the edges the last solve judged keep their verdicts; the ones added since
          * are judged by the chi2 test against this solution (the cycle test is a whole-graph
@@ -375,7 +378,7 @@ fail:
 int vfslam_solve(vfslam_t *slam, vfslam_solve_stats *stats)
 {
     if (!slam || slam->magic != VFS_MAGIC) return VFSLAM_ERR_INVALID_ARGUMENT;
-    return solve_internal(slam, stats, 0);
+    return solve_internal(slam, stats, 0, 0);
 }
 
 int vfslam_solve_due(const vfslam_t *slam)
@@ -439,7 +442,20 @@ int vfslam_update(vfslam_t *slam, int *solved, vfslam_solve_stats *stats)
         vfs_clear_error(slam);
         return VFSLAM_OK;
     }
-    rc = solve_internal(slam, stats, 1);
+    {
+        uint32_t before = slam->solved_edges, k;
+        int carried = slam->config.outliers == VFSLAM_OUTLIERS_REJECT && slam->cycle_tested &&
+                      slam->edge_count - slam->cycle_test_edges <= cycle_test_interval(slam->cycle_test_edges);
+        rc = solve_internal(slam, stats, 1, 1);
+        /* the verdicts were carried over and the chi2 test rejected a new edge: evidence of a
+         * false closure, whose pull on the map can make true closures fail the chi2 test too.
+         * Solve again with the whole-graph cycle test, which tells them apart (§6). */
+        for (k = before; carried && rc == VFSLAM_OK && k < slam->edge_count; ++k)
+            if (slam->checks[k].verdict == VFSLAM_VERDICT_REJECTED_CHI2) {
+                rc = solve_internal(slam, stats, 1, 0);
+                break;
+            }
+    }
     if (rc == VFSLAM_OK && solved) *solved = 1;
     return rc;
 }
