@@ -1413,6 +1413,13 @@ static void regression_io_uninitialised_handle(void **state)
         fputs("EDGE_SE2 0 1 1 0 0 1 0 0 1 0 1\n", f);
         fclose(f);
     }
+    if (getenv("VFT_EMULATED") != NULL) {
+        /* under qemu-user a forked child of this test spins (scripts/cross-aarch64.sh): call
+         * it here; a crash fails the test all the same */
+        assert_code(vfslam_file_load(bad, path, NULL), VFSLAM_ERR_INVALID_ARGUMENT);
+        assert_code(rc, VFSLAM_ERR_INVALID_ARGUMENT);
+        return;
+    }
     fflush(NULL);
     pid = fork();
     assert_true(pid >= 0);
@@ -1649,6 +1656,9 @@ int main(int argc, char **argv)
                 int status = 0;
                 pid_t pid;
                 one[0] = bugs[k].test;
+                /* under qemu-user a forked child spins (scripts/cross-aarch64.sh): run in place */
+                if (getenv("VFT_EMULATED") != NULL)
+                    return _cmocka_run_group_tests(bugs[k].name, one, 1, group_setup, group_teardown) ? 1 : 0;
                 fflush(NULL);
                 pid = fork();
                 if (pid < 0) return 2;
