@@ -42,45 +42,50 @@ static vfslam_t *load(const dataset *d, vfslam_method method)
     return slam;
 }
 
-static void public_sets_load_with_their_sizes_and_reach_the_best_chi2(void **state)
+/* Solve every public set found with `method`; check(set, stats) asserts on each.  Skips the
+ * test when none is there. */
+static void solve_each_set(vfslam_method method, void (*check)(const dataset *, const vfslam_solve_stats *))
 {
     size_t k;
     int found = 0;
-    (void)state;
     for (k = 0; k < sizeof sets / sizeof sets[0]; ++k) {
         vfslam_solve_stats st;
-        vfslam_t *slam = load(&sets[k], VFSLAM_METHOD_FULL);
+        vfslam_t *slam = load(&sets[k], method);
         if (!slam) {
             fprintf(stderr, "note: %s not found under VFSLAM_DATASETS; skipped\n", sets[k].file);
             continue;
         }
         ++found;
         assert_int_equal(vfslam_solve(slam, &st), VFSLAM_OK);
-        fprintf(stderr, "%s: chi2 %.6f (best known %.6g), linear %.4f, %d iterations\n", sets[k].file,
-                st.chi2_final, sets[k].best_chi2, st.chi2_linear, st.iterations);
-        assert_true(st.chi2_final <= 1.001 * sets[k].best_chi2);
+        check(&sets[k], &st);
         vt_free(slam);
     }
     if (!found) skip();
 }
 
+static void full_reaches_the_best_chi2(const dataset *d, const vfslam_solve_stats *st)
+{
+    fprintf(stderr, "%s: chi2 %.6f (best known %.6g), linear %.4f, %d iterations\n", d->file,
+            st->chi2_final, d->best_chi2, st->chi2_linear, st->iterations);
+    assert_true(st->chi2_final <= 1.001 * d->best_chi2);
+}
+
+static void decoupled_below_lago(const dataset *d, const vfslam_solve_stats *st)
+{
+    fprintf(stderr, "%s: decoupled chi2 %.6f (LAGO %.10g)\n", d->file, st->chi2_final, d->lago_chi2);
+    assert_true(st->chi2_final <= d->lago_chi2);
+}
+
+static void public_sets_load_with_their_sizes_and_reach_the_best_chi2(void **state)
+{
+    (void)state;
+    solve_each_set(VFSLAM_METHOD_FULL, full_reaches_the_best_chi2);
+}
+
 static void decoupled_is_no_worse_than_lago(void **state)
 {
-    size_t k;
-    int found = 0;
     (void)state;
-    for (k = 0; k < sizeof sets / sizeof sets[0]; ++k) {
-        vfslam_solve_stats st;
-        vfslam_t *slam = load(&sets[k], VFSLAM_METHOD_DECOUPLED);
-        if (!slam) continue;
-        ++found;
-        assert_int_equal(vfslam_solve(slam, &st), VFSLAM_OK);
-        fprintf(stderr, "%s: decoupled chi2 %.6f (LAGO %.10g)\n", sets[k].file, st.chi2_final,
-                sets[k].lago_chi2);
-        assert_true(st.chi2_final <= sets[k].lago_chi2);
-        vt_free(slam);
-    }
-    if (!found) skip();
+    solve_each_set(VFSLAM_METHOD_DECOUPLED, decoupled_below_lago);
 }
 
 int main(void)
