@@ -14,6 +14,7 @@
 #define _POSIX_C_SOURCE 200809L
 
 #include "api_sequence.h"
+#include "bitwise.h"
 
 #include "vfslam/io.h"
 #include "vfslam/vfslam.h"
@@ -77,50 +78,9 @@ static int code_in(int rc, unsigned long set)
     return rc <= 0 && rc >= -30 && (set & B(rc)) != 0;
 }
 
-static int same_bits(double a, double b)
-{
-    return memcmp(&a, &b, sizeof a) == 0;
-}
-
-static int pose_bits(const vfslam_pose *a, const vfslam_pose *b)
-{
-    return same_bits(a->x, b->x) && same_bits(a->y, b->y) && same_bits(a->theta, b->theta);
-}
-
 static int pose_finite(const vfslam_pose *p)
 {
     return isfinite(p->x) && isfinite(p->y) && isfinite(p->theta);
-}
-
-static int edge_bits(const vfslam_edge *a, const vfslam_edge *b)
-{
-    int k;
-    if (a->from_id != b->from_id || a->to_id != b->to_id || a->sensor != b->sensor) return 0;
-    if (!same_bits(a->dx, b->dx) || !same_bits(a->dy, b->dy) || !same_bits(a->dtheta, b->dtheta))
-        return 0;
-    for (k = 0; k < 6; ++k)
-        if (!same_bits(a->information[k], b->information[k])) return 0;
-    return 1;
-}
-
-/* Every field, doubles bit for bit (padding is not compared). */
-static int config_bits(const vfslam_config *a, const vfslam_config *b)
-{
-    return a->method == b->method && a->weighting == b->weighting &&
-           a->linear_solver == b->linear_solver && same_bits(a->eps_thres, b->eps_thres) &&
-           a->gn_max_iterations == b->gn_max_iterations &&
-           same_bits(a->gn_relative_tolerance, b->gn_relative_tolerance) &&
-           a->outliers == b->outliers && same_bits(a->outlier_sigma2_low, b->outlier_sigma2_low) &&
-           same_bits(a->outlier_sigma2_high, b->outlier_sigma2_high) &&
-           same_bits(a->outlier_iqr_k, b->outlier_iqr_k) &&
-           same_bits(a->outlier_chi2_reject, b->outlier_chi2_reject) &&
-           a->outlier_max_paths == b->outlier_max_paths &&
-           a->outlier_max_path_edges == b->outlier_max_path_edges &&
-           same_bits(a->gps_eps_m, b->gps_eps_m) && same_bits(a->gps_ratio_max, b->gps_ratio_max) &&
-           a->gps_cross_draws == b->gps_cross_draws &&
-           a->gps_cross_triangles == b->gps_cross_triangles && a->gps_seed == b->gps_seed &&
-           a->policy == b->policy && a->policy_every_n == b->policy_every_n &&
-           same_bits(a->policy_budget_ms, b->policy_budget_ms);
 }
 
 static FILE *g_trace;
@@ -227,20 +187,6 @@ static void state_take(const vfslam_t *slam, state *s)
     s->georef_rc = vfslam_get_georef(slam, &s->georef);
 }
 
-static int fix_bits(const vfslam_gps_fix *a, const vfslam_gps_fix *b)
-{
-    return a->node_id == b->node_id && a->is_local == b->is_local &&
-           same_bits(a->latitude_deg, b->latitude_deg) &&
-           same_bits(a->longitude_deg, b->longitude_deg) && same_bits(a->east_m, b->east_m) &&
-           same_bits(a->north_m, b->north_m) && same_bits(a->std_m, b->std_m);
-}
-
-static int status_bits(const vfslam_edge_status *a, const vfslam_edge_status *b)
-{
-    return a->verdict == b->verdict && same_bits(a->chi2, b->chi2) && a->paths == b->paths &&
-           a->paths_disagreeing == b->paths_disagreeing && strcmp(a->reason, b->reason) == 0;
-}
-
 /* 1 when everything readable is the same bit for bit; else 0 and a description in `out`. */
 static int state_same(const state *a, const state *b, char *out, size_t len)
 {
@@ -256,8 +202,8 @@ static int state_same(const state *a, const state *b, char *out, size_t len)
     }
     for (k = 0; k < a->nodes; ++k) {
         const node_state *x = &a->node[k], *y = &b->node[k];
-        if (x->id != y->id || !same_bits(x->ts, y->ts) || x->rc != y->rc ||
-            x->source != y->source || !pose_bits(&x->pose, &y->pose)) {
+        if (x->id != y->id || !vt_same_bits(x->ts, y->ts) || x->rc != y->rc ||
+            x->source != y->source || !vt_same_pose(&x->pose, &y->pose)) {
             snprintf(out, len,
                      "node %u (id %lld) changed: rc %d->%d source %d->%d pose (%.17g %.17g "
                      "%.17g)->(%.17g %.17g %.17g)",
@@ -267,11 +213,11 @@ static int state_same(const state *a, const state *b, char *out, size_t len)
         }
     }
     for (k = 0; k < a->edges; ++k) {
-        if (!edge_bits(&a->edge[k], &b->edge[k])) {
+        if (!vt_same_edge(&a->edge[k], &b->edge[k])) {
             snprintf(out, len, "edge %u changed", k);
             return 0;
         }
-        if (!status_bits(&a->status[k], &b->status[k])) {
+        if (!vt_same_status(&a->status[k], &b->status[k])) {
             snprintf(out, len, "edge %u status changed: verdict %d->%d chi2 %.9g->%.9g", k,
                      (int)a->status[k].verdict, (int)b->status[k].verdict, a->status[k].chi2,
                      b->status[k].chi2);
@@ -279,11 +225,11 @@ static int state_same(const state *a, const state *b, char *out, size_t len)
         }
     }
     for (k = 0; k < a->gps; ++k)
-        if (!fix_bits(&a->fix[k], &b->fix[k])) {
+        if (!vt_same_fix(&a->fix[k], &b->fix[k])) {
             snprintf(out, len, "GPS fix %u changed", k);
             return 0;
         }
-    if (!config_bits(&a->cfg, &b->cfg)) {
+    if (!vt_same_config(&a->cfg, &b->cfg)) {
         snprintf(out, len, "config changed");
         return 0;
     }
@@ -291,17 +237,17 @@ static int state_same(const state *a, const state *b, char *out, size_t len)
         snprintf(out, len, "vfslam_solve_due changed %d -> %d", a->due, b->due);
         return 0;
     }
-    if (a->chi2_rc != b->chi2_rc || (a->chi2_rc == VFSLAM_OK && !same_bits(a->chi2, b->chi2))) {
+    if (a->chi2_rc != b->chi2_rc || (a->chi2_rc == VFSLAM_OK && !vt_same_bits(a->chi2, b->chi2))) {
         snprintf(out, len, "vfslam_chi2 changed: rc %d->%d, %.17g->%.17g", a->chi2_rc, b->chi2_rc,
                  a->chi2, b->chi2);
         return 0;
     }
     if (a->georef_rc != b->georef_rc ||
         (a->georef_rc == VFSLAM_OK &&
-         (!same_bits(a->georef.scale, b->georef.scale) ||
-          !same_bits(a->georef.rotation, b->georef.rotation) ||
-          !same_bits(a->georef.east, b->georef.east) ||
-          !same_bits(a->georef.north, b->georef.north)))) {
+         (!vt_same_bits(a->georef.scale, b->georef.scale) ||
+          !vt_same_bits(a->georef.rotation, b->georef.rotation) ||
+          !vt_same_bits(a->georef.east, b->georef.east) ||
+          !vt_same_bits(a->georef.north, b->georef.north)))) {
         snprintf(out, len, "vfslam_get_georef changed: rc %d->%d", a->georef_rc, b->georef_rc);
         return 0;
     }
@@ -586,13 +532,13 @@ static int check_ledger(run *r)
               (long long)r->node_id[k]);
         CHECK(r, vfslam_node_index(r->slam, id, &index) == VFSLAM_OK && index == k,
               "keyframe id %lld: index %u, expected %u", (long long)id, index, k);
-        CHECK(r, vfslam_node_timestamp(r->slam, id, &ts) == VFSLAM_OK && same_bits(ts, r->node_ts[k]),
+        CHECK(r, vfslam_node_timestamp(r->slam, id, &ts) == VFSLAM_OK && vt_same_bits(ts, r->node_ts[k]),
               "keyframe id %lld: timestamp %.17g, accepted %.17g", (long long)id, ts, r->node_ts[k]);
     }
     for (k = 0; k < r->ne; ++k) {
         vfslam_edge e;
         memset(&e, 0, sizeof e);
-        CHECK(r, vfslam_get_edge(r->slam, k, &e) == VFSLAM_OK && edge_bits(&e, &r->edge[k]),
+        CHECK(r, vfslam_get_edge(r->slam, k, &e) == VFSLAM_OK && vt_same_edge(&e, &r->edge[k]),
               "edge %u does not read back as accepted", k);
     }
     for (k = 0; k < r->ng; ++k) {
@@ -601,14 +547,14 @@ static int check_ledger(run *r)
         int same;
         memset(&f, 0, sizeof f);
         CHECK(r, vfslam_get_gps(r->slam, k, &f) == VFSLAM_OK, "GPS fix %u cannot be read", k);
-        same = f.node_id == g->id && f.is_local == g->is_local && same_bits(f.std_m, g->std_m);
+        same = f.node_id == g->id && f.is_local == g->is_local && vt_same_bits(f.std_m, g->std_m);
         if (g->is_local)
-            same = same && same_bits(f.east_m, g->a) && same_bits(f.north_m, g->b);
+            same = same && vt_same_bits(f.east_m, g->a) && vt_same_bits(f.north_m, g->b);
         else
-            same = same && same_bits(f.latitude_deg, g->a) && same_bits(f.longitude_deg, g->b);
+            same = same && vt_same_bits(f.latitude_deg, g->a) && vt_same_bits(f.longitude_deg, g->b);
         CHECK(r, same, "GPS fix %u does not read back as accepted", k);
     }
-    CHECK(r, vfslam_get_config(r->slam, &cfg) == VFSLAM_OK && config_bits(&cfg, &r->cfg),
+    CHECK(r, vfslam_get_config(r->slam, &cfg) == VFSLAM_OK && vt_same_config(&cfg, &r->cfg),
           "the config in force is not the one last accepted");
     return 0;
 }
@@ -643,7 +589,7 @@ static int check_accepted_add(run *r, const state *before)
         vfslam_pose_source src = (vfslam_pose_source)-1;
         int rc = vfslam_get_pose(r->slam, n->id, &p, &src);
         if (n->rc == VFSLAM_OK)
-            CHECK(r, rc == VFSLAM_OK && src == n->source && pose_bits(&p, &n->pose),
+            CHECK(r, rc == VFSLAM_OK && src == n->source && vt_same_pose(&p, &n->pose),
                   "node %lld's pose changed on an add", (long long)n->id);
         else
             CHECK(r, rc == n->rc || (rc == VFSLAM_OK && src == VFSLAM_POSE_PROPAGATED),
@@ -961,7 +907,7 @@ static int op_read(run *r)
     CHECK(r, known ? (rc == VFSLAM_OK || rc == VFSLAM_ERR_NO_SOLUTION) : rc == VFSLAM_ERR_UNKNOWN_NODE,
           "vfslam_get_pose(%lld) = %d", (long long)id, rc);
     rc = vfslam_get_edge(r->slam, ei, &e);
-    CHECK(r, ei < r->ne ? rc == VFSLAM_OK && edge_bits(&e, &r->edge[ei]) : rc == VFSLAM_ERR_INVALID_ARGUMENT,
+    CHECK(r, ei < r->ne ? rc == VFSLAM_OK && vt_same_edge(&e, &r->edge[ei]) : rc == VFSLAM_ERR_INVALID_ARGUMENT,
           "vfslam_get_edge(%u) = %d", ei, rc);
     rc = vfslam_get_edge_status(r->slam, ei, &es);
     CHECK(r, ei < r->ne ? rc == VFSLAM_OK : rc == VFSLAM_ERR_INVALID_ARGUMENT,
@@ -1163,7 +1109,7 @@ static int round_trip(const vfslam_t *slam, const char *path, char *why, size_t 
             return 1;
         }
         b.sensor = a.sensor; /* the loader derives the sensor from the ids (io.h) */
-        if (!edge_bits(&a, &b)) {
+        if (!vt_same_edge(&a, &b)) {
             snprintf(why, why_len, "round trip: edge %u (%lld->%lld) changed", k,
                      (long long)a.from_id, (long long)a.to_id);
             free(arena);
@@ -1178,10 +1124,10 @@ static int round_trip(const vfslam_t *slam, const char *path, char *why, size_t 
             free(arena);
             return 1;
         }
-        same = a.node_id == b.node_id && a.is_local == b.is_local && same_bits(a.std_m, b.std_m) &&
-               (a.is_local ? same_bits(a.east_m, b.east_m) && same_bits(a.north_m, b.north_m)
-                           : same_bits(a.latitude_deg, b.latitude_deg) &&
-                                 same_bits(a.longitude_deg, b.longitude_deg));
+        same = a.node_id == b.node_id && a.is_local == b.is_local && vt_same_bits(a.std_m, b.std_m) &&
+               (a.is_local ? vt_same_bits(a.east_m, b.east_m) && vt_same_bits(a.north_m, b.north_m)
+                           : vt_same_bits(a.latitude_deg, b.latitude_deg) &&
+                                 vt_same_bits(a.longitude_deg, b.longitude_deg));
         if (!same) {
             snprintf(why, why_len, "round trip: GPS fix %u changed", k);
             free(arena);
@@ -1531,11 +1477,11 @@ int vfz_g2o_reader(const uint8_t *data, size_t size, const char *tmp_path, char 
             state_take(slam, &after);
             for (k = 0; k < before.nodes && !fail; ++k)
                 if (after.node[k].id != before.node[k].id ||
-                    !same_bits(after.node[k].ts, before.node[k].ts) ||
-                    (before.node[k].rc == VFSLAM_OK && !pose_bits(&after.node[k].pose, &before.node[k].pose)))
+                    !vt_same_bits(after.node[k].ts, before.node[k].ts) ||
+                    (before.node[k].rc == VFSLAM_OK && !vt_same_pose(&after.node[k].pose, &before.node[k].pose)))
                     fail = loader_bad(why, why_len, "node %u changed in a successful load", k);
             for (k = 0; k < before.edges && !fail; ++k)
-                if (!edge_bits(&after.edge[k], &before.edge[k]))
+                if (!vt_same_edge(&after.edge[k], &before.edge[k]))
                     fail = loader_bad(why, why_len, "edge %u changed in a successful load", k);
             state_free(&after);
         }

@@ -48,6 +48,10 @@ typedef struct vfz_stats {
  * (vfslam_file_load only takes a path); NULL leaves the file operations out.  `stats` may be NULL.
  * Returns 0 when every invariant held, 1 when one failed (`why` says which call and what).
  */
+/* Both harnesses have this signature: 0 when every invariant held, else 1 with the reason. */
+typedef int (*vfz_harness)(const uint8_t *data, size_t size, const char *tmp_path, char *why,
+                           size_t why_len, vfz_stats *stats);
+
 int vfz_api_sequence(const uint8_t *data, size_t size, const char *tmp_path, char *why,
                      size_t why_len, vfz_stats *stats);
 

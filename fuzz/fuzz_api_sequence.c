@@ -5,9 +5,6 @@
 #include "api_sequence.h"
 #include "fuzz_common.h"
 
-#include <stdio.h>
-#include <stdlib.h>
-
 int LLVMFuzzerInitialize(int *argc, char ***argv);
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
 
@@ -23,10 +20,5 @@ int LLVMFuzzerInitialize(int *argc, char ***argv)
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 {
-    char why[1024];
-    if (vfz_api_sequence(data, size, g_path, why, sizeof why, NULL) != 0) {
-        fprintf(stderr, "vfslam invariant violated: %s\n", why);
-        abort();
-    }
-    return 0;
+    return vfz_run_harness(vfz_api_sequence, "API-sequence", g_path, data, size);
 }

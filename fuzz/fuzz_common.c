@@ -7,6 +7,17 @@
 #include <stdlib.h>
 #include <unistd.h>
 
+int vfz_run_harness(vfz_harness harness, const char *what, const char *tmp_path, const uint8_t *data,
+                    size_t size)
+{
+    char why[1024];
+    if (harness(data, size, tmp_path, why, sizeof why, NULL) != 0) {
+        fprintf(stderr, "vfslam %s invariant violated: %s\n", what, why);
+        abort();
+    }
+    return 0;
+}
+
 void vfz_tmp_path(const char *tag, char *out, size_t len)
 {
     const char *dir = "/dev/shm";

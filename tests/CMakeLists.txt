@@ -3,7 +3,7 @@ find_package(cmocka CONFIG REQUIRED)
 
 # vfslam_test(NAME source.c [LIBS ...]): one cmocka executable, one ctest entry.
 function(vfslam_test name source)
-  add_executable(${name} ${source} support/test_support.c)
+  add_executable(${name} ${source} support/test_support.c support/bitwise.c)
   target_link_libraries(${name} PRIVATE vfslam_sim vfslam ${CMOCKA_LIBRARIES} m ${ARGN})
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/support ${PROJECT_SOURCE_DIR}/src ${CMOCKA_INCLUDE_DIR})
   target_compile_options(${name} PRIVATE ${VFSLAM_WARNINGS})

@@ -31,11 +31,6 @@
 /* about 3 ulp of pi (1.4e-15): the heading passes through sin, cos and atan2 */
 #define HEADING_TOL (4.0 * DBL_EPSILON * VT_PI / 2.0)
 
-static int same_bits(double a, double b)
-{
-    return memcmp(&a, &b, sizeof a) == 0;
-}
-
 static double angle_diff(double a, double b)
 {
     return fabs(atan2(sin(a - b), cos(a - b)));
@@ -96,12 +91,12 @@ static void check_tum_matches(const vfslam_t *slam, const vfslam_tum_pose *tum, 
         assert_true(row < n);
         q = &tum[row++];
         assert_int_equal(vfslam_node_timestamp(slam, id, &t), VFSLAM_OK);
-        assert_true(same_bits(q->timestamp, t));
-        assert_true(same_bits(q->x, p.x));
-        assert_true(same_bits(q->y, p.y));
+        assert_true(vt_same_bits(q->timestamp, t));
+        assert_true(vt_same_bits(q->x, p.x));
+        assert_true(vt_same_bits(q->y, p.y));
         assert_true(q->z == 0.0 && q->qx == 0.0 && q->qy == 0.0);
-        assert_true(same_bits(q->qz, sin(0.5 * p.theta)));
-        assert_true(same_bits(q->qw, cos(0.5 * p.theta)));
+        assert_true(vt_same_bits(q->qz, sin(0.5 * p.theta)));
+        assert_true(vt_same_bits(q->qw, cos(0.5 * p.theta)));
         assert_true(q->qw >= 0.0);
         assert_true(q->theta >= -VT_PI && q->theta < VT_PI);
         if (!(angle_diff(q->theta, p.theta) <= HEADING_TOL))
@@ -344,7 +339,7 @@ static void test_g2o_vertices_round_trip(void **state)
         assert_int_equal(vfslam_node_id(slam, vertices, &want), VFSLAM_OK);
         assert_int_equal((int64_t)id, want);
         assert_int_equal(vfslam_get_pose(slam, want, &p, NULL), VFSLAM_OK);
-        assert_true(same_bits(v[0], p.x) && same_bits(v[1], p.y) && same_bits(v[2], p.theta));
+        assert_true(vt_same_bits(v[0], p.x) && vt_same_bits(v[1], p.y) && vt_same_bits(v[2], p.theta));
         ++vertices;
     }
     fclose(fp);
@@ -364,7 +359,7 @@ static void test_g2o_vertices_round_trip(void **state)
         assert_int_equal(vfslam_get_edge(slam, k, &a), VFSLAM_OK);
         assert_int_equal(vfslam_get_edge(back, k, &b), VFSLAM_OK);
         assert_true(a.from_id == b.from_id && a.to_id == b.to_id);
-        assert_true(same_bits(a.dx, b.dx) && same_bits(a.dy, b.dy) && same_bits(a.dtheta, b.dtheta));
+        assert_true(vt_same_bits(a.dx, b.dx) && vt_same_bits(a.dy, b.dy) && vt_same_bits(a.dtheta, b.dtheta));
         assert_memory_equal(a.information, b.information, sizeof a.information);
     }
     for (k = 0; k < vfslam_gps_count(slam); ++k) {
@@ -372,12 +367,12 @@ static void test_g2o_vertices_round_trip(void **state)
         assert_int_equal(vfslam_get_gps(slam, k, &a), VFSLAM_OK);
         assert_int_equal(vfslam_get_gps(back, k, &b), VFSLAM_OK);
         assert_true(a.node_id == b.node_id && a.is_local == b.is_local);
-        assert_true(same_bits(a.std_m, b.std_m));
+        assert_true(vt_same_bits(a.std_m, b.std_m));
         if (a.is_local)
-            assert_true(same_bits(a.east_m, b.east_m) && same_bits(a.north_m, b.north_m));
+            assert_true(vt_same_bits(a.east_m, b.east_m) && vt_same_bits(a.north_m, b.north_m));
         else
-            assert_true(same_bits(a.latitude_deg, b.latitude_deg) &&
-                        same_bits(a.longitude_deg, b.longitude_deg));
+            assert_true(vt_same_bits(a.latitude_deg, b.latitude_deg) &&
+                        vt_same_bits(a.longitude_deg, b.longitude_deg));
     }
     assert_int_equal(vfslam_solve(back, NULL), VFSLAM_OK);
     for (k = 0; k < vfslam_node_count(slam); ++k) {
@@ -386,7 +381,7 @@ static void test_g2o_vertices_round_trip(void **state)
         assert_int_equal(vfslam_node_id(slam, k, &id), VFSLAM_OK);
         assert_int_equal(vfslam_get_pose(slam, id, &a, NULL), VFSLAM_OK);
         assert_int_equal(vfslam_get_pose(back, id, &b, NULL), VFSLAM_OK);
-        assert_true(same_bits(a.x, b.x) && same_bits(a.y, b.y) && same_bits(a.theta, b.theta));
+        assert_true(vt_same_bits(a.x, b.x) && vt_same_bits(a.y, b.y) && vt_same_bits(a.theta, b.theta));
     }
     vt_free(back);
     vt_free(slam);

@@ -178,24 +178,10 @@ static void alloc_disarm(void)
 /* --- helpers ----------------------------------------------------------------------------------- */
 
 /* vfz_api_sequence or vfz_g2o_reader (fuzz/api_sequence.h) */
-typedef int (*harness_fn)(const uint8_t *, size_t, const char *, char *, size_t, vfz_stats *);
+typedef vfz_harness harness_fn;
 
 #define PI 3.14159265358979323846
 
-static void check_code(int actual, int expected, const char *expr, const char *file, int line)
-{
-    if (actual != expected) {
-        print_error("%s:%d: %s returned %d (%s), expected %d (%s)\n", file, line, expr, actual,
-                    vfslam_strerror(actual), expected, vfslam_strerror(expected));
-        _fail(file, line);
-    }
-}
-#define assert_code(call, expected) check_code((call), (expected), #call, __FILE__, __LINE__)
-
-static int same_bits(double a, double b)
-{
-    return memcmp(&a, &b, sizeof a) == 0;
-}
 
 static const vfslam_method k_methods[3] = {VFSLAM_METHOD_SEED, VFSLAM_METHOD_DECOUPLED,
                                            VFSLAM_METHOD_FULL};
@@ -248,20 +234,6 @@ static vfslam_t *make(uint32_t nodes, uint32_t edges, uint32_t gps, const vfslam
 {
     vfslam_limits l = limits_of(nodes, edges, gps);
     return track(vt_make(&l, cfg));
-}
-
-static vfslam_edge edge_of(int64_t from, int64_t to, double dx, double dy, double dtheta)
-{
-    vfslam_edge e;
-    memset(&e, 0, sizeof e);
-    e.from_id = from;
-    e.to_id = to;
-    e.dx = dx;
-    e.dy = dy;
-    e.dtheta = dtheta;
-    vt_diag_info(e.information, 100.0, 100.0, 400.0);
-    e.sensor = VFSLAM_SENSOR_ODOMETRY;
-    return e;
 }
 
 /* Everything a solve commits, as the public API shows it, to compare bit for bit. */
@@ -324,8 +296,8 @@ static int solution_same(const solution *a, const solution *b, char *why, size_t
     }
     for (k = 0; k < a->n; ++k)
         if (a->id[k] != b->id[k] || a->pose_rc[k] != b->pose_rc[k] || a->source[k] != b->source[k] ||
-            !same_bits(a->pose[k].x, b->pose[k].x) || !same_bits(a->pose[k].y, b->pose[k].y) ||
-            !same_bits(a->pose[k].theta, b->pose[k].theta)) {
+            !vt_same_bits(a->pose[k].x, b->pose[k].x) || !vt_same_bits(a->pose[k].y, b->pose[k].y) ||
+            !vt_same_bits(a->pose[k].theta, b->pose[k].theta)) {
             snprintf(why, len, "node %u (id %lld): rc %d/%d source %d/%d (%.17g %.17g %.17g) vs "
                                "(%.17g %.17g %.17g)",
                      k, (long long)a->id[k], a->pose_rc[k], b->pose_rc[k], (int)a->source[k],
@@ -335,21 +307,21 @@ static int solution_same(const solution *a, const solution *b, char *why, size_t
         }
     for (k = 0; k < a->m; ++k) {
         const vfslam_edge_status *x = &a->status[k], *y = &b->status[k];
-        if (x->verdict != y->verdict || !same_bits(x->chi2, y->chi2) || x->paths != y->paths ||
+        if (x->verdict != y->verdict || !vt_same_bits(x->chi2, y->chi2) || x->paths != y->paths ||
             x->paths_disagreeing != y->paths_disagreeing || strcmp(x->reason, y->reason) != 0) {
             snprintf(why, len, "edge %u status: verdict %d/%d chi2 %.9g/%.9g", k, (int)x->verdict,
                      (int)y->verdict, x->chi2, y->chi2);
             return 0;
         }
     }
-    if (a->chi2_rc != b->chi2_rc || !same_bits(a->chi2, b->chi2)) {
+    if (a->chi2_rc != b->chi2_rc || !vt_same_bits(a->chi2, b->chi2)) {
         snprintf(why, len, "chi2 rc %d/%d %.17g/%.17g", a->chi2_rc, b->chi2_rc, a->chi2, b->chi2);
         return 0;
     }
     if (a->georef_rc != b->georef_rc ||
         (a->georef_rc == VFSLAM_OK &&
-         (!same_bits(a->georef.scale, b->georef.scale) || !same_bits(a->georef.rotation, b->georef.rotation) ||
-          !same_bits(a->georef.east, b->georef.east) || !same_bits(a->georef.north, b->georef.north)))) {
+         (!vt_same_bits(a->georef.scale, b->georef.scale) || !vt_same_bits(a->georef.rotation, b->georef.rotation) ||
+          !vt_same_bits(a->georef.east, b->georef.east) || !vt_same_bits(a->georef.north, b->georef.north)))) {
         snprintf(why, len, "georef rc %d/%d", a->georef_rc, b->georef_rc);
         return 0;
     }
@@ -664,11 +636,11 @@ static vfslam_t *preloaded_handle(void)
     assert_code(vfslam_add_keyframe(slam, -100, 0.5), VFSLAM_OK);
     assert_code(vfslam_add_keyframe(slam, -101, 0.75), VFSLAM_OK);
     assert_code(vfslam_add_keyframe(slam, 0, 1.0), VFSLAM_OK);
-    e = edge_of(-100, -101, 1.0, 0.0, 0.1);
+    e = vt_edge(-100, -101, 1.0, 0.0, 0.1);
     assert_code(vfslam_add_edge(slam, &e), VFSLAM_OK);
-    e = edge_of(-101, 0, 1.0, 0.1, 0.2);
+    e = vt_edge(-101, 0, 1.0, 0.1, 0.2);
     assert_code(vfslam_add_edge(slam, &e), VFSLAM_OK);
-    e = edge_of(-100, 0, 2.0, 0.3, 0.3);
+    e = vt_edge(-100, 0, 2.0, 0.3, 0.3);
     e.sensor = VFSLAM_SENSOR_LOOP_CLOSURE;
     assert_code(vfslam_add_edge(slam, &e), VFSLAM_OK);
     assert_code(vfslam_solve(slam, NULL), VFSLAM_OK);
@@ -689,7 +661,7 @@ static void assert_same_graph(const vfslam_t *a, const vfslam_t *b, const char *
         assert_code(vfslam_node_id(b, k, &y), VFSLAM_OK);
         assert_code(vfslam_node_timestamp(a, x, &s), VFSLAM_OK);
         assert_code(vfslam_node_timestamp(b, y, &t), VFSLAM_OK);
-        if (x != y || !same_bits(s, t)) {
+        if (x != y || !vt_same_bits(s, t)) {
             print_error("%s: keyframe %u differs\n", what, k);
             fail();
         }
@@ -711,8 +683,8 @@ static void assert_same_graph(const vfslam_t *a, const vfslam_t *b, const char *
         memset(&y, 0, sizeof y);
         assert_code(vfslam_get_gps(a, k, &x), VFSLAM_OK);
         assert_code(vfslam_get_gps(b, k, &y), VFSLAM_OK);
-        if (x.node_id != y.node_id || x.is_local != y.is_local || !same_bits(x.east_m, y.east_m) ||
-            !same_bits(x.north_m, y.north_m) || !same_bits(x.std_m, y.std_m)) {
+        if (x.node_id != y.node_id || x.is_local != y.is_local || !vt_same_bits(x.east_m, y.east_m) ||
+            !vt_same_bits(x.north_m, y.north_m) || !vt_same_bits(x.std_m, y.std_m)) {
             print_error("%s: GPS fix %u differs\n", what, k);
             fail();
         }
@@ -808,7 +780,7 @@ static void ledger_check(const vfslam_t *slam, const ledger *L, unsigned step)
         double ts;
         assert_code(vfslam_node_id(slam, k, &id), VFSLAM_OK);
         assert_code(vfslam_node_timestamp(slam, id, &ts), VFSLAM_OK);
-        if (id != L->id[k] || !same_bits(ts, L->ts[k])) {
+        if (id != L->id[k] || !vt_same_bits(ts, L->ts[k])) {
             print_error("step %u: keyframe %u lost\n", step, k);
             fail();
         }
@@ -825,8 +797,8 @@ static void ledger_check(const vfslam_t *slam, const ledger *L, unsigned step)
     for (k = 0; k < L->ng; ++k) {
         vfslam_gps_fix f;
         assert_code(vfslam_get_gps(slam, k, &f), VFSLAM_OK);
-        if (f.node_id != L->gid[k] || !same_bits(f.east_m, L->ge[k]) || !same_bits(f.north_m, L->gn[k]) ||
-            !same_bits(f.std_m, L->gs[k])) {
+        if (f.node_id != L->gid[k] || !vt_same_bits(f.east_m, L->ge[k]) || !vt_same_bits(f.north_m, L->gn[k]) ||
+            !vt_same_bits(f.std_m, L->gs[k])) {
             print_error("step %u: GPS fix %u lost\n", step, k);
             fail();
         }
@@ -871,7 +843,7 @@ static void test_nothing_accepted_is_lost(void **state)
             uint32_t a = (uint32_t)(vt_uniform(&rng) * L.nn), b = (uint32_t)(vt_uniform(&rng) * L.nn);
             vfslam_edge e;
             if (!hostile && a == b) b = (a + 1) % L.nn;
-            e = edge_of(L.id[a], L.id[b], vt_normal(&rng), vt_normal(&rng), 0.3 * vt_normal(&rng));
+            e = vt_edge(L.id[a], L.id[b], vt_normal(&rng), vt_normal(&rng), 0.3 * vt_normal(&rng));
             e.sensor = (vfslam_sensor)(step % VFSLAM_SENSOR_COUNT);
             if (hostile) switch (step % 5) {
                 case 0: e.dx = NAN; break;
@@ -936,7 +908,7 @@ static void test_nothing_accepted_is_lost(void **state)
  */
 static void duplicates_solve(uint32_t m, const vfslam_config *cfg, const char *name)
 {
-    vfslam_edge e = edge_of(-3, INT64_MAX, 1.5, -0.5, 0.75);
+    vfslam_edge e = vt_edge(-3, INT64_MAX, 1.5, -0.5, 0.75);
     vfslam_limits l = limits_of(2, m, 0);
     vfslam_t *slam;
     vfslam_solve_stats st;
@@ -1078,7 +1050,7 @@ static void smallest_arenas(int closures)
                     /* a triangle walked round and round, slightly inconsistent */
                     static const int64_t ids[3] = {INT64_MIN, INT64_MAX, 0};
                     uint32_t a = m == 1 ? 0 : j % 3, b = m == 1 ? 1 : (j + 1) % 3;
-                    vfslam_edge e = edge_of(ids[a], ids[b], 1.0 + 0.01 * j, 0.1, 2.0 * PI / 3.0);
+                    vfslam_edge e = vt_edge(ids[a], ids[b], 1.0 + 0.01 * j, 0.1, 2.0 * PI / 3.0);
                     if (closures && (j % 2 == 0)) e.sensor = VFSLAM_SENSOR_LOOP_CLOSURE;
                     assert_code(vfslam_add_edge(slam, &e), VFSLAM_OK);
                 }
@@ -1129,7 +1101,7 @@ static void widest_outlier_search(uint32_t n)
         for (i = 0; i < n; ++i) assert_code(vfslam_add_keyframe(slam, (int64_t)i, (double)i), VFSLAM_OK);
         /* a ring of odometry, then a closure between every pair, consistent up to rounding */
         for (i = 0; i + 1 < n; ++i) {
-            vfslam_edge e = edge_of((int64_t)i, (int64_t)i + 1, 1.0, 0.0, 2.0 * PI / n);
+            vfslam_edge e = vt_edge((int64_t)i, (int64_t)i + 1, 1.0, 0.0, 2.0 * PI / n);
             assert_code(vfslam_add_edge(slam, &e), VFSLAM_OK);
         }
         for (i = 0; i < n; ++i)
@@ -1142,7 +1114,7 @@ static void widest_outlier_search(uint32_t n)
                     cx += cos(l * step);
                     cy += sin(l * step);
                 }
-                e = edge_of((int64_t)i, (int64_t)j, cx, cy, (j - i) * step);
+                e = vt_edge((int64_t)i, (int64_t)j, cx, cy, (j - i) * step);
                 e.sensor = VFSLAM_SENSOR_LOOP_CLOSURE;
                 assert_code(vfslam_add_edge(slam, &e), VFSLAM_OK);
             }
@@ -1181,9 +1153,9 @@ static void test_no_edges_every_setting(void **state)
         assert_code(vfslam_add_gps_local(slam, 5, 0.0, 0.0, 1.0), VFSLAM_OK);
         assert_code(vfslam_add_gps_local(slam, 6, 10.0, 0.0, 1.0), VFSLAM_OK);
         /* edges the library refuses leave the graph without edges */
-        bad = edge_of(5, 6, NAN, 0.0, 0.0);
+        bad = vt_edge(5, 6, NAN, 0.0, 0.0);
         assert_code(vfslam_add_edge(slam, &bad), VFSLAM_ERR_NOT_FINITE);
-        bad = edge_of(5, 5, 1.0, 0.0, 0.0);
+        bad = vt_edge(5, 5, 1.0, 0.0, 0.0);
         assert_code(vfslam_add_edge(slam, &bad), VFSLAM_ERR_SELF_LOOP);
         solution_take(slam, &before);
         assert_code(vfslam_solve(slam, NULL), VFSLAM_ERR_EMPTY);
@@ -1254,7 +1226,7 @@ static void test_hostile_information_every_setting(void **state)
             for (j = 0; j < 7; ++j) {
                 vfslam_pose a = truth[pairs[j][0]], b = truth[pairs[j][1]];
                 double co = cos(a.theta), si = sin(a.theta), dx = b.x - a.x, dy = b.y - a.y;
-                vfslam_edge e = edge_of((int64_t)pairs[j][0] * 1000003, (int64_t)pairs[j][1] * 1000003,
+                vfslam_edge e = vt_edge((int64_t)pairs[j][0] * 1000003, (int64_t)pairs[j][1] * 1000003,
                                         co * dx + si * dy, -si * dx + co * dy,
                                         remainder(b.theta - a.theta, 2.0 * PI));
                 if (cases[c].all_edges || j == 5) memcpy(e.information, cases[c].info, sizeof e.information);
@@ -1442,7 +1414,7 @@ static void regression_io_uninitialised_handle(void **state)
 static void regression_write_graph_gps_on_node_without_pose(void **state)
 {
     vfslam_t *slam = make(3, 2, 2, NULL), *copy;
-    vfslam_edge e = edge_of(1, 2, 1.0, 0.0, 0.0);
+    vfslam_edge e = vt_edge(1, 2, 1.0, 0.0, 0.0);
     vfslam_limits lim;
     vfslam_file_report rep;
     char path[512];
@@ -1472,7 +1444,7 @@ static void regression_write_graph_gps_on_node_without_pose(void **state)
 static void regression_add_edge_undocumented_numerical(void **state)
 {
     vfslam_t *slam = make(2, 1, 0, NULL);
-    vfslam_edge e = edge_of(0, 1, -0.0, 0.0, 1.0);
+    vfslam_edge e = vt_edge(0, 1, -0.0, 0.0, 1.0);
     int rc;
     (void)state;
     vt_diag_info(e.information, DBL_MIN, DBL_MIN, DBL_MIN);
@@ -1496,7 +1468,7 @@ static void regression_update_marks_unconnected_keyframes_solved(void **state)
 {
     vfslam_config cfg;
     vfslam_t *slam;
-    vfslam_edge e = edge_of(0, 1, 1.0, 0.0, 0.0);
+    vfslam_edge e = vt_edge(0, 1, 1.0, 0.0, 0.0);
     vfslam_pose p;
     vfslam_pose_source src = VFSLAM_POSE_NONE;
     int solved = 0, rc;
@@ -1531,7 +1503,7 @@ static void regression_solve_gps_fixes_on_one_node(void **state)
     for (k = 0; k < 3; ++k) {
         vfslam_config cfg;
         vfslam_t *slam;
-        vfslam_edge e = edge_of(0, 1, 1.0, 0.0, 0.0);
+        vfslam_edge e = vt_edge(0, 1, 1.0, 0.0, 0.0);
         int rc;
         vfslam_config_default(&cfg);
         cfg.method = k_methods[k];
@@ -1557,7 +1529,7 @@ static void regression_solve_gps_fixes_on_one_node(void **state)
 static void regression_chi2_nan_huge_measurement(void **state)
 {
     vfslam_t *slam = make(2, 1, 0, NULL);
-    vfslam_edge e = edge_of(1, 0, 1.0, -DBL_MAX, 0.5); /* into the gauge: 1 gets the inverse */
+    vfslam_edge e = vt_edge(1, 0, 1.0, -DBL_MAX, 0.5); /* into the gauge: 1 gets the inverse */
     vfslam_pose p;
     double chi2 = 0.0;
     int rc;
@@ -1583,7 +1555,7 @@ static void test_failed_load_leaves_solve_due(void **state)
     vfslam_config cfg;
     vfslam_t *slam;
     vfslam_file_report rep;
-    vfslam_edge e = edge_of(0, 1, 1.0, 0.0, 0.0);
+    vfslam_edge e = vt_edge(0, 1, 1.0, 0.0, 0.0);
     char path[512];
     FILE *f;
     (void)state;

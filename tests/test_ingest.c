@@ -20,15 +20,6 @@
 
 /* --- helpers ---------------------------------------------------------------------------------- */
 
-static void check_code(int actual, int expected, const char *expr, const char *file, int line)
-{
-    if (actual != expected) {
-        print_error("%s:%d: %s returned %d (%s), expected %d (%s)\n", file, line, expr, actual,
-                    vfslam_strerror(actual), expected, vfslam_strerror(expected));
-        _fail(file, line);
-    }
-}
-#define assert_code(call, expected) check_code((call), (expected), #call, __FILE__, __LINE__)
 
 static void check_near(double a, double b, double tol, const char *what, const char *file, int line)
 {
@@ -38,11 +29,6 @@ static void check_near(double a, double b, double tol, const char *what, const c
     }
 }
 #define assert_near(a, b, tol) check_near((a), (b), (tol), #a " ~ " #b, __FILE__, __LINE__)
-
-static int same_bits(double a, double b)
-{
-    return memcmp(&a, &b, sizeof a) == 0;
-}
 
 static double wrap(double a)
 {
@@ -63,64 +49,6 @@ static vfslam_t *make(uint32_t nodes, uint32_t edges, uint32_t gps)
 {
     vfslam_limits l = limits_of(nodes, edges, gps);
     return vt_track(vt_make(&l, NULL));
-}
-
-static vfslam_edge make_edge(int64_t from, int64_t to, double dx, double dy, double dtheta)
-{
-    vfslam_edge e;
-    memset(&e, 0, sizeof e);
-    e.from_id = from;
-    e.to_id = to;
-    e.dx = dx;
-    e.dy = dy;
-    e.dtheta = dtheta;
-    vt_diag_info(e.information, 100.0, 100.0, 400.0);
-    e.sensor = VFSLAM_SENSOR_ODOMETRY;
-    return e;
-}
-
-static int edge_equal(const vfslam_edge *a, const vfslam_edge *b)
-{
-    int i;
-    if (a->from_id != b->from_id || a->to_id != b->to_id || a->sensor != b->sensor) return 0;
-    if (!same_bits(a->dx, b->dx) || !same_bits(a->dy, b->dy) || !same_bits(a->dtheta, b->dtheta))
-        return 0;
-    for (i = 0; i < 6; ++i)
-        if (!same_bits(a->information[i], b->information[i])) return 0;
-    return 1;
-}
-
-static int fix_equal(const vfslam_gps_fix *a, const vfslam_gps_fix *b)
-{
-    return a->node_id == b->node_id && a->is_local == b->is_local &&
-           same_bits(a->latitude_deg, b->latitude_deg) &&
-           same_bits(a->longitude_deg, b->longitude_deg) && same_bits(a->east_m, b->east_m) &&
-           same_bits(a->north_m, b->north_m) && same_bits(a->std_m, b->std_m);
-}
-
-static int config_equal(const vfslam_config *a, const vfslam_config *b)
-{
-    return a->method == b->method && a->weighting == b->weighting &&
-           a->linear_solver == b->linear_solver && same_bits(a->eps_thres, b->eps_thres) &&
-           a->gn_max_iterations == b->gn_max_iterations &&
-           same_bits(a->gn_relative_tolerance, b->gn_relative_tolerance) &&
-           a->outliers == b->outliers && same_bits(a->outlier_sigma2_low, b->outlier_sigma2_low) &&
-           same_bits(a->outlier_sigma2_high, b->outlier_sigma2_high) &&
-           same_bits(a->outlier_iqr_k, b->outlier_iqr_k) &&
-           same_bits(a->outlier_chi2_reject, b->outlier_chi2_reject) &&
-           a->outlier_max_paths == b->outlier_max_paths &&
-           a->outlier_max_path_edges == b->outlier_max_path_edges &&
-           same_bits(a->gps_eps_m, b->gps_eps_m) && same_bits(a->gps_ratio_max, b->gps_ratio_max) &&
-           a->gps_cross_draws == b->gps_cross_draws &&
-           a->gps_cross_triangles == b->gps_cross_triangles && a->gps_seed == b->gps_seed &&
-           a->policy == b->policy && a->policy_every_n == b->policy_every_n &&
-           same_bits(a->policy_budget_ms, b->policy_budget_ms);
-}
-
-static int status_equal(const vfslam_edge_status *a, const vfslam_edge_status *b)
-{
-    return a->verdict == b->verdict && same_bits(a->chi2, b->chi2) && a->paths == b->paths &&
-           a->paths_disagreeing == b->paths_disagreeing && strcmp(a->reason, b->reason) == 0;
 }
 
 /* Everything observable through the public read-back API (the first SNAP_MAX of each kind). */
@@ -173,12 +101,12 @@ static void snap_check(const vfslam_t *slam, const snapshot *before, const char 
         _fail(file, line);
     }
     for (k = 0; k < now.nodes && k < SNAP_MAX; ++k) {
-        int same = now.id[k] == before->id[k] && same_bits(now.ts[k], before->ts[k]) &&
+        int same = now.id[k] == before->id[k] && vt_same_bits(now.ts[k], before->ts[k]) &&
                    now.pose_rc[k] == before->pose_rc[k] && now.source[k] == before->source[k];
         if (same && now.pose_rc[k] == VFSLAM_OK)
-            same = same_bits(now.pose[k].x, before->pose[k].x) &&
-                   same_bits(now.pose[k].y, before->pose[k].y) &&
-                   same_bits(now.pose[k].theta, before->pose[k].theta);
+            same = vt_same_bits(now.pose[k].x, before->pose[k].x) &&
+                   vt_same_bits(now.pose[k].y, before->pose[k].y) &&
+                   vt_same_bits(now.pose[k].theta, before->pose[k].theta);
         if (!same) {
             print_error("%s:%d: node %u (id %lld) changed: pose rc %d->%d source %d->%d\n", file,
                         line, k, (long long)before->id[k], before->pose_rc[k], now.pose_rc[k],
@@ -187,17 +115,17 @@ static void snap_check(const vfslam_t *slam, const snapshot *before, const char 
         }
     }
     for (k = 0; k < now.edges && k < SNAP_MAX; ++k)
-        if (!edge_equal(&now.edge[k], &before->edge[k]) ||
-            !status_equal(&now.status[k], &before->status[k])) {
+        if (!vt_same_edge(&now.edge[k], &before->edge[k]) ||
+            !vt_same_status(&now.status[k], &before->status[k])) {
             print_error("%s:%d: edge %u or its status changed\n", file, line, k);
             _fail(file, line);
         }
     for (k = 0; k < now.gps && k < SNAP_MAX; ++k)
-        if (!fix_equal(&now.fix[k], &before->fix[k])) {
+        if (!vt_same_fix(&now.fix[k], &before->fix[k])) {
             print_error("%s:%d: GPS fix %u changed\n", file, line, k);
             _fail(file, line);
         }
-    if (!config_equal(&now.config, &before->config)) {
+    if (!vt_same_config(&now.config, &before->config)) {
         print_error("%s:%d: config changed\n", file, line);
         _fail(file, line);
     }
@@ -258,7 +186,7 @@ static void add_keyframes(vfslam_t *slam, int64_t first_id, uint32_t count, doub
 static vfslam_t *make_base(void)
 {
     vfslam_t *slam = make(8, 8, 4);
-    vfslam_edge e = make_edge(10, 11, 1.0, 0.5, 0.25);
+    vfslam_edge e = vt_edge(10, 11, 1.0, 0.5, 0.25);
     vfslam_config cfg;
     vfslam_config_default(&cfg);
     cfg.policy = VFSLAM_POLICY_LOOP_CLOSURE;
@@ -464,9 +392,9 @@ static void test_init_accepts_buffer_aligned_to_8_not_16(void **state)
     assert_code(vfslam_init(mem, bytes, &l, NULL, &slam), VFSLAM_OK);
     assert_ptr_equal((void *)slam, (void *)mem);
     add_keyframes(slam, 0, 3, 1.0);
-    e = make_edge(0, 1, 1.0, 0.0, 0.1);
+    e = vt_edge(0, 1, 1.0, 0.0, 0.1);
     EXPECT_OK(slam, vfslam_add_edge(slam, &e));
-    e = make_edge(1, 2, 1.0, 0.2, 0.1);
+    e = vt_edge(1, 2, 1.0, 0.2, 0.1);
     EXPECT_OK(slam, vfslam_add_edge(slam, &e));
     EXPECT_OK(slam, vfslam_solve(slam, NULL));
     assert_pose_near(slam, 2, compose(pose_of(1.0, 0.0, 0.1), pose_of(1.0, 0.2, 0.1)), 1e-9);
@@ -534,7 +462,7 @@ static void test_init_exact_size_holds_full_capacity_without_overrun(void **stat
     for (i = 0; i < 7; ++i) {
         uint32_t a = i < 4 ? i : i - 4, b = i < 4 ? i + 1 : i - 2;
         vfslam_pose z = compose(inverse(truth[a]), truth[b]);
-        vfslam_edge e = make_edge(a, b, z.x, z.y, z.theta);
+        vfslam_edge e = vt_edge(a, b, z.x, z.y, z.theta);
         EXPECT_OK(slam, vfslam_add_edge(slam, &e));
     }
     for (i = 0; i < 3; ++i)
@@ -612,7 +540,7 @@ static void test_init_null_config_means_defaults(void **state)
     (void)state;
     vfslam_config_default(&want);
     assert_code(vfslam_get_config(slam, &got), VFSLAM_OK);
-    assert_true(config_equal(&got, &want));
+    assert_true(vt_same_config(&got, &want));
     assert_int_equal(want.method, VFSLAM_METHOD_FULL);
     assert_int_equal(want.weighting, VFSLAM_WEIGHTS_COVARIANCE);
     assert_int_equal(want.linear_solver, VFSLAM_LINEAR_CHOLESKY);
@@ -642,12 +570,12 @@ static void test_set_config_rejects_invalid_fields_and_keeps_old(void **state)
     mine.gn_relative_tolerance = 1e-3;
     EXPECT_OK(slam, vfslam_set_config(slam, &mine));
     assert_code(vfslam_get_config(slam, &got), VFSLAM_OK);
-    assert_true(config_equal(&got, &mine));
+    assert_true(vt_same_config(&got, &mine));
     for (which = 0; which < N_BAD_CONFIGS; ++which) {
         vfslam_config c = bad_config(which);
         EXPECT_REJECT(slam, vfslam_set_config(slam, &c), VFSLAM_ERR_INVALID_ARGUMENT);
         assert_code(vfslam_get_config(slam, &got), VFSLAM_OK);
-        assert_true(config_equal(&got, &mine));
+        assert_true(vt_same_config(&got, &mine));
     }
     vt_release(slam);
 }
@@ -682,7 +610,7 @@ static vfslam_t *make_eps_zero_with_two_keyframes(void)
 static void test_add_edge_zero_motion_accepted_with_eps_zero(void **state)
 {
     vfslam_t *slam = make_eps_zero_with_two_keyframes();
-    vfslam_edge e = make_edge(0, 1, 0.0, 0.0, 0.0);
+    vfslam_edge e = vt_edge(0, 1, 0.0, 0.0, 0.0);
     (void)state;
     EXPECT_OK(slam, vfslam_add_edge(slam, &e));
     assert_pose_near(slam, 1, pose_of(0.0, 0.0, 0.0), 0.0);
@@ -701,9 +629,9 @@ static void check_eps_zero_after(double dx, double dy)
     vfslam_config cfg;
     int rc;
     add_keyframes(slam, 0, 3, 1.0);
-    e = make_edge(0, 1, dx, dy, 0.0);
+    e = vt_edge(0, 1, dx, dy, 0.0);
     EXPECT_OK(slam, vfslam_add_edge(slam, &e));
-    e = make_edge(1, 2, 1.0, 0.0, 0.1);
+    e = vt_edge(1, 2, 1.0, 0.0, 0.1);
     EXPECT_OK(slam, vfslam_add_edge(slam, &e));
     vfslam_config_default(&cfg);
     cfg.method = VFSLAM_METHOD_SEED;
@@ -746,7 +674,7 @@ static void test_set_config_eps_zero_keeps_tiny_translation_edges_solvable(void 
 static void test_add_edge_tiny_translation_with_eps_zero_gives_a_documented_result(void **state)
 {
     vfslam_t *slam = make_eps_zero_with_two_keyframes();
-    vfslam_edge e = make_edge(0, 1, 0.0, 1e-310, 0.0);
+    vfslam_edge e = vt_edge(0, 1, 0.0, 1e-310, 0.0);
     snapshot before;
     int rc;
     (void)state;
@@ -829,7 +757,7 @@ static void test_keyframe_extreme_ids_round_trip(void **state)
         assert_code(vfslam_node_index(slam, ids[k], &index), VFSLAM_OK);
         assert_int_equal(index, k);
         assert_code(vfslam_node_timestamp(slam, ids[k], &t), VFSLAM_OK);
-        assert_true(same_bits(t, ts[k]));
+        assert_true(vt_same_bits(t, ts[k]));
     }
     vt_release(slam);
 }
@@ -922,7 +850,7 @@ static void test_edge_null_rejected(void **state)
 static void test_edge_sensor_out_of_range_rejected(void **state)
 {
     vfslam_t *slam = make(3, 8, 0);
-    vfslam_edge e = make_edge(0, 1, 1.0, 0.0, 0.0), got;
+    vfslam_edge e = vt_edge(0, 1, 1.0, 0.0, 0.0), got;
     int s;
     (void)state;
     add_keyframes(slam, 0, 3, 0.0);
@@ -953,7 +881,7 @@ static void test_edge_non_finite_rejected(void **state)
     (void)state;
     for (field = 0; field < 9; ++field)
         for (v = 0; v < sizeof bad / sizeof bad[0]; ++v) {
-            vfslam_edge e = make_edge(11, 12, 1.0, 2.0, 0.5);
+            vfslam_edge e = vt_edge(11, 12, 1.0, 2.0, 0.5);
             if (field == 0) e.dx = bad[v];
             else if (field == 1) e.dy = bad[v];
             else if (field == 2) e.dtheta = bad[v];
@@ -966,10 +894,10 @@ static void test_edge_non_finite_rejected(void **state)
 static void test_edge_self_loop_rejected(void **state)
 {
     vfslam_t *slam = make_base();
-    vfslam_edge e = make_edge(11, 11, 1.0, 0.0, 0.0);
+    vfslam_edge e = vt_edge(11, 11, 1.0, 0.0, 0.0);
     (void)state;
     EXPECT_REJECT(slam, vfslam_add_edge(slam, &e), VFSLAM_ERR_SELF_LOOP);
-    e = make_edge(12, 12, 0.0, 0.0, 0.0);
+    e = vt_edge(12, 12, 0.0, 0.0, 0.0);
     EXPECT_REJECT(slam, vfslam_add_edge(slam, &e), VFSLAM_ERR_SELF_LOOP);
     vt_release(slam);
 }
@@ -977,14 +905,14 @@ static void test_edge_self_loop_rejected(void **state)
 static void test_edge_unknown_endpoint_rejected(void **state)
 {
     vfslam_t *slam = make_base();
-    vfslam_edge e = make_edge(99, 12, 1.0, 0.0, 0.0);
+    vfslam_edge e = vt_edge(99, 12, 1.0, 0.0, 0.0);
     (void)state;
     EXPECT_REJECT(slam, vfslam_add_edge(slam, &e), VFSLAM_ERR_UNKNOWN_NODE);
-    e = make_edge(11, 99, 1.0, 0.0, 0.0);
+    e = vt_edge(11, 99, 1.0, 0.0, 0.0);
     EXPECT_REJECT(slam, vfslam_add_edge(slam, &e), VFSLAM_ERR_UNKNOWN_NODE);
-    e = make_edge(98, 99, 1.0, 0.0, 0.0);
+    e = vt_edge(98, 99, 1.0, 0.0, 0.0);
     EXPECT_REJECT(slam, vfslam_add_edge(slam, &e), VFSLAM_ERR_UNKNOWN_NODE);
-    e = make_edge(INT64_MIN, 10, 1.0, 0.0, 0.0);
+    e = vt_edge(INT64_MIN, 10, 1.0, 0.0, 0.0);
     EXPECT_REJECT(slam, vfslam_add_edge(slam, &e), VFSLAM_ERR_UNKNOWN_NODE);
     vt_release(slam);
 }
@@ -1013,7 +941,7 @@ static void test_edge_information_not_positive_definite_rejected(void **state)
     size_t k;
     (void)state;
     for (k = 0; k < sizeof infos / sizeof infos[0]; ++k) {
-        vfslam_edge e = make_edge(11, 12, 1.0, 0.0, 0.0);
+        vfslam_edge e = vt_edge(11, 12, 1.0, 0.0, 0.0);
         memcpy(e.information, infos[k], sizeof e.information);
         EXPECT_REJECT(slam, vfslam_add_edge(slam, &e), VFSLAM_ERR_NOT_POSITIVE_DEFINITE);
     }
@@ -1049,8 +977,8 @@ static void test_edge_tiny_and_huge_information_never_give_nan(void **state)
     for (s = 0; s < sizeof scales / sizeof scales[0]; ++s)
         for (m = 0; m < sizeof methods / sizeof methods[0]; ++m) {
             vfslam_t *slam = make(3, 3, 0);
-            vfslam_edge e1 = make_edge(0, 1, 1.0, 0.0, 0.1), e2 = make_edge(1, 2, 1.0, 0.2, 0.1);
-            vfslam_edge e3 = make_edge(0, 2, 1.97, 0.3, 0.2), got;
+            vfslam_edge e1 = vt_edge(0, 1, 1.0, 0.0, 0.1), e2 = vt_edge(1, 2, 1.0, 0.2, 0.1);
+            vfslam_edge e3 = vt_edge(0, 2, 1.97, 0.3, 0.2), got;
             vfslam_config cfg;
             snapshot before;
             double chi2 = NAN;
@@ -1067,7 +995,7 @@ static void test_edge_tiny_and_huge_information_never_give_nan(void **state)
             EXPECT_OK(slam, vfslam_add_edge(slam, &e2));
             EXPECT_OK(slam, vfslam_add_edge(slam, &e3));
             assert_code(vfslam_get_edge(slam, 2, &got), VFSLAM_OK);
-            assert_true(edge_equal(&got, &e3));
+            assert_true(vt_same_edge(&got, &e3));
             assert_pose_near(slam, 2, compose(pose_of(1.0, 0.0, 0.1), pose_of(1.0, 0.2, 0.1)),
                              1e-12);
             assert_true(all_finite_poses(slam));
@@ -1107,13 +1035,13 @@ static void test_edge_tiny_and_huge_information_never_give_nan(void **state)
 static void test_edge_capacity_rejected(void **state)
 {
     vfslam_t *slam = make(3, 2, 0);
-    vfslam_edge e = make_edge(0, 1, 1.0, 0.0, 0.0);
+    vfslam_edge e = vt_edge(0, 1, 1.0, 0.0, 0.0);
     (void)state;
     add_keyframes(slam, 0, 3, 0.0);
     EXPECT_OK(slam, vfslam_add_edge(slam, &e));
     EXPECT_OK(slam, vfslam_add_edge(slam, &e));
     EXPECT_REJECT(slam, vfslam_add_edge(slam, &e), VFSLAM_ERR_CAPACITY);
-    e = make_edge(1, 2, 1.0, 0.0, 0.0); /* would give node 2 a pose if it leaked */
+    e = vt_edge(1, 2, 1.0, 0.0, 0.0); /* would give node 2 a pose if it leaked */
     EXPECT_REJECT(slam, vfslam_add_edge(slam, &e), VFSLAM_ERR_CAPACITY);
     vt_release(slam);
 }
@@ -1127,7 +1055,7 @@ static void test_get_edge_returns_exactly_what_was_added(void **state)
     EXPECT_OK(slam, vfslam_add_keyframe(slam, -5, 0.0));
     EXPECT_OK(slam, vfslam_add_keyframe(slam, INT64_MAX, 0.0));
     EXPECT_OK(slam, vfslam_add_keyframe(slam, 42, 0.0));
-    in[0] = make_edge(-5, INT64_MAX, 0.1 + 0.2, -1e-17, 4.0); /* dtheta beyond pi: kept as given */
+    in[0] = vt_edge(-5, INT64_MAX, 0.1 + 0.2, -1e-17, 4.0); /* dtheta beyond pi: kept as given */
     in[0].information[0] = 3.0;
     in[0].information[1] = 0.7;
     in[0].information[2] = -0.2;
@@ -1135,16 +1063,16 @@ static void test_get_edge_returns_exactly_what_was_added(void **state)
     in[0].information[4] = 0.1;
     in[0].information[5] = 9.75;
     in[0].sensor = VFSLAM_SENSOR_LIDAR;
-    in[1] = make_edge(42, INT64_MAX, -0.0, 123456.789, -3.0 * PI);
+    in[1] = vt_edge(42, INT64_MAX, -0.0, 123456.789, -3.0 * PI);
     in[1].sensor = VFSLAM_SENSOR_LOOP_CLOSURE;
-    in[2] = make_edge(INT64_MAX, -5, 1e-300, -1e9, PI); /* -1e9: the largest magnitude accepted */
+    in[2] = vt_edge(INT64_MAX, -5, 1e-300, -1e9, PI); /* -1e9: the largest magnitude accepted */
     in[2].sensor = VFSLAM_SENSOR_CAMERA;
     for (k = 0; k < 3; ++k) EXPECT_OK(slam, vfslam_add_edge(slam, &in[k]));
     assert_int_equal(vfslam_edge_count(slam), 3);
     for (k = 0; k < 3; ++k) {
         memset(&out, 0xCC, sizeof out);
         assert_code(vfslam_get_edge(slam, k, &out), VFSLAM_OK);
-        if (!edge_equal(&out, &in[k])) {
+        if (!vt_same_edge(&out, &in[k])) {
             print_error("edge %u not read back as given\n", k);
             fail();
         }
@@ -1170,7 +1098,7 @@ static void test_edge_100k_duplicates_accepted_to_capacity(void **state)
 {
     const uint32_t m = 100000;
     vfslam_t *slam = make(2, m, 0);
-    vfslam_edge e = make_edge(7, 8, 1.5, -0.5, 0.75), got;
+    vfslam_edge e = vt_edge(7, 8, 1.5, -0.5, 0.75), got;
     uint32_t k;
     (void)state;
     EXPECT_OK(slam, vfslam_add_keyframe(slam, 7, 0.0));
@@ -1190,7 +1118,7 @@ static void test_edge_100k_duplicates_accepted_to_capacity(void **state)
     EXPECT_REJECT(slam, vfslam_add_edge(slam, &e), VFSLAM_ERR_CAPACITY);
     assert_code(vfslam_get_edge(slam, m - 1, &got), VFSLAM_OK);
     e.sensor = (vfslam_sensor)((m - 1) % VFSLAM_SENSOR_COUNT);
-    assert_true(edge_equal(&got, &e));
+    assert_true(vt_same_edge(&got, &e));
     assert_pose_near(slam, 8, pose_of(1.5, -0.5, 0.75), 1e-12);
     vt_release(slam);
 }
@@ -1199,7 +1127,7 @@ static void test_edge_100k_duplicates_accepted_to_capacity(void **state)
 static void test_rejected_closures_do_not_make_a_solve_due(void **state)
 {
     vfslam_t *slam = make_base(); /* policy LOOP_CLOSURE; 10->11 is an odometry step */
-    vfslam_edge e = make_edge(12, 10, 1.0, 0.0, 0.0);
+    vfslam_edge e = vt_edge(12, 10, 1.0, 0.0, 0.0);
     int solved = 7;
     (void)state;
     e.sensor = VFSLAM_SENSOR_LOOP_CLOSURE;
@@ -1227,7 +1155,7 @@ static void test_rejected_closures_do_not_make_a_solve_due(void **state)
 static void test_update_with_nothing_due_clears_the_message(void **state)
 {
     vfslam_t *slam = make_base();
-    vfslam_edge e = make_edge(11, 11, 1.0, 0.0, 0.0);
+    vfslam_edge e = vt_edge(11, 11, 1.0, 0.0, 0.0);
     int solved = 7;
     (void)state;
     EXPECT_REJECT(slam, vfslam_add_edge(slam, &e), VFSLAM_ERR_SELF_LOOP);
@@ -1242,7 +1170,7 @@ static void test_update_with_nothing_due_clears_the_message(void **state)
 static void test_propagation_follows_forward_and_reverse_edges(void **state)
 {
     vfslam_t *slam = make(4, 4, 0);
-    vfslam_edge e01 = make_edge(0, 1, 2.0, 1.0, 0.7), e21 = make_edge(2, 1, -1.0, 3.0, -2.5);
+    vfslam_edge e01 = vt_edge(0, 1, 2.0, 1.0, 0.7), e21 = vt_edge(2, 1, -1.0, 3.0, -2.5);
     vfslam_pose p0 = pose_of(0.0, 0.0, 0.0), p1, p2, got;
     vfslam_pose_source src;
     (void)state;
@@ -1444,12 +1372,12 @@ static void test_gps_local_read_back(void **state)
     assert_int_equal(vfslam_gps_count(slam), 2);
     assert_code(vfslam_get_gps(slam, 0, &fix), VFSLAM_OK);
     assert_true(fix.node_id == 11 && fix.is_local == 1);
-    assert_true(same_bits(fix.east_m, -1234.5) && same_bits(fix.north_m, 1e7));
-    assert_true(same_bits(fix.std_m, 0.25));
+    assert_true(vt_same_bits(fix.east_m, -1234.5) && vt_same_bits(fix.north_m, 1e7));
+    assert_true(vt_same_bits(fix.std_m, 0.25));
     assert_code(vfslam_get_gps(slam, 1, &fix), VFSLAM_OK);
     assert_true(fix.node_id == 12 && fix.is_local == 1);
-    assert_true(same_bits(fix.east_m, 0.0) && same_bits(fix.north_m, -0.0));
-    assert_true(same_bits(fix.std_m, 1e-9));
+    assert_true(vt_same_bits(fix.east_m, 0.0) && vt_same_bits(fix.north_m, -0.0));
+    assert_true(vt_same_bits(fix.std_m, 1e-9));
     assert_code(vfslam_get_gps(slam, 2, &fix), VFSLAM_ERR_INVALID_ARGUMENT);
     assert_code(vfslam_get_gps(slam, 0, NULL), VFSLAM_ERR_INVALID_ARGUMENT);
     vt_release(slam);
@@ -1568,13 +1496,13 @@ static void test_solve_two_components_is_disconnected_and_names_a_node(void **st
     EXPECT_OK(slam, vfslam_add_keyframe(slam, far[1], 0.0));
     EXPECT_OK(slam, vfslam_add_keyframe(slam, 3, 0.0));
     EXPECT_OK(slam, vfslam_add_keyframe(slam, far[2], 0.0));
-    e = make_edge(1, 2, 1.0, 0.0, 0.1);
+    e = vt_edge(1, 2, 1.0, 0.0, 0.1);
     EXPECT_OK(slam, vfslam_add_edge(slam, &e));
-    e = make_edge(2, 3, 1.0, 0.0, 0.1);
+    e = vt_edge(2, 3, 1.0, 0.0, 0.1);
     EXPECT_OK(slam, vfslam_add_edge(slam, &e));
-    e = make_edge(far[0], far[1], 1.0, 0.0, 0.1);
+    e = vt_edge(far[0], far[1], 1.0, 0.0, 0.1);
     EXPECT_OK(slam, vfslam_add_edge(slam, &e));
-    e = make_edge(far[2], far[1], 1.0, 0.0, 0.1);
+    e = vt_edge(far[2], far[1], 1.0, 0.0, 0.1);
     EXPECT_OK(slam, vfslam_add_edge(slam, &e));
     EXPECT_REJECT(slam, vfslam_solve(slam, NULL), VFSLAM_ERR_DISCONNECTED);
     if (!names_node(vfslam_last_error(slam), far, 3)) {
@@ -1603,7 +1531,7 @@ static void test_failed_solve_keeps_previous_poses_bit_exact(void **state)
     for (k = 0; k < 4; ++k) { /* a loop with a slightly inconsistent closure */
         uint32_t b = (k + 1) % 4;
         vfslam_pose z = compose(inverse(truth[k]), truth[b]);
-        e = make_edge(k, b, z.x + (k == 3 ? 0.01 : 0.0), z.y, z.theta);
+        e = vt_edge(k, b, z.x + (k == 3 ? 0.01 : 0.0), z.y, z.theta);
         EXPECT_OK(slam, vfslam_add_edge(slam, &e));
     }
     EXPECT_OK(slam, vfslam_solve(slam, NULL));
@@ -1615,15 +1543,15 @@ static void test_failed_solve_keeps_previous_poses_bit_exact(void **state)
     /* a second component */
     EXPECT_OK(slam, vfslam_add_keyframe(slam, far[0], 9.0));
     EXPECT_OK(slam, vfslam_add_keyframe(slam, far[1], 10.0));
-    e = make_edge(far[0], far[1], 1.0, 0.0, 0.0);
+    e = vt_edge(far[0], far[1], 1.0, 0.0, 0.0);
     EXPECT_OK(slam, vfslam_add_edge(slam, &e));
     EXPECT_REJECT(slam, vfslam_solve(slam, NULL), VFSLAM_ERR_DISCONNECTED);
     assert_true(names_node(vfslam_last_error(slam), far, 2));
     for (k = 0; k < 4; ++k) {
         assert_code(vfslam_get_pose(slam, (int64_t)k, &p, &src), VFSLAM_OK);
         assert_int_equal(src, VFSLAM_POSE_SOLVED);
-        assert_true(same_bits(p.x, solved.pose[k].x) && same_bits(p.y, solved.pose[k].y) &&
-                    same_bits(p.theta, solved.pose[k].theta));
+        assert_true(vt_same_bits(p.x, solved.pose[k].x) && vt_same_bits(p.y, solved.pose[k].y) &&
+                    vt_same_bits(p.theta, solved.pose[k].theta));
     }
     assert_code(vfslam_get_pose(slam, far[0], &p, &src), VFSLAM_ERR_NO_SOLUTION);
     assert_int_equal(src, VFSLAM_POSE_NONE);
@@ -1655,7 +1583,7 @@ static void test_solve_single_keyframe_is_origin(void **state)
 static void test_chi2_with_a_node_lacking_a_pose_is_no_solution(void **state)
 {
     vfslam_t *slam = make(4, 4, 0);
-    vfslam_edge e = make_edge(1, 2, 1.0, 0.0, 0.0);
+    vfslam_edge e = vt_edge(1, 2, 1.0, 0.0, 0.0);
     double chi2 = 5.0;
     (void)state;
     EXPECT_OK(slam, vfslam_add_keyframe(slam, 1, 0.0));
@@ -1677,7 +1605,7 @@ static void test_chi2_with_a_node_lacking_a_pose_is_no_solution(void **state)
 static void check_bad_handle(vfslam_t *bad)
 {
     vfslam_config cfg;
-    vfslam_edge e = make_edge(0, 1, 1.0, 0.0, 0.0);
+    vfslam_edge e = vt_edge(0, 1, 1.0, 0.0, 0.0);
     vfslam_solve_stats st;
     vfslam_pose pose;
     vfslam_pose_source src;

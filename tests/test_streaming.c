@@ -89,15 +89,6 @@ void free(void *p)
 
 /* --- helpers -------------------------------------------------------------------------------- */
 
-static void check_code(int actual, int expected, const char *expr, const char *file, int line)
-{
-    if (actual != expected) {
-        print_error("%s:%d: %s returned %d (%s), expected %d (%s)\n", file, line, expr, actual,
-                    vfslam_strerror(actual), expected, vfslam_strerror(expected));
-        _fail(file, line);
-    }
-}
-#define assert_code(call, expected) check_code((call), (expected), #call, __FILE__, __LINE__)
 
 static double wrap(double a)
 {

@@ -167,6 +167,29 @@ void vt_diag_info(double info[6], double a, double b, double c)
     info[3] = b; info[4] = 0; info[5] = c;
 }
 
+vfslam_edge vt_edge(int64_t from, int64_t to, double dx, double dy, double dtheta)
+{
+    vfslam_edge e;
+    memset(&e, 0, sizeof e);
+    e.from_id = from;
+    e.to_id = to;
+    e.dx = dx;
+    e.dy = dy;
+    e.dtheta = dtheta;
+    vt_diag_info(e.information, 100.0, 100.0, 400.0);
+    e.sensor = VFSLAM_SENSOR_ODOMETRY;
+    return e;
+}
+
+void vt_check_code(int actual, int expected, const char *expr, const char *file, int line)
+{
+    if (actual != expected) {
+        print_error("%s:%d: %s returned %d (%s), expected %d (%s)\n", file, line, expr, actual,
+                    vfslam_strerror(actual), expected, vfslam_strerror(expected));
+        _fail(file, line);
+    }
+}
+
 const char *vt_dataset(const char *name)
 {
     static char path[1024];

@@ -10,6 +10,7 @@
 
 #include "vfslam/vfslam.h"
 #include "vfslam/sim.h"
+#include "bitwise.h"
 
 #define VT_PI 3.14159265358979323846
 
@@ -69,6 +70,13 @@ vfslam_t *vt_sim_solve(const vfslam_sim_config *sc, vfslam_method method, vfslam
 
 /* An information matrix diag(a, b, c) in g2o order. */
 void vt_diag_info(double info[6], double a, double b, double c);
+
+/* An odometry edge with the tests' default information diag(100, 100, 400). */
+vfslam_edge vt_edge(int64_t from, int64_t to, double dx, double dy, double dtheta);
+
+/* assert_code(call, expected): a vfslam_* return code, both named with vfslam_strerror on failure */
+void vt_check_code(int actual, int expected, const char *expr, const char *file, int line);
+#define assert_code(call, expected) vt_check_code((call), (expected), #call, __FILE__, __LINE__)
 
 /* Path of a public data set under ../shared/datasets, or NULL when absent. */
 const char *vt_dataset(const char *name);
