@@ -263,7 +263,7 @@ static int solve_joint(struct vfslam *slam, const double *theta, vfslam_pose *po
         for (pass = 0; pass < VFS_JOINT_PASSES && rc == VFSLAM_OK; ++pass) {
             if (pass > 0)
                 for (k = 0; k < n; ++k) {
-                    int c = gauge ? 3 * ((int)k - 1) : 3 * (int)k;
+                    int c = vfs_pose_column(k, gauge);
                     if (c >= 0) base[k].theta = vfs_wrap_angle(base[k].theta + dx[c + 2]);
                 }
             vfs_normal_assemble_with(&H, slam, base, 0.0, joint_rows);
@@ -279,7 +279,7 @@ static int solve_joint(struct vfslam *slam, const double *theta, vfslam_pose *po
     }
     vfs_normal_free(&H);
     for (k = 0; rc == VFSLAM_OK && k < n; ++k) {
-        int c = gauge ? 3 * ((int)k - 1) : 3 * (int)k;
+        int c = vfs_pose_column(k, gauge);
         pose[k].x = c < 0 ? 0.0 : dx[c];
         pose[k].y = c < 0 ? 0.0 : dx[c + 1];
         pose[k].theta = vfs_wrap_angle(theta_out[k] + (c < 0 ? 0.0 : dx[c + 2]));
@@ -314,7 +314,7 @@ static int solve_poses(struct vfslam *slam, const double *theta, vfslam_pose *po
     slam->scratch.used = mark;
     /* a resource failure is the solve's (its answer must not depend on memory); any other
      * failure of the joint step leaves the positions-alone estimate, which stands on its own */
-    if (rc == VFSLAM_ERR_OUT_OF_MEMORY || rc == VFSLAM_ERR_CAPACITY) return rc;
+    if (vfs_resource_error(rc)) return rc;
     vfs_clear_error(slam);
     return VFSLAM_OK;
 }

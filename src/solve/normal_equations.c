@@ -15,12 +15,7 @@
 
 #include "core/se2.h"
 #include "solve/normal_equations.h"
-
-/* first unknown of node k in the solver's natural order; -1 for the gauge node */
-static int natural_column(uint32_t k, int gauge)
-{
-    return gauge ? 3 * ((int)k - 1) : 3 * (int)k;
-}
+#include "solve/solve.h"
 
 /* position of (row, col), row <= col, in the sorted column `col` of C; -1 if absent */
 static int find_slot(const cs_di *C, int row, int col)
@@ -44,7 +39,7 @@ static int order_nodes(vfs_normal *N, const struct vfslam *slam, int gauge)
     if (!T) return VFSLAM_ERR_OUT_OF_MEMORY;
     for (k = 0; k < m; ++k) {
         const vfs_edge_rec *E = &slam->edges[k];
-        int a = natural_column(E->from, gauge), b = natural_column(E->to, gauge);
+        int a = vfs_pose_column(E->from, gauge), b = vfs_pose_column(E->to, gauge);
         if (!vfs_edge_used(slam, k) || a < 0 || b < 0) continue;
         cs_di_entry(T, a / 3, b / 3, 1.0);
         ++nz;
@@ -85,7 +80,7 @@ int vfs_normal_analyze(vfs_normal *N, const struct vfslam *slam, int gauge, vfs_
     for (b = 0; b < N->blocks; ++b) cs_di_entry(T, N->block_of[b], N->block_of[b], 0.0);
     for (k = 0; k < m; ++k) {
         const vfs_edge_rec *E = &slam->edges[k];
-        int a = natural_column(E->from, gauge), d = natural_column(E->to, gauge), bi, bj;
+        int a = vfs_pose_column(E->from, gauge), d = vfs_pose_column(E->to, gauge), bi, bj;
         if (!vfs_edge_used(slam, k) || a < 0 || d < 0) continue;
         bi = N->block_of[a / 3];
         bj = N->block_of[d / 3];
@@ -106,7 +101,7 @@ int vfs_normal_analyze(vfs_normal *N, const struct vfslam *slam, int gauge, vfs_
         N->diag_slot[b] = find_slot(N->C, N->block_of[b], N->block_of[b]);
     for (k = 0; k < m; ++k) {
         const vfs_edge_rec *E = &slam->edges[k];
-        int a = natural_column(E->from, gauge), d = natural_column(E->to, gauge), bi, bj;
+        int a = vfs_pose_column(E->from, gauge), d = vfs_pose_column(E->to, gauge), bi, bj;
         N->edge_slot[k] = -1;
         if (!vfs_edge_used(slam, k) || a < 0 || d < 0) continue;
         bi = N->block_of[a / 3];
@@ -180,7 +175,7 @@ void vfs_normal_assemble_with(vfs_normal *N, const struct vfslam *slam, const vf
     for (k = 0; k < m; ++k) {
         const vfs_edge_rec *E = &slam->edges[k];
         double Ai[9], Aj[9], r[3];
-        int ci = natural_column(E->from, N->gauge), cj = natural_column(E->to, N->gauge);
+        int ci = vfs_pose_column(E->from, N->gauge), cj = vfs_pose_column(E->to, N->gauge);
         if (!vfs_edge_used(slam, k)) continue;
         rows(slam, E, pose, r, Ai, Aj);
         if (ci >= 0) { add_block(&Hx[9 * N->diag_slot[ci / 3]], Ai, Ai); add_gradient(N, ci / 3, Ai, r); }
@@ -209,18 +204,14 @@ void vfs_normal_assemble_with(vfs_normal *N, const struct vfslam *slam, const vf
 
 int vfs_normal_solve(vfs_normal *N, double *dx)
 {
-    int b, c, rc = vfs_bchol_factor(&N->F, N->C, N->S);
+    int b, rc = vfs_bchol_factor(&N->F, N->C, N->S);
     if (rc != VFSLAM_OK) {
         /* the failing pivot's permuted block back to a natural block */
         for (b = 0; b < N->blocks; ++b)
             if (N->block_of[b] == N->F.failed_block) N->failed_block = b;
         return rc;
     }
-    for (c = 0; c < N->n; ++c) N->w[c] = -N->g[c];
-    vfs_bchol_solve(&N->F, N->w);
-    /* back to the natural order the caller indexes by */
-    for (b = 0; b < N->blocks; ++b)
-        for (c = 0; c < 3; ++c) dx[3 * b + c] = N->w[3 * N->block_of[b] + c];
+    (void)vfs_normal_resolve(N, dx);
     return VFSLAM_OK;
 }
 
@@ -229,6 +220,7 @@ double vfs_normal_resolve(vfs_normal *N, double *dx)
     int b, c;
     double promised = 0.0;
     for (c = 0; c < N->n; ++c) N->w[c] = -N->g[c];
+    /* solve in the permuted order, then back to the natural order the caller indexes by */
     vfs_bchol_solve(&N->F, N->w);
     for (c = 0; c < N->n; ++c) promised -= 0.5 * N->g[c] * N->w[c];
     for (b = 0; b < N->blocks; ++b)

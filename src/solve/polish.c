@@ -17,12 +17,6 @@
 #define VFS_LAMBDA_MAX 1e10
 #define VFS_LAMBDA_LAST 1e-9
 
-/* first unknown of node k: node 0 has none under the gauge */
-static int pose_column(uint32_t k, int gauge)
-{
-    return gauge ? 3 * ((int)k - 1) : 3 * (int)k;
-}
-
 /* Build the whitened Jacobian and residual at `pose`, plus the damping rows.  Without the gauge
  * (georeferenced) every node is free and each GPS fix adds (p_i - g) / sigma, in east/north. */
 static void build_system(const struct vfslam *slam, const vfslam_pose *pose, vfs_rsys *sys,
@@ -56,8 +50,8 @@ static void build_system(const struct vfslam *slam, const vfslam_pose *pose, vfs
                     vj += Uf[a][b] * Jj[3 * b + c];
                 }
                 /* zeros are stored: the pattern must be the same every iteration */
-                if (!gauge || E->from != 0) vfs_rsys_add(sys, row0 + a, pose_column(E->from, gauge) + c, vi);
-                if (!gauge || E->to != 0) vfs_rsys_add(sys, row0 + a, pose_column(E->to, gauge) + c, vj);
+                if (!gauge || E->from != 0) vfs_rsys_add(sys, row0 + a, vfs_pose_column(E->from, gauge) + c, vi);
+                if (!gauge || E->to != 0) vfs_rsys_add(sys, row0 + a, vfs_pose_column(E->to, gauge) + c, vj);
             }
         }
     }
@@ -66,8 +60,8 @@ static void build_system(const struct vfslam *slam, const vfslam_pose *pose, vfs
         double w = 1.0 / G->std_m;
         int row = vfs_rsys_new_row(sys);
         (void)vfs_rsys_new_row(sys);
-        vfs_rsys_add(sys, row, pose_column(G->node, 0), w);
-        vfs_rsys_add(sys, row + 1, pose_column(G->node, 0) + 1, w);
+        vfs_rsys_add(sys, row, vfs_pose_column(G->node, 0), w);
+        vfs_rsys_add(sys, row + 1, vfs_pose_column(G->node, 0) + 1, w);
         rhs[row] = -w * (pose[G->node].x - G->east_m);
         rhs[row + 1] = -w * (pose[G->node].y - G->north_m);
     }
@@ -109,7 +103,7 @@ static void apply_step(const struct vfslam *slam, const vfslam_pose *pose, const
     uint32_t k, n = slam->node_count;
     memcpy(out, pose, sizeof(vfslam_pose) * n);
     for (k = gauge ? 1 : 0; k < n; ++k) {
-        int c = pose_column(k, gauge);
+        int c = vfs_pose_column(k, gauge);
         out[k].x += dx[c];
         out[k].y += dx[c + 1];
         out[k].theta = vfs_wrap_angle(out[k].theta + dx[c + 2]);

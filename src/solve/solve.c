@@ -141,6 +141,13 @@ static uint32_t cycle_test_interval(uint32_t tested_edges)
     return tested_edges / 4 > 64 ? tested_edges / 4 : 64;
 }
 
+/* A vfslam_update() solve keeps the last §6 verdicts instead of running the cycle test */
+static int verdicts_carry_over(const struct vfslam *slam)
+{
+    return slam->config.outliers == VFSLAM_OUTLIERS_REJECT && slam->cycle_tested &&
+           slam->edge_count - slam->cycle_test_edges <= cycle_test_interval(slam->cycle_test_edges);
+}
+
 static int warm_start_allowed(const struct vfslam *slam)
 {
     uint32_t k;
@@ -217,7 +224,7 @@ static int second_start(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_sta
     /* A resource failure is the solve's failure: the answer must not depend on whether memory
      * was there.  Any other failure of the second start (its linear system rank-deficient, its
      * polish diverging) only means that start is no better: keep the first. */
-    if (rc == VFSLAM_ERR_OUT_OF_MEMORY || rc == VFSLAM_ERR_CAPACITY) {
+    if (vfs_resource_error(rc)) {
         slam->scratch.used = mark;
         return rc;
     }
@@ -272,8 +279,7 @@ static int solve_internal(struct vfslam *slam, vfslam_solve_stats *stats, int ma
         t1 = vfs_now_ms();
         goto commit;
     }
-    if (slam->config.outliers == VFSLAM_OUTLIERS_REJECT && carry_verdicts && slam->cycle_tested &&
-        m - slam->cycle_test_edges <= cycle_test_interval(slam->cycle_test_edges)) {
+    if (carry_verdicts && verdicts_carry_over(slam)) {
         /* streaming: the edges the last solve judged keep their verdicts; the ones added since
          * are judged by the chi2 test against this solution (the cycle test is a whole-graph
          * pass, too slow to repeat at every closure: it runs again once the graph has grown by
@@ -444,8 +450,7 @@ int vfslam_update(vfslam_t *slam, int *solved, vfslam_solve_stats *stats)
     }
     {
         uint32_t before = slam->solved_edges, k;
-        int carried = slam->config.outliers == VFSLAM_OUTLIERS_REJECT && slam->cycle_tested &&
-                      slam->edge_count - slam->cycle_test_edges <= cycle_test_interval(slam->cycle_test_edges);
+        int carried = verdicts_carry_over(slam);
         rc = solve_internal(slam, stats, 1, 1);
         /* the verdicts were carried over and the chi2 test rejected a new edge: evidence of a
          * false closure, whose pull on the map can make true closures fail the chi2 test too.

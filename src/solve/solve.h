@@ -34,4 +34,11 @@ double vfs_polish_objective(const struct vfslam *slam, const vfslam_pose *pose, 
 
 double vfs_now_ms(void);
 
+/* First of node k's three unknowns (x, y, theta) in a pose system; -1 for the gauge node, which
+ * has none when `gauge` (node 0 fixed at the origin). */
+static inline int vfs_pose_column(uint32_t k, int gauge)
+{
+    return gauge ? 3 * ((int)k - 1) : 3 * (int)k;
+}
+
 #endif /* VFSLAM_SOLVE_H */
