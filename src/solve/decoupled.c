@@ -249,7 +249,6 @@ static int solve_joint(struct vfslam *slam, const double *theta, vfslam_pose *po
     size_t mark = slam->scratch.used;
     vfslam_pose *base = vfs_scratch_alloc(&slam->scratch, sizeof(vfslam_pose) * n);
     double *dx = vfs_scratch_alloc(&slam->scratch, sizeof(double) * 3 * (size_t)n);
-    double *theta_out = vfs_scratch_alloc(&slam->scratch, sizeof(double) * (size_t)n);
     vfs_normal H;
     int rc;
     if (!base || !dx) return vfs_fail(slam, VFSLAM_ERR_CAPACITY, "joint poses: scratch exhausted");
@@ -269,20 +268,14 @@ static int solve_joint(struct vfslam *slam, const double *theta, vfslam_pose *po
             vfs_normal_assemble_with(&H, slam, base, 0.0, joint_rows);
             rc = vfs_normal_solve(&H, dx);
         }
-        for (k = 0; k < n; ++k) theta_out[k] = base[k].theta;
-        if (rc == VFSLAM_ERR_RANK_DEFICIENT)
-            rc = vfs_fail(slam, rc, "joint poses: the pose of node %lld is not determined by the edges",
-                          (long long)slam->node_ids[(uint32_t)H.failed_block + (gauge ? 1u : 0u)]);
-    } else {
-        rc = vfs_fail(slam, rc, rc == VFSLAM_ERR_CAPACITY ? "joint poses: scratch exhausted"
-                                                          : "joint poses: CSparse could not allocate");
     }
+    if (rc != VFSLAM_OK) rc = vfs_normal_error(slam, rc, &H, "joint poses");
     vfs_normal_free(&H);
     for (k = 0; rc == VFSLAM_OK && k < n; ++k) {
         int c = vfs_pose_column(k, gauge);
         pose[k].x = c < 0 ? 0.0 : dx[c];
         pose[k].y = c < 0 ? 0.0 : dx[c + 1];
-        pose[k].theta = vfs_wrap_angle(theta_out[k] + (c < 0 ? 0.0 : dx[c + 2]));
+        pose[k].theta = vfs_wrap_angle(base[k].theta + (c < 0 ? 0.0 : dx[c + 2]));
         if (!isfinite(pose[k].x) || !isfinite(pose[k].y) || !isfinite(pose[k].theta))
             rc = vfs_fail(slam, VFSLAM_ERR_NUMERICAL, "joint poses: node %lld came out non-finite",
                           (long long)slam->node_ids[k]);
@@ -295,8 +288,9 @@ static int solve_joint(struct vfslam *slam, const double *theta, vfslam_pose *po
  * The metric poses at the headings theta.  Method decoupled: both linear estimates, the lower
  * objective kept.  The joint one is usually much better (intel chi2 45.007 against 47.43,
  * city10000 511.990 against 604.7: the translation residuals pull the headings too); where the
- * headings are far off, its linearisation is poor and holding them fixed does better (MIT 49.8).  Method full: positions alone, a start the polish needs no better than (the same
- * iterations from either), at half the linear stage's time.
+ * headings are far off, its linearisation is poor and holding them fixed does better (MIT 49.8).
+ * Method full: positions alone, a start the polish needs no better than (the same iterations
+ * from either), at half the linear stage's time.
  */
 static int solve_poses(struct vfslam *slam, const double *theta, vfslam_pose *pose,
                        vfslam_solve_stats *st, int gauge)

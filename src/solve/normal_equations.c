@@ -228,6 +228,17 @@ double vfs_normal_resolve(vfs_normal *N, double *dx)
     return promised;
 }
 
+int vfs_normal_error(struct vfslam *slam, int rc, const vfs_normal *N, const char *stage)
+{
+    if (rc == VFSLAM_ERR_CAPACITY) return vfs_fail(slam, rc, "%s: scratch exhausted", stage);
+    if (rc == VFSLAM_ERR_OUT_OF_MEMORY) return vfs_fail(slam, rc, "%s: CSparse could not allocate", stage);
+    if (rc == VFSLAM_ERR_RANK_DEFICIENT)
+        return vfs_fail(slam, rc, "%s: the pose of node %lld is not determined by the edges "
+                                  "(normal equations not positive definite)",
+                        stage, (long long)slam->node_ids[(uint32_t)N->failed_block + (N->gauge ? 1u : 0u)]);
+    return vfs_fail(slam, rc, "%s: %s", stage, vfslam_strerror(rc));
+}
+
 void vfs_normal_free(vfs_normal *N)
 {
     if (N->F.Lx) vfs_bchol_free(&N->F);

@@ -48,4 +48,8 @@ double vfs_normal_resolve(vfs_normal *N, double *dx);
 
 void vfs_normal_free(vfs_normal *N);
 
+/* The error of a failed vfs_normal_analyze / vfs_normal_solve, its message prefixed by `stage`:
+ * CAPACITY (scratch), OUT_OF_MEMORY (CSparse), RANK_DEFICIENT naming the node not determined. */
+int vfs_normal_error(struct vfslam *slam, int rc, const vfs_normal *N, const char *stage);
+
 #endif /* VFSLAM_NORMAL_EQUATIONS_H */

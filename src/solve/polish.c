@@ -177,9 +177,9 @@ int vfs_polish(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_stats *st, d
         memset(&sys, 0, sizeof sys);
         rc = vfs_normal_analyze(&H, slam, gauge, sc);
         if (rc != VFSLAM_OK) {
+            rc = vfs_normal_error(slam, rc, &H, "polish");
             vfs_normal_free(&H);
-            return vfs_fail(slam, rc, rc == VFSLAM_ERR_CAPACITY ? "polish: scratch exhausted"
-                                                                : "polish: CSparse could not allocate");
+            return rc;
         }
     } else {
         rc = vfs_rsys_init(&sys, sc, 3 * (int)m + 2 * g + cols, cols, 18 * (int)m + 2 * g + cols, 1);
@@ -237,12 +237,8 @@ int vfs_polish(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_stats *st, d
         }
     }
     st->iterations += it;
-    if (rc == VFSLAM_ERR_RANK_DEFICIENT && normal)
-        rc = vfs_fail(slam, rc, "polish: the pose of node %lld is not determined by the edges "
-                                "(normal equations not positive definite)",
-                      (long long)slam->node_ids[(uint32_t)H.failed_block + (gauge ? 1u : 0u)]);
-    else if (rc != VFSLAM_OK && normal)
-        rc = vfs_fail(slam, rc, "polish: %s", vfslam_strerror(rc));
+    if (rc != VFSLAM_OK && normal)
+        rc = vfs_normal_error(slam, rc, &H, "polish");
     else if (rc != VFSLAM_OK)
         rc = vfs_lsq_error(slam, rc, have_damped ? &damped : &plain, 3, "polish");
     vfs_normal_free(&H);
