@@ -43,8 +43,8 @@ static void policy_update(vfb_bridge *b)
     rc = vfslam_update(b->slam, &solved, &st);
     if (rc != VFSLAM_OK) {
         b->c.solve_failures++;
-        vfb_report(b, VFSLAM_STATUS_T_SOLVE_FAILED, rc, 2, "policy solve: %s: %s",
-                   vfslam_strerror(rc), vfslam_last_error(b->slam));
+        vfb_report(b, VFSLAM_STATUS_T_SOLVE_FAILED, rc, 2, "policy solve: %s",
+                   vfslam_last_error(b->slam));
         return;
     }
     if (!solved) return;
@@ -63,8 +63,8 @@ static void solve_request(vfb_bridge *b, const vfslam_solve_request_t *m)
     rc = vfslam_solve(b->slam, &st);
     if (rc != VFSLAM_OK) {
         b->c.solve_failures++;
-        vfb_report(b, VFSLAM_STATUS_T_SOLVE_FAILED, rc, 2, "solve request seq %lld: %s: %s",
-                   (long long)m->seq, vfslam_strerror(rc), vfslam_last_error(b->slam));
+        vfb_report(b, VFSLAM_STATUS_T_SOLVE_FAILED, rc, 2, "solve request seq %lld: %s",
+                   (long long)m->seq, vfslam_last_error(b->slam));
         return;
     }
     b->c.solves++;

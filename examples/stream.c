@@ -461,7 +461,6 @@ typedef struct replay {
     double budget_ms;
     size_t heap_peak_max;
     series step, solve, closure, warm, cold;
-    int last_error;
     char last_message[256];
     /* --check: a second handle fed the same stream and solved from scratch at every update solve */
     vfslam_t *check;
@@ -548,8 +547,8 @@ static int run_replay(vfslam_t *slam, const recording *r, replay *out)
         t0 = now_ms();
         rc = feed_keyframe(slam, r, k, &closure_at, &out->closures);
         if (rc != VFSLAM_OK) {
-            fprintf(stderr, "vfslam-stream: keyframe %lld: %s: %s\n", (long long)r->ids[k],
-                    vfslam_strerror(rc), vfslam_last_error(slam));
+            fprintf(stderr, "vfslam-stream: keyframe %lld: %s\n", (long long)r->ids[k],
+                    vfslam_last_error(slam));
             goto done;
         }
         if (closure_at >= 0.0) {
@@ -566,7 +565,6 @@ static int run_replay(vfslam_t *slam, const recording *r, replay *out)
         if (rc != VFSLAM_OK) {
             /* the last good poses stay; the policy asks again after the next keyframe */
             out->failed_solves++;
-            out->last_error = rc;
             snprintf(out->last_message, sizeof out->last_message, "keyframe %lld: %s",
                      (long long)r->ids[k], vfslam_last_error(slam));
         } else if (solved) {
@@ -713,16 +711,15 @@ int main(int argc, char **argv)
     if (rc != VFSLAM_OK) goto done;
     if (vfslam_chi2(slam, &chi2_stream) != VFSLAM_OK) chi2_stream = NAN;
     if (rp.failed_solves > 0)
-        fprintf(stderr, "vfslam-stream: %u update solve(s) failed, the last: %s: %s\n",
-                rp.failed_solves, vfslam_strerror(rp.last_error), rp.last_message);
+        fprintf(stderr, "vfslam-stream: %u update solve(s) failed, the last: %s\n",
+                rp.failed_solves, rp.last_message);
 
     /* the final poses: one solve from scratch over everything received */
     t0 = now_ms();
     rc = vfslam_solve(slam, &fin);
     final_ms = now_ms() - t0;
     if (rc != VFSLAM_OK) {
-        fprintf(stderr, "vfslam-stream: final solve: %s: %s\n", vfslam_strerror(rc),
-                vfslam_last_error(slam));
+        fprintf(stderr, "vfslam-stream: final solve: %s\n", vfslam_last_error(slam));
         goto done;
     }
     if (o.output != NULL && (rc = vfslam_write_poses_g2o(slam, o.output)) != VFSLAM_OK) {

@@ -59,18 +59,39 @@
     (B(VFSLAM_OK) | B(VFSLAM_ERR_INVALID_ARGUMENT) | B(VFSLAM_ERR_IO) |                      \
      B(VFSLAM_ERR_PARSE) | B(VFSLAM_ERR_OUT_OF_MEMORY))
 
-/* vfslam_last_error() holds the report's message after the code's name; the handle's message is
- * 256 bytes, so a long one is cut: then its start must match. */
-static int message_holds(const char *last, const char *report)
+/* One text a message (src/core/error.c): the code's text once, at the start of the handle's
+ * message.  1 when `msg` breaks that: the text before its first ": " comes again later, or the
+ * code's text appears twice. */
+static int message_repeats(const char *msg, int rc)
 {
-    char head[96];
-    size_t n = strlen(report);
-    if (strstr(last, report) != NULL) return 1;
+    const char *text = vfslam_strerror(rc), *colon = strstr(msg, ": "), *again;
+    size_t head = colon != NULL ? (size_t)(colon - msg) : strlen(msg);
+    for (again = colon; head > 0 && again != NULL; again = strstr(again + 1, ": "))
+        if (strncmp(again + 2, msg, head) == 0 && (again[2 + head] == ':' || again[2 + head] == '\0'))
+            return 1;
+    again = strstr(msg, text);
+    return again != NULL && strstr(again + strlen(text), text) != NULL;
+}
+
+/* io.h: after a failed load vfslam_last_error() is the code's text, then the report's message
+ * without that text a second time ("text: path:line: detail" for the report's "path:line: text:
+ * detail" or "path:line: detail").  The handle's message is 256 bytes, so a long one is cut: then
+ * its start must match. */
+static int message_holds(const char *last, const char *report, int rc)
+{
+    const char *text = vfslam_strerror(rc), *at;
+    char want[512];
+    size_t n = strlen(text), keep;
+    if (strncmp(last, text, n) != 0) return 0;
+    snprintf(want, sizeof want, "%s", report);
+    at = strstr(want, text);
+    if (at != NULL && at[n] == ':' && at[n + 1] == ' ')
+        memmove(want + (at - want), at + n + 2, strlen(at + n + 2) + 1);
+    if (strstr(last, want) != NULL) return 1;
     if (strlen(last) < 200) return 0;
-    if (n > sizeof head - 1) n = sizeof head - 1;
-    memcpy(head, report, n);
-    head[n] = '\0';
-    return strstr(last, head) != NULL;
+    keep = strlen(want) < 95 ? strlen(want) : 95;
+    want[keep] = '\0';
+    return strstr(last, want) != NULL;
 }
 
 static int code_in(int rc, unsigned long set)
@@ -568,6 +589,8 @@ static int check_rejected(run *r, const state *before, int rc)
     r->stats->rejected++;
     CHECK(r, vfslam_last_error(r->slam) != NULL && vfslam_last_error(r->slam)[0] != '\0',
           "rejected with %d (%s) but vfslam_last_error() is empty", rc, vfslam_strerror(rc));
+    CHECK(r, !message_repeats(vfslam_last_error(r->slam), rc),
+          "rejected with %d: the message \"%s\" repeats itself", rc, vfslam_last_error(r->slam));
     state_take(r->slam, &after);
     same = state_same(before, &after, diff, sizeof diff);
     state_free(&after);
@@ -1029,8 +1052,8 @@ static int op_load(run *r)
     }
     if (rc != VFSLAM_OK) {
         fail = check_rejected(r, &before, rc);
-        /* io.h: "vfslam_last_error() holds the same message" (after the code's name) */
-        if (!fail && !message_holds(vfslam_last_error(r->slam), rep.message))
+        /* io.h: vfslam_last_error() holds the report's message (after the code's text) */
+        if (!fail && !message_holds(vfslam_last_error(r->slam), rep.message, rc))
             fail = bad(r, "last error \"%s\" does not hold the report's \"%s\"",
                        vfslam_last_error(r->slam), rep.message);
     } else {
@@ -1061,7 +1084,7 @@ static vfslam_t *fresh(const vfslam_limits *lim, const vfslam_config *cfg, void 
 /*
  * vfslam_write_graph_g2o, then load the file into an empty handle: "loading the file into an
  * empty handle gives back the same edges and fixes bit for bit" (io.h).  Shared by both harnesses.
- * 0 when it held (or the file could not be written: IO), else 1 with the reason in why.
+ * 0 when it held, else 1 with the reason in why (an unwritable scratch file included).
  */
 static int round_trip(const vfslam_t *slam, const char *path, char *why, size_t why_len)
 {
@@ -1072,8 +1095,7 @@ static int round_trip(const vfslam_t *slam, const char *path, char *why, size_t 
     uint32_t k, m = vfslam_edge_count(slam), g = vfslam_gps_count(slam);
     int rc;
     rc = vfslam_write_graph_g2o(slam, path);
-    if (rc == VFSLAM_ERR_IO) return 0;
-    if (rc != VFSLAM_OK) {
+    if (rc != VFSLAM_OK) { /* the path is the harness's own scratch file: IO is a failure too */
         snprintf(why, why_len, "vfslam_write_graph_g2o returned %d", rc);
         return 1;
     }
@@ -1454,9 +1476,12 @@ int vfz_g2o_reader(const uint8_t *data, size_t size, const char *tmp_path, char 
         if (!state_same(&before, &after, diff, sizeof diff))
             fail = loader_bad(why, why_len, "failed load (%d: %s) changed the handle: %s", rc,
                               load.message, diff);
-        else if (!message_holds(vfslam_last_error(slam), load.message) || load.message[0] == '\0')
+        else if (!message_holds(vfslam_last_error(slam), load.message, rc) || load.message[0] == '\0')
             fail = loader_bad(why, why_len, "failed load: last error \"%s\", report \"%s\"",
                               vfslam_last_error(slam), load.message);
+        else if (message_repeats(vfslam_last_error(slam), rc) || message_repeats(load.message, rc))
+            fail = loader_bad(why, why_len, "failed load: a message repeats itself: \"%s\", "
+                              "report \"%s\"", vfslam_last_error(slam), load.message);
         state_free(&after);
     } else {
         uint32_t n = vfslam_node_count(slam), m = vfslam_edge_count(slam), g = vfslam_gps_count(slam);
@@ -1509,6 +1534,9 @@ int vfz_g2o_reader(const uint8_t *data, size_t size, const char *tmp_path, char 
                     fail = loader_bad(why, why_len, "after a solve chi2 is %g", chi2);
             } else {
                 stats->solves_failed++;
+                if (message_repeats(vfslam_last_error(slam), rc))
+                    fail = loader_bad(why, why_len, "failed solve: the message \"%s\" repeats "
+                                      "itself", vfslam_last_error(slam));
             }
         }
         if (!fail) {

@@ -1,7 +1,9 @@
 # Debian 12 cmocka 1.1.7 has a CONFIG package with variables, not an imported target
 find_package(cmocka CONFIG REQUIRED)
 
-# vfslam_test(NAME source.c [LIBS ...]): one cmocka executable, one ctest entry.
+# vfslam_test(NAME source.c [LIBS ...]): one cmocka executable, one ctest entry.  A test whose
+# part is missing exits 77 (vt_skip in support/test_support.h): ctest reports it Skipped, and
+# under CI=true it fails instead.
 function(vfslam_test name source)
   add_executable(${name} ${source} support/test_support.c support/bitwise.c)
   target_link_libraries(${name} PRIVATE vfslam_sim vfslam ${CMOCKA_LIBRARIES} m ${ARGN})
@@ -9,7 +11,7 @@ function(vfslam_test name source)
   target_compile_options(${name} PRIVATE ${VFSLAM_WARNINGS})
   set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
   add_test(NAME ${name} COMMAND ${name})
-  set_tests_properties(${name} PROPERTIES ENVIRONMENT
+  set_tests_properties(${name} PROPERTIES SKIP_RETURN_CODE 77 ENVIRONMENT
     "VFSLAM_DATASETS=${PROJECT_SOURCE_DIR}/../shared/datasets;VFSLAM_SOURCE_DIR=${PROJECT_SOURCE_DIR};VFSLAM_BIN_DIR=${CMAKE_BINARY_DIR}/bin")
 endfunction()
 

@@ -8,13 +8,14 @@
 #                         --regression NAME), each fixed: the check guards the fix.  A bug found
 #                         and not fixed at once gets its check registered with WILL_FAIL first.
 #
-# test_hostile defines malloc/calloc/realloc/free itself (fault injection), so it must not link
-# the heap meter, which does the same.
+# test_hostile links support/fault_alloc.c, which defines malloc/calloc/realloc/free (fault
+# injection), so it must not link the heap meter, which does the same.
 
 vfslam_test(test_hostile test_hostile.c)
 if(NOT TARGET test_hostile)
   return()
 endif()
+target_sources(test_hostile PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/support/fault_alloc.c)
 # the harness the fuzzers use, so the corpora replay through the same code
 target_sources(test_hostile PRIVATE ${PROJECT_SOURCE_DIR}/fuzz/api_sequence.c)
 target_include_directories(test_hostile PRIVATE ${PROJECT_SOURCE_DIR}/fuzz)
@@ -26,12 +27,17 @@ if(CMAKE_CROSSCOMPILING)
   set_property(TEST test_hostile APPEND PROPERTY ENVIRONMENT "VFT_EMULATED=1")
 endif()
 
-get_test_property(test_hostile ENVIRONMENT _vfslam_hostile_env)
-# Bugs these tests and the fuzzers found, all fixed: each check runs as a regression test.
-foreach(_bug io_uninitialised_handle add_edge_undocumented_numerical solve_gps_fixes_on_one_node
-             chi2_nan_huge_measurement oom_free_uninitialised_cholesky
-             update_marks_unconnected_keyframes_solved write_graph_gps_on_node_without_pose)
-  add_test(NAME test_hostile_fixed_${_bug} COMMAND test_hostile --regression ${_bug})
-  set_tests_properties(test_hostile_fixed_${_bug} PROPERTIES
-    ENVIRONMENT "${_vfslam_hostile_env}" TIMEOUT 900 LABELS "hostile;regression")
-endforeach()
+# Bugs these tests and the fuzzers found, all fixed: each check runs as a regression test,
+# test_hostile_fixed_NAME, one for each name `test_hostile --list` prints (discovered when ctest
+# starts, as hostile_regressions.cmake.in says).
+get_test_property(test_hostile ENVIRONMENT _hostile_env)
+set(_hostile_emulator "")
+if(CMAKE_CROSSCOMPILING_EMULATOR)
+  list(JOIN CMAKE_CROSSCOMPILING_EMULATOR "\" \"" _hostile_emulator)
+  set(_hostile_emulator "\"${_hostile_emulator}\"")
+endif()
+configure_file(${CMAKE_CURRENT_SOURCE_DIR}/hostile_regressions.cmake.in
+               ${CMAKE_CURRENT_BINARY_DIR}/hostile_regressions.cmake.gen @ONLY)
+file(GENERATE OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/hostile_regressions.cmake
+     INPUT ${CMAKE_CURRENT_BINARY_DIR}/hostile_regressions.cmake.gen)
+set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES ${CMAKE_CURRENT_BINARY_DIR}/hostile_regressions.cmake)

@@ -11,6 +11,8 @@
 #                       as an uninterrupted run; SIGTERM/SIGINT stop it cleanly
 #   lcm_python_client   the Python lcm package (PyPI) as a second client: round trips both
 #                       ways, hostile messages, a solve answered to Python
+#   lcm_bridge_corpus   fuzz/corpus/fuzz_lcm_bridge/ through the libFuzzer target itself
+#                       (lcm/fuzz_replay.c calls its entry points; no libFuzzer needed)
 # The namespace tests need `unshare -n` (root, or user namespaces); without it they exit 77 and
 # ctest reports them skipped.
 if(NOT TARGET vfslam_bridge)
@@ -23,6 +25,14 @@ foreach(_t types validate bridge recover)
     target_include_directories(test_lcm_${_t} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/lcm)
   endif()
 endforeach()
+
+add_executable(lcm_fuzz_replay lcm/fuzz_replay.c ${PROJECT_SOURCE_DIR}/fuzz/fuzz_lcm_bridge.c)
+target_link_libraries(lcm_fuzz_replay PRIVATE vfslam_bridge)
+target_include_directories(lcm_fuzz_replay PRIVATE ${PROJECT_SOURCE_DIR}/fuzz)
+target_compile_options(lcm_fuzz_replay PRIVATE ${VFSLAM_WARNINGS})
+set_target_properties(lcm_fuzz_replay PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
+add_test(NAME lcm_bridge_corpus
+  COMMAND lcm_fuzz_replay ${PROJECT_SOURCE_DIR}/fuzz/corpus/fuzz_lcm_bridge)
 
 set(_lcm_work ${CMAKE_BINARY_DIR}/tests/lcm-work)
 foreach(_t e2e_namespace kill_recover python_client)

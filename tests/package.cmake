@@ -13,10 +13,18 @@
 
 vfslam_test(test_formats test_formats.c)
 
-set(_pkg_flags "")
+# The consumers are built with this build's compiler, compile flags and link flags (CMAKE_C_FLAGS
+# and the build type's, CMAKE_EXE_LINKER_FLAGS, and VFSLAM_SANITIZE's): a library built with
+# -fsanitize=... in CMAKE_C_FLAGS needs its runtime in whatever links it.
+string(TOUPPER "${CMAKE_BUILD_TYPE}" _pkg_type)
+set(_pkg_cflags "${CMAKE_C_FLAGS} ${CMAKE_C_FLAGS_${_pkg_type}}")
+set(_pkg_ldflags "${CMAKE_EXE_LINKER_FLAGS} ${CMAKE_EXE_LINKER_FLAGS_${_pkg_type}}")
 if(VFSLAM_SANITIZE)
-  set(_pkg_flags "-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all")
+  string(APPEND _pkg_cflags " -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all")
+  string(APPEND _pkg_ldflags " -fsanitize=address,undefined")
 endif()
+string(STRIP "${_pkg_cflags}" _pkg_cflags)
+string(STRIP "${_pkg_ldflags}" _pkg_ldflags)
 get_property(_pkg_languages GLOBAL PROPERTY ENABLED_LANGUAGES)
 set(_pkg_cxx "")
 if("CXX" IN_LIST _pkg_languages)
@@ -27,7 +35,7 @@ add_test(NAME package_install
           ${CMAKE_BINARY_DIR} ${CMAKE_BINARY_DIR}/tests/package-work ${PROJECT_SOURCE_DIR})
 set_tests_properties(package_install PROPERTIES
   TIMEOUT 600
-  ENVIRONMENT "VFSLAM_PKG_CC=${CMAKE_C_COMPILER};VFSLAM_PKG_CXX=${_pkg_cxx};VFSLAM_PKG_FLAGS=${_pkg_flags};VFSLAM_PKG_LIBDIR=${CMAKE_INSTALL_LIBDIR};VFSLAM_PKG_INCLUDEDIR=${CMAKE_INSTALL_INCLUDEDIR};VFSLAM_PKG_BINDIR=${CMAKE_INSTALL_BINDIR};VFSLAM_PKG_DATADIR=${CMAKE_INSTALL_DATADIR};VFSLAM_PKG_VERSION=${PROJECT_VERSION};VFSLAM_PKG_WITH_LCM=$<TARGET_EXISTS:vfslam-lcm-bridge>")
+  ENVIRONMENT "VFSLAM_PKG_CC=${CMAKE_C_COMPILER};VFSLAM_PKG_CXX=${_pkg_cxx};VFSLAM_PKG_CFLAGS=${_pkg_cflags};VFSLAM_PKG_LDFLAGS=${_pkg_ldflags};VFSLAM_PKG_LIBDIR=${CMAKE_INSTALL_LIBDIR};VFSLAM_PKG_INCLUDEDIR=${CMAKE_INSTALL_INCLUDEDIR};VFSLAM_PKG_BINDIR=${CMAKE_INSTALL_BINDIR};VFSLAM_PKG_DATADIR=${CMAKE_INSTALL_DATADIR};VFSLAM_PKG_VERSION=${PROJECT_VERSION};VFSLAM_PKG_WITH_LCM=$<TARGET_EXISTS:vfslam-lcm-bridge>")
 
 add_test(NAME package_docs
   COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/docs.sh ${CMAKE_BINARY_DIR}/docs)

@@ -1,7 +1,7 @@
 /* The public benchmarks in ../shared/datasets (never committed): sizes, and the accuracy targets
  * of --method full (chi2 <= 1.001 x the best known) and of --method decoupled (chi2 no worse than
- * GTSAM's LAGO on the same file, as bench/compare measured it).  Skipped when the files are
- * absent. */
+ * GTSAM's LAGO on the same file, as bench/compare measured it).  All four must be there: a test
+ * whose file is absent is skipped (ctest: Skipped; under CI=true a failure), never passed. */
 #include <stdio.h>
 #include <stdlib.h>
 
@@ -24,12 +24,11 @@ static const dataset sets[] = {
 
 static vfslam_t *load(const dataset *d, vfslam_method method)
 {
-    const char *path = vt_dataset(d->file);
+    const char *path = vt_require_dataset(d->file);
     vfslam_limits lim;
     vfslam_file_report rep;
     vfslam_config cfg;
     vfslam_t *slam;
-    if (!path) return NULL;
     assert_int_equal(vfslam_file_scan(path, &lim, &rep), VFSLAM_OK);
     assert_int_equal(rep.nodes, d->poses);
     assert_int_equal(rep.edges, d->edges);
@@ -42,25 +41,18 @@ static vfslam_t *load(const dataset *d, vfslam_method method)
     return slam;
 }
 
-/* Solve every public set found with `method`; check(set, stats) asserts on each.  Skips the
- * test when none is there. */
+/* Solve every public set with `method`; check(set, stats) asserts on each.  Skips the test when
+ * a set is missing. */
 static void solve_each_set(vfslam_method method, void (*check)(const dataset *, const vfslam_solve_stats *))
 {
     size_t k;
-    int found = 0;
     for (k = 0; k < sizeof sets / sizeof sets[0]; ++k) {
         vfslam_solve_stats st;
-        vfslam_t *slam = load(&sets[k], method);
-        if (!slam) {
-            fprintf(stderr, "note: %s not found under VFSLAM_DATASETS; skipped\n", sets[k].file);
-            continue;
-        }
-        ++found;
+        vfslam_t *slam = vt_track(load(&sets[k], method));
         assert_int_equal(vfslam_solve(slam, &st), VFSLAM_OK);
         check(&sets[k], &st);
-        vt_free(slam);
+        vt_release(slam);
     }
-    if (!found) skip();
 }
 
 static void full_reaches_the_best_chi2(const dataset *d, const vfslam_solve_stats *st)
@@ -91,8 +83,8 @@ static void decoupled_is_no_worse_than_lago(void **state)
 int main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(public_sets_load_with_their_sizes_and_reach_the_best_chi2),
-        cmocka_unit_test(decoupled_is_no_worse_than_lago),
+        cmocka_unit_test_teardown(public_sets_load_with_their_sizes_and_reach_the_best_chi2, vt_release_tracked),
+        cmocka_unit_test_teardown(decoupled_is_no_worse_than_lago, vt_release_tracked),
     };
-    return cmocka_run_group_tests(tests, NULL, NULL);
+    return vt_run_group_tests(tests, NULL, NULL);
 }

@@ -443,5 +443,5 @@ int main(void)
         cmocka_unit_test(test_g2o_vertices_round_trip),
         cmocka_unit_test(test_solve_tool_tum_and_svg),
     };
-    return cmocka_run_group_tests(tests, NULL, NULL);
+    return vt_run_group_tests(tests, NULL, NULL);
 }

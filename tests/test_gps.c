@@ -199,6 +199,7 @@ static void fixes_before_their_odometry(void **state)
     vfslam_sim_config sc = drive(600, 4, 1);
     vfslam_sim_graph g;
     vfslam_t *slam;
+    vfslam_solve_stats st;
     uint32_t k, e = 0, q = 0;
     double ep, ea;
     (void)state;
@@ -218,7 +219,13 @@ static void fixes_before_their_odometry(void **state)
         }
     }
     assert_int_equal(e, g.edge_count);
-    assert_int_equal(vfslam_solve(slam, NULL), VFSLAM_OK);
+    /* The fix loop only fires while the next fix belongs to this keyframe: fixes out of keyframe
+     * order, or none at all, would leave the claim untested, so every fix must have gone in. */
+    assert_true(g.gps_count > 0);
+    assert_int_equal(q, g.gps_count);
+    assert_int_equal(vfslam_gps_count(slam), g.gps_count);
+    assert_int_equal(vfslam_solve(slam, &st), VFSLAM_OK);
+    assert_int_equal(st.georeferenced, 1);
     vt_pose_errors(slam, g.ids, g.truth, g.node_count, &ep, &ea);
     assert_true(ep < 1e-6 && ea < 1e-6);
     vt_free(slam);
@@ -295,7 +302,7 @@ static void geodetic_read_back(void **state)
     assert_int_equal(vfslam_sim_generate(&sc, &g), VFSLAM_OK);
     if (!isfinite(g.gps[0].latitude_deg)) {
         vfslam_sim_free(&g);
-        skip(); /* built without GeographicLib */
+        vt_skip("built without GeographicLib: no geodetic GPS fixes");
     }
     slam = handle_for(&g);
     assert_int_equal(vfslam_sim_feed(&g, slam, 1), VFSLAM_OK);
@@ -323,5 +330,5 @@ int main(void)
         cmocka_unit_test(collinear_fixes_are_enough),
         cmocka_unit_test(geodetic_read_back),
     };
-    return cmocka_run_group_tests(tests, NULL, NULL);
+    return vt_run_group_tests(tests, NULL, NULL);
 }

@@ -15,21 +15,20 @@
  *   - every file under tests/corpus/ and fuzz/corpus/ replayed through the loader harness and the
  *     API-sequence decoder that the fuzzers use (fuzz/api_sequence.c).
  *
- * The allocator: this executable defines malloc, calloc, realloc and free (forwarding to glibc's
- * __libc_* entry points, or to AddressSanitizer's interceptors in a sanitizer build), so every
- * allocation of the process, CSparse's and libc's included, can be counted and made to fail.
+ * The allocator: tests/support/fault_alloc.c, linked in, defines malloc, calloc, realloc and free
+ * for the process, so every allocation, CSparse's and libc's included, can be counted and made to
+ * fail, in the plain and in the sanitizer build.
  *
  * `test_hostile` runs the suite.  `test_hostile --regression NAME` runs the check for one library
  * bug these tests or the fuzzers found, in a child process so that a crash is a failed check
  * (tests/hostile.cmake registers each as test_hostile_fixed_NAME); `--list` names them.  Every
  * one is fixed; a bug found and not fixed at once gets its check here first, registered WILL_FAIL.
  */
-#define _GNU_SOURCE 1 /* malloc_usable_size, fork */
+#define _GNU_SOURCE 1 /* fork, alarm */
 
 #include <dirent.h>
 #include <errno.h>
 #include <float.h>
-#include <malloc.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -41,9 +40,8 @@
 #include "test_support.h"
 
 #include "api_sequence.h"
+#include "fault_alloc.h"
 #include "vfslam/io.h"
-
-/* --- the allocator ---------------------------------------------------------------------------- */
 
 #if defined(__SANITIZE_ADDRESS__)
 #define VFT_ASAN 1
@@ -52,128 +50,6 @@
 #define VFT_ASAN 1
 #endif
 #endif
-
-#ifdef VFT_ASAN
-/* ASan owns the heap: forward to its interceptors (what malloc would have called). */
-void *__interceptor_malloc(size_t bytes);
-void *__interceptor_calloc(size_t count, size_t bytes);
-void *__interceptor_realloc(void *p, size_t bytes);
-void __interceptor_free(void *p);
-size_t __sanitizer_get_allocated_size(const volatile void *p);
-#define REAL_MALLOC __interceptor_malloc
-#define REAL_CALLOC __interceptor_calloc
-#define REAL_REALLOC __interceptor_realloc
-#define REAL_FREE __interceptor_free
-#define USABLE(p) __sanitizer_get_allocated_size(p)
-#else
-extern void *__libc_malloc(size_t bytes);
-extern void *__libc_calloc(size_t count, size_t bytes);
-extern void *__libc_realloc(void *p, size_t bytes);
-extern void __libc_free(void *p);
-#define REAL_MALLOC __libc_malloc
-#define REAL_CALLOC __libc_calloc
-#define REAL_REALLOC __libc_realloc
-#define REAL_FREE __libc_free
-#define USABLE(p) malloc_usable_size(p)
-#endif
-
-static struct {
-    int ready;                /* main() has started: the sanitizer runtime is up, sizes can be asked */
-    int armed;                /* counting (and maybe failing) allocation calls */
-    unsigned long calls;      /* allocation calls since armed */
-    unsigned long fail_at;    /* 0: none fails; k: the k-th call fails */
-    int persistent;           /* and every call after it */
-    unsigned long failed;     /* calls made to fail */
-    size_t live;              /* usable bytes of the live blocks the wrappers handed out */
-} g_alloc;
-
-static int alloc_should_fail(void)
-{
-    if (!g_alloc.armed) return 0;
-    ++g_alloc.calls;
-    if (g_alloc.fail_at != 0 &&
-        (g_alloc.calls == g_alloc.fail_at || (g_alloc.persistent && g_alloc.calls > g_alloc.fail_at))) {
-        ++g_alloc.failed;
-        return 1;
-    }
-    return 0;
-}
-
-static void live_sub(size_t bytes)
-{
-    g_alloc.live = bytes < g_alloc.live ? g_alloc.live - bytes : 0;
-}
-
-/* Usable size of a block, once it may be asked (before main, ASan may not be initialised). */
-static size_t usable(void *p)
-{
-    return g_alloc.ready && p != NULL ? USABLE(p) : 0;
-}
-
-void *malloc(size_t bytes)
-{
-    void *p;
-    if (alloc_should_fail()) {
-        errno = ENOMEM;
-        return NULL;
-    }
-    p = REAL_MALLOC(bytes);
-    g_alloc.live += usable(p);
-    return p;
-}
-
-void *calloc(size_t count, size_t bytes)
-{
-    void *p;
-    if (alloc_should_fail()) {
-        errno = ENOMEM;
-        return NULL;
-    }
-    p = REAL_CALLOC(count, bytes);
-    g_alloc.live += usable(p);
-    return p;
-}
-
-void *realloc(void *p, size_t bytes)
-{
-    size_t old = usable(p);
-    void *q;
-    if (bytes != 0 && alloc_should_fail()) {
-        errno = ENOMEM;
-        return NULL; /* p stays allocated, as a failed realloc leaves it */
-    }
-    q = REAL_REALLOC(p, bytes);
-    if (q != NULL) {
-        live_sub(old);
-        g_alloc.live += usable(q);
-    } else if (p != NULL && bytes == 0) {
-        live_sub(old);
-    }
-    return q;
-}
-
-void free(void *p)
-{
-    if (p == NULL) return;
-    live_sub(usable(p));
-    REAL_FREE(p);
-}
-
-/* Count allocation calls from now on; fail the k-th (k > 0), and every later one if persistent. */
-static void alloc_arm(unsigned long fail_at, int persistent)
-{
-    g_alloc.calls = 0;
-    g_alloc.failed = 0;
-    g_alloc.fail_at = fail_at;
-    g_alloc.persistent = persistent;
-    g_alloc.armed = 1;
-}
-
-static void alloc_disarm(void)
-{
-    g_alloc.armed = 0;
-    g_alloc.fail_at = 0;
-}
 
 /* --- helpers ----------------------------------------------------------------------------------- */
 
@@ -226,7 +102,7 @@ static void release(vfslam_t *slam) { vt_release(slam); }
 
 static int teardown(void **state)
 {
-    alloc_disarm();
+    vt_alloc_disarm();
     return vt_release_tracked(state);
 }
 
@@ -429,18 +305,13 @@ static vfslam_t *city_handle(const vfslam_config *cfg)
 static void test_allocator_wrapper_counts_and_fails(void **state)
 {
     void *volatile p, *volatile q;
-    size_t live0 = g_alloc.live, live1;
+    size_t live0 = vt_alloc_live(), live1;
     (void)state;
-#ifdef VFT_ASAN
-    /* the wrapper's own bookkeeping is checked in the plain build; under ASan its interceptors
-     * answer some of these calls themselves (the sweeps below still run and pass here) */
-    skip();
-#endif
     p = malloc(1000);
     assert_non_null(p);
-    live1 = g_alloc.live;
+    live1 = vt_alloc_live();
     assert_true(live1 >= live0 + 1000);
-    alloc_arm(2, 0);
+    vt_alloc_arm(2, 0);
     q = malloc(10);
     assert_non_null(q);
     free(q);
@@ -450,17 +321,17 @@ static void test_allocator_wrapper_counts_and_fails(void **state)
     q = malloc(10);
     assert_non_null(q);
     free(q);
-    assert_int_equal(g_alloc.failed, 1);
-    alloc_arm(1, 1);
+    assert_int_equal(vt_alloc_failed(), 1);
+    vt_alloc_arm(1, 1);
     /* every result goes through a volatile: clang may drop an allocation whose result is only
      * compared with NULL, and fold the comparison as if it had succeeded */
     q = realloc(p, 5000);
     assert_null(q); /* p stays valid */
     q = malloc(1);
     assert_null(q);
-    alloc_disarm();
+    vt_alloc_disarm();
     free(p);
-    assert_true(g_alloc.live == live0);
+    assert_true(vt_alloc_live() == live0);
 }
 
 typedef struct oom_tally {
@@ -482,10 +353,10 @@ static void oom_sweep_setting(const vfslam_config *cfg, const char *name, oom_ta
     int persistent, rc;
     size_t live0;
 
-    alloc_arm(0, 0);
+    vt_alloc_arm(0, 0);
     rc = vfslam_solve(slam, NULL);
-    n_calls = g_alloc.calls;
-    alloc_disarm();
+    n_calls = vt_alloc_calls();
+    vt_alloc_disarm();
     if (rc != VFSLAM_OK) {
         print_error("%s: healthy solve failed: %s\n", name, vfslam_last_error(slam));
         fail();
@@ -499,16 +370,16 @@ static void oom_sweep_setting(const vfslam_config *cfg, const char *name, oom_ta
     for (persistent = 0; persistent <= 1; ++persistent)
         for (k = 1; k <= n_calls; ++k) {
             char why[400];
-            live0 = g_alloc.live;
-            alloc_arm(k, persistent);
+            live0 = vt_alloc_live();
+            vt_alloc_arm(k, persistent);
             rc = vfslam_solve(slam, NULL);
-            alloc_disarm();
+            vt_alloc_disarm();
             t->solves++;
-            if (g_alloc.live != live0) {
+            if (vt_alloc_live() != live0) {
                 t->leaks++;
                 print_error("%s: allocation %lu of %lu failed%s: solve returned %d and kept %ld bytes\n",
                             name, k, n_calls, persistent ? " (and every later one)" : "", rc,
-                            (long)(g_alloc.live - live0));
+                            (long)(vt_alloc_live() - live0));
                 fail();
             }
             solution_take(slam, &now);
@@ -581,6 +452,9 @@ static void oom_sweep(void)
     print_message("allocation sweep: %lu failing solves; %lu said OK with the same result (an "
                   "allocation libc or CSparse can do without)\n",
                   t.solves, t.tolerated);
+    /* most failed allocations must fail the solve: a solve that absorbed them all would pass
+     * every check above without one refusal */
+    assert_true(t.solves > 0 && t.tolerated < t.solves / 2);
 }
 
 /* Documented codes, the last good state, the healthy re-solve. */
@@ -701,10 +575,10 @@ static void test_load_allocation_failure_every_call(void **state)
     int persistent, rc;
     (void)state;
 
-    alloc_arm(0, 0);
+    vt_alloc_arm(0, 0);
     rc = vfslam_file_load(healthy, path, &rep);
-    n_calls = g_alloc.calls;
-    alloc_disarm();
+    n_calls = vt_alloc_calls();
+    vt_alloc_disarm();
     assert_code(rc, VFSLAM_OK);
     assert_true(n_calls > 0);
     solution_take(slam, &before);
@@ -712,13 +586,13 @@ static void test_load_allocation_failure_every_call(void **state)
     for (persistent = 0; persistent <= 1; ++persistent)
         for (k = 1; k <= n_calls; ++k) {
             char why[400];
-            size_t live0 = g_alloc.live;
-            alloc_arm(k, persistent);
+            size_t live0 = vt_alloc_live();
+            vt_alloc_arm(k, persistent);
             rc = vfslam_file_load(slam, path, &rep);
-            alloc_disarm();
-            if (g_alloc.live != live0) {
+            vt_alloc_disarm();
+            if (vt_alloc_live() != live0) {
                 print_error("allocation %lu of a load failed: load returned %d and kept %ld bytes\n", k,
-                            rc, (long)(g_alloc.live - live0));
+                            rc, (long)(vt_alloc_live() - live0));
                 fail();
             }
             if (rc == VFSLAM_OK) {
@@ -747,6 +621,7 @@ static void test_load_allocation_failure_every_call(void **state)
         }
     print_message("load sweep: %lu allocation calls, %lu failing loads refused, %lu absorbed\n", n_calls,
                   errors, absorbed);
+    assert_true(errors > 0 && errors > absorbed);
     /* and healthy again */
     assert_code(vfslam_file_load(slam, path, &rep), VFSLAM_OK);
     assert_same_graph(healthy, slam, "the load after the sweep");
@@ -819,7 +694,7 @@ static void test_nothing_accepted_is_lost(void **state)
     vfslam_t *slam = make(40, 64, 10, NULL);
     solution good, now;
     int have_good = 0, capacity_seen[3] = {0, 0, 0};
-    unsigned step;
+    unsigned step, good_solves = 0, out_of_memory = 0, kept_checked = 0;
     (void)state;
     memset(&L, 0, sizeof L);
     memset(&good, 0, sizeof good);
@@ -836,10 +711,17 @@ static void test_nothing_accepted_is_lost(void **state)
             if (rc == VFSLAM_OK) {
                 L.id[L.nn] = id;
                 L.ts[L.nn++] = ts;
+                if (L.nn >= 2) {
+                    /* its odometry, so the graph stays connected and solves can succeed (an edge
+                     * slot is kept for each keyframe still to come, below) */
+                    vfslam_edge e = vt_edge(L.id[L.nn - 2], id, 1.0, 0.1 * vt_normal(&rng), 0.1);
+                    assert_code(vfslam_add_edge(slam, &e), VFSLAM_OK);
+                    L.edge[L.ne++] = e;
+                }
             } else if (rc == VFSLAM_ERR_CAPACITY) {
                 capacity_seen[0] = 1;
             }
-        } else if (u < 0.75 && L.nn >= 2) {
+        } else if (u < 0.75 && L.nn >= 2 && (L.ne + (40u - L.nn) < 64u || L.nn == 40u)) {
             uint32_t a = (uint32_t)(vt_uniform(&rng) * L.nn), b = (uint32_t)(vt_uniform(&rng) * L.nn);
             vfslam_edge e;
             if (!hostile && a == b) b = (a + 1) % L.nn;
@@ -870,13 +752,15 @@ static void test_nothing_accepted_is_lost(void **state)
         } else {
             /* a solve: one in two with an allocation that fails */
             int inject = vt_uniform(&rng) < 0.5;
-            if (inject) alloc_arm(1 + (unsigned long)(vt_uniform(&rng) * 40.0), vt_uniform(&rng) < 0.5);
+            if (inject) vt_alloc_arm(1 + (unsigned long)(vt_uniform(&rng) * 40.0), vt_uniform(&rng) < 0.5);
             rc = vfslam_solve(slam, NULL);
-            alloc_disarm();
+            vt_alloc_disarm();
+            out_of_memory += rc == VFSLAM_ERR_OUT_OF_MEMORY;
             if (rc == VFSLAM_OK) {
                 if (have_good) solution_free(&good);
                 solution_take(slam, &good);
                 have_good = 1;
+                good_solves += L.nn >= 2;
             } else if (have_good && vfslam_node_count(slam) == good.n &&
                        vfslam_edge_count(slam) == good.m && vfslam_gps_count(slam) == good.gps) {
                 /* nothing added since the last good solve: it is all still there */
@@ -884,6 +768,7 @@ static void test_nothing_accepted_is_lost(void **state)
                 now.due = good.due;
                 assert_same_solution(&good, &now, "a failed solve after a good one");
                 solution_free(&now);
+                ++kept_checked;
             }
         }
         ledger_check(slam, &L, step);
@@ -893,6 +778,13 @@ static void test_nothing_accepted_is_lost(void **state)
                     capacity_seen[1], capacity_seen[2]);
         fail();
     }
+    /* the sequence did what it claims: good solves of real graphs, solves that ran out of memory,
+     * and failed solves checked against the good solution before them */
+    print_message("%u good solves, %u out of memory, %u failed solves checked against the last good\n",
+                  good_solves, out_of_memory, kept_checked);
+    assert_true(good_solves >= 5);
+    assert_true(out_of_memory >= 5);
+    assert_true(kept_checked >= 5);
     if (have_good) solution_free(&good);
     release(slam);
 }
@@ -1177,6 +1069,9 @@ typedef struct info_case {
     const char *name;
     double info[6];
     int all_edges;     /* 1: every edge carries it; 0: one closure does, the others are ordinary */
+    char expect;       /* 'R': refused at the door (not positive definite); 'S': accepted and
+                          solved by every setting; 'A': accepted, solved or a documented failure */
+    double tol;        /* a solved pose within this of the truth (m) */
 } info_case;
 
 /*
@@ -1188,22 +1083,23 @@ typedef struct info_case {
 static void test_hostile_information_every_setting(void **state)
 {
     static const info_case cases[] = {
-        {"singular (rank 2)", {1, 0, 0, 1, 0, 0}, 0},
-        {"singular (rank 1)", {1, 1, 1, 1, 1, 1}, 0},
-        {"indefinite", {1, 2, 0, 1, 0, 1}, 0},
-        {"nearly singular, above the pivot floor", {1, 1 - 1e-11, 0, 1, 0, 1}, 1},
-        {"nearly singular, below the pivot floor", {1, 1 - 1e-14, 0, 1, 0, 1}, 0},
-        {"all 1e-300", {1e-300, 0, 0, 1e-300, 0, 1e-300}, 1},
-        {"all 1e300", {1e300, 0, 0, 1e300, 0, 1e300}, 1},
-        {"one closure 1e300", {1e300, 0, 0, 1e300, 0, 1e300}, 0},
-        {"one closure 1e-300", {1e-300, 0, 0, 1e-300, 0, 1e-300}, 0},
-        {"anisotropic 1e300 / 1e-300", {1e300, 0, 0, 1e300, 0, 1e-300}, 1},
-        {"anisotropic 1e-300 / 1e300", {1e-300, 0, 0, 1e-300, 0, 1e300}, 1},
+        {"singular (rank 2)", {1, 0, 0, 1, 0, 0}, 0, 'R', 1e-6},
+        {"singular (rank 1)", {1, 1, 1, 1, 1, 1}, 0, 'R', 1e-6},
+        {"indefinite", {1, 2, 0, 1, 0, 1}, 0, 'R', 1e-6},
+        /* condition number 2e11: the exact measurements are met to about eps x 2e11 */
+        {"nearly singular, above the pivot floor", {1, 1 - 1e-11, 0, 1, 0, 1}, 1, 'S', 1e-4},
+        {"nearly singular, below the pivot floor", {1, 1 - 1e-14, 0, 1, 0, 1}, 0, 'R', 1e-6},
+        {"all 1e-300", {1e-300, 0, 0, 1e-300, 0, 1e-300}, 1, 'A', 1e-6},
+        {"all 1e300", {1e300, 0, 0, 1e300, 0, 1e300}, 1, 'A', 1e-6},
+        {"one closure 1e300", {1e300, 0, 0, 1e300, 0, 1e300}, 0, 'A', 1e-6},
+        {"one closure 1e-300", {1e-300, 0, 0, 1e-300, 0, 1e-300}, 0, 'A', 1e-6},
+        {"anisotropic 1e300 / 1e-300", {1e300, 0, 0, 1e300, 0, 1e-300}, 1, 'R', 1e-6},
+        {"anisotropic 1e-300 / 1e300", {1e-300, 0, 0, 1e-300, 0, 1e300}, 1, 'R', 1e-6},
         {"denormal", {4.9406564584124654e-324, 0, 0, 4.9406564584124654e-324, 0,
-                      4.9406564584124654e-324}, 0},
-        {"DBL_MAX diagonal", {DBL_MAX, 0, 0, DBL_MAX, 0, DBL_MAX}, 0},
-        {"DBL_MIN diagonal", {DBL_MIN, 0, 0, DBL_MIN, 0, DBL_MIN}, 1},
-        {"strongly correlated, huge", {1e200, 0.999e200, 0, 1e200, 0, 1e200}, 1},
+                      4.9406564584124654e-324}, 0, 'R', 1e-6},
+        {"DBL_MAX diagonal", {DBL_MAX, 0, 0, DBL_MAX, 0, DBL_MAX}, 0, 'A', 1e-6},
+        {"DBL_MIN diagonal", {DBL_MIN, 0, 0, DBL_MIN, 0, DBL_MIN}, 1, 'A', 1e-6},
+        {"strongly correlated, huge", {1e200, 0.999e200, 0, 1e200, 0, 1e200}, 1, 'A', 1e-6},
     };
     static const vfslam_pose truth[5] = {{0, 0, 0}, {1, 0, 0.5}, {1.5, 1, 1.5}, {0.5, 1.5, 2.5},
                                          {-0.5, 0.8, -2.8}};
@@ -1240,21 +1136,26 @@ static void test_hostile_information_every_setting(void **state)
                 }
             }
             if (any_refused) refused++;
+            if ((cases[c].expect == 'R') != any_refused) {
+                print_error("%s: the hostile information was %s at the door\n", name,
+                            any_refused ? "refused" : "accepted");
+                fail();
+            }
             solution_take(slam, &before);
-            live0 = g_alloc.live;
+            live0 = vt_alloc_live();
             rc = vfslam_solve(slam, NULL);
-            if (g_alloc.live != live0) {
-                print_error("%s: the solve (%d) kept %ld heap bytes\n", name, rc, (long)(g_alloc.live - live0));
+            if (vt_alloc_live() != live0) {
+                print_error("%s: the solve (%d) kept %ld heap bytes\n", name, rc, (long)(vt_alloc_live() - live0));
                 fail();
             }
             if (rc == VFSLAM_OK) {
                 accepted_solved++;
                 assert_solved_finite(slam, name);
-                for (j = 0; j < 5 && !cases[c].all_edges; ++j) {
-                    /* ordinary weights elsewhere and exact measurements: the truth */
+                for (j = 0; j < 5; ++j) {
+                    /* exact measurements: the truth is the optimum whatever the weights */
                     vfslam_pose p;
                     assert_code(vfslam_get_pose(slam, (int64_t)j * 1000003, &p, NULL), VFSLAM_OK);
-                    if (!(hypot(p.x - truth[j].x, p.y - truth[j].y) < 1e-6)) {
+                    if (!(hypot(p.x - truth[j].x, p.y - truth[j].y) < cases[c].tol)) {
                         print_error("%s: node %u at (%.9g, %.9g), truth (%g, %g)\n", name, j, p.x, p.y,
                                     truth[j].x, truth[j].y);
                         fail();
@@ -1262,6 +1163,13 @@ static void test_hostile_information_every_setting(void **state)
                 }
             } else {
                 accepted_failed++;
+                /* a refused closure leaves an ordinary, solvable loop; all edges refused leave
+                 * none (EMPTY) */
+                if (cases[c].expect == 'S' || (cases[c].expect == 'R' && !cases[c].all_edges) ||
+                    (cases[c].expect == 'R' && cases[c].all_edges && rc != VFSLAM_ERR_EMPTY)) {
+                    print_error("%s: the solve failed with %d: %s\n", name, rc, vfslam_last_error(slam));
+                    fail();
+                }
                 if (!solve_code_documented(rc) || vfslam_last_error(slam)[0] == '\0') {
                     print_error("%s: solve returned %d (%s) \"%s\"\n", name, rc, vfslam_strerror(rc),
                                 vfslam_last_error(slam));
@@ -1303,8 +1211,9 @@ static unsigned char *slurp(const char *path, size_t *size)
 }
 
 
-/* Replay every regular file of `dir` (missing: 0 files) through `fn`; returns the file count. */
-static unsigned replay_dir(const char *dir, harness_fn fn, const char *what)
+/* Replay every regular file of `dir` through `fn`, adding up what the runs did in *stats; returns
+ * the file count (0 for a missing directory). */
+static unsigned replay_dir(const char *dir, harness_fn fn, const char *what, vfz_stats *stats)
 {
     char tmp[512], path[2048], why[1024];
     DIR *d = opendir(dir);
@@ -1316,6 +1225,7 @@ static unsigned replay_dir(const char *dir, harness_fn fn, const char *what)
         struct stat sb;
         unsigned char *data;
         size_t size;
+        vfz_stats one;
         if (ent->d_name[0] == '.') continue;
         snprintf(path, sizeof path, "%s/%s", dir, ent->d_name);
         if (stat(path, &sb) != 0 || !S_ISREG(sb.st_mode)) continue;
@@ -1326,10 +1236,16 @@ static unsigned replay_dir(const char *dir, harness_fn fn, const char *what)
             continue;
         }
         files++;
-        if (fn(data, size, tmp, why, sizeof why, NULL) != 0) {
+        memset(&one, 0, sizeof one);
+        if (fn(data, size, tmp, why, sizeof why, &one) != 0) {
             print_error("%s: %s\n", path, why);
             failed++;
         }
+        stats->calls += one.calls;
+        stats->accepted += one.accepted;
+        stats->rejected += one.rejected;
+        stats->solves_ok += one.solves_ok;
+        stats->solves_failed += one.solves_failed;
         free(data);
     }
     closedir(d);
@@ -1338,22 +1254,27 @@ static unsigned replay_dir(const char *dir, harness_fn fn, const char *what)
 }
 
 /* Crash and bug inputs the fuzzers found (tests/corpus/<target>/) and the seed corpora
- * (fuzz/corpus/), with every invariant the harnesses know checked. */
+ * (fuzz/corpus/), with every invariant the harnesses know checked.  Every directory must be
+ * there with inputs, and the inputs must have exercised the library: accepted calls, refused
+ * ones, solves that succeeded and solves that failed. */
 static void test_corpus_replay(void **state)
 {
     static const char *const sub[] = {"tests/corpus/api_sequence", "fuzz/corpus/fuzz_api_sequence",
                                       "tests/corpus/g2o_reader", "fuzz/corpus/fuzz_g2o_reader"};
     char dir[1024];
-    unsigned k, n, total = 0;
+    unsigned k, n;
     (void)state;
     for (k = 0; k < sizeof sub / sizeof sub[0]; ++k) {
+        vfz_stats st;
+        memset(&st, 0, sizeof st);
         snprintf(dir, sizeof dir, "%s/%s", source_dir(), sub[k]);
         n = replay_dir(dir, strstr(sub[k], "api") ? vfz_api_sequence : vfz_g2o_reader,
-                       strstr(sub[k], "api") ? "api" : "g2o");
-        print_message("%s: %u inputs\n", sub[k], n);
-        total += n;
+                       strstr(sub[k], "api") ? "api" : "g2o", &st);
+        print_message("%s: %u inputs, %lu calls: %lu accepted, %lu refused, %lu solves, %lu failed\n",
+                      sub[k], n, st.calls, st.accepted, st.rejected, st.solves_ok, st.solves_failed);
+        if (n == 0) fail_msg("no inputs under %s (set VFSLAM_SOURCE_DIR)", dir);
+        assert_true(st.accepted > 0 && st.rejected > 0 && st.solves_ok > 0);
     }
-    if (total == 0) fail_msg("no corpus found under %s (set VFSLAM_SOURCE_DIR)", source_dir());
 }
 
 /* --- regressions: the bugs these tests and the fuzzers found, one check each ---------------- */
@@ -1484,10 +1405,13 @@ static void regression_update_marks_unconnected_keyframes_solved(void **state)
     assert_code(vfslam_add_keyframe(slam, 2, 0.0), VFSLAM_OK); /* no edge reaches it */
     assert_int_equal(vfslam_solve_due(slam), 1);
     rc = vfslam_update(slam, &solved, NULL);
-    (void)vfslam_get_pose(slam, 2, &p, &src);
+    /* what vfslam_solve says of this graph, and keyframe 2 has no pose of any kind */
+    assert_code(rc, VFSLAM_ERR_DISCONNECTED);
+    assert_int_equal(solved, 0);
+    rc = vfslam_get_pose(slam, 2, &p, &src);
     if (rc == VFSLAM_OK && src == VFSLAM_POSE_SOLVED)
-        fail_msg("vfslam_update: OK, solved %d, and keyframe 2 (no edge) is SOLVED at (%g, %g)", solved,
-                 p.x, p.y);
+        fail_msg("keyframe 2 (no edge) is SOLVED at (%g, %g)", p.x, p.y);
+    assert_code(rc, VFSLAM_ERR_NO_SOLUTION);
     release(slam);
 }
 
@@ -1538,7 +1462,9 @@ static void regression_chi2_nan_huge_measurement(void **state)
     assert_code(vfslam_add_keyframe(slam, 1, 0.0), VFSLAM_OK);
     rc = vfslam_add_edge(slam, &e);
     if (rc != VFSLAM_OK) {
-        /* refusing such a measurement at the door is one fix */
+        /* refusing such a measurement at the door is one fix, with a documented code */
+        if (rc != VFSLAM_ERR_NOT_FINITE && rc != VFSLAM_ERR_NOT_POSITIVE_DEFINITE)
+            fail_msg("add_edge refused |dy| = DBL_MAX with %d: %s", rc, vfslam_last_error(slam));
         release(slam);
         return;
     }
@@ -1614,7 +1540,6 @@ int main(int argc, char **argv)
         {"update_marks_unconnected_keyframes_solved", T(regression_update_marks_unconnected_keyframes_solved)},
     };
     size_t k;
-    g_alloc.ready = 1;
     if (argc >= 2 && strcmp(argv[1], "--list") == 0) {
         for (k = 0; k < sizeof bugs / sizeof bugs[0]; ++k) printf("%s\n", bugs[k].name);
         return 0;
@@ -1652,5 +1577,5 @@ int main(int argc, char **argv)
     /* VFT_FILTER / VFT_SKIP: cmocka glob patterns of test names to run / to leave out */
     if (getenv("VFT_FILTER") != NULL) cmocka_set_test_filter(getenv("VFT_FILTER"));
     if (getenv("VFT_SKIP") != NULL) cmocka_set_skip_filter(getenv("VFT_SKIP"));
-    return cmocka_run_group_tests(suite, group_setup, group_teardown);
+    return vt_run_group_tests(suite, group_setup, group_teardown);
 }

@@ -51,8 +51,31 @@ static vfslam_t *make(uint32_t nodes, uint32_t edges, uint32_t gps)
     return vt_track(vt_make(&l, NULL));
 }
 
-/* Everything observable through the public read-back API (the first SNAP_MAX of each kind). */
+/* Everything observable through the public read-back API, for at most SNAP_MAX records of each
+ * kind: all of them in a small graph; in a large one the first SNAP_HEAD, SNAP_MID spread evenly
+ * over the middle and the last SNAP_LAST, so damage past the head (the 100k tests) is seen too
+ * while a snapshot stays a few hundred reads. */
 #define SNAP_MAX 64
+#define SNAP_HEAD 48
+#define SNAP_MID 12
+#define SNAP_LAST (SNAP_MAX - SNAP_HEAD - SNAP_MID)
+
+/* Records a snapshot of `count` holds. */
+static uint32_t snap_slots(uint32_t count)
+{
+    return count < SNAP_MAX ? count : SNAP_MAX;
+}
+
+/* The record index kept in `slot` (< snap_slots(count)). */
+static uint32_t snap_index(uint32_t count, uint32_t slot)
+{
+    uint32_t mid;
+    if (count <= SNAP_MAX || slot < SNAP_HEAD) return slot;
+    if (slot >= SNAP_HEAD + SNAP_MID) return count - SNAP_MAX + slot; /* the last SNAP_LAST */
+    mid = count - SNAP_HEAD - SNAP_LAST;
+    return SNAP_HEAD + (uint32_t)((uint64_t)mid * (slot - SNAP_HEAD) / SNAP_MID);
+}
+
 typedef struct snapshot {
     uint32_t nodes, edges, gps;
     int64_t id[SNAP_MAX];
@@ -74,18 +97,19 @@ static void snap_take(const vfslam_t *slam, snapshot *s)
     s->nodes = vfslam_node_count(slam);
     s->edges = vfslam_edge_count(slam);
     s->gps = vfslam_gps_count(slam);
-    for (k = 0; k < s->nodes && k < SNAP_MAX; ++k) {
-        assert_code(vfslam_node_id(slam, k, &s->id[k]), VFSLAM_OK);
+    for (k = 0; k < snap_slots(s->nodes); ++k) {
+        assert_code(vfslam_node_id(slam, snap_index(s->nodes, k), &s->id[k]), VFSLAM_OK);
         assert_code(vfslam_node_timestamp(slam, s->id[k], &s->ts[k]), VFSLAM_OK);
         s->source[k] = (vfslam_pose_source)-1;
         s->pose_rc[k] = vfslam_get_pose(slam, s->id[k], &s->pose[k], &s->source[k]);
     }
-    for (k = 0; k < s->edges && k < SNAP_MAX; ++k) {
-        assert_code(vfslam_get_edge(slam, k, &s->edge[k]), VFSLAM_OK);
-        assert_code(vfslam_get_edge_status(slam, k, &s->status[k]), VFSLAM_OK);
+    for (k = 0; k < snap_slots(s->edges); ++k) {
+        assert_code(vfslam_get_edge(slam, snap_index(s->edges, k), &s->edge[k]), VFSLAM_OK);
+        assert_code(vfslam_get_edge_status(slam, snap_index(s->edges, k), &s->status[k]),
+                    VFSLAM_OK);
     }
-    for (k = 0; k < s->gps && k < SNAP_MAX; ++k)
-        assert_code(vfslam_get_gps(slam, k, &s->fix[k]), VFSLAM_OK);
+    for (k = 0; k < snap_slots(s->gps); ++k)
+        assert_code(vfslam_get_gps(slam, snap_index(s->gps, k), &s->fix[k]), VFSLAM_OK);
     assert_code(vfslam_get_config(slam, &s->config), VFSLAM_OK);
     s->solve_due = vfslam_solve_due(slam);
 }
@@ -100,7 +124,7 @@ static void snap_check(const vfslam_t *slam, const snapshot *before, const char 
                     before->nodes, now.nodes, before->edges, now.edges, before->gps, now.gps);
         _fail(file, line);
     }
-    for (k = 0; k < now.nodes && k < SNAP_MAX; ++k) {
+    for (k = 0; k < snap_slots(now.nodes); ++k) {
         int same = now.id[k] == before->id[k] && vt_same_bits(now.ts[k], before->ts[k]) &&
                    now.pose_rc[k] == before->pose_rc[k] && now.source[k] == before->source[k];
         if (same && now.pose_rc[k] == VFSLAM_OK)
@@ -109,20 +133,21 @@ static void snap_check(const vfslam_t *slam, const snapshot *before, const char 
                    vt_same_bits(now.pose[k].theta, before->pose[k].theta);
         if (!same) {
             print_error("%s:%d: node %u (id %lld) changed: pose rc %d->%d source %d->%d\n", file,
-                        line, k, (long long)before->id[k], before->pose_rc[k], now.pose_rc[k],
-                        (int)before->source[k], (int)now.source[k]);
+                        line, snap_index(now.nodes, k), (long long)before->id[k], before->pose_rc[k],
+                        now.pose_rc[k], (int)before->source[k], (int)now.source[k]);
             _fail(file, line);
         }
     }
-    for (k = 0; k < now.edges && k < SNAP_MAX; ++k)
+    for (k = 0; k < snap_slots(now.edges); ++k)
         if (!vt_same_edge(&now.edge[k], &before->edge[k]) ||
             !vt_same_status(&now.status[k], &before->status[k])) {
-            print_error("%s:%d: edge %u or its status changed\n", file, line, k);
+            print_error("%s:%d: edge %u or its status changed\n", file, line,
+                        snap_index(now.edges, k));
             _fail(file, line);
         }
-    for (k = 0; k < now.gps && k < SNAP_MAX; ++k)
+    for (k = 0; k < snap_slots(now.gps); ++k)
         if (!vt_same_fix(&now.fix[k], &before->fix[k])) {
-            print_error("%s:%d: GPS fix %u changed\n", file, line, k);
+            print_error("%s:%d: GPS fix %u changed\n", file, line, snap_index(now.gps, k));
             _fail(file, line);
         }
     if (!vt_same_config(&now.config, &before->config)) {
@@ -618,9 +643,10 @@ static void test_add_edge_zero_motion_accepted_with_eps_zero(void **state)
 }
 
 /*
- * Lowering eps_thres re-derives every stored edge's equations.  vfslam_set_config must then either
- * refuse (changing nothing) or leave a graph that still solves: a first edge (dx, dy, 0) accepted
- * under the default eps, then eps_thres = 0, then a seed solve of a graph that solved before.
+ * Lowering eps_thres re-derives every stored edge's equations.  eps_thres = 0 is a valid config,
+ * so vfslam_set_config must accept it and leave a graph that still solves: a first edge (dx, dy, 0)
+ * accepted under the default eps, then eps_thres = 0, then a seed solve of a graph that solved
+ * before.  (A refusal would let the solve check below never run.)
  */
 static void check_eps_zero_after(double dx, double dy)
 {
@@ -639,20 +665,22 @@ static void check_eps_zero_after(double dx, double dy)
     EXPECT_OK(slam, vfslam_solve(slam, NULL)); /* solves with the default eps */
     cfg.eps_thres = 0.0;
     rc = vfslam_set_config(slam, &cfg);
-    if (rc != VFSLAM_OK) {
+    if (rc != VFSLAM_OK)
+        print_error("first edge (%g, %g, 0), then eps_thres = 0 refused: %s\n", dx, dy,
+                    vfslam_last_error(slam));
+    assert_code(rc, VFSLAM_OK);
+    assert_string_equal(vfslam_last_error(slam), "");
+    {
         vfslam_config got;
-        assert_code(rc, VFSLAM_ERR_INVALID_ARGUMENT);
-        assert_string_not_equal(vfslam_last_error(slam), "");
         assert_code(vfslam_get_config(slam, &got), VFSLAM_OK);
-        assert_true(got.eps_thres == 1e-9);
-    } else {
-        rc = vfslam_solve(slam, NULL);
-        if (rc != VFSLAM_OK)
-            print_error("first edge (%g, %g, 0), then eps_thres = 0 accepted, then: %s\n", dx, dy,
-                        vfslam_last_error(slam));
-        assert_code(rc, VFSLAM_OK);
-        assert_pose_near(slam, 2, compose(pose_of(dx, dy, 0.0), pose_of(1.0, 0.0, 0.1)), 1e-9);
+        assert_true(got.eps_thres == 0.0);
     }
+    rc = vfslam_solve(slam, NULL);
+    if (rc != VFSLAM_OK)
+        print_error("first edge (%g, %g, 0), then eps_thres = 0 accepted, then: %s\n", dx, dy,
+                    vfslam_last_error(slam));
+    assert_code(rc, VFSLAM_OK);
+    assert_pose_near(slam, 2, compose(pose_of(dx, dy, 0.0), pose_of(1.0, 0.0, 0.1)), 1e-9);
     vt_release(slam);
 }
 
@@ -1300,7 +1328,7 @@ static void test_gps_geodetic_capacity_rejected(void **state)
 {
     vfslam_t *slam;
     (void)state;
-    if (!geo_available()) skip();
+    if (!geo_available()) vt_skip("built without GeographicLib: no geodetic GPS fixes");
     slam = make_base();
     EXPECT_OK(slam, vfslam_add_gps(slam, 10, 48.0, 2.0, 1.0));
     EXPECT_OK(slam, vfslam_add_gps(slam, 11, 48.001, 2.0, 1.0));
@@ -1326,7 +1354,7 @@ static void test_gps_geodetic_then_local_rejected(void **state)
 {
     vfslam_t *slam;
     (void)state;
-    if (!geo_available()) skip();
+    if (!geo_available()) vt_skip("built without GeographicLib: no geodetic GPS fixes");
     slam = make_base();
     EXPECT_OK(slam, vfslam_add_gps(slam, 11, 48.0, 2.0, 1.0));
     EXPECT_REJECT(slam, vfslam_add_gps_local(slam, 11, 5.0, -3.0, 2.0), VFSLAM_ERR_INVALID_ARGUMENT);
@@ -1388,7 +1416,7 @@ static void test_gps_geodetic_read_back(void **state)
     vfslam_t *slam;
     vfslam_gps_fix fix;
     (void)state;
-    if (!geo_available()) skip();
+    if (!geo_available()) vt_skip("built without GeographicLib: no geodetic GPS fixes");
     slam = make_base();
     EXPECT_OK(slam, vfslam_add_gps(slam, 10, 48.8566, 2.3522, 1.5));
     EXPECT_OK(slam, vfslam_add_gps(slam, 11, 48.8576, 2.3522, 2.5)); /* 0.001 deg north */
@@ -1415,7 +1443,7 @@ static void test_gps_range_ends_accepted(void **state)
 {
     vfslam_t *slam;
     (void)state;
-    if (!geo_available()) skip();
+    if (!geo_available()) vt_skip("built without GeographicLib: no geodetic GPS fixes");
     slam = make_base();
     EXPECT_OK(slam, vfslam_add_gps(slam, 10, 90.0, 180.0, 1.0));
     EXPECT_OK(slam, vfslam_add_gps(slam, 11, 89.999, -180.0, 1.0));
@@ -1745,5 +1773,5 @@ int main(void)
         T(test_uninitialised_handle_rejected_everywhere),
         T(test_null_outputs_rejected),
     };
-    return cmocka_run_group_tests(tests, NULL, NULL);
+    return vt_run_group_tests(tests, NULL, NULL);
 }

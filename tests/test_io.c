@@ -510,7 +510,9 @@ static void test_write_poses(void **state)
     char tag[32];
     long long id;
     double x, y, th;
-    uint32_t with_pose = 0, k, lines = 0;
+    uint32_t with_pose = 0, k, lines = 0, newlines = 0;
+    char *text;
+    size_t size, c;
     (void)state;
     for (k = 0; k < vfslam_node_count(slam); ++k) {
         vfslam_pose p;
@@ -518,6 +520,10 @@ static void test_write_poses(void **state)
         assert_int_equal(vfslam_node_id(slam, k, &nid), VFSLAM_OK);
         with_pose += vfslam_get_pose(slam, nid, &p, NULL) == VFSLAM_OK;
     }
+    /* The preloaded graph is one chain from the gauge node, so every node has a pose: counting
+     * them through the library alone would let a get_pose that fails everywhere pass with 0. */
+    assert_int_equal(vfslam_node_count(slam), 10);
+    assert_int_equal(with_pose, vfslam_node_count(slam));
     assert_int_equal(vfslam_write_poses_g2o(slam, out), VFSLAM_OK);
     fp = fopen(out, "r");
     assert_non_null(fp);
@@ -530,6 +536,13 @@ static void test_write_poses(void **state)
     }
     fclose(fp);
     assert_int_equal(lines, with_pose);
+    /* and the file holds nothing else: one newline-terminated line per node */
+    text = vt_read_file(out, &size);
+    assert_non_null(text);
+    for (c = 0; c < size; ++c)
+        newlines += text[c] == '\n';
+    free(text);
+    assert_true(size > 0 && newlines == with_pose);
     vt_free(slam);
 }
 
@@ -549,5 +562,5 @@ int main(void)
         cmocka_unit_test(test_io_errors),
         cmocka_unit_test(test_write_poses),
     };
-    return cmocka_run_group_tests(tests, NULL, NULL);
+    return vt_run_group_tests(tests, NULL, NULL);
 }

@@ -124,7 +124,7 @@ static void test_gps_held_until_its_node(void **state)
     vfb_bridge b;
     lt_capture c;
     (void)state;
-    if (!have_geodetic()) skip(); /* built without GeographicLib: geodetic fixes are refused */
+    if (!have_geodetic()) vt_skip("built without GeographicLib: geodetic fixes are refused");
     open_on_demand(&b, &c);
     lt_send_gps(&b, 2, 48.8566, 2.3522, 2.0); /* graph empty: held */
     assert_int_equal(b.n_pend_gps, 1);
@@ -481,5 +481,5 @@ int main(void)
         cmocka_unit_test(test_command_line),
         cmocka_unit_test(test_channel_names_are_not_patterns),
     };
-    return cmocka_run_group_tests(tests, NULL, NULL);
+    return vt_run_group_tests(tests, NULL, NULL);
 }

@@ -163,6 +163,19 @@ static void assert_same_result(const result *a, const result *b)
     lt_assert_same_poses(a->final, b->final);
 }
 
+/* Whether the stream carried GPS: stream() leaves it out when geodetic fixes fail, so with
+ * GeographicLib an uninterrupted run must have taken fixes, or GPS comparisons are 0 == 0. */
+static int has_gps(const result *expect)
+{
+#ifdef VFSLAM_HAVE_GEOGRAPHICLIB
+    assert_true(have_geodetic()); /* linked in: a failing conversion must not pass as "no GPS" */
+#endif
+    if (!have_geodetic()) return 0;
+    assert_true(expect->gps > 0);
+    assert_true(expect->c.gps_accepted > 0);
+    return 1;
+}
+
 static void run_uninterrupted(const lt_msg *m, uint32_t n, const char *log, result *r)
 {
     vfb_bridge b;
@@ -208,7 +221,10 @@ static uint32_t resume_index(const lt_msg *m, uint32_t n, int64_t inputs)
     return k;
 }
 
-static void crash_and_recover(const lt_msg *m, uint32_t n, long kill_at, const result *expect)
+/* must_answer: the kill_at-th input is a solve request, so the recovered bridge must answer it
+ * (stated by the caller, so a kill point that drifts off the request fails instead of skipping). */
+static void crash_and_recover(const lt_msg *m, uint32_t n, long kill_at, int must_answer,
+                              const result *expect)
 {
     const char *log = path_in_tmp("crash.log");
     vfb_bridge b;
@@ -237,10 +253,13 @@ static void crash_and_recover(const lt_msg *m, uint32_t n, long kill_at, const r
     assert_int_equal(c.last_status.inputs, kill_at);
     {   /* a solve request logged but maybe unanswered when it died: answered now */
         uint32_t last = resume_index(m, n, kill_at) - 1;
+        int answered = 0;
         if (m[last].kind == VFB_IN_SOLVE) {
             assert_int_equal(c.n_poses, 1);
             assert_int_equal(c.poses->seq, m[last].seq);
+            answered = 1;
         }
+        if (must_answer) assert_true(answered);
     }
     /* the publisher resumes after what the bridge holds */
     for (k = resume_index(m, n, b.c.inputs); k < n; ++k) send_msg(&b, &m[k]);
@@ -257,10 +276,11 @@ static void test_sigkill_anywhere_then_recover(void **state)
     lt_msg *m = stream(&n);
     result expect;
     long points[6];
-    int p;
+    int p, gps;
     (void)state;
     memset(&expect, 0, sizeof expect);
     run_uninterrupted(m, n, path_in_tmp("whole.log"), &expect);
+    gps = has_gps(&expect);
     assert_true(expect.c.edges_rejected >= 1);
     assert_int_equal(expect.pending, 0);
     points[5] = 0;
@@ -275,9 +295,11 @@ static void test_sigkill_anywhere_then_recover(void **state)
     points[3] = (long)valid - 1;
     points[4] = (long)valid;      /* the last input logged, never applied */
                                   /* points[5]: right after logging the first solve request */
-    for (p = 0; p < 6; ++p) crash_and_recover(m, n, points[p], &expect);
+    for (p = 0; p < 6; ++p) crash_and_recover(m, n, points[p], p == 5, &expect);
     result_free(&expect);
     free(m);
+    /* everything else was checked; without geodetic fixes the GPS handlers were never replayed */
+    if (!gps) vt_skip("no geodetic GPS (GeographicLib): recovery of GPS not tested");
 }
 
 static long long size_of(const char *path)
@@ -314,6 +336,7 @@ static void test_torn_tail_is_cut(void **state)
     memset(&expect, 0, sizeof expect);
     memset(&r, 0, sizeof r);
     run_uninterrupted(m, n, path_in_tmp("whole2.log"), &expect);
+    (void)has_gps(&expect); /* checks it when geodetic; the torn-tail claim holds without GPS */
 
     half = n / 2;
     unlink(log);
@@ -436,7 +459,7 @@ static void test_unwritable_log_drops_the_input(void **state)
     lt_capture c;
     vfslam_edge_t e = lt_edge(0, 1, 1.0, 0.0, 0.0);
     (void)state;
-    if (size_of("/dev/full") < 0) skip();
+    if (size_of("/dev/full") < 0) vt_skip("no /dev/full to make the log unwritable");
     options_with_log(&o, "/dev/full", 0);
     lt_open(&b, &o, &c);
     lt_send_edge(&b, &e);
@@ -475,6 +498,9 @@ static void test_log_reads_with_lcm_file_provider(void **state)
     for (k = 0; k < 100; ++k) send_msg(&b, &m[k]);
     inputs = b.c.inputs;
     lt_close(&b, &c);
+    /* 100 messages with one junk among them (stream() puts it at 42): 99 logged inputs, so an
+     * empty log cannot pass as 0 == 0 */
+    assert_int_equal(inputs, 99);
     snprintf(url, sizeof url, "file://%s?speed=0", log);
     player = lcm_create(url);
     assert_non_null(player);
@@ -496,5 +522,5 @@ int main(void)
         cmocka_unit_test(test_unwritable_log_drops_the_input),
         cmocka_unit_test(test_log_reads_with_lcm_file_provider),
     };
-    return cmocka_run_group_tests(tests, NULL, NULL);
+    return vt_run_group_tests(tests, NULL, NULL);
 }

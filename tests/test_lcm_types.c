@@ -222,5 +222,5 @@ int main(void)
         cmocka_unit_test(test_fingerprints_distinct),
         cmocka_unit_test(test_memq_publish_subscribe),
     };
-    return cmocka_run_group_tests(tests, NULL, NULL);
+    return vt_run_group_tests(tests, NULL, NULL);
 }

@@ -210,5 +210,5 @@ int main(void)
         cmocka_unit_test(test_sensor_out_of_range),
         cmocka_unit_test(test_random_bytes),
     };
-    return cmocka_run_group_tests(tests, NULL, NULL);
+    return vt_run_group_tests(tests, NULL, NULL);
 }

@@ -128,5 +128,5 @@ int main(void)
         cmocka_unit_test(polish_lowers_chi2_and_backends_agree),
         cmocka_unit_test(polish_ends_at_a_minimum),
     };
-    return cmocka_run_group_tests(tests, NULL, NULL);
+    return vt_run_group_tests(tests, NULL, NULL);
 }

@@ -193,12 +193,22 @@ static void test_geodetic_gps_ingestion_does_not_allocate(void **state)
     calls = vfslam_heap_meter_calls();
 
     assert_int_equal(bad, 0);
-    assert_true(not_available == 0 || not_available == g_city.gps_count);
+    assert_true(g_city.gps_count > 0);
+#ifdef VFSLAM_HAVE_GEOGRAPHICLIB
+    /* linked in: every fix must take the conversion path this test meters */
+    assert_int_equal(not_available, 0);
+#else
+    assert_int_equal(not_available, g_city.gps_count);
+#endif
     assert_int_equal(vfslam_gps_count(slam), g_city.gps_count - not_available);
     check_no_calls(calls, "geodetic GPS fixes");
     free(lat);
     free(lon);
     vt_free(slam);
+#ifndef VFSLAM_HAVE_GEOGRAPHICLIB
+    /* every call was refused before any conversion, so nothing about it was measured */
+    vt_skip("built without GeographicLib");
+#endif
 }
 
 /* The simulator's own feed (keyframe, its edges, its fixes: the robot's order) adds nothing. */
@@ -467,5 +477,5 @@ int main(void)
         cmocka_unit_test(test_ingestion_after_solve_does_not_allocate),
         cmocka_unit_test(test_failed_solves_free_everything),
     };
-    return cmocka_run_group_tests(tests, setup_city, teardown_city);
+    return vt_run_group_tests(tests, setup_city, teardown_city);
 }

@@ -136,7 +136,8 @@ static void city_targets(const vfslam_sim_config *sc)
             (unsigned long long)sc->seed, sc->false_loop_fraction, sc->loop_probability, s.rej_false,
             s.n_false, s.rej_true, s.n_true, a, a_clean, st.ms_outliers, st.ms_total);
     assert_true(s.n_true > 0);
-    assert_true(s.n_false == 0 || (double)s.rej_false >= 0.95 * (double)s.n_false);
+    assert_true(s.n_false > 0); /* every caller asks for false closures */
+    assert_true((double)s.rej_false >= 0.95 * (double)s.n_false);
     assert_true((double)s.rej_true <= 0.02 * (double)s.n_true);
     assert_true(a <= 1.3 * a_clean);
     assert_int_equal(st.edges_rejected, s.rejected);
@@ -315,41 +316,88 @@ static void keep_mode_rejects_nothing(void **state)
     vfslam_sim_free(&g);
 }
 
-/* Every edge has a verdict and a reason line after a solve; rejected edges say why. */
+/* How many edges of each verdict a handle holds; asserts every edge's reason says its verdict. */
+typedef struct verdict_count {
+    uint32_t accepted, cycle, chi2, readmitted, backbone;
+} verdict_count;
+
+static verdict_count reasons_match_verdicts(const vfslam_t *slam, const vfslam_sensor *sensors)
+{
+    verdict_count n = {0, 0, 0, 0, 0};
+    uint32_t k;
+    for (k = 0; k < vfslam_edge_count(slam); ++k) {
+        vfslam_edge_status es;
+        assert_int_equal(vfslam_get_edge_status(slam, k, &es), VFSLAM_OK);
+        assert_true(strlen(es.reason) > 10);
+        assert_true(isfinite(es.chi2) && es.chi2 >= 0.0);
+        switch (es.verdict) {
+        case VFSLAM_VERDICT_ACCEPTED:
+            ++n.accepted;
+            assert_true(strncmp(es.reason, "accepted:", 9) == 0);
+            break;
+        case VFSLAM_VERDICT_REJECTED_CYCLE:
+            ++n.cycle;
+            assert_true(strncmp(es.reason, "cycle:", 6) == 0);
+            assert_true(es.paths >= 1);
+            break;
+        case VFSLAM_VERDICT_REJECTED_CHI2:
+            ++n.chi2;
+            assert_non_null(strstr(es.reason, "exceeds"));
+            break;
+        case VFSLAM_VERDICT_READMITTED:
+            ++n.readmitted;
+            assert_true(strncmp(es.reason, "re-admitted:", 12) == 0);
+            break;
+        default:
+            fail_msg("edge %u: verdict %d after a solve", k, (int)es.verdict);
+        }
+        if (sensors != NULL && sensors[k] == VFSLAM_SENSOR_ODOMETRY) {
+            ++n.backbone;
+            assert_non_null(strstr(es.reason, "backbone"));
+        }
+    }
+    return n;
+}
+
+/* Every edge has a verdict and a reason line after a solve; rejected edges say why.  Each kind of
+ * verdict is made to occur: cycle rejections by false closures, chi2 rejections by a gate below
+ * the chi2 of many true closures (re-admissions: recheck_readmits_and_rejects). */
 static void verdicts_have_reasons(void **state)
 {
     vfslam_sim_config sc;
     vfslam_sim_graph g;
     vfslam_solve_stats st;
+    vfslam_config cfg;
+    vfslam_limits lim;
+    vfslam_sensor *sensors;
     vfslam_t *slam;
-    uint32_t k, cycle = 0, backbone = 0;
+    verdict_count n;
+    uint32_t k;
     (void)state;
     vfslam_sim_config_default(&sc);
     sc.keyframes = 2000;
     sc.false_loop_fraction = 0.2;
     assert_int_equal(vfslam_sim_generate(&sc, &g), VFSLAM_OK);
+    sensors = malloc(sizeof *sensors * g.edge_count);
+    assert_non_null(sensors);
+    for (k = 0; k < g.edge_count; ++k) sensors[k] = g.edges[k].sensor;
     slam = sim_solve(&g, 0, VFSLAM_OUTLIERS_REJECT, &st);
-    for (k = 0; k < g.edge_count; ++k) {
-        vfslam_edge_status es;
-        assert_int_equal(vfslam_get_edge_status(slam, k, &es), VFSLAM_OK);
-        assert_true(es.verdict != VFSLAM_VERDICT_UNCHECKED);
-        assert_true(strlen(es.reason) > 10);
-        assert_true(isfinite(es.chi2) && es.chi2 >= 0.0);
-        if (es.verdict == VFSLAM_VERDICT_REJECTED_CYCLE) {
-            ++cycle;
-            assert_true(strncmp(es.reason, "cycle:", 6) == 0);
-            assert_true(es.paths >= 1);
-        }
-        if (es.verdict == VFSLAM_VERDICT_REJECTED_CHI2) assert_non_null(strstr(es.reason, "exceeds"));
-        if (es.verdict == VFSLAM_VERDICT_READMITTED) assert_non_null(strstr(es.reason, "re-admitted"));
-        if (g.edges[k].sensor == VFSLAM_SENSOR_ODOMETRY) {
-            ++backbone;
-            assert_non_null(strstr(es.reason, "backbone"));
-        }
-    }
-    assert_true(cycle > 0);
-    assert_int_equal(backbone, g.node_count - 1);
+    n = reasons_match_verdicts(slam, sensors);
+    assert_true(n.cycle > 0);
+    assert_int_equal(n.backbone, g.node_count - 1);
     vt_free(slam);
+
+    vfslam_config_default(&cfg);
+    cfg.outlier_chi2_reject = 1.0;
+    lim = vfslam_sim_limits(&g);
+    slam = vt_make(&lim, &cfg);
+    assert_int_equal(vfslam_sim_feed(&g, slam, 0), VFSLAM_OK);
+    assert_int_equal(vfslam_solve(slam, &st), VFSLAM_OK);
+    n = reasons_match_verdicts(slam, sensors);
+    assert_true(n.chi2 > 0);
+    assert_int_equal(n.backbone, g.node_count - 1);
+    vt_free(slam);
+    free(sensors);
     vfslam_sim_free(&g);
 }
 
@@ -389,12 +437,15 @@ static void bridges_are_never_rejected(void **state)
         for (k = g.m - 1 - (uint32_t)variant; k < g.m; ++k) {
             vfslam_edge_status es;
             assert_int_equal(vfslam_get_edge_status(slam, k, &es), VFSLAM_OK);
-            if (!is_rejected(es.verdict)) ++accepted_links;
+            if (!is_rejected(es.verdict)) {
+                ++accepted_links;
+                /* the kept link says why it was kept */
+                if (variant == 1) assert_non_null(strstr(es.reason, "connected"));
+            }
             if (variant == 0) assert_int_equal(es.verdict, VFSLAM_VERDICT_ACCEPTED);
-            if (variant == 1 && es.verdict == VFSLAM_VERDICT_ACCEPTED && es.paths > 0)
-                assert_non_null(strstr(es.reason, "connected"));
         }
-        assert_true(accepted_links >= 1);
+        /* one link keeps the rings together: the only one, or one of the two disagreeing ones */
+        assert_int_equal(accepted_links, 1);
         vt_free(slam);
         vt_graph_free(&g);
     }
@@ -456,6 +507,17 @@ static void recheck_readmits_and_rejects(void **state)
     assert_true(checks[f].chi2 > 1000.0f);
     for (k = 0; k < g.m; ++k)
         if (k != t && k != f) assert_int_equal(checks[k].verdict, VFSLAM_VERDICT_ACCEPTED);
+    {
+        /* and the public status says so, with the reason of each verdict */
+        vfs_check *committed = slam->checks;
+        verdict_count n;
+        slam->checks = checks;
+        n = reasons_match_verdicts(slam, NULL);
+        slam->checks = committed;
+        assert_int_equal(n.readmitted, 1);
+        assert_int_equal(n.chi2, 1);
+        assert_int_equal(n.accepted, g.m - 2);
+    }
     /* once more: nothing left to change */
     assert_int_equal(vfs_outliers_recheck(slam, pose, active, checks), 0);
     /* an edge its own comparison vouched for is not rejected by chi2 */
@@ -606,14 +668,15 @@ static void config_limits_and_determinism(void **state)
         assert_int_equal(vfslam_solve(slam, &st1), VFSLAM_OK);
         for (k = 0; k < g.edge_count; ++k) {
             vfslam_edge_status es;
-            vfslam_get_edge_status(slam, k, &es);
+            assert_int_equal(vfslam_get_edge_status(slam, k, &es), VFSLAM_OK);
             first[k] = (uint8_t)es.verdict;
         }
+        assert_true(st1.edges_rejected > 0); /* determinism of something: the false closures */
         assert_int_equal(vfslam_solve(slam, &st2), VFSLAM_OK);
         assert_int_equal(st1.edges_rejected, st2.edges_rejected);
         for (k = 0; k < g.edge_count; ++k) {
             vfslam_edge_status es;
-            vfslam_get_edge_status(slam, k, &es);
+            assert_int_equal(vfslam_get_edge_status(slam, k, &es), VFSLAM_OK);
             assert_int_equal(first[k], es.verdict);
         }
         if (variant == 1) { /* more and longer paths: the targets hold all the more */
@@ -633,31 +696,24 @@ static void public_data_sets_keep_their_chi2_targets(void **state)
     static const struct { const char *file; double best; } sets[] = {
         {"intel.g2o", 45.0047}, {"MIT.g2o", 41.1633}, {"manhattan.g2o", 3549.04}, {"city10000.g2o", 511.985}};
     size_t i;
-    int found = 0;
     (void)state;
     for (i = 0; i < sizeof sets / sizeof sets[0]; ++i) {
-        const char *path = vt_dataset(sets[i].file);
+        const char *path = vt_require_dataset(sets[i].file);
         vfslam_limits lim;
         vfslam_file_report rep;
         vfslam_solve_stats st;
         vfslam_t *slam;
         double chi2;
-        if (!path) {
-            fprintf(stderr, "note: %s not found under VFSLAM_DATASETS; skipped\n", sets[i].file);
-            continue;
-        }
-        ++found;
         assert_int_equal(vfslam_file_scan(path, &lim, &rep), VFSLAM_OK);
-        slam = vt_make(&lim, NULL);
+        slam = vt_track(vt_make(&lim, NULL));
         assert_int_equal(vfslam_file_load(slam, path, &rep), VFSLAM_OK);
         assert_int_equal(vfslam_solve(slam, &st), VFSLAM_OK);
         assert_int_equal(vfslam_chi2(slam, &chi2), VFSLAM_OK); /* every edge, rejected or not */
         fprintf(stderr, "%s: chi2 %.6f over all edges (best %.6g), %u rejected, outliers %.1f ms of %.1f\n",
                 sets[i].file, chi2, sets[i].best, st.edges_rejected, st.ms_outliers, st.ms_total);
         assert_true(chi2 <= 1.001 * sets[i].best);
-        vt_free(slam);
+        vt_release(slam);
     }
-    if (!found) skip();
 }
 
 int main(void)
@@ -675,7 +731,7 @@ int main(void)
         cmocka_unit_test(recheck_changes_trigger_a_final_solve),
         cmocka_unit_test(tiny_and_broken_chain_graphs),
         cmocka_unit_test(config_limits_and_determinism),
-        cmocka_unit_test(public_data_sets_keep_their_chi2_targets),
+        cmocka_unit_test_teardown(public_data_sets_keep_their_chi2_targets, vt_release_tracked),
     };
-    return cmocka_run_group_tests(tests, NULL, NULL);
+    return vt_run_group_tests(tests, NULL, NULL);
 }

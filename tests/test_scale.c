@@ -28,18 +28,32 @@ static void cubic_one_real_root(void **state)
     check_roots(1, -2, 1, -2, 1, want);
 }
 
+/* A repeated root is written as often as its multiplicity, also when the coefficients are rounded
+ * (vfs_real_cubic_roots's promise in post/post.h). */
 static void cubic_double_and_triple_roots(void **state)
 {
     const double dbl[3] = {-1, 2, 2};  /* (x+1)(x-2)^2 = x^3 - 3x^2 + 0x + 4 */
-    const double tri[1] = {1.5};       /* (x-1.5)^3 */
-    double r[3];
-    int n;
+    const double tri[3] = {1.5, 1.5, 1.5}; /* (x-1.5)^3 */
+    static const double pairs[][2] = {{0.1, 0.7}, {0.3, -2.9}, {-1.0 / 3.0, 5.0 / 7.0},
+                                      {1e3 / 7.0, -0.01}, {2.0 / 3.0, 2.0 / 3.0 + 1.0}};
+    size_t k;
     (void)state;
-    n = vfs_real_cubic_roots(1, -3, 0, 4, r);
-    assert_true(n == 3 || n == 1);
-    assert_true(fabs(r[0] - dbl[0]) < 1e-6);
-    if (n == 3) assert_true(fabs(r[1] - 2) < 1e-5 && fabs(r[2] - 2) < 1e-5);
-    check_roots(1, -4.5, 6.75, -3.375, 1, tri);
+    check_roots(1, -3, 0, 4, 3, dbl);
+    check_roots(1, -4.5, 6.75, -3.375, 3, tri);
+    check_roots(-2, 9, -13.5, 6.75, 3, tri); /* scaled by -2 */
+    for (k = 0; k < sizeof pairs / sizeof pairs[0]; ++k) {
+        /* (x - d)^2 (x - s), each coefficient rounded: the double root d stays double */
+        double d = pairs[k][0], s = pairs[k][1], r[3], want[3];
+        int n = vfs_real_cubic_roots(1.0, -(2.0 * d + s), d * d + 2.0 * d * s, -d * d * s, r);
+        want[0] = s < d ? s : d; /* ascending: s, d, d or d, d, s */
+        want[1] = d;
+        want[2] = s < d ? d : s;
+        assert_int_equal(n, 3);
+        /* a double root is only determined to about sqrt(eps) of its size */
+        assert_true(fabs(r[0] - want[0]) < 1e-6 * fmax(1.0, fabs(want[0])));
+        assert_true(fabs(r[1] - want[1]) < 1e-6 * fmax(1.0, fabs(want[1])));
+        assert_true(fabs(r[2] - want[2]) < 1e-6 * fmax(1.0, fabs(want[2])));
+    }
 }
 
 static void cubic_degenerates_to_lower_degree(void **state)
@@ -120,5 +134,5 @@ int main(void)
         cmocka_unit_test(quartic_with_constants_picks_the_global_minimum),
         cmocka_unit_test(quartic_without_a_minimum_is_an_error),
     };
-    return cmocka_run_group_tests(tests, NULL, NULL);
+    return vt_run_group_tests(tests, NULL, NULL);
 }

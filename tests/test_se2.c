@@ -88,5 +88,5 @@ int main(void)
         cmocka_unit_test(jacobians_match_finite_differences),
         cmocka_unit_test(quadratic_form_uses_the_g2o_upper_triangle),
     };
-    return cmocka_run_group_tests(tests, NULL, NULL);
+    return vt_run_group_tests(tests, NULL, NULL);
 }

@@ -376,5 +376,5 @@ int main(void)
         cmocka_unit_test(registration_matches_svd_with_reflection_fix),
         cmocka_unit_test(disconnected_graph_keeps_the_last_solution),
     };
-    return cmocka_run_group_tests(tests, NULL, NULL);
+    return vt_run_group_tests(tests, NULL, NULL);
 }

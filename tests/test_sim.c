@@ -425,6 +425,7 @@ static void test_gps(void **state)
     /* noise-free fixes sit on the truth */
     c.noise_free = 1;
     generate(&c, &g);
+    assert_int_equal(g.gps_count, 1000 / 7); /* the loop below must check every fix, not none */
     for (q = 0; q < g.gps_count; ++q) {
         uint32_t k = 7 * q + 6;
         assert_true(g.gps[q].east_m == g.truth[k].x && g.gps[q].north_m == g.truth[k].y);
@@ -461,6 +462,9 @@ static void test_limits_and_tiny_graphs(void **state)
     assert_int_equal(l.max_nodes, g.node_count);
     assert_int_equal(l.max_edges, g.edge_count);
     assert_int_equal(l.max_gps_fixes, g.gps_count);
+    /* the corner loop below runs over the odometry edges: all 39 of them, not zero */
+    assert_int_equal(g.node_count, 40);
+    assert_true(g.edge_count >= g.node_count - 1);
     for (k = 0; k + 1 < g.node_count; ++k)
         assert_true(fabs(fabs(g.edges[k].dtheta) - PI / 2) < 1e-12); /* turn at every corner */
     vfslam_sim_free(&g);
@@ -513,5 +517,5 @@ int main(void)
         cmocka_unit_test(test_limits_and_tiny_graphs),
         cmocka_unit_test(test_write_truth),
     };
-    return cmocka_run_group_tests(tests, NULL, NULL);
+    return vt_run_group_tests(tests, NULL, NULL);
 }

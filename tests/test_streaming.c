@@ -23,69 +23,10 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "fault_alloc.h"
 #include "test_support.h"
 
 #define CITY_KEYFRAMES 400u
-
-/* --- a malloc that can be told to fail (for the out-of-memory solve) ------------------------ */
-
-#if defined(__SANITIZE_ADDRESS__)
-#define VT_FAILING_MALLOC 0
-#elif defined(__has_feature)
-#if __has_feature(address_sanitizer)
-#define VT_FAILING_MALLOC 0
-#endif
-#endif
-#if !defined(VT_FAILING_MALLOC) && defined(__GLIBC__)
-#define VT_FAILING_MALLOC 1
-#endif
-#ifndef VT_FAILING_MALLOC
-#define VT_FAILING_MALLOC 0
-#endif
-
-/* -1: never fail; n >= 0: the allocation after n more succeed fails, and every one after it */
-static long g_fail_after = -1;
-static long g_failed_calls;
-
-#if VT_FAILING_MALLOC
-/* The executable's definitions take precedence over libc's for every shared library, so
- * CSparse's allocations come here too (the technique of tools/heap_meter.c). */
-extern void *__libc_malloc(size_t);
-extern void *__libc_calloc(size_t, size_t);
-extern void *__libc_realloc(void *, size_t);
-extern void __libc_free(void *);
-
-static int should_fail(void)
-{
-    if (g_fail_after < 0) return 0;
-    if (g_fail_after == 0) {
-        ++g_failed_calls;
-        return 1;
-    }
-    --g_fail_after;
-    return 0;
-}
-
-void *malloc(size_t n)
-{
-    return should_fail() ? NULL : __libc_malloc(n);
-}
-
-void *calloc(size_t a, size_t b)
-{
-    return should_fail() ? NULL : __libc_calloc(a, b);
-}
-
-void *realloc(void *p, size_t n)
-{
-    return (n > 0 && should_fail()) ? NULL : __libc_realloc(p, n);
-}
-
-void free(void *p)
-{
-    __libc_free(p);
-}
-#endif
 
 /* --- helpers -------------------------------------------------------------------------------- */
 
@@ -101,7 +42,7 @@ static vfslam_sim_graph g_gps_city;  /* the same drive with a GPS fix every 10 k
 /* Stop failing allocations and free the handles an assertion left open (vt_track). */
 static int teardown(void **state)
 {
-    g_fail_after = -1;
+    vt_alloc_disarm();
     return vt_release_tracked(state);
 }
 
@@ -547,6 +488,21 @@ static void test_false_closures_stream_to_batch(void **state)
                  st.edges_rejected, bs.edges_rejected, n_false);
     assert_rel(st.chi2_final, bs.chi2_final, 1e-6, "last streaming chi2 vs batch");
     assert_same_poses(slam, batch, &g, 5e-5);
+    /* and the rejections are the false closures, edge for edge, in both handles */
+    for (k = 0; k < g.edge_count; ++k) {
+        vfslam_edge_status es_stream, es_batch;
+        int rej_stream, rej_batch;
+        assert_code(vfslam_get_edge_status(slam, k, &es_stream), VFSLAM_OK);
+        assert_code(vfslam_get_edge_status(batch, k, &es_batch), VFSLAM_OK);
+        rej_stream = es_stream.verdict == VFSLAM_VERDICT_REJECTED_CYCLE ||
+                     es_stream.verdict == VFSLAM_VERDICT_REJECTED_CHI2;
+        rej_batch = es_batch.verdict == VFSLAM_VERDICT_REJECTED_CYCLE ||
+                    es_batch.verdict == VFSLAM_VERDICT_REJECTED_CHI2;
+        if (rej_stream != rej_batch || (g.edge_is_false[k] && !rej_batch))
+            fail_msg("edge %u (%s): streaming %s, batch %s", k, g.edge_is_false[k] ? "false" : "true",
+                     es_stream.reason, es_batch.reason);
+    }
+    assert_true(bs.edges_rejected >= n_false);
     vt_release(batch);
     vt_release(slam);
     vfslam_sim_free(&g);
@@ -808,26 +764,21 @@ static void test_out_of_memory_keeps_last_poses(void **state)
     uint32_t k, oom = 0, other = 0;
     int rc = VFSLAM_ERR_OUT_OF_MEMORY, solved = 0, other_code = 0;
     (void)state;
-    if (!VT_FAILING_MALLOC) {
-        skip();
-        return;
-    }
     slam = stream_until_solved(100, &s);
     /* more keyframes up to the next closure */
     for (k = 0; vfslam_solve_due(slam) == 0; ++k) (void)stream_next(&s, slam, 0);
     take(slam, &g_city, &before);
     for (n = 0; n < 100000 && rc != VFSLAM_OK; ++n) {
-        g_failed_calls = 0;
-        g_fail_after = n;
+        vt_alloc_arm((unsigned long)n + 1, 1); /* n succeed, then every one fails */
         rc = vfslam_update(slam, &solved, NULL);
-        g_fail_after = -1;
+        vt_alloc_disarm();
         if (rc == VFSLAM_OK) {
             /* only when nothing failed */
-            assert_int_equal(g_failed_calls, 0);
+            assert_int_equal(vt_alloc_failed(), 0);
             assert_int_equal(solved, 1);
             break;
         }
-        assert_true(g_failed_calls > 0);
+        assert_true(vt_alloc_failed() > 0);
         assert_int_equal(solved, 0);
         if (rc == VFSLAM_ERR_OUT_OF_MEMORY) {
             ++oom;
@@ -866,5 +817,5 @@ int main(void)
         cmocka_unit_test_teardown(test_disconnected_keeps_last_poses, teardown),
         cmocka_unit_test_teardown(test_out_of_memory_keeps_last_poses, teardown),
     };
-    return cmocka_run_group_tests(tests, group_setup, group_teardown);
+    return vt_run_group_tests(tests, group_setup, group_teardown);
 }

@@ -73,5 +73,5 @@ int main(void)
         cmocka_unit_test(malformed_input_names_file_and_line),
         cmocka_unit_test(disconnected_graph_is_reported),
     };
-    return cmocka_run_group_tests(tests, NULL, NULL);
+    return vt_run_group_tests(tests, NULL, NULL);
 }

@@ -28,14 +28,18 @@ static vfslam_t *one_edge(double dx, double dy, double dth, const double info[6]
     return slam;
 }
 
-/* residual of equation v at the given global virtual nodes (4 complex: 1x, 1y, 2x, 2y) */
-static double complex residual(const vfslam_t *slam, int v, const double complex pv[4])
+/* residual of equation v at the given global virtual nodes (4 complex: 1x, 1y, 2x, 2y); *used
+ * (unless NULL) grows by the triplets that took part, since an equation with none is 0 anywhere */
+static double complex residual(const vfslam_t *slam, int v, const double complex pv[4], int *used)
 {
     const vfs_ctriplet *T = &slam->triplets[v * VFS_TRIPLETS_PER_EQ];
     double complex r = 0;
     int k;
     for (k = 0; k < VFS_TRIPLETS_PER_EQ; ++k)
-        if (T[k].col != VFS_NO_INDEX) r += (T[k].re + I * T[k].im) * pv[T[k].col];
+        if (T[k].col != VFS_NO_INDEX) {
+            r += (T[k].re + I * T[k].im) * pv[T[k].col];
+            if (used) ++*used;
+        }
     return r;
 }
 
@@ -80,13 +84,24 @@ static void regular_equations_hold_for_any_similarity(void **state)
     (void)state;
     for (trial = 0; trial < 100; ++trial) {
         double dx = 4 * vt_uniform(&r) - 2, dy = 4 * vt_uniform(&r) - 2, dth = 6 * vt_uniform(&r) - 3;
-        double complex pv[4];
+        double complex pv[4], moved[4];
         vfslam_t *slam = one_edge(dx, dy, dth, NULL, 1e-9);
+        int used = 0, v, k;
         virtual_nodes(dx, dy, dth, 0.1 + 5 * vt_uniform(&r), 7 * vt_uniform(&r),
                       10 * vt_uniform(&r) - 5 * I, pv);
         assert_int_equal(slam->edges[0].kind[0], VFS_TRIANGLE_REGULAR);
-        assert_true(cabs(residual(slam, 0, pv)) < 1e-9);
-        assert_true(cabs(residual(slam, 1, pv)) < 1e-9);
+        assert_int_equal(slam->edges[0].kind[1], VFS_TRIANGLE_REGULAR);
+        assert_true(cabs(residual(slam, 0, pv, &used)) < 1e-9);
+        assert_true(cabs(residual(slam, 1, pv, &used)) < 1e-9);
+        /* a regular triangle ties three virtual nodes in each of the two equations */
+        assert_int_equal(used, 2 * VFS_TRIPLETS_PER_EQ);
+        /* Not a similarity: frame 2's virtual node v moved by 0.5.  Its coefficient w - 1 has
+         * modulus sqrt(2) / |1 - j_v| >= 0.29 here (|t| < 2.9), so the residual is >= 0.14. */
+        for (v = 0; v < 2; ++v) {
+            for (k = 0; k < 4; ++k) moved[k] = pv[k];
+            moved[2 + v] += 0.5 * cexp(I * (double)trial); /* any direction; r left as it was */
+            assert_true(cabs(residual(slam, v, moved, NULL)) > 1e-3);
+        }
         vt_free(slam);
     }
 }
@@ -234,8 +249,8 @@ static void residual_covariance_matches_numerical_propagation(void **state)
             sp = one_edge(m[0], m[1], m[2], info, 1e-9);
             m[c] -= 2 * h;
             sm = one_edge(m[0], m[1], m[2], info, 1e-9);
-            rp = residual(sp, v, pv);
-            rm = residual(sm, v, pv);
+            rp = residual(sp, v, pv, NULL);
+            rm = residual(sm, v, pv, NULL);
             G[0][c] = creal(rp - rm) / (2 * h);
             G[1][c] = cimag(rp - rm) / (2 * h);
             vt_free(sp);
@@ -283,5 +298,5 @@ int main(void)
         cmocka_unit_test(residual_covariance_matches_numerical_propagation),
         cmocka_unit_test(measurement_covariance_is_rotated_into_the_from_frame),
     };
-    return cmocka_run_group_tests(tests, NULL, NULL);
+    return vt_run_group_tests(tests, NULL, NULL);
 }

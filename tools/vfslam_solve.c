@@ -133,6 +133,14 @@ static double now_ms(void)
     return (double)t.tv_sec * 1e3 + (double)t.tv_nsec * 1e-6;
 }
 
+/* CPU time of the whole process (every thread), ms; NAN where the clock is missing. */
+static double cpu_now_ms(void)
+{
+    struct timespec t;
+    if (clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t) != 0) return NAN;
+    return (double)t.tv_sec * 1e3 + (double)t.tv_nsec * 1e-6;
+}
+
 /* A JSON string literal. */
 static void json_string(const char *s)
 {
@@ -228,7 +236,7 @@ static int write_geo(const vfslam_t *slam, const char *path)
 
 static void print_stats(const options *o, const vfslam_t *slam, const vfslam_solve_stats *st,
                         const vfslam_file_report *rep, double parse_ms, double solve_ms,
-                        size_t heap_peak, size_t arena_bytes)
+                        double cpu_ms, size_t heap_peak, size_t arena_bytes)
 {
     printf("{\"file\":");
     json_string(o->input);
@@ -241,6 +249,7 @@ static void print_stats(const options *o, const vfslam_t *slam, const vfslam_sol
     json_number("scale", st->scale, 17);
     json_number("parse_ms", parse_ms, 6); /* clock resolution: more digits would be noise */
     json_number("solve_ms", solve_ms, 6);
+    json_number("cpu_ms", cpu_ms, 6); /* process CPU time over the same span as solve_ms */
     json_number("ms_linear", st->ms_linear, 6);
     json_number("ms_polish", st->ms_polish, 6);
     json_number("ms_outliers", st->ms_outliers, 6);
@@ -330,7 +339,7 @@ int main(int argc, char **argv)
     vfslam_t *slam = NULL;
     void *arena = NULL;
     size_t arena_bytes = 0, heap_before, heap_peak;
-    double t0, t1, t2;
+    double t0, t1, t2, c1, c2;
     int rc;
 
     vfslam_config_default(&defaults);
@@ -347,6 +356,7 @@ int main(int argc, char **argv)
     t0 = now_ms();
     rc = load(&o, &arena, &arena_bytes, &slam, &rep);
     t1 = now_ms();
+    c1 = cpu_now_ms();
     if (rc < 0) {
         free(arena);
         return 1;
@@ -362,10 +372,10 @@ int main(int argc, char **argv)
     vfslam_heap_meter_reset();
     rc = vfslam_solve(slam, &st);
     t2 = now_ms();
+    c2 = cpu_now_ms();
     heap_peak = vfslam_heap_meter_peak() - heap_before;
     if (rc < 0) {
-        fprintf(stderr, "vfslam-solve: %s: solve failed: %s: %s\n", o.input, vfslam_strerror(rc),
-                vfslam_last_error(slam));
+        fprintf(stderr, "vfslam-solve: %s: solve failed: %s\n", o.input, vfslam_last_error(slam));
         free(arena);
         return 1;
     }
@@ -397,7 +407,7 @@ int main(int argc, char **argv)
     }
     vfslam_svg_poses_free(&g_svg_before);
     if (o.stats)
-        print_stats(&o, slam, &st, &rep, t1 - t0, t2 - t1, heap_peak, arena_bytes);
+        print_stats(&o, slam, &st, &rep, t1 - t0, t2 - t1, c2 - c1, heap_peak, arena_bytes);
     free(arena);
     return 0;
 }

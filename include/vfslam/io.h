@@ -24,10 +24,12 @@
  * order, then the GPS fixes (GPS_FIX through vfslam_add_gps, GPS_LOCAL through
  * vfslam_add_gps_local).  A malformed line (too few or too many fields, a field that is not a
  * number, NaN or infinity, an id outside int64, a NUL byte) fails the whole load with
- * VFSLAM_ERR_PARSE and the message "file:line: reason"; a library call that refuses a line (self
- * loop, information not positive definite, capacity, ...) fails it with that call's code and
- * "file:line: " + its message.  The handle is then left exactly as it was before the call
- * (everything added by the load is rolled back) and vfslam_last_error() holds the same message.
+ * VFSLAM_ERR_PARSE and the report's message "file:line: reason"; a library call that refuses a
+ * line (self loop, information not positive definite, capacity, ...) fails it with that call's
+ * code and "file:line: " + its message.  The handle is then left exactly as it was before the call
+ * (everything added by the load is rolled back) and vfslam_last_error() holds the same message
+ * after the code's text, which it names once: "malformed input: file:line: reason", "edge is a
+ * self-loop: file:line: edge 3->3".
  *
  * The readers use stdio and temporary heap buffers (the id list and the current line, read with
  * getline): file loading is a tool-side convenience, not the allocation-free ingestion path

@@ -413,7 +413,10 @@ int vfslam_get_pose_geodetic(const vfslam_t *slam, int64_t id, double *latitude_
  *  Errors: none ("unknown error code" for a value that is not one).  Memory: a static string. */
 const char *vfslam_strerror(int code);
 
-/** The detailed message of the last failure on this handle ("" after success); never NULL.
+/** The detailed message of the last failure on this handle ("" after success); never NULL.  It
+ *  starts with vfslam_strerror() of the failure's code, then ": " and what the code does not say
+ *  (ids, the field, the value, file and line), with the code's text once: print it alone, not
+ *  after vfslam_strerror().
  *  Errors: none ("invalid handle" for a pointer that is not one).  Memory: the text lives in the
  *  handle (256 bytes) and is overwritten by the next call that fails or succeeds. */
 const char *vfslam_last_error(const vfslam_t *slam);

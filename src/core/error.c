@@ -39,12 +39,50 @@ const char *vfslam_last_error(const vfslam_t *slam)
     return slam->message;
 }
 
+/* Drop from `detail` the one place where it repeats `text`, the code's own: "text: " inside it (a
+ * file loader quoting the refusing call's message after "path:line: "), or a trailing ": text" or
+ * a detail that is only `text` (a stage naming the code it failed with).  Anything else stays. */
+static void drop_repeat(char *detail, const char *text)
+{
+    size_t n = strlen(text);
+    char *at;
+    if (n == 0) return;
+    if (strcmp(detail, text) == 0) {
+        detail[0] = '\0';
+        return;
+    }
+    for (at = strstr(detail, text); at != NULL; at = strstr(at + 1, text)) {
+        if (at[n] == ':' && at[n + 1] == ' ' && (at == detail || at[-1] == ' ')) {
+            memmove(at, at + n + 2, strlen(at + n + 2) + 1);
+            return;
+        }
+        if (at[n] == '\0' && at >= detail + 2 && at[-2] == ':' && at[-1] == ' ') {
+            at[-2] = '\0';
+            return;
+        }
+    }
+}
+
+/* One text a message: vfslam_strerror(code), then ": detail" where the detail adds something
+ * (ids, the line, the value), never the code's text twice. */
 int vfs_vfail(struct vfslam *slam, int code, const char *fmt, va_list ap)
 {
     if (slam) {
-        int n = snprintf(slam->message, sizeof slam->message, "%s: ", vfslam_strerror(code));
-        if (n < 0 || (size_t)n >= sizeof slam->message) n = 0;
-        vsnprintf(slam->message + n, sizeof slam->message - (size_t)n, fmt, ap);
+        const char *text = vfslam_strerror(code);
+        char detail[sizeof slam->message];
+        size_t used, room, k;
+        vsnprintf(detail, sizeof detail, fmt, ap);
+        drop_repeat(detail, text);
+        snprintf(slam->message, sizeof slam->message, "%s", text);
+        used = strlen(slam->message);
+        room = sizeof slam->message - 1 - used;
+        if (detail[0] != '\0' && room > 2) {
+            /* ": detail", cut to what is left of the 256 bytes */
+            k = strlen(detail) < room - 2 ? strlen(detail) : room - 2;
+            memcpy(slam->message + used, ": ", 2);
+            memcpy(slam->message + used + 2, detail, k);
+            slam->message[used + 2 + k] = '\0';
+        }
     }
     return code;
 }

@@ -6,8 +6,12 @@
 
 #include "core/internal.h"
 
-/* Real roots of c3 x^3 + c2 x^2 + c1 x + c0 = 0 (closed form; lower degree when c3 = 0).
- * Returns the number of roots written (0..3), ascending; -1 if the polynomial is identically 0. */
+/* Real roots of c3 x^3 + c2 x^2 + c1 x + c0 = 0 (closed form; lower degree when c3 = 0), counted
+ * with multiplicity: a cubic gives 3 (all real; a double root written twice, a triple root three
+ * times) or 1 (one real root and a complex pair), a quadratic 2 or 0, a linear 1, a nonzero
+ * constant 0.  A repeated root is recognised through the rounding of the coefficients (the
+ * discriminant within 64 ulps of its terms counts as 0).  Ascending; -1 if the polynomial is
+ * identically 0. */
 int vfs_real_cubic_roots(double c3, double c2, double c1, double c0, double roots[3]);
 
 /* A quartic J(rho) = q[4] rho^4 + q[3] rho^3 + q[2] rho^2 + q[1] rho + q[0] being accumulated. */

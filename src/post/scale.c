@@ -1,4 +1,5 @@
 /* §4: the map scale rho from the exact quartic J1 + J2 and its closed-form stationary points. */
+#include <float.h>
 #include <math.h>
 
 #include "post/post.h"
@@ -24,11 +25,20 @@ static int quadratic_roots(double a, double b, double c, double r[2])
     return 2;
 }
 
-/* one Newton step on the cubic to polish a closed-form root */
+static double cubic_value(double c3, double c2, double c1, double c0, double x)
+{
+    return ((c3 * x + c2) * x + c1) * x + c0;
+}
+
+/* One Newton step on the cubic to polish a closed-form root, kept only where it lowers |f|: at a
+ * repeated root f' vanishes too, and a step of rounding noise over rounding noise would throw the
+ * root far off. */
 static double newton_polish(double c3, double c2, double c1, double c0, double x)
 {
-    double f = ((c3 * x + c2) * x + c1) * x + c0, df = (3.0 * c3 * x + 2.0 * c2) * x + c1;
-    return (df != 0.0 && isfinite(f / df)) ? x - f / df : x;
+    double f = cubic_value(c3, c2, c1, c0, x), df = (3.0 * c3 * x + 2.0 * c2) * x + c1, y;
+    if (df == 0.0 || !isfinite(f / df)) return x;
+    y = x - f / df;
+    return fabs(cubic_value(c3, c2, c1, c0, y)) < fabs(f) ? y : x;
 }
 
 int vfs_real_cubic_roots(double c3, double c2, double c1, double c0, double roots[3])
@@ -45,14 +55,17 @@ int vfs_real_cubic_roots(double c3, double c2, double c1, double c0, double root
     p = b - a * a / 3.0;
     q = 2.0 * a * a * a / 27.0 - a * b / 3.0 + c;
     disc = q * q / 4.0 + p * p * p / 27.0;
+    /* A repeated root makes disc exactly 0, but its two terms carry rounding from the
+     * coefficients: a disc within a few ulps of them is a repeated root, not a complex pair. */
+    if (fabs(disc) <= 64.0 * DBL_EPSILON * (q * q / 4.0 + fabs(p * p * p) / 27.0)) disc = 0.0;
     if (disc > 0.0) {
         /* one real root (Cardano) */
         double s = sqrt(disc), u = cbrt(-q / 2.0 + s), v = cbrt(-q / 2.0 - s);
         roots[0] = u + v - shift;
         n = 1;
-    } else if (p == 0.0) {
-        roots[0] = -shift; /* triple root */
-        n = 1;
+    } else if (fabs(p) <= 64.0 * DBL_EPSILON * fmax(fabs(b), a * a / 3.0)) {
+        roots[0] = roots[1] = roots[2] = -shift; /* triple root */
+        n = 3;
     } else {
         /* three real roots (trigonometric form); disc == 0 gives a repeated pair */
         double m = 2.0 * sqrt(-p / 3.0);

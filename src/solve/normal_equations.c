@@ -236,7 +236,7 @@ int vfs_normal_error(struct vfslam *slam, int rc, const vfs_normal *N, const cha
         return vfs_fail(slam, rc, "%s: the pose of node %lld is not determined by the edges "
                                   "(normal equations not positive definite)",
                         stage, (long long)slam->node_ids[(uint32_t)N->failed_block + (N->gauge ? 1u : 0u)]);
-    return vfs_fail(slam, rc, "%s: %s", stage, vfslam_strerror(rc));
+    return vfs_fail(slam, rc, "%s", stage);
 }
 
 void vfs_normal_free(vfs_normal *N)

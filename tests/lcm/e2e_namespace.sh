@@ -14,6 +14,8 @@ cd "$WORK"
 "$BIN/vfslam-solve" city.g2o -o batch.g2o --stats > batch.json
 edges=$(grep -c '^EDGE_SE2' city.g2o)
 gps=$(grep -c '^GPS_FIX' city.g2o || true)
+# geodetic fixes need GeographicLib in the simulator; without it the file has GPS_LOCAL lines
+[ "$gps" -gt 0 ] || skip_test "the simulated city has no GPS_FIX line (built without GeographicLib?)"
 
 "$BIN/vfslam-listener" --json --poses-seq 77 --poses-out bridge.g2o --until-status STOPPING \
   --timeout 300 > listen.jsonl &

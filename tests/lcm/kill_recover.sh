@@ -4,9 +4,14 @@
 #   run B: the same, but the bridge is SIGKILLed mid-stream; the sim goes on publishing into the
 #          void; the bridge restarts with --recover and reports in its RECOVERED status how many
 #          inputs it holds (N); the sim resumes with --skip N; final solve request; SIGINT.
-# Asserts: A and B end with the same poses bit for bit (the answer to the final request and the
-# last policy solve before it), the same counters; both stop with exit 0 on SIGTERM / SIGINT;
-# A equals a batch vfslam-solve of the same file.
+# Asserts: B published the same stream of pose messages as A, digest for digest and in the same
+# order (every policy solve, at the same input, and the answer to the final request), apart from
+# the one answer --recover may send again (at least once: the last input replayed made a solve
+# whose answer may not have gone out before the kill); the listener of A got as many pose
+# messages as A's bridge counted solves (none lost on the way); the final poses bit for bit and
+# the same counters; both stop with exit 0 on SIGTERM / SIGINT; A equals a batch vfslam-solve of
+# the same file.  The solve policy is a pure function of the logged input sequence (every-n
+# keyframes here), so replaying the log repeats every solve, warm starts included.
 #   usage: kill_recover.sh BIN_DIR WORK_DIR
 . "$(dirname "$0")/common.sh"
 netns_enter "$@"
@@ -67,11 +72,34 @@ wait "$LISTENER"
 
 # --- the same end ----------------------------------------------------------------------------
 cmp a.g2o b.g2o || { echo "FAIL: final poses differ between the runs"; exit 1; }
-da=$(json_field a.jsonl '"seq":4242,' digest); db=$(json_field b.jsonl '"seq":4242,' digest)
-pa=$(json_field a.jsonl '"seq":0,' digest); pb=$(json_field b.jsonl '"seq":0,' digest)
-echo "final digest A=$da B=$db; last policy solve A=$pa B=$pb"
-[ "$da" = "$db" ] && [ "$pa" = "$pb" ] || { echo "FAIL: digests differ"; exit 1; }
-for f in edges_accepted edges_rejected inputs num_nodes; do
+python3 - a.jsonl b.jsonl "$(json_field a.jsonl STOPPING solves)" <<'PY' || exit 1
+import json, sys
+def stream(path):
+    out = []
+    for line in open(path):
+        m = json.loads(line)
+        if m.get("type") == "pose_array":
+            out.append((m["seq"], m["num_poses"], m["num_edges"], m["digest"]))
+    return out
+a, b, solves = stream(sys.argv[1]), stream(sys.argv[2]), int(sys.argv[3])
+if len(a) != solves:
+    print("FAIL: run A's listener got %d pose messages, its bridge made %d solves" % (len(a), solves))
+    sys.exit(1)
+again = [k for k in range(1, len(b)) if b[k] == b[k - 1]]
+if len(again) > 1:
+    print("FAIL: run B sent %d answers twice (only --recover's last one may be)" % len(again))
+    sys.exit(1)
+b_once = [r for k, r in enumerate(b) if k not in again]
+for k in range(max(len(a), len(b_once))):
+    ra = a[k] if k < len(a) else None
+    rb = b_once[k] if k < len(b_once) else None
+    if ra != rb:
+        print("FAIL: pose message %d of %d differs: A %s, B %s" % (k + 1, len(a), ra, rb))
+        sys.exit(1)
+print("published streams equal: %d pose messages (%d policy solves), digest for digest; "
+      "sent again after --recover: %d" % (len(a), sum(1 for r in a if r[0] == 0), len(again)))
+PY
+for f in edges_accepted edges_rejected inputs num_nodes solves; do
   va=$(json_field a.jsonl STOPPING "$f"); vb=$(json_field b.jsonl STOPPING "$f")
   [ "$va" = "$vb" ] || { echo "FAIL: $f: A=$va B=$vb"; exit 1; }
 done

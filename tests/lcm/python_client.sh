@@ -14,10 +14,9 @@ if [ "${VFSLAM_IN_NETNS:-}" != 1 ]; then
     if ! python3 -m venv "$venv" >/dev/null 2>&1 ||
        ! "$venv/bin/pip" install -q --disable-pip-version-check -r "$HERE/requirements.txt" \
          > "$venv.pip.log" 2>&1; then
-      echo "SKIP: the Python lcm package could not be installed from PyPI into $venv" \
-           "(see $venv.pip.log); the Python client test needs it"
       tail -3 "$venv.pip.log" 2>/dev/null || true
-      exit 77
+      skip_test "the Python lcm package could not be installed from PyPI into $venv" \
+                "(see $venv.pip.log); the Python client test needs it"
     fi
   fi
   fresh_workdir

@@ -15,9 +15,10 @@
 #    rpath) and with `pkg-config --static --libs vfslam` against libvfslam.a (Libs.private must
 #    name every dependency); both run.
 # 4. The installed vfslam-sim and vfslam-solve (--svg, --tum) run.
-# Environment (set by ctest): VFSLAM_PKG_CC, VFSLAM_PKG_CXX, VFSLAM_PKG_FLAGS (sanitizer flags of
-# the build, which the consumer must share), VFSLAM_PKG_{LIBDIR,INCLUDEDIR,BINDIR,DATADIR},
-# VFSLAM_PKG_VERSION, VFSLAM_PKG_WITH_LCM.
+# Environment (set by ctest): VFSLAM_PKG_CC, VFSLAM_PKG_CXX, VFSLAM_PKG_CFLAGS and
+# VFSLAM_PKG_LDFLAGS (the build's compile and link flags, sanitizers included, which the consumer
+# must share), VFSLAM_PKG_{LIBDIR,INCLUDEDIR,BINDIR,DATADIR}, VFSLAM_PKG_VERSION,
+# VFSLAM_PKG_WITH_LCM.
 set -euo pipefail
 
 build=$1
@@ -25,7 +26,8 @@ work=$2
 src=$3
 cc=${VFSLAM_PKG_CC:-cc}
 cxx=${VFSLAM_PKG_CXX:-}
-flags=${VFSLAM_PKG_FLAGS:-}
+cflags_build=${VFSLAM_PKG_CFLAGS:-}
+ldflags_build=${VFSLAM_PKG_LDFLAGS:-}
 libdir=${VFSLAM_PKG_LIBDIR:-lib}
 incdir=${VFSLAM_PKG_INCLUDEDIR:-include}
 bindir=${VFSLAM_PKG_BINDIR:-bin}
@@ -59,12 +61,11 @@ for f in "$incdir/vfslam/vfslam.h" "$incdir/vfslam/io.h" "$incdir/vfslam/sim.h" 
   [ -e "$prefix/$f" ] || fail "not installed: $f"
 done
 [ "$(readlink "$prefix/$libdir/libvfslam.so")" = libvfslam.so.0 ] || fail "libvfslam.so -> $(readlink "$prefix/$libdir/libvfslam.so")"
-if [ -d "$src/lcm_types" ]; then
-  for f in "$src"/lcm_types/*.lcm; do
-    cmp -s "$f" "$prefix/$datadir/vfslam/lcm_types/$(basename "$f")" ||
-      fail "LCM type not installed: $datadir/vfslam/lcm_types/$(basename "$f")"
-  done
-fi
+[ -d "$src/lcm_types" ] || fail "no lcm_types/ in the source tree $src"
+for f in "$src"/lcm_types/*.lcm; do
+  cmp -s "$f" "$prefix/$datadir/vfslam/lcm_types/$(basename "$f")" ||
+    fail "LCM type not installed: $datadir/vfslam/lcm_types/$(basename "$f")"
+done
 if [ "${VFSLAM_PKG_WITH_LCM:-0}" = 1 ]; then
   [ -x "$prefix/$bindir/vfslam-lcm-bridge" ] || fail "not installed: $bindir/vfslam-lcm-bridge"
 fi
@@ -84,13 +85,13 @@ echo "layout ok: $(cd "$prefix" && find . -type f | wc -l) files"
 # the consumer's compilers and flags are the build's (a sanitizer build needs its runtime)
 cmake_args=(-DCMAKE_C_COMPILER="$cc" -DCMAKE_FIND_USE_PACKAGE_REGISTRY=OFF
             -DCMAKE_PREFIX_PATH="$prefix")
-if [ -n "$flags" ]; then
-  cmake_args+=(-DCMAKE_C_FLAGS="$flags" -DCMAKE_EXE_LINKER_FLAGS="$flags")
-fi
+cmake_args+=(-DCMAKE_C_FLAGS="$cflags_build" -DCMAKE_EXE_LINKER_FLAGS="$ldflags_build")
+sanitized=0
+grep -q -- '-fsanitize=' <<<"$cflags_build $ldflags_build" && sanitized=1
 # a sanitized libvfslam.so cannot be loaded by a program whose runtime comes from another
-# compiler (clang C with gcc C++ in build-asan): there only the static consumers run
+# compiler (clang C with gcc C++): there only the static consumers run, and the test says so
 run_shared=1
-if [ -n "$flags" ] && [ -n "$cxx" ] && ! grep -qi clang <<<"$("$cxx" --version 2>/dev/null)" &&
+if [ "$sanitized" = 1 ] && [ -n "$cxx" ] && ! grep -qi clang <<<"$("$cxx" --version 2>/dev/null)" &&
    grep -qi clang <<<"$("$cc" --version 2>/dev/null)"; then
   run_shared=0
 fi
@@ -134,12 +135,13 @@ cflags_arr=() libs_arr=() slibs_arr=() flags_arr=()
 read -r -a cflags_arr <<<"$cflags"
 read -r -a libs_arr <<<"$libs"
 read -r -a slibs_arr <<<"${slibs/-lvfslam/-l:libvfslam.a}"
-read -r -a flags_arr <<<"$flags"
+read -r -a flags_arr <<<"$cflags_build"
+read -r -a ldflags_arr <<<"$ldflags_build"
 warn=(-std=c99 -Wall -Wextra -Wpedantic -Werror)
 run "$cc" "${flags_arr[@]}" "${warn[@]}" "${cflags_arr[@]}" "$src/tests/package/consumer/consumer.c" \
-    -o "$work/pc_shared" "${libs_arr[@]}" -lm -Wl,-rpath,"$prefix/$libdir"
+    -o "$work/pc_shared" "${ldflags_arr[@]}" "${libs_arr[@]}" -lm -Wl,-rpath,"$prefix/$libdir"
 run "$cc" "${flags_arr[@]}" "${warn[@]}" "${cflags_arr[@]}" "$src/tests/package/consumer/consumer.c" \
-    -o "$work/pc_static" "${slibs_arr[@]}"
+    -o "$work/pc_static" "${ldflags_arr[@]}" "${slibs_arr[@]}"
 if grep -q 'NEEDED.*libvfslam' <<<"$(readelf -d "$work/pc_static")"; then
   fail "pc_static links libvfslam.so"
 fi

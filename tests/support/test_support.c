@@ -202,6 +202,40 @@ const char *vt_dataset(const char *name)
     return path;
 }
 
+const char *vt_require_dataset(const char *name)
+{
+    const char *path = vt_dataset(name);
+    if (path == NULL) {
+        static char why[1200];
+        const char *dir = getenv("VFSLAM_DATASETS");
+        snprintf(why, sizeof why, "%s not found under %s", name, dir && *dir ? dir : "../shared/datasets");
+        vt_skip(why);
+    }
+    return path;
+}
+
+static int g_skipped;
+
+void vt_skip_at(const char *why, const char *file, int line)
+{
+    const char *ci = getenv("CI");
+    if (ci != NULL && strcmp(ci, "true") == 0) {
+        print_error("%s:%d: %s (CI=true: every part must be present, a skip is a failure)\n", file,
+                    line, why);
+        _fail(file, line);
+    }
+    print_message("SKIP: %s\n", why);
+    g_skipped = 1;
+    _skip(file, line);
+}
+
+int vt_run_tests(const char *group, const struct CMUnitTest *tests, size_t count,
+                 CMFixtureFunction setup, CMFixtureFunction teardown)
+{
+    int failed = _cmocka_run_group_tests(group, tests, count, setup, teardown);
+    return failed != 0 ? 1 : g_skipped ? VT_SKIP_CODE : 0;
+}
+
 double vt_uniform(vt_rng *r)
 {
     uint64_t x = r->s ? r->s : 0x9e3779b97f4a7c15ull;

@@ -80,5 +80,20 @@ void vt_check_code(int actual, int expected, const char *expr, const char *file,
 
 /* Path of a public data set under ../shared/datasets, or NULL when absent. */
 const char *vt_dataset(const char *name);
+/* vt_dataset(), or the test is skipped (vt_skip) when the file is absent. */
+const char *vt_require_dataset(const char *name);
+
+/* Skipping.  A test whose part is missing (a data set, GeographicLib, /dev/full) calls
+ * vt_skip("why"): it ends there as cmocka's skip(), and the executable exits VT_SKIP_CODE, which
+ * tests/CMakeLists.txt gives ctest as SKIP_RETURN_CODE, so ctest reports "Skipped", not "Passed".
+ * Under CI=true every part must be present: vt_skip() fails the test instead.  Tests run their
+ * group with vt_run_group_tests(), which turns "no failure, something skipped" into that code. */
+#define VT_SKIP_CODE 77
+#define vt_skip(why) vt_skip_at((why), __FILE__, __LINE__)
+void vt_skip_at(const char *why, const char *file, int line);
+int vt_run_tests(const char *group, const struct CMUnitTest *tests, size_t count,
+                 CMFixtureFunction setup, CMFixtureFunction teardown);
+#define vt_run_group_tests(tests, setup, teardown) \
+    vt_run_tests(#tests, (tests), sizeof(tests) / sizeof((tests)[0]), (setup), (teardown))
 
 #endif
