@@ -30,53 +30,30 @@ add_library(vfslam_cxsparse INTERFACE)
 target_include_directories(vfslam_cxsparse INTERFACE ${CXSPARSE_INCLUDE_DIR})
 target_link_libraries(vfslam_cxsparse INTERFACE ${CXSPARSE_LIBRARY})
 
-# --- the core library, in the order data flows (STYLE.md) ------------------------------------
-add_library(vfslam STATIC
-  src/core/error.c
-  src/core/arena.c
-  src/core/graph.c
-  src/core/se2.c
-  src/core/chi2.c
-  src/equations/triangles.c
-  src/equations/weights.c
-  src/linalg/real_expand.c
-  src/linalg/qr.c
-  src/linalg/lsq.c
-  src/linalg/cholesky.c
+# --- the library's sources: listed once, here -------------------------------------------------
+# libvfslam.a (below), libvfslam.so (cmake/install.cmake), the fuzzers and the cross builds all
+# build this one list.  By layer, lowest first (DESIGN.md "Layers"; scripts/layers.sh checks that
+# no file includes from a layer above its own).
+set(VFSLAM_SOURCES
+  src/core/error.c src/core/scratch.c src/core/se2.c src/core/chi2.c
+  src/linalg/real_expand.c src/linalg/qr.c src/linalg/lsq.c src/linalg/cholesky.c
   src/linalg/block_cholesky.c
-  src/post/scale.c
-  src/post/frames.c
-  src/post/georef.c
-  src/equations/gps.c
-  src/solve/seed.c
-  src/solve/decoupled.c
-  src/solve/polish.c
-  src/solve/normal_equations.c
-  src/outliers/cycle.c
+  src/equations/triangles.c src/equations/weights.c src/equations/gps.c
+  src/post/scale.c src/post/frames.c src/post/georef.c
+  src/outliers/cycle.c src/outliers/paths.c src/outliers/connect.c src/outliers/recheck.c
   src/outliers/status.c
-  src/solve/solve.c
-  src/io/g2o_read.c
-  src/io/g2o_write.c
-  src/io/tum.c
-)
-target_include_directories(vfslam PUBLIC
-  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
-  $<INSTALL_INTERFACE:include>
-  PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
-target_compile_options(vfslam PRIVATE ${VFSLAM_WARNINGS})
-target_link_libraries(vfslam PUBLIC vfslam_cxsparse m)
-set_target_properties(vfslam PROPERTIES POSITION_INDEPENDENT_CODE ON)
+  src/solve/stage.c src/solve/plan.c src/solve/normal_equations.c src/solve/seed.c
+  src/solve/decoupled.c src/solve/polish.c src/solve/solve.c
+  src/ingest/arena.c src/ingest/graph.c
+  src/io/g2o_read.c src/io/g2o_write.c src/io/tum.c)
 
-# --- GeographicLib adapter (C++ behind a C interface) -----------------------------------------
+# --- GeographicLib adapter (C++ behind a C interface), or its stand-in ------------------------
 if(VFSLAM_WITH_GEOGRAPHICLIB)
   list(APPEND CMAKE_MODULE_PATH /usr/share/cmake/geographiclib)
   find_package(GeographicLib QUIET)
   if(GeographicLib_FOUND)
     enable_language(CXX)
-    target_sources(vfslam PRIVATE src/geo/geo_geographiclib.cpp)
-    target_include_directories(vfslam PRIVATE ${GeographicLib_INCLUDE_DIRS})
-    target_link_libraries(vfslam PUBLIC ${GeographicLib_LIBRARIES})
-    target_compile_definitions(vfslam PUBLIC VFSLAM_HAVE_GEOGRAPHICLIB=1)
+    list(APPEND VFSLAM_SOURCES src/geo/geo_geographiclib.cpp)
     set_source_files_properties(src/geo/geo_geographiclib.cpp PROPERTIES COMPILE_OPTIONS "-Wall;-Wextra;-Werror")
   else()
     message(WARNING "GeographicLib not found: GPS fixes must be given in local east/north metres")
@@ -84,7 +61,22 @@ if(VFSLAM_WITH_GEOGRAPHICLIB)
   endif()
 endif()
 if(NOT VFSLAM_WITH_GEOGRAPHICLIB)
-  target_sources(vfslam PRIVATE src/geo/geo_none.c)
+  list(APPEND VFSLAM_SOURCES src/geo/geo_none.c)
+endif()
+
+# --- the static library ------------------------------------------------------------------------
+add_library(vfslam STATIC ${VFSLAM_SOURCES})
+target_include_directories(vfslam PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:include>
+  PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
+target_compile_options(vfslam PRIVATE ${VFSLAM_WARNINGS})
+target_link_libraries(vfslam PUBLIC vfslam_cxsparse m)
+set_target_properties(vfslam PROPERTIES POSITION_INDEPENDENT_CODE ON)
+if(VFSLAM_WITH_GEOGRAPHICLIB)
+  target_include_directories(vfslam PRIVATE ${GeographicLib_INCLUDE_DIRS})
+  target_link_libraries(vfslam PUBLIC ${GeographicLib_LIBRARIES})
+  target_compile_definitions(vfslam PUBLIC VFSLAM_HAVE_GEOGRAPHICLIB=1)
 endif()
 
 # --- the simulator: the project's own data, used by tests, tools, bench and the demo ---------
@@ -105,14 +97,19 @@ add_executable(vfslam-sim tools/vfslam_sim.c)
 target_link_libraries(vfslam-sim PRIVATE vfslam_sim)
 target_compile_options(vfslam-sim PRIVATE ${VFSLAM_WARNINGS})
 
-# Areas with their own CMake fragment (each owns its sources, tools and tests).
-include(src/outliers/sources.cmake OPTIONAL)
+# bench/outliers.sh: scores §6 on simulated cities from the C API (the simulator's g2o output does
+# not say which edges are false)
+add_executable(vfslam-outlier-bench bench/outliers_bench.c)
+target_link_libraries(vfslam-outlier-bench PRIVATE vfslam_sim m)
+target_compile_options(vfslam-outlier-bench PRIVATE ${VFSLAM_WARNINGS})
+
+# Areas with their own CMake fragment (their tools and tests; the library's sources are above).
 if(VFSLAM_WITH_LCM)
-  include(cmake/lcm.cmake OPTIONAL)
+  include(cmake/lcm.cmake)
 endif()
-include(examples/examples.cmake OPTIONAL)
-include(fuzz/fuzz.cmake OPTIONAL)
-include(cmake/install.cmake OPTIONAL)
+include(examples/examples.cmake)
+include(fuzz/fuzz.cmake)
+include(cmake/install.cmake)
 
 if(VFSLAM_BUILD_TESTS)
   enable_testing()

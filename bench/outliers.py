@@ -18,67 +18,20 @@ usage: outliers.py report MANIFEST.tsv --md OUT.md [--machine TEXT] [--date D]
 """
 import argparse, collections, json, os, platform, sys, time
 import numpy as np
+from posegraph import ate, odometry, read_graph, read_poses
 
 
 # ---------------------------------------------------------------- graph and scores (numpy only)
-def read_graph(path):
-    rows = [t[1:12] for t in map(str.split, open(path)) if t and t[0] == "EDGE_SE2"]
-    E = np.array(rows, dtype=float)
-    ij = E[:, :2].astype(np.int64)
-    ids = np.unique(ij)
-    W = E[:, [5, 6, 7, 6, 8, 9, 7, 9, 10]].reshape(-1, 3, 3)
-    return ids, ij, E[:, 2:5], W
-
-
-def rotate(th, x, y):
-    c, s = np.cos(th), np.sin(th)
-    return c * x - s * y, s * x + c * y
-
-
-def wrap(a):
-    return (a + np.pi) % (2 * np.pi) - np.pi
-
-
-def odometry(ids, ij, Z):
-    """Chain consecutive ids by the first edge joining them (either direction)."""
-    index = {int(v): k for k, v in enumerate(ids)}
-    fwd, bwd = {}, {}
-    for k, (i, j) in enumerate(ij.tolist()):
-        fwd.setdefault((index[i], index[j]), k)
-        bwd.setdefault((index[j], index[i]), k)
-    X = np.zeros((len(ids), 3))
-    for a in range(1, len(ids)):
-        d, k = np.zeros(3), bwd.get((a - 1, a))
-        if (a - 1, a) in fwd:
-            d = Z[fwd[(a - 1, a)]]
-        elif k is not None:
-            d = np.array([*rotate(-Z[k, 2], -Z[k, 0], -Z[k, 1]), -Z[k, 2]])
-        x, y = rotate(X[a - 1, 2], d[0], d[1])
-        X[a] = X[a - 1, 0] + x, X[a - 1, 1] + y, wrap(X[a - 1, 2] + d[2])
-    return X
-
-
-def read_poses(path):
-    P = {}
-    for t in map(str.split, open(path)):
-        t = t[1:] if t and t[0] == "VERTEX_SE2" else t
-        try:
-            P[int(t[0])] = tuple(map(float, t[1:4]))
-        except (ValueError, IndexError):
-            continue
-    return P
-
-
-def ate(est, truth):
+def ate_common(est, truth):
     """Position RMSE of est after the best rigid 2-D motion onto truth, over the common ids."""
     keys = sorted(set(est) & set(truth))
-    A = np.array([est[k][:2] for k in keys])
-    B = np.array([truth[k][:2] for k in keys])
-    ca, cb = A.mean(0), B.mean(0)
-    U, _, Vt = np.linalg.svd((A - ca).T @ (B - cb))
-    D = np.diag([1.0, np.sign(np.linalg.det(Vt.T @ U.T))])
-    R = Vt.T @ D @ U.T
-    return float(np.sqrt((((A - ca) @ R.T + cb - B) ** 2).sum(1).mean()))
+    return ate(np.array([est[k][:2] for k in keys]), np.array([truth[k][:2] for k in keys]))
+
+
+def raw_pairs(path):
+    """read_graph with the edge endpoints as ids, (m,2), in file order."""
+    ids, I, J, Z, W = read_graph(path)
+    return ids, np.stack([ids[I], ids[J]], 1), I, J, Z, W
 
 
 def read_pairs(path):
@@ -94,8 +47,8 @@ def read_pairs(path):
 # ---------------------------------------------------------------- the GTSAM peers
 def run_peers(args):
     import gtsam
-    ids, ij, Z, W = read_graph(args.graph)
-    X0 = odometry(ids, ij, Z)
+    ids, ij, I, J, Z, W = raw_pairs(args.graph)
+    X0 = odometry(ids, I, J, Z)
     graph = gtsam.NonlinearFactorGraph()
     for (i, j), z, w in zip(ij.tolist(), Z, W):
         graph.add(gtsam.BetweenFactorPose2(i, j, gtsam.Pose2(*z), gtsam.noiseModel.Gaussian.Information(w)))
@@ -154,7 +107,7 @@ LABELS = {
 
 
 def score_row(r):
-    ids, ij, _, _ = read_graph(r["graph"])
+    ids, ij = raw_pairs(r["graph"])[:2]
     false = read_pairs(r["false_edges"])
     rejected = read_pairs(r["rejected"]) if r["rejected"] != "-" else collections.Counter()
     n_false = sum(false.values())
@@ -165,8 +118,8 @@ def score_row(r):
     fp_true = sum(min(c, true[e]) for e, c in (rejected - false).items())
     fp = sum(rejected.values()) - tp
     truth = read_poses(r["truth"])
-    a = ate(read_poses(r["poses"]), truth) if r["poses"] != "-" and os.path.exists(r["poses"]) else float("nan")
-    a_clean = ate(read_poses(r["clean_optimum"]), truth)
+    a = ate_common(read_poses(r["poses"]), truth) if r["poses"] != "-" and os.path.exists(r["poses"]) else float("nan")
+    a_clean = ate_common(read_poses(r["clean_optimum"]), truth)
     has_verdicts = r["rejected"] != "-"
     return {
         "n_false": n_false, "n_true": n_true, "tp": tp, "fp": fp, "fp_true": fp_true,
@@ -227,7 +180,7 @@ def report(args):
     clean = {}
     for r in rows:
         if not r["error"]:
-            clean.setdefault((r["fraction"], r["seed"]), ate(read_poses(r["clean_optimum"]), read_poses(r["truth"])))
+            clean.setdefault((r["fraction"], r["seed"]), ate_common(read_poses(r["clean_optimum"]), read_poses(r["truth"])))
     out.append("")
     out.append("ATE of the clean optimum (the reference of *× clean*): " + ", ".join(
         f"{float(f):.0%} seed {s}: {a:.3f} m" for (f, s), a in sorted(clean.items())) + ".\n")

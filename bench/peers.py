@@ -31,6 +31,7 @@ import argparse, ctypes, json, os, pickle, signal, statistics, sys, tempfile, ti
 import numpy as np
 import g2opy as g2o
 import gtsam
+from posegraph import ate, odometry, read_graph, read_poses, rotate, wrap
 
 BEST_KNOWN = {"intel": 45.0047, "MIT": 41.1633, "manhattan": 3549.04, "city10000": 511.985}
 MAX_ITER, REL_TOL = 200, 1e-10
@@ -41,23 +42,7 @@ START_METHODS = ["gtsam_lm_{}", "g2o_lm_{}"]  # with --start NAME=POSES
 
 
 # ---------------------------------------------------------------- graph, chi2, poses (numpy only)
-def read_graph(path):
-    """ids (sorted), edge endpoints as indices into ids, measurements (m,3), information (m,3,3)."""
-    rows = [t[1:12] for t in map(str.split, open(path)) if t and t[0] == "EDGE_SE2"]
-    E = np.array(rows, dtype=float)
-    ij = E[:, :2].astype(np.int64)
-    ids = np.unique(ij)
-    W = E[:, [5, 6, 7, 6, 8, 9, 7, 9, 10]].reshape(-1, 3, 3)
-    return ids, np.searchsorted(ids, ij[:, 0]), np.searchsorted(ids, ij[:, 1]), E[:, 2:5], W
-
-
-def wrap(a):
-    return (a + np.pi) % (2 * np.pi) - np.pi
-
-
-def rotate(th, x, y):
-    c, s = np.cos(th), np.sin(th)
-    return c * x - s * y, s * x + c * y
+# read_graph, wrap, rotate, odometry, read_poses, ate: bench/posegraph.py
 
 
 def chi2(X, g):
@@ -84,48 +69,8 @@ def chi2_gtsam(X, g, fg):
     return 2.0 * fg.error(to_values(g[0], X))
 
 
-def odometry(g):
-    """Chain consecutive ids by the first edge joining them (either direction), as reference.py."""
-    ids, I, J, Z, _ = g
-    fwd, bwd = {}, {}
-    for k, (i, j) in enumerate(zip(I.tolist(), J.tolist())):
-        fwd.setdefault((i, j), k)
-        bwd.setdefault((j, i), k)
-    X = np.zeros((len(ids), 3))
-    for a in range(1, len(ids)):
-        d, k = np.zeros(3), bwd.get((a - 1, a))
-        if (a - 1, a) in fwd:
-            d = Z[fwd[(a - 1, a)]]
-        elif k is not None:  # inverse of the measurement
-            d = np.array([*rotate(-Z[k, 2], -Z[k, 0], -Z[k, 1]), -Z[k, 2]])
-        x, y = rotate(X[a - 1, 2], d[0], d[1])
-        X[a] = X[a - 1, 0] + x, X[a - 1, 1] + y, wrap(X[a - 1, 2] + d[2])
-    return X
-
-
 def write_poses(path, ids, X):
     np.savetxt(path, np.column_stack([ids, X]), fmt=["%d", "%.17g", "%.17g", "%.17g"])
-
-
-def read_poses(path):
-    """{id: (x, y, theta)} from "id x y theta" or VERTEX_SE2 lines."""
-    P = {}
-    for t in map(str.split, open(path)):
-        t = t[1:] if t and t[0] == "VERTEX_SE2" else t
-        try:
-            P[int(t[0])] = tuple(map(float, t[1:4]))
-        except (ValueError, IndexError):
-            continue
-    return P
-
-
-def ate(A, B):
-    """Position RMSE of A (n,2) after the best rigid 2-D motion onto B (Kabsch, no scale)."""
-    ca, cb = A.mean(0), B.mean(0)
-    U, _, Vt = np.linalg.svd((A - ca).T @ (B - cb))
-    D = np.diag([1.0, np.sign(np.linalg.det(Vt.T @ U.T))])
-    R = Vt.T @ D @ U.T
-    return float(np.sqrt((((A - ca) @ R.T + cb - B) ** 2).sum(1).mean()))
 
 
 # ---------------------------------------------------------------- the peer methods
@@ -286,7 +231,7 @@ def run_peers(args):
     parse_s = time.perf_counter() - t0
     print(json.dumps({"graph": os.path.basename(args.graph), "poses": len(ids), "edges": len(g[1]),
                       "parse_s": parse_s}), flush=True)
-    odo = odometry(g)
+    odo = odometry(*g[:4])
     full, diag = gtsam_graphs(g)
     objective = gtsam_objective_graph(g)
     with tempfile.TemporaryDirectory() as tmp:  # each child works on its own copy of the optimizer

@@ -8,8 +8,12 @@
  * A solve request runs vfslam_solve() and is answered with its own seq.  Everything the state
  * depends on is in the log, in order, so replaying it rebuilds the same state bit for bit (with
  * the time-budget policy, whose polish stops on the wall clock, only to within its tolerance).
+ *
+ * This file is the top of the bridge: it calls the others and none of them calls it.  The log
+ * hands its records back here to replay (open_log), and the keyframe rule's refusals come back
+ * through b->on_refusal, set here to report_refusal (bridge.h "Data flow").
  */
-#define _POSIX_C_SOURCE 200809L /* clock_gettime, select */
+#define _POSIX_C_SOURCE 200809L /* select */
 
 #include "bridge.h"
 
@@ -17,14 +21,6 @@
 #include <stdlib.h>
 #include <string.h>
 #include <sys/select.h>
-#include <time.h>
-
-int64_t vfb_now_us(void)
-{
-    struct timespec t;
-    clock_gettime(CLOCK_REALTIME, &t);
-    return (int64_t)t.tv_sec * 1000000 + (int64_t)(t.tv_nsec / 1000);
-}
 
 int vfb_bridge_kind(const vfb_bridge *b, const char *channel)
 {
@@ -33,6 +29,12 @@ int vfb_bridge_kind(const vfb_bridge *b, const char *channel)
     if (strcmp(channel, b->opt.ch_gps) == 0) return VFB_IN_GPS;
     if (strcmp(channel, b->opt.ch_solve) == 0) return VFB_IN_SOLVE;
     return -1;
+}
+
+/* The keyframe rule's refusals: a status_t, printed at verbose >= 2 like every refusal. */
+static void report_refusal(vfb_bridge *b, int32_t code, int library_error, const char *text)
+{
+    vfb_report(b, code, library_error, 2, "%s", text);
 }
 
 static void policy_update(vfb_bridge *b)
@@ -93,7 +95,7 @@ void vfb_bridge_input(vfb_bridge *b, vfb_input kind, const char *channel, const 
         vfb_report(b, why.code, 0, 2, "%s: %s", channel, why.text);
         return;
     }
-    if (!b->replaying && vfb_log_append(b, channel, data, size, recv_utime) != 0) {
+    if (!b->replaying && vfb_log_append(&b->log, channel, data, size, recv_utime) != 0) {
         if (kind == VFB_IN_EDGE) b->c.edges_rejected++;
         if (kind == VFB_IN_GPS) b->c.gps_rejected++;
         vfb_report(b, VFSLAM_STATUS_T_LOG_FAILED, VFSLAM_ERR_IO, 1,
@@ -163,6 +165,31 @@ static int alloc_outputs(vfb_bridge *b)
     return b->out_ids && b->out_x && b->out_y && b->out_theta && b->out_buf ? 0 : -1;
 }
 
+/* The log as opt says: under --recover every complete event goes through the input handler
+ * (b->replaying: nothing logged or published), then the log repairs its tail and opens for
+ * appending.  Fills rep.  0, or -1 with the reason in err. */
+static int open_log(vfb_bridge *b, vfb_replay_report *rep, char *err, size_t errlen)
+{
+    vfb_log_record r;
+    memset(rep, 0, sizeof *rep);
+    if (vfb_log_open(&b->log, b->opt.log_path, b->opt.recover, b->opt.fsync_each, err, errlen) != 0)
+        return -1;
+    b->replaying = 1;
+    while (vfb_log_next(&b->log, &r) > 0) {
+        int kind = vfb_bridge_kind(b, r.channel);
+        if (kind < 0)
+            rep->skipped++;
+        else
+            vfb_bridge_input(b, (vfb_input)kind, r.channel, r.data, r.size, r.utime);
+    }
+    b->replaying = 0;
+    if (vfb_log_start(&b->log, err, errlen) != 0) return -1;
+    rep->events = b->log.events;
+    rep->good_bytes = b->log.bytes;
+    rep->torn_bytes = b->log.torn_bytes;
+    return 0;
+}
+
 int vfb_bridge_open(vfb_bridge *b, const vfb_options *opt, char *err, size_t errlen)
 {
     vfb_replay_report rep;
@@ -170,6 +197,7 @@ int vfb_bridge_open(vfb_bridge *b, const vfb_options *opt, char *err, size_t err
     int64_t t0;
     memset(b, 0, sizeof *b);
     b->opt = *opt;
+    b->on_refusal = report_refusal;
 
     b->arena_bytes = vfslam_required_bytes(&b->opt.limits);
     if (b->arena_bytes == 0) {
@@ -203,7 +231,7 @@ int vfb_bridge_open(vfb_bridge *b, const vfb_options *opt, char *err, size_t err
     }
     /* recover before subscribing: the state is rebuilt before new input can interleave */
     t0 = vfb_now_us();
-    if (vfb_log_open(b, &rep, err, errlen) != 0) {
+    if (open_log(b, &rep, err, errlen) != 0) {
         vfb_bridge_close(b);
         return -1;
     }
@@ -260,7 +288,7 @@ void vfb_bridge_close(vfb_bridge *b)
     if (b->lcm != NULL && b->slam != NULL)
         vfb_report(b, VFSLAM_STATUS_T_STOPPING, 0, 1, "stopping: %lld inputs, %u keyframes, %u edges",
                    (long long)b->c.inputs, vfslam_node_count(b->slam), vfslam_edge_count(b->slam));
-    vfb_log_close(b);
+    vfb_log_close(&b->log);
     if (b->lcm != NULL) {
         if (b->sub_edge) lcm_unsubscribe(b->lcm, b->sub_edge);
         if (b->sub_gps) lcm_unsubscribe(b->lcm, b->sub_gps);

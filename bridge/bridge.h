@@ -2,12 +2,24 @@
  * vfslam-lcm-bridge internals (bridge/README.md is the user's page).  The daemon is this library
  * plus main.c, so the tests drive exactly the handlers the daemon runs, over LCM's memq://.
  *
- * Data flow of one input message (bridge.c):
+ * Data flow of one input message (bridge.c, which calls each step in turn):
  *   validate.c   decode, fingerprint, exact length, finite numbers, field ranges -> malformed
  *   eventlog.c   append to the write-ahead LCM event log and flush     (nothing applied before)
  *   keyframes.c  the keyframe rule: apply, or hold in a bounded pending queue, or refuse
  *   bridge.c     vfslam_update() (the solve policy); vfslam_solve() for a solve request
  *   publish.c    pose_array_t after a solve, status_t after a refusal and periodically
+ * Under --recover bridge.c reads the log's records (vfb_log_next) and feeds each to the same
+ * input handler, with logging and publishing off.
+ *
+ * Calls run one way, down from bridge.c, so each file can be read (and tested) without the ones
+ * above it:
+ *   main.c      -> options.c, bridge.c
+ *   bridge.c    -> validate.c, eventlog.c, keyframes.c, publish.c
+ *   keyframes.c -> validate.c (vfb_edge_from_msg)
+ *   validate.c, eventlog.c, publish.c, options.c: leaves (the library, LCM, libc only)
+ * The keyframe rule's refusals go out through b->on_refusal, a plain function pointer bridge.c
+ * sets (to publish.c's status_t), not by keyframes.c calling publish.c.  The clock is
+ * vfb_now_us() in publish.c, which stamps every output; bridge.c reads the same clock.
  * The bridge uses only the library's public API (include/vfslam/vfslam.h).
  */
 #ifndef VFSLAM_BRIDGE_H
@@ -63,6 +75,43 @@ int vfb_decode_solve(const void *data, uint32_t size, vfslam_solve_request_t *m,
 /* The library's edge from a validated message. */
 void vfb_edge_from_msg(const vfslam_edge_t *m, vfslam_edge *e);
 
+/* --- eventlog.c: the write-ahead log; records in and out, nothing of the bridge ------------- */
+
+typedef struct vfb_log {
+    const char *path;          /* NULL: no log (every call below does nothing) */
+    int fsync_each;
+    lcm_eventlog_t *in;        /* the events to replay, from vfb_log_open to their end */
+    lcm_eventlog_event_t *ev;  /* the record vfb_log_next gave last (freed by its next call) */
+    lcm_eventlog_t *out;       /* appending, from vfb_log_start */
+    long long size;            /* the file's size when opened (0: absent or empty; > 0 only
+                                  with recover: the others are refused) */
+    int64_t events;            /* complete events read */
+    long long bytes;           /* size of the log up to its last complete event */
+    long long torn_bytes;      /* after it, found by vfb_log_start: a write cut short, cut off */
+} vfb_log;
+
+typedef struct vfb_log_record {
+    const char *channel;
+    const void *data;
+    uint32_t size;
+    int64_t utime;             /* the receive time it was logged with */
+} vfb_log_record;
+
+/* Open the log at path (NULL for none).  An existing non-empty log is refused without recover;
+ * with it, its events are then read with vfb_log_next.  0, or -1 with a one-line reason in err. */
+int vfb_log_open(vfb_log *log, const char *path, int recover, int fsync_each, char *err,
+                 size_t errlen);
+/* The next complete event to replay: 1 and *rec (valid until the next call), 0 at the end. */
+int vfb_log_next(vfb_log *log, vfb_log_record *rec);
+/* After the replay: refuse a damaged log, cut a torn tail off, open for appending (fsync with
+ * fsync_each).  Events not yet read are read past first.  0, or -1 with the reason in err. */
+int vfb_log_start(vfb_log *log, char *err, size_t errlen);
+/* Append one event and flush it (fsync with fsync_each).  0, or -1 with the log left as before
+ * and errno saying why. */
+int vfb_log_append(vfb_log *log, const char *channel, const void *data, uint32_t size,
+                   int64_t utime);
+void vfb_log_close(vfb_log *log); /* flush, fsync, release; safe on a log never opened */
+
 /* --- the bridge ---------------------------------------------------------------------------- */
 
 typedef struct vfb_counters {
@@ -81,6 +130,11 @@ typedef struct vfb_pending_gps {
     int64_t utime, node_id;
     double latitude_deg, longitude_deg, std_m;
 } vfb_pending_gps;
+
+struct vfb_bridge;
+/* What the keyframe rule refused, and why: code VFSLAM_STATUS_T_*, the vfslam_error (0: none). */
+typedef void (*vfb_refusal_fn)(struct vfb_bridge *b, int32_t code, int library_error,
+                               const char *text);
 
 typedef struct vfb_bridge {
     vfb_options opt;
@@ -104,10 +158,9 @@ typedef struct vfb_bridge {
     int64_t last_seq;          /* seq of the last successful solve (0: the policy) */
     int64_t last_solve_input;  /* c.inputs when the last solve ran (0: none yet) */
 
-    /* write-ahead log */
-    lcm_eventlog_t *log;
-    long long log_bytes;       /* size of the log up to its last complete event */
+    vfb_log log;               /* write-ahead log */
     int replaying;             /* 1 while --recover replays: nothing is published or logged */
+    vfb_refusal_fn on_refusal; /* set by bridge.c: keyframes.c reports through it */
 
     /* publication buffers, sized for max_nodes at start */
     int64_t *out_ids;
@@ -124,6 +177,14 @@ typedef struct vfb_bridge {
 
 typedef enum vfb_input { VFB_IN_EDGE = 0, VFB_IN_GPS = 1, VFB_IN_SOLVE = 2 } vfb_input;
 
+/* What --recover found, assembled by bridge.c from the log's counts and its own. */
+typedef struct vfb_replay_report {
+    int64_t events;            /* complete events replayed */
+    long long good_bytes;      /* offset after the last complete event */
+    long long torn_bytes;      /* bytes after it: a write cut short by a crash, dropped */
+    int64_t skipped;           /* events on channels the bridge does not take */
+} vfb_replay_report;
+
 /* bridge.c.  Open: arena, LCM, log (replayed under --recover), subscriptions, STARTED or
  * RECOVERED status.  0, or -1 with a one-line reason in err. */
 int vfb_bridge_open(vfb_bridge *b, const vfb_options *opt, char *err, size_t errlen);
@@ -137,30 +198,16 @@ void vfb_bridge_input(vfb_bridge *b, vfb_input kind, const char *channel, const 
                       uint32_t size, int64_t recv_utime);
 /* Kind of a channel name, -1 for none of the input channels. */
 int vfb_bridge_kind(const vfb_bridge *b, const char *channel);
-int64_t vfb_now_us(void);
 
-/* keyframes.c: the keyframe rule (bridge/README.md "Keyframes").  Counters and reports are
- * updated here. */
+/* keyframes.c: the keyframe rule (bridge/README.md "Keyframes").  Counters are updated here;
+ * each refusal is counted, then handed to b->on_refusal. */
 int vfb_keyframes_init(vfb_bridge *b);  /* probe arena, pending queues; 0 or -1 (no memory) */
 void vfb_keyframes_free(vfb_bridge *b);
 void vfb_keyframes_edge(vfb_bridge *b, const vfslam_edge_t *m);
 void vfb_keyframes_gps(vfb_bridge *b, const vfslam_gps_t *m);
 
-/* eventlog.c */
-typedef struct vfb_replay_report {
-    int64_t events;            /* complete events replayed */
-    long long good_bytes;      /* offset after the last complete event */
-    long long torn_bytes;      /* bytes after it: a write cut short by a crash, dropped */
-    int64_t skipped;           /* events on channels the bridge does not take */
-} vfb_replay_report;
-/* Open the log as opt says (recover: replay into b, repair a torn tail, append).  0 or -1. */
-int vfb_log_open(vfb_bridge *b, vfb_replay_report *rep, char *err, size_t errlen);
-/* Append one event and flush it (fsync with --fsync).  0, or -1 with the log left as before. */
-int vfb_log_append(vfb_bridge *b, const char *channel, const void *data, uint32_t size,
-                   int64_t utime);
-void vfb_log_close(vfb_bridge *b);
-
 /* publish.c */
+int64_t vfb_now_us(void); /* the bridge's one clock: CLOCK_REALTIME in microseconds (utime) */
 int vfb_publish_poses(vfb_bridge *b, int64_t seq, const vfslam_solve_stats *st);
 /* A status_t now (not while replaying); also printed to stderr at verbose >= level. */
 void vfb_report(vfb_bridge *b, int32_t code, int library_error, int level, const char *fmt, ...)

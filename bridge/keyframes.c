@@ -15,19 +15,30 @@
  * an edge, and every edge before it is held, is first tried on a two-node probe handle with the
  * same config: the library's own checks, no copy of them here.  Capacity is checked before
  * anything is created.
+ *
+ * The rule counts what it accepts and refuses and hands each refusal, with its status code,
+ * library error and text, to b->on_refusal: bridge.c set it and publishes a status_t, so this
+ * file calls nothing above it (bridge.h "Data flow").
  */
 #include "bridge.h"
 
+#include <stdarg.h>
 #include <stdlib.h>
 #include <string.h>
 
+static vfslam_limits probe_limits(void)
+{
+    vfslam_limits lim;
+    lim.max_nodes = 2;
+    lim.max_edges = 1;
+    lim.max_gps_fixes = 1;
+    return lim;
+}
+
 int vfb_keyframes_init(vfb_bridge *b)
 {
-    vfslam_limits probe;
+    vfslam_limits probe = probe_limits();
     size_t n = b->opt.max_pending ? b->opt.max_pending : 1;
-    probe.max_nodes = 2;
-    probe.max_edges = 1;
-    probe.max_gps_fixes = 1;
     b->probe_bytes = vfslam_required_bytes(&probe);
     b->probe_arena = b->probe_bytes ? malloc(b->probe_bytes) : NULL;
     b->pend_edge = malloc(n * sizeof *b->pend_edge);
@@ -52,41 +63,62 @@ static int known(const vfb_bridge *b, int64_t id)
     return vfslam_node_index(b->slam, id, &index) == VFSLAM_OK;
 }
 
+/* One refusal to bridge.c's sink.  The text is cut at 255 bytes, where publish.c's status
+ * message cuts it, so what is published does not change. */
+static void refused(vfb_bridge *b, int32_t code, int library_error, const char *fmt, ...)
+#if defined(__GNUC__)
+    __attribute__((format(printf, 4, 5)))
+#endif
+    ;
+static void refused(vfb_bridge *b, int32_t code, int library_error, const char *fmt, ...)
+{
+    char text[256];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(text, sizeof text, fmt, ap);
+    va_end(ap);
+    if (b->on_refusal) b->on_refusal(b, code, library_error, text);
+}
+
+/* A fresh probe handle with the graph's config.  When vfslam_init refuses, *p is not written and
+ * there is no handle to ask why: the message is the code's own. */
+static int probe_open(vfb_bridge *b, vfslam_t **p, char *msg, size_t len)
+{
+    vfslam_limits lim = probe_limits();
+    vfslam_config cfg;
+    int rc;
+    vfslam_get_config(b->slam, &cfg);
+    rc = vfslam_init(b->probe_arena, b->probe_bytes, &lim, &cfg, p);
+    if (rc != VFSLAM_OK) snprintf(msg, len, "probe handle: %s", vfslam_strerror(rc));
+    return rc;
+}
+
+static void probe_message(const vfslam_t *p, int rc, char *msg, size_t len)
+{
+    snprintf(msg, len, "%s", vfslam_last_error(p)[0] ? vfslam_last_error(p) : vfslam_strerror(rc));
+}
+
 /* The library's verdict on an edge between two fresh keyframes; message in msg. */
 static int probe_edge(vfb_bridge *b, const vfslam_edge *e, char *msg, size_t len)
 {
-    vfslam_limits lim;
-    vfslam_config cfg;
     vfslam_t *p;
-    int rc;
-    lim.max_nodes = 2;
-    lim.max_edges = 1;
-    lim.max_gps_fixes = 1;
-    vfslam_get_config(b->slam, &cfg);
-    rc = vfslam_init(b->probe_arena, b->probe_bytes, &lim, &cfg, &p);
-    if (rc == VFSLAM_OK) rc = vfslam_add_keyframe(p, e->from_id, 0.0);
+    int rc = probe_open(b, &p, msg, len);
+    if (rc != VFSLAM_OK) return rc;
+    rc = vfslam_add_keyframe(p, e->from_id, 0.0);
     if (rc == VFSLAM_OK && e->to_id != e->from_id) rc = vfslam_add_keyframe(p, e->to_id, 0.0);
     if (rc == VFSLAM_OK) rc = vfslam_add_edge(p, e);
-    if (rc != VFSLAM_OK)
-        snprintf(msg, len, "%s", vfslam_last_error(p)[0] ? vfslam_last_error(p) : vfslam_strerror(rc));
+    if (rc != VFSLAM_OK) probe_message(p, rc, msg, len);
     return rc;
 }
 
 static int probe_gps(vfb_bridge *b, const vfb_pending_gps *g, char *msg, size_t len)
 {
-    vfslam_limits lim;
-    vfslam_config cfg;
     vfslam_t *p;
-    int rc;
-    lim.max_nodes = 2;
-    lim.max_edges = 1;
-    lim.max_gps_fixes = 1;
-    vfslam_get_config(b->slam, &cfg);
-    rc = vfslam_init(b->probe_arena, b->probe_bytes, &lim, &cfg, &p);
-    if (rc == VFSLAM_OK) rc = vfslam_add_keyframe(p, g->node_id, 0.0);
+    int rc = probe_open(b, &p, msg, len);
+    if (rc != VFSLAM_OK) return rc;
+    rc = vfslam_add_keyframe(p, g->node_id, 0.0);
     if (rc == VFSLAM_OK) rc = vfslam_add_gps(p, g->node_id, g->latitude_deg, g->longitude_deg, g->std_m);
-    if (rc != VFSLAM_OK)
-        snprintf(msg, len, "%s", vfslam_last_error(p)[0] ? vfslam_last_error(p) : vfslam_strerror(rc));
+    if (rc != VFSLAM_OK) probe_message(p, rc, msg, len);
     return rc;
 }
 
@@ -94,8 +126,8 @@ static void refuse_edge(vfb_bridge *b, const vfslam_edge *e, int32_t code, int r
                         const char *detail)
 {
     b->c.edges_rejected++;
-    vfb_report(b, code, rc, 2, "edge %lld->%lld%s: %s", (long long)e->from_id,
-               (long long)e->to_id, why, detail);
+    refused(b, code, rc, "edge %lld->%lld%s: %s", (long long)e->from_id, (long long)e->to_id, why,
+            detail);
 }
 
 /* Rules 1-3 for an edge whose from_id is known (or the first edge).  1 when it made a keyframe. */
@@ -149,8 +181,8 @@ static void apply_gps(vfb_bridge *b, const vfb_pending_gps *g, const char *tag)
     int rc = vfslam_add_gps(b->slam, g->node_id, g->latitude_deg, g->longitude_deg, g->std_m);
     if (rc != VFSLAM_OK) {
         b->c.gps_rejected++;
-        vfb_report(b, VFSLAM_STATUS_T_REFUSED, rc, 2, "gps on %lld%s: %s", (long long)g->node_id,
-                   tag, vfslam_last_error(b->slam));
+        refused(b, VFSLAM_STATUS_T_REFUSED, rc, "gps on %lld%s: %s", (long long)g->node_id, tag,
+                vfslam_last_error(b->slam));
         return;
     }
     b->c.gps_accepted++;
@@ -231,14 +263,14 @@ void vfb_keyframes_gps(vfb_bridge *b, const vfslam_gps_t *m)
     rc = probe_gps(b, &g, msg, sizeof msg);
     if (rc != VFSLAM_OK) {
         b->c.gps_rejected++;
-        vfb_report(b, VFSLAM_STATUS_T_REFUSED, rc, 2, "gps on %lld: %s", (long long)g.node_id, msg);
+        refused(b, VFSLAM_STATUS_T_REFUSED, rc, "gps on %lld: %s", (long long)g.node_id, msg);
         return;
     }
     if (b->n_pend_gps >= b->opt.max_pending) {
         b->c.gps_rejected++;
-        vfb_report(b, VFSLAM_STATUS_T_PENDING_FULL, 0, 2,
-                   "gps on %lld: node unknown and the pending queue is full (%lu held)",
-                   (long long)g.node_id, (unsigned long)b->n_pend_gps);
+        refused(b, VFSLAM_STATUS_T_PENDING_FULL, 0,
+                "gps on %lld: node unknown and the pending queue is full (%lu held)",
+                (long long)g.node_id, (unsigned long)b->n_pend_gps);
         return;
     }
     b->pend_gps[b->n_pend_gps++] = g;

@@ -2,11 +2,24 @@
  * What the bridge says: pose_array_t after a solve, status_t after every refused or malformed
  * message, periodically, and at start, recovery and stop.  Both are encoded into buffers sized
  * at start (pose_array_t for max_nodes poses), so publishing allocates nothing of ours.
+ *
+ * The bridge's clock is here, because every utime it stamps is on what it says; bridge.c reads
+ * the same clock (status period, recovery time) by calling down, so time has one source.
  */
+#define _POSIX_C_SOURCE 200809L /* clock_gettime */
+
 #include "bridge.h"
 
 #include <stdarg.h>
 #include <string.h>
+#include <time.h>
+
+int64_t vfb_now_us(void)
+{
+    struct timespec t;
+    clock_gettime(CLOCK_REALTIME, &t);
+    return (int64_t)t.tv_sec * 1000000 + (int64_t)(t.tv_nsec / 1000);
+}
 
 const char *vfb_status_name(int32_t code)
 {

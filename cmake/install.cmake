@@ -5,7 +5,7 @@
 #
 #   <prefix>/include/vfslam/{vfslam,io,sim}.h
 #   <prefix>/<libdir>/libvfslam.a               vfslam::vfslam   (static: firmware, no rpath)
-#   <prefix>/<libdir>/libvfslam.so.0.1.0 (+links) vfslam::shared
+#   <prefix>/<libdir>/libvfslam.so.0.1.0 (+ soname link .so.0.1, and .so) vfslam::shared
 #   <prefix>/<libdir>/libvfslam_sim.a           vfslam::sim      (the simulator, sim.h)
 #   <prefix>/<libdir>/cmake/vfslam/             vfslamConfig.cmake, version file, targets
 #   <prefix>/<libdir>/pkgconfig/vfslam.pc       pkg-config vfslam (shared; --static for the .a)
@@ -50,14 +50,18 @@ if(VFSLAM_WITH_GEOGRAPHICLIB)
 endif()
 
 # --- libvfslam.so: the same sources as libvfslam.a --------------------------------------------
-# Fragments add sources to vfslam with target_sources() (src/outliers/sources.cmake, and more may
-# come after this file), so the shared library is defined at the end of the top-level directory,
-# when the static one's source list is complete; it copies the static target's compile settings.
+# Built from VFSLAM_SOURCES, the one list (top-level CMakeLists.txt), with the static target's
+# compile settings copied.  SOVERSION follows the 0.x rule: while the major version is 0 every
+# minor release may break the ABI, so the soname carries MAJOR.MINOR (libvfslam.so.0.1).
 # A build with GeographicLib has a C++ source, so CMake links the .so with the C++ driver and it
 # records libstdc++ (and libGeographicLib, libcxsparse, libm) as NEEDED.
+if(PROJECT_VERSION_MAJOR EQUAL 0)
+  set(_vfslam_soversion ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR})
+else()
+  set(_vfslam_soversion ${PROJECT_VERSION_MAJOR})
+endif()
 function(_vfslam_define_shared)
-  get_target_property(_sources vfslam SOURCES)
-  add_library(vfslam_shared SHARED ${_sources})
+  add_library(vfslam_shared SHARED ${VFSLAM_SOURCES})
   foreach(_p INCLUDE_DIRECTORIES COMPILE_DEFINITIONS COMPILE_OPTIONS
              INTERFACE_INCLUDE_DIRECTORIES INTERFACE_COMPILE_DEFINITIONS)
     get_target_property(_v vfslam ${_p})
@@ -71,7 +75,7 @@ function(_vfslam_define_shared)
     OUTPUT_NAME vfslam
     EXPORT_NAME shared
     VERSION ${PROJECT_VERSION}
-    SOVERSION ${PROJECT_VERSION_MAJOR})
+    SOVERSION ${_vfslam_soversion})
 
   install(TARGETS vfslam vfslam_shared vfslam_sim ${_vfslam_export_deps}
     EXPORT vfslamTargets

@@ -13,9 +13,11 @@
  * vfslam_solve() (from scratch, no warm start) gives the poses written with -o; a fresh handle
  * loaded with vfslam_file_load() and solved in one batch gives the reference chi2.
  *
- * The file is first checked and counted by vfslam_file_scan() (which sizes the arena); the replay
- * order needs the lines themselves, so a small reader here keeps them (vfslam_file_load() adds all
- * keyframes before any edge, which is not a stream).
+ * The file is read by the library: vfslam_file_scan() sizes the arena, vfslam_file_load() fills a
+ * source handle, and the replay takes the ids, edges (in file order) and fixes back out of it with
+ * vfslam_node_id(), vfslam_get_edge() and vfslam_get_gps() (the load adds all keyframes before any
+ * edge, which is not a stream).  The source handle, never solved during the replay, is then the
+ * batch reference.
  *
  * Timing: CLOCK_MONOTONIC around every step (the add_* calls of one keyframe + vfslam_update;
  * total_ms is their sum, ms_per_keyframe = total_ms / keyframes; cpu_ms_per_keyframe the same with
@@ -33,7 +35,7 @@
  *
  * Exit status: 0 done, 1 a file or library error, 2 a bad command line.
  */
-#define _POSIX_C_SOURCE 200809L /* clock_gettime, getline */
+#define _POSIX_C_SOURCE 200809L /* clock_gettime */
 
 #include "vfslam/io.h"
 #include "vfslam/vfslam.h"
@@ -137,18 +139,12 @@ static int parse_args(int argc, char **argv, options *o)
 
 /* --- the file, kept in memory for the replay ------------------------------------------------ */
 
-typedef struct gps_line {
-    int64_t node;
-    int local; /* GPS_LOCAL: east/north metres; GPS_FIX: latitude/longitude degrees */
-    double a, b, std_m;
-} gps_line;
-
 typedef struct recording {
     uint32_t n_ids, n_edges, n_gps;
-    int64_t *ids;        /* every node id, ascending: the keyframe order */
-    vfslam_edge *edges;  /* in release order (stable: file order within a keyframe) */
-    uint32_t *edge_at;   /* edges released after keyframe k: [edge_at[k], edge_at[k + 1]) */
-    gps_line *gps;       /* in release order */
+    int64_t *ids;         /* every node id, ascending: the keyframe order */
+    vfslam_edge *edges;   /* in release order (stable: file order within a keyframe) */
+    uint32_t *edge_at;    /* edges released after keyframe k: [edge_at[k], edge_at[k + 1]) */
+    vfslam_gps_fix *gps;  /* in release order */
     uint32_t *gps_at;
 } recording;
 
@@ -162,188 +158,73 @@ static void recording_free(recording *r)
     memset(r, 0, sizeof *r);
 }
 
-static int cmp_i64(const void *a, const void *b)
+/* The keyframe after which an edge or fix is released: the load added the ids in ascending order
+ * to an empty handle, so a node's index is its position in that order. */
+static uint32_t id_pos(const vfslam_t *src, int64_t id)
 {
-    int64_t x = *(const int64_t *)a, y = *(const int64_t *)b;
-    return (x > y) - (x < y);
+    uint32_t k = 0;
+    (void)vfslam_node_index(src, id, &k); /* every id the handle returned is in it */
+    return k;
 }
 
-/* Position of `id` in the sorted id list (it is there: every id was collected). */
-static uint32_t id_pos(const recording *r, int64_t id)
+/* Counting sort of `count` items by release keyframe rel[], stable: at[] gets the offsets
+ * (n_ids + 1 entries), order[] the item taken at each output position. */
+static void release_order(const uint32_t *rel, uint32_t count, uint32_t n_ids, uint32_t *at,
+                          uint32_t *cursor, uint32_t *order)
 {
-    uint32_t lo = 0, hi = r->n_ids;
-    while (hi - lo > 1) {
-        uint32_t mid = lo + (hi - lo) / 2;
-        if (r->ids[mid] <= id) lo = mid; else hi = mid;
-    }
-    return lo;
+    uint32_t k;
+    for (k = 0; k < count; ++k) at[rel[k] + 1]++;
+    for (k = 0; k < n_ids; ++k) at[k + 1] += at[k];
+    memcpy(cursor, at, sizeof(uint32_t) * n_ids);
+    for (k = 0; k < count; ++k) order[cursor[rel[k]]++] = k;
 }
 
-
-/* Split a line (comment already cut) into its tag and up to `max` fields; returns the field count,
- * or max + 1 when there are more. */
-static int split(char *line, char **tok, int max)
+/* The replay order out of the loaded source handle: keyframes ascending, each edge after the
+ * newer of its keyframes, each fix after its keyframe's edges. */
+static int read_recording(const vfslam_t *src, recording *r)
 {
-    int n = 0;
-    char *save = NULL, *t;
-    for (t = strtok_r(line, " \t\r\n", &save); t != NULL; t = strtok_r(NULL, " \t\r\n", &save)) {
-        if (n > max) return max + 1;
-        tok[n++] = t;
-    }
-    return n - 1; /* tok[0] is the tag */
-}
-
-static int parse_id(const char *s, int64_t *id)
-{
-    char *end;
-    long long v;
-    errno = 0;
-    v = strtoll(s, &end, 10);
-    if (errno != 0 || end == s || *end != '\0') return 0;
-    *id = (int64_t)v;
-    return 1;
-}
-
-static int parse_num(const char *s, double *x)
-{
-    char *end;
-    *x = strtod(s, &end);
-    return end != s && *end == '\0' && isfinite(*x);
-}
-
-/* Keep the lines vfslam_file_scan() has checked: ids, edges and fixes in file order. */
-static int read_lines(const char *path, const vfslam_limits *lim, int64_t *raw_ids,
-                      size_t raw_cap, uint32_t *n_raw, vfslam_edge *edges, uint32_t *ne,
-                      gps_line *gps, uint32_t *ng)
-{
-    FILE *f = fopen(path, "r");
-    char *line = NULL, *tok[13];
-    size_t cap = 0;
-    long lineno = 0;
-    int rc = VFSLAM_OK, k;
-    if (f == NULL) {
-        fprintf(stderr, "vfslam-stream: %s: %s\n", path, strerror(errno));
-        return VFSLAM_ERR_IO;
-    }
-    *n_raw = *ne = *ng = 0;
-    while (rc == VFSLAM_OK && getline(&line, &cap, f) != -1) {
-        char *hash = strchr(line, '#');
-        int nf, ok = 1;
-        double v[11];
-        ++lineno;
-        if (hash) *hash = '\0';
-        nf = split(line, tok, 12);
-        if (nf < 0) continue; /* blank */
-        if (strcmp(tok[0], "VERTEX_SE2") == 0 || strcmp(tok[0], "VERTEX2") == 0) {
-            ok = nf == 4 && *n_raw < raw_cap && parse_id(tok[1], &raw_ids[*n_raw]);
-            if (ok) ++*n_raw;
-        } else if (strcmp(tok[0], "EDGE_SE2") == 0 || strcmp(tok[0], "EDGE2") == 0) {
-            vfslam_edge *e = &edges[*ne];
-            ok = nf == 11 && *ne < lim->max_edges && *n_raw + 2 <= raw_cap &&
-                 parse_id(tok[1], &e->from_id) && parse_id(tok[2], &e->to_id);
-            for (k = 0; ok && k < 9; ++k) ok = parse_num(tok[3 + k], &v[k]);
-            if (ok) {
-                e->dx = v[0];
-                e->dy = v[1];
-                e->dtheta = v[2];
-                if (tok[0][4] == '_') { /* g2o: I11 I12 I13 I22 I23 I33 */
-                    for (k = 0; k < 6; ++k) e->information[k] = v[3 + k];
-                } else {                /* TORO: I11 I12 I22 I33 I13 I23 */
-                    e->information[0] = v[3];
-                    e->information[1] = v[4];
-                    e->information[2] = v[7];
-                    e->information[3] = v[5];
-                    e->information[4] = v[8];
-                    e->information[5] = v[6];
-                }
-                /* io.h's convention for files */
-                e->sensor = (e->to_id - e->from_id == 1 || e->from_id - e->to_id == 1)
-                                ? VFSLAM_SENSOR_ODOMETRY
-                                : VFSLAM_SENSOR_LOOP_CLOSURE;
-                raw_ids[(*n_raw)++] = e->from_id;
-                raw_ids[(*n_raw)++] = e->to_id;
-                ++*ne;
-            }
-        } else if (strcmp(tok[0], "GPS_FIX") == 0 || strcmp(tok[0], "GPS_LOCAL") == 0) {
-            gps_line *g = &gps[*ng];
-            ok = nf == 4 && *ng < lim->max_gps_fixes && parse_id(tok[1], &g->node) &&
-                 parse_num(tok[2], &g->a) && parse_num(tok[3], &g->b) &&
-                 parse_num(tok[4], &g->std_m);
-            g->local = tok[0][4] == 'L';
-            if (ok) ++*ng;
-        }
-        if (!ok) {
-            fprintf(stderr, "vfslam-stream: %s:%ld: malformed line\n", path, lineno);
-            rc = VFSLAM_ERR_PARSE;
-        }
-    }
-    free(line);
-    fclose(f);
-    return rc;
-}
-
-/* The replay order: keyframes ascending, each edge after the newer of its keyframes, each fix
- * after its keyframe's edges. */
-static int read_recording(const char *path, const vfslam_limits *lim, uint32_t vertex_lines,
-                          recording *r)
-{
-    size_t raw_cap = (size_t)vertex_lines + 2 * (size_t)lim->max_edges + 1;
-    int64_t *raw = malloc(sizeof(int64_t) * raw_cap);
-    vfslam_edge *edges = malloc(sizeof(vfslam_edge) * (lim->max_edges + 1u));
-    gps_line *gps = malloc(sizeof(gps_line) * (lim->max_gps_fixes + 1u));
-    uint32_t n_raw = 0, ne = 0, ng = 0, k, *rel = NULL, *cursor = NULL;
+    uint32_t k, ne = vfslam_edge_count(src), ng = vfslam_gps_count(src), *rel, *cursor, *order;
+    uint32_t most = ne > ng ? ne : ng;
     int rc = VFSLAM_ERR_OUT_OF_MEMORY;
 
     memset(r, 0, sizeof *r);
-    if (!raw || !edges || !gps) goto done;
-    rc = read_lines(path, lim, raw, raw_cap, &n_raw, edges, &ne, gps, &ng);
-    if (rc != VFSLAM_OK) goto done;
-    rc = VFSLAM_ERR_OUT_OF_MEMORY;
-    qsort(raw, n_raw, sizeof *raw, cmp_i64);
-    for (k = 0; k < n_raw; ++k)
-        if (r->n_ids == 0 || raw[k] != raw[r->n_ids - 1]) raw[r->n_ids++] = raw[k];
-    r->ids = raw;
-    raw = NULL;
+    r->n_ids = vfslam_node_count(src);
     r->n_edges = ne;
     r->n_gps = ng;
+    r->ids = malloc(sizeof(int64_t) * (r->n_ids + 1u));
     r->edges = malloc(sizeof(vfslam_edge) * (ne + 1u));
-    r->gps = malloc(sizeof(gps_line) * (ng + 1u));
+    r->gps = malloc(sizeof(vfslam_gps_fix) * (ng + 1u));
     r->edge_at = calloc(r->n_ids + 1u, sizeof(uint32_t));
     r->gps_at = calloc(r->n_ids + 1u, sizeof(uint32_t));
-    rel = malloc(sizeof(uint32_t) * ((ne > ng ? ne : ng) + 1u));
+    rel = calloc(most + 1u, sizeof(uint32_t));
+    order = malloc(sizeof(uint32_t) * (most + 1u));
     cursor = malloc(sizeof(uint32_t) * (r->n_ids + 1u));
-    if (!r->edges || !r->gps || !r->edge_at || !r->gps_at || !rel || !cursor) goto done;
+    if (!r->ids || !r->edges || !r->gps || !r->edge_at || !r->gps_at || !rel || !order || !cursor)
+        goto done;
+    for (k = 0; k < r->n_ids; ++k) (void)vfslam_node_id(src, k, &r->ids[k]);
 
-    /* counting sort of the edges by release keyframe, stable */
     for (k = 0; k < ne; ++k) {
-        uint32_t a = id_pos(r, edges[k].from_id), b = id_pos(r, edges[k].to_id);
+        vfslam_edge e;
+        uint32_t a, b;
+        (void)vfslam_get_edge(src, k, &e);
+        a = id_pos(src, e.from_id);
+        b = id_pos(src, e.to_id);
         rel[k] = a > b ? a : b;
-        r->edge_at[rel[k] + 1]++;
     }
-    for (k = 0; k < r->n_ids; ++k) r->edge_at[k + 1] += r->edge_at[k];
-    memcpy(cursor, r->edge_at, sizeof(uint32_t) * r->n_ids);
-    for (k = 0; k < ne; ++k) r->edges[cursor[rel[k]]++] = edges[k];
+    release_order(rel, ne, r->n_ids, r->edge_at, cursor, order);
+    for (k = 0; k < ne; ++k) (void)vfslam_get_edge(src, order[k], &r->edges[k]);
 
-    /* fixes by their keyframe */
     for (k = 0; k < ng; ++k) {
-        if (r->n_ids == 0 || r->ids[id_pos(r, gps[k].node)] != gps[k].node) {
-            fprintf(stderr, "vfslam-stream: %s: GPS fix on %lld, a node no edge or vertex names\n",
-                    path, (long long)gps[k].node);
-            rc = VFSLAM_ERR_UNKNOWN_NODE;
-            goto done;
-        }
-        rel[k] = id_pos(r, gps[k].node);
-        r->gps_at[rel[k] + 1]++;
+        vfslam_gps_fix g;
+        (void)vfslam_get_gps(src, k, &g);
+        rel[k] = id_pos(src, g.node_id);
     }
-    for (k = 0; k < r->n_ids; ++k) r->gps_at[k + 1] += r->gps_at[k];
-    memcpy(cursor, r->gps_at, sizeof(uint32_t) * r->n_ids);
-    for (k = 0; k < ng; ++k) r->gps[cursor[rel[k]]++] = gps[k];
+    release_order(rel, ng, r->n_ids, r->gps_at, cursor, order);
+    for (k = 0; k < ng; ++k) (void)vfslam_get_gps(src, order[k], &r->gps[k]);
     rc = VFSLAM_OK;
 done:
-    free(raw);
-    free(edges);
-    free(gps);
     free(rel);
+    free(order);
     free(cursor);
     if (rc != VFSLAM_OK) recording_free(r);
     return rc;
@@ -351,19 +232,22 @@ done:
 
 /* --- figures ------------------------------------------------------------------------------ */
 
-static double now_ms(void)
+static double clock_ms(clockid_t clock)
 {
     struct timespec t;
-    clock_gettime(CLOCK_MONOTONIC, &t);
+    clock_gettime(clock, &t);
     return (double)t.tv_sec * 1e3 + (double)t.tv_nsec * 1e-6;
+}
+
+static double now_ms(void)
+{
+    return clock_ms(CLOCK_MONOTONIC);
 }
 
 /* CPU time of this process: on a loaded machine, less noisy than wall time */
 static double cpu_ms(void)
 {
-    struct timespec t;
-    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
-    return (double)t.tv_sec * 1e3 + (double)t.tv_nsec * 1e-6;
+    return clock_ms(CLOCK_PROCESS_CPUTIME_ID);
 }
 
 typedef struct series {
@@ -499,9 +383,10 @@ static int feed_keyframe(vfslam_t *slam, const recording *r, uint32_t k, double 
         if (rc != VFSLAM_OK) return rc;
     }
     for (j = r->gps_at[k]; j < r->gps_at[k + 1]; ++j) {
-        const gps_line *g = &r->gps[j];
-        rc = g->local ? vfslam_add_gps_local(slam, g->node, g->a, g->b, g->std_m)
-                      : vfslam_add_gps(slam, g->node, g->a, g->b, g->std_m);
+        const vfslam_gps_fix *g = &r->gps[j];
+        rc = g->is_local ? vfslam_add_gps_local(slam, g->node_id, g->east_m, g->north_m, g->std_m)
+                         : vfslam_add_gps(slam, g->node_id, g->latitude_deg, g->longitude_deg,
+                                          g->std_m);
         if (rc != VFSLAM_OK) return rc;
     }
     return VFSLAM_OK;
@@ -623,27 +508,36 @@ static int make_handle(const vfslam_limits *lim, const vfslam_config *cfg, void 
     return rc;
 }
 
-/* The reference: the same file loaded whole and solved in one batch on a fresh handle. */
-static int batch_reference(const options *o, const vfslam_limits *lim, double *chi2, double *ms)
+/* The source handle: the file loaded whole, with the configuration of the batch reference (the
+ * defaults, and the stream's outlier mode: the same problem as the stream's). */
+static int load_source(const options *o, const vfslam_limits *lim, void **arena, vfslam_t **src)
 {
     vfslam_config cfg;
-    vfslam_solve_stats st;
-    vfslam_t *slam = NULL;
-    void *arena = NULL;
+    vfslam_file_report rep;
     size_t bytes;
-    double t0;
     int rc;
     vfslam_config_default(&cfg);
-    cfg.outliers = o->outliers; /* the same problem as the stream's */
-    rc = make_handle(lim, &cfg, &arena, &bytes, &slam);
-    if (rc != VFSLAM_OK) return rc;
-    rc = vfslam_file_load(slam, o->input, NULL);
-    t0 = now_ms();
-    if (rc == VFSLAM_OK) rc = vfslam_solve(slam, &st);
+    cfg.outliers = o->outliers;
+    rc = make_handle(lim, &cfg, arena, &bytes, src);
+    if (rc != VFSLAM_OK) {
+        fprintf(stderr, "vfslam-stream: init: %s\n", vfslam_strerror(rc));
+        return rc;
+    }
+    rc = vfslam_file_load(*src, o->input, &rep);
+    if (rc != VFSLAM_OK)
+        fprintf(stderr, "vfslam-stream: %s\n", rep.message[0] ? rep.message : vfslam_strerror(rc));
+    return rc;
+}
+
+/* The reference: the source handle, loaded whole and not solved yet, solved in one batch. */
+static int batch_reference(vfslam_t *src, double *chi2, double *ms)
+{
+    vfslam_solve_stats st;
+    double t0 = now_ms();
+    int rc = vfslam_solve(src, &st);
     *ms = now_ms() - t0;
     if (rc == VFSLAM_OK) *chi2 = st.chi2_final;
-    else fprintf(stderr, "vfslam-stream: batch reference: %s\n", vfslam_last_error(slam));
-    free(arena);
+    else fprintf(stderr, "vfslam-stream: batch reference: %s\n", vfslam_last_error(src));
     return rc;
 }
 
@@ -656,8 +550,8 @@ int main(int argc, char **argv)
     vfslam_solve_stats fin;
     recording rec;
     replay rp;
-    vfslam_t *slam = NULL;
-    void *arena = NULL, *check_arena = NULL;
+    vfslam_t *slam = NULL, *src = NULL;
+    void *arena = NULL, *check_arena = NULL, *src_arena = NULL;
     size_t arena_bytes = 0;
     double chi2_stream = NAN, t0, final_ms, batch_chi2 = NAN, batch_ms = NAN;
     int rc, status = 1;
@@ -681,10 +575,16 @@ int main(int argc, char **argv)
         fprintf(stderr, "vfslam-stream: %s\n", rep.message[0] ? rep.message : vfslam_strerror(rc));
         return 1;
     }
-    rc = read_recording(o.input, &lim, rep.vertices, &rec);
+    if (load_source(&o, &lim, &src_arena, &src) != VFSLAM_OK) goto done;
+    rc = read_recording(src, &rec);
     if (rc != VFSLAM_OK) {
-        if (rc == VFSLAM_ERR_OUT_OF_MEMORY) fprintf(stderr, "vfslam-stream: out of memory\n");
-        return 1;
+        fprintf(stderr, "vfslam-stream: out of memory\n");
+        goto done;
+    }
+    if (!o.stats) { /* no batch reference: the replay has all it needs */
+        free(src_arena);
+        src_arena = NULL;
+        src = NULL;
     }
     cfg.policy = o.policy;
     cfg.policy_every_n = (uint32_t)o.every_n;
@@ -726,7 +626,7 @@ int main(int argc, char **argv)
         fprintf(stderr, "vfslam-stream: cannot write %s: %s\n", o.output, vfslam_strerror(rc));
         goto done;
     }
-    if (o.stats && batch_reference(&o, &lim, &batch_chi2, &batch_ms) != VFSLAM_OK) goto done;
+    if (o.stats && batch_reference(src, &batch_chi2, &batch_ms) != VFSLAM_OK) goto done;
 
     fprintf(stderr, "vfslam-stream: %s: %u keyframes, %u edges (%u loop closures on %u keyframes), "
                     "policy %s: %u solves (%u warm), %.3f ms/keyframe\n",
@@ -801,6 +701,7 @@ done:
     free(rp.check_ms.v);
     free(arena);
     free(check_arena);
+    free(src_arena);
     recording_free(&rec);
     return status;
 }

@@ -7,9 +7,29 @@
 # ctest: then a missing doxygen exits 77, "skipped").  Fails (exit 1) on any Doxygen warning, and
 # on a public function whose documentation does not name its errors ("Errors:") and its memory use
 # ("Memory:"), read back from Doxygen's XML so that what is checked is what the reference shows.
+#
+# Before Doxygen, what the header's comments name must exist (scripts/docs.sh checks what it can):
+# every CSparse routine it names is called in src/, every file it cites is in the repository, and
+# every vfslam_* function it mentions is declared in include/vfslam.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out=${1:-build/docs}
+
+truth=0
+for f in include/vfslam/*.h; do
+  for cs in $(grep -o '\bcs_[a-z_]*' "$f" | sort -u); do
+    grep -rqE "\b(cs_di_${cs#cs_}|$cs) *\(" src/ ||
+      { echo "docs: $f names $cs, which src/ does not call" >&2; truth=1; }
+  done
+  for cited in $(grep -oE '\b(docs|src|tools|bench|tests|bridge|examples|scripts)/[A-Za-z0-9_./-]+\.(c|h|md|sh|py|cmake)\b|\b[A-Z]+\.md\b' "$f" | sort -u); do
+    [ -e "$cited" ] || { echo "docs: $f cites $cited, which is not in the repository" >&2; truth=1; }
+  done
+  for fn in $(grep -oE '\bvfslam_[a-z0-9_]+\(\)' "$f" | tr -d '()' | sort -u); do
+    grep -hE "^[a-z].*\b$fn\(" include/vfslam/*.h >/dev/null ||
+      { echo "docs: $f mentions $fn(), which include/vfslam does not declare" >&2; truth=1; }
+  done
+done
+[ "$truth" -eq 0 ] || exit 1
 
 if ! command -v doxygen >/dev/null; then
   if [ "${VFSLAM_DOCS_NO_INSTALL:-0}" = 1 ]; then

@@ -1,5 +1,5 @@
-# Tests of the LCM bridge (issue #8).  Included from tests/CMakeLists.txt; nothing here when
-# cmake/lcm.cmake did not find LCM.
+# Tests of the LCM bridge (issue #8).  Included from tests/CMakeLists.txt; when cmake/lcm.cmake
+# did not find LCM, one test that reports the bridge not built (Skipped).
 #
 #   test_lcm_types      message contract: constants, C round trips, fingerprints, memq
 #   test_lcm_validate   malformed messages named with the right status code; random bytes
@@ -16,6 +16,10 @@
 # The namespace tests need `unshare -n` (root, or user namespaces); without it they exit 77 and
 # ctest reports them skipped.
 if(NOT TARGET vfslam_bridge)
+  # not built: one test says so, Skipped (a failure under CI=true, where every part must be there)
+  add_test(NAME lcm_bridge_not_built
+    COMMAND bash -c "echo 'SKIP: LCM was not found or VFSLAM_WITH_LCM=OFF: the bridge and its tests are not built'; [ \"\$CI\" = true ] && exit 1; exit 77")
+  set_tests_properties(lcm_bridge_not_built PROPERTIES SKIP_RETURN_CODE 77)
   return()
 endif()
 

@@ -185,6 +185,45 @@ static void test_refused_edges_leave_no_trace(void **state)
     lt_close(&b, &c);
 }
 
+/* A probe handle vfslam_init refuses (here its arena made to look too small) leaves no handle to
+ * ask why: every edge and fix that needs the probe is refused with the code's own message, read
+ * from nowhere else (keyframes.c once read the message of a handle that was never laid out). */
+static void test_probe_that_cannot_start_refuses(void **state)
+{
+    vfb_bridge b;
+    lt_capture c;
+    size_t probe_bytes;
+    const char *why = vfslam_strerror(VFSLAM_ERR_BUFFER_TOO_SMALL);
+    (void)state;
+    open_on_demand(&b, &c);
+    probe_bytes = b.probe_bytes;
+    b.probe_bytes = 8; /* vfslam_init: BUFFER_TOO_SMALL, *out not written */
+    send_edge(&b, 0, 1, 1.0, 0.0, 0.0); /* rule 1 tries the probe first */
+    assert_int_equal(nodes(&b), 0);
+    assert_int_equal(lt_last_code(&c), VFSLAM_STATUS_T_REFUSED);
+    assert_int_equal(c.last_status.library_error, VFSLAM_ERR_BUFFER_TOO_SMALL);
+    assert_non_null(strstr(c.last_message, why));
+    assert_non_null(strstr(c.last_message, "0->1"));
+    lt_send_gps(&b, 7, 48.8566, 2.3522, 2.0); /* unknown node: the probe before holding it */
+    assert_int_equal(c.last_status.library_error, VFSLAM_ERR_BUFFER_TOO_SMALL);
+    assert_non_null(strstr(c.last_message, why));
+    assert_int_equal(b.n_pend_gps, 0);
+    b.probe_bytes = probe_bytes;
+    send_edge(&b, 0, 1, 1.0, 0.0, 0.0); /* the probe back: the same edge goes in */
+    assert_int_equal(nodes(&b), 2);
+    b.probe_bytes = 8;
+    send_edge(&b, 5, 6, 1.0, 0.0, 0.0); /* rule 4 tries the probe before holding */
+    assert_int_equal(c.last_status.library_error, VFSLAM_ERR_BUFFER_TOO_SMALL);
+    assert_non_null(strstr(c.last_message, why));
+    assert_int_equal(b.n_pend_edge, 0);
+    send_edge(&b, 0, 1, 1.0, 0.0, 0.0); /* between known nodes: no probe, no refusal */
+    assert_int_equal(b.c.edges_accepted, 2);
+    assert_int_equal(b.c.edges_rejected, 2);
+    assert_int_equal(b.c.gps_rejected, 1);
+    b.probe_bytes = probe_bytes;
+    lt_close(&b, &c);
+}
+
 static void test_capacity_refusals_keep_the_graph_solvable(void **state)
 {
     vfb_bridge b;
@@ -472,6 +511,7 @@ int main(void)
         cmocka_unit_test(test_pending_queue_full_is_refused),
         cmocka_unit_test(test_gps_held_until_its_node),
         cmocka_unit_test(test_refused_edges_leave_no_trace),
+        cmocka_unit_test(test_probe_that_cannot_start_refuses),
         cmocka_unit_test(test_capacity_refusals_keep_the_graph_solvable),
         cmocka_unit_test(test_malformed_messages_are_counted_and_answered),
         cmocka_unit_test(test_solve_failures_are_reported),

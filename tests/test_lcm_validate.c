@@ -9,6 +9,17 @@ static int encode_edge(const vfslam_edge_t *m, unsigned char *buf)
     return vfslam_edge_t_encode(buf, 0, 256, m);
 }
 
+static vfslam_gps_t gps_msg(int64_t utime, int64_t node, double lat, double lon, double std_m)
+{
+    vfslam_gps_t g;
+    g.utime = utime;
+    g.node_id = node;
+    g.latitude_deg = lat;
+    g.longitude_deg = lon;
+    g.std_m = std_m;
+    return g;
+}
+
 static void test_valid_messages_decode(void **state)
 {
     unsigned char buf[256];
@@ -29,11 +40,7 @@ static void test_valid_messages_decode(void **state)
     assert_int_equal(e.sensor, VFSLAM_SENSOR_ODOMETRY);
     assert_true(e.information[5] == 1000.0);
 
-    g.utime = 1;
-    g.node_id = 4;
-    g.latitude_deg = 48.0;
-    g.longitude_deg = 2.0;
-    g.std_m = 1.0;
+    g = gps_msg(1, 4, 48.0, 2.0, 1.0);
     n = vfslam_gps_t_encode(buf, 0, 256, &g);
     assert_int_equal(vfb_decode_gps(buf, (uint32_t)n, &g2, &why), 0);
     assert_int_equal(g2.node_id, 4);
@@ -112,12 +119,7 @@ static void test_not_finite_fields_are_named(void **state)
             assert_non_null(strstr(why.text, names[f]));
         }
     for (f = 0; f < 3; ++f) {
-        vfslam_gps_t g, out;
-        g.utime = 0;
-        g.node_id = 1;
-        g.latitude_deg = 1.0;
-        g.longitude_deg = 1.0;
-        g.std_m = 1.0;
+        vfslam_gps_t g = gps_msg(0, 1, 1.0, 1.0, 1.0), out;
         *(f == 0 ? &g.latitude_deg : f == 1 ? &g.longitude_deg : &g.std_m) = NAN;
         n = vfslam_gps_t_encode(buf, 0, 256, &g);
         assert_int_equal(vfb_decode_gps(buf, (uint32_t)n, &out, &why), -1);
@@ -148,14 +150,6 @@ static void test_sensor_out_of_range(void **state)
     }
 }
 
-static uint64_t rnd(uint64_t *s)
-{
-    *s ^= *s << 13;
-    *s ^= *s >> 7;
-    *s ^= *s << 17;
-    return *s;
-}
-
 /* Random bytes, random lengths, with and without a valid fingerprint in front: the validator
  * answers every one (ASan/UBSan builds check it never reads outside the buffer). */
 static void test_random_bytes(void **state)
@@ -165,22 +159,22 @@ static void test_random_bytes(void **state)
     vfslam_gps_t gout;
     vfslam_solve_request_t rout;
     vfb_reason why;
-    uint64_t s = 0x9e3779b97f4a7c15ull;
+    vt_rng s = {0x9e3779b97f4a7c15ull};
     int n_ref, trial, accepted = 0;
     (void)state;
     memset(&z, 0, sizeof z);
     n_ref = encode_edge(&z, ref);
     for (trial = 0; trial < 20000; ++trial) {
-        uint32_t len = (uint32_t)(rnd(&s) % 160), k;
+        uint32_t len = (uint32_t)(vt_next(&s) % 160), k;
         unsigned char *p = malloc(len ? len : 1); /* exact size: ASan sees any over-read */
         int rc;
-        for (k = 0; k < len; ++k) p[k] = (unsigned char)rnd(&s);
+        for (k = 0; k < len; ++k) p[k] = (unsigned char)vt_next(&s);
         if ((trial & 1) && len >= 8) memcpy(p, ref, 8);
         if ((trial % 4) == 1) { /* right fingerprint and length, random payload */
             free(p);
             len = (uint32_t)n_ref;
             p = malloc(len);
-            for (k = 0; k < len; ++k) p[k] = (unsigned char)rnd(&s);
+            for (k = 0; k < len; ++k) p[k] = (unsigned char)vt_next(&s);
             memcpy(p, ref, 8);
         }
         rc = vfb_decode_edge(p, len, &out, &why);

@@ -102,13 +102,14 @@ static void polish_ends_at_a_minimum(void **state)
     /* along any single coordinate the Newton step |g / H| from the result is negligible */
     {
         vfslam_pose *poses = malloc(sizeof *poses * g.node_count);
+        vfs_graph G = vfs_graph_of(slam);
         for (k = 0; k < (int)g.node_count; ++k) poses[k] = slam->pose[k];
         for (k = 0; k < 60; ++k) {
             uint32_t node = 1 + (uint32_t)(vt_uniform(&r) * (g.node_count - 1));
             double *coord = k % 3 == 0 ? &poses[node].x : k % 3 == 1 ? &poses[node].y : &poses[node].theta;
-            double h = 1e-4, c0 = vfs_chi2_of(slam, poses), cp, cm, grad, curv, keep = *coord;
-            *coord = keep + h; cp = vfs_chi2_of(slam, poses);
-            *coord = keep - h; cm = vfs_chi2_of(slam, poses);
+            double h = 1e-4, c0 = vfs_chi2_of(&G, poses), cp, cm, grad, curv, keep = *coord;
+            *coord = keep + h; cp = vfs_chi2_of(&G, poses);
+            *coord = keep - h; cm = vfs_chi2_of(&G, poses);
             *coord = keep;
             grad = (cp - cm) / (2 * h);
             curv = (cp - 2 * c0 + cm) / (h * h);

@@ -462,6 +462,8 @@ static void recheck_readmits_and_rejects(void **state)
     vfslam_pose *pose;
     uint8_t *active;
     vfs_check *checks;
+    vfs_graph G;
+    vfs_stage S;
     uint32_t k, t, f;
     (void)state;
     graph_init(&g, 60, 80);
@@ -498,7 +500,13 @@ static void recheck_readmits_and_rejects(void **state)
     checks[f].verdict = VFSLAM_VERDICT_ACCEPTED;
     checks[f].components = 0;
     vfs_scratch_reset(&slam->scratch);
-    assert_int_equal(vfs_outliers_recheck(slam, pose, active, checks), 2);
+    /* the stage on its own: the graph read-only, the settings, the scratch, the message */
+    G = vfs_graph_of(slam);
+    S.graph = &G;
+    S.config = &slam->config;
+    S.scratch = &slam->scratch;
+    S.message = slam->message;
+    assert_int_equal(vfs_outliers_recheck(&S, pose, active, checks), 2);
     assert_int_equal(checks[t].verdict, VFSLAM_VERDICT_READMITTED);
     assert_int_equal(active[t], 1);
     assert_true(checks[t].chi2 < 1e-6);
@@ -519,12 +527,12 @@ static void recheck_readmits_and_rejects(void **state)
         assert_int_equal(n.accepted, g.m - 2);
     }
     /* once more: nothing left to change */
-    assert_int_equal(vfs_outliers_recheck(slam, pose, active, checks), 0);
+    assert_int_equal(vfs_outliers_recheck(&S, pose, active, checks), 0);
     /* an edge its own comparison vouched for is not rejected by chi2 */
     checks[f].verdict = VFSLAM_VERDICT_ACCEPTED;
     checks[f].components = VFS_CHECK_VERIFIED;
     active[f] = 1;
-    assert_int_equal(vfs_outliers_recheck(slam, pose, active, checks), 0);
+    assert_int_equal(vfs_outliers_recheck(&S, pose, active, checks), 0);
     assert_int_equal(checks[f].verdict, VFSLAM_VERDICT_ACCEPTED);
     free(pose);
     free(active);

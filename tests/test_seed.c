@@ -322,7 +322,10 @@ static void registration_matches_svd_with_reflection_fix(void **state)
             px[k] = p[k] + 1; py[k] = p[k] + I;
             P[k + 1] = p[k] - p[0]; Q[k + 1] = t;
         }
-        vfs_frame_headings(slam, p, px, py, acc, theta);
+        {
+            vfs_graph G = vfs_graph_of(slam); /* the stage is given the graph, not the handle */
+            vfs_frame_headings(&G, p, px, py, acc, theta);
+        }
         assert_true(fabs(remainder(theta[0] - svd_heading(5, P, Q), 2 * VT_PI)) < 1e-9);
         vt_free(slam);
     }

@@ -12,7 +12,7 @@
 
 #include "test_support.h"
 
-#include "core/internal.h" /* vfs_geo_available / vfs_geo_forward */
+#include "geo/geo.h" /* vfs_geo_available / vfs_geo_forward */
 #include "vfslam/sim.h"
 
 #define PI 3.14159265358979323846

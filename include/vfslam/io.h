@@ -90,7 +90,10 @@ int vfslam_write_poses_g2o(const vfslam_t *slam, const char *path);
  * g2o has no vertex without an estimate, and vfslam's reader ignores the estimates), then
  * EDGE_SE2 in the order added, then
  * GPS_FIX (geodetic fixes) or GPS_LOCAL (local fixes) lines, all %.17g: loading the file into an
- * empty handle gives back the same edges and fixes bit for bit.  Errors: INVALID_ARGUMENT, IO.
+ * empty handle gives back the same measurements, information and fixes bit for bit.  g2o has no
+ * sensor field: the loader makes an edge between consecutive ids ODOMETRY and any other one
+ * LOOP_CLOSURE, and keyframes come back in ascending id order with the id as timestamp.
+ * Errors: INVALID_ARGUMENT, IO.
  * Memory: stdio only.
  */
 int vfslam_write_graph_g2o(const vfslam_t *slam, const char *path);

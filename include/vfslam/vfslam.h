@@ -5,9 +5,13 @@
  * The whole public surface of the core library.  Memory follows littlefs: the caller owns one
  * arena, sized by vfslam_required_bytes(&limits); every keyframe, edge, GPS fix, the complex
  * triplets of the paper's equations, and the solver's own scratch live in it.  Nothing on the
- * ingestion path (vfslam_add_*) allocates.  A solve calls CSparse, which allocates its
- * factorisation on the heap; vfslam_solve_stats reports the factor's size and DESIGN.md gives the
- * measured peak.
+ * ingestion path (vfslam_add_*) allocates.  A solve allocates on the heap what CSparse's
+ * analyses and products need and its factorisations (CSparse's QR, or the project's Cholesky
+ * factors), all freed before it returns; vfslam_solve_stats reports the largest factor's size,
+ * DESIGN.md explains and BENCHMARKS.md gives the measured peak.
+ *
+ * Sections cited as §N are those of docs/ALGORITHM.md (the paper restated and corrected);
+ * DESIGN.md explains each deviation from it.
  *
  * Errors: every function that can fail returns a negative vfslam_error; vfslam_strerror() names the
  * code and vfslam_last_error() gives the detailed message of the last failure on a handle (which
@@ -24,8 +28,9 @@ extern "C" {
 #endif
 
 /**@{*/
-/** The version of this header; the library built from the same tree has the same (its shared
- *  object is libvfslam.so.MAJOR).  0.x: a minor release may change the API. */
+/** The version of this header; the library built from the same tree has the same.  0.x: a minor
+ *  release may change the API and the ABI, so the shared object's soname is
+ *  libvfslam.so.MAJOR.MINOR while MAJOR is 0 (libvfslam.so.0.1), libvfslam.so.MAJOR after. */
 #define VFSLAM_VERSION_MAJOR 0
 #define VFSLAM_VERSION_MINOR 1
 #define VFSLAM_VERSION_PATCH 0
@@ -49,11 +54,12 @@ typedef enum vfslam_error {
     VFSLAM_ERR_NUMERICAL = -12,        /**< a non-finite intermediate or a failed factorisation */
     VFSLAM_ERR_OUT_OF_MEMORY = -13,    /**< CSparse could not allocate during a solve */
     VFSLAM_ERR_NO_SOLUTION = -14,      /**< a pose asked for before one exists */
-    VFSLAM_ERR_EMPTY = -15,            /**< solve on a graph without nodes or without edges */
+    VFSLAM_ERR_EMPTY = -15,            /**< solve with no keyframe, or two or more and no edge */
     VFSLAM_ERR_PARSE = -16,            /**< malformed input file (see the message: file:line: reason) */
     VFSLAM_ERR_IO = -17,               /**< a file could not be opened, read or written */
     VFSLAM_ERR_BAD_GPS = -18,          /**< latitude/longitude out of range, std_m <= 0 */
-    VFSLAM_ERR_GPS_DEGENERATE = -19,   /**< GPS fixes all coincident or collinear: no frame to fit */
+    VFSLAM_ERR_GPS_DEGENERATE = -19,   /**< no two GPS fixes on different keyframes more than gps_eps_m
+                                            apart, or their solved positions coincide: no frame to fit */
     VFSLAM_ERR_NOT_AVAILABLE = -20,    /**< a feature not built into this library (e.g. GeographicLib) */
     VFSLAM_ERR_BAD_ALIGNMENT = -21     /**< vfslam_init: buffer not aligned to 8 bytes */
 } vfslam_error;
@@ -71,9 +77,10 @@ typedef enum vfslam_sensor {
 
 /** Which solver vfslam_solve() runs. */
 typedef enum vfslam_method {
-    /** ALGORITHM.md §1-4, §7: the paper's joint virtual-node solve, quartic scale, registration. */
+    /** §1-4, §7: the paper's joint virtual-node solve, quartic scale, registration. */
     VFSLAM_METHOD_SEED = 0,
-    /** §8.2: frame axes first, then metric positions with the axes fixed. */
+    /** §8.2: frame axes, refined headings, then positions: with the headings fixed, and jointly
+     *  with heading corrections (LAGO's linear step); the lower chi2 is kept. */
     VFSLAM_METHOD_DECOUPLED = 1,
     /** §8.3: decoupled estimate polished by SE(2) Gauss-Newton to the g2o optimum. */
     VFSLAM_METHOD_FULL = 2
@@ -83,15 +90,18 @@ typedef enum vfslam_method {
 typedef enum vfslam_weighting {
     /** §3: one sigma^2 per transform, sigma^2 = (tr(Sigma_tt) + Sigma_thth) / 2, Sigma = Omega^-1. */
     VFSLAM_WEIGHTS_SCALAR = 0,
-    /** §8.1: the full 3x3 covariance propagated into each equation's residual. */
+    /** §8.1: the 3x3 covariance propagated into each equation's residual; its rotation-invariant
+     *  part (half the trace) weights the equation. */
     VFSLAM_WEIGHTS_COVARIANCE = 1
 } vfslam_weighting;
 
 /** Which CSparse factorisation solves the decoupled and Gauss-Newton least-squares systems.
  *  The seed method always uses QR, as the paper does (its system is too ill-conditioned to square). */
 typedef enum vfslam_linear_solver {
-    VFSLAM_LINEAR_QR = 0,        /**< cs_sqr / cs_qr / cs_happly / cs_usolve */
-    VFSLAM_LINEAR_CHOLESKY = 1   /**< cs_schol / cs_chol on the normal equations (faster) */
+    VFSLAM_LINEAR_QR = 0,        /**< CSparse QR: cs_sqr / cs_qr / cs_happly / cs_usolve */
+    VFSLAM_LINEAR_CHOLESKY = 1   /**< Cholesky of the normal equations (faster, the default): the
+                                      project's up-looking factor on cs_schol's analysis, in 3x3
+                                      node blocks for the polish (DESIGN.md "Deviation: Cholesky") */
 } vfslam_linear_solver;
 
 /** §6: what the solve does with transforms that cycle consistency implicates. */
@@ -105,7 +115,9 @@ typedef enum vfslam_policy {
     VFSLAM_POLICY_ON_DEMAND = 0,        /**< only vfslam_solve() solves (default) */
     VFSLAM_POLICY_EVERY_N_KEYFRAMES = 1,/**< every policy_every_n new keyframes */
     VFSLAM_POLICY_LOOP_CLOSURE = 2,     /**< whenever a loop closure arrived since the last solve */
-    VFSLAM_POLICY_TIME_BUDGET = 3       /**< like LOOP_CLOSURE, the polish capped at policy_budget_ms */
+    VFSLAM_POLICY_TIME_BUDGET = 3       /**< like LOOP_CLOSURE; the polish (full method) stops at its
+                                             first accepted step after policy_budget_ms from the
+                                             solve's start */
 } vfslam_policy;
 
 /** Capacities of one arena. */
@@ -163,14 +175,16 @@ typedef struct vfslam_edge {
     /**@}*/
     /** upper triangle of the 3x3 information over (dx, dy, dtheta): I11 I12 I13 I22 I23 I33 */
     double information[6];
-    /** where it came from; LOOP_CLOSURE edges trigger the streaming policies */
+    /** where it came from: LOOP_CLOSURE, and any edge not between consecutive keyframes, is a
+     *  closure (it triggers the streaming policies, §6 may reject it); another sensor between
+     *  consecutive keyframes is the odometry backbone, trusted by §6 */
     vfslam_sensor sensor;
 } vfslam_edge;
 
 /** A pose in the map frame. */
 typedef struct vfslam_pose {
     /**@{*/
-    /** position in metres and heading in radians, [-pi, pi), counter-clockwise from the x axis */
+    /** position in metres and heading in radians, [-pi, pi] (wrapped), counter-clockwise from the x axis */
     double x, y, theta;
     /**@}*/
 } vfslam_pose;
@@ -178,11 +192,14 @@ typedef struct vfslam_pose {
 /** Where a node's current pose came from. */
 typedef enum vfslam_pose_source {
     VFSLAM_POSE_NONE = 0,       /**< not reachable from any solved or anchored node yet */
-    VFSLAM_POSE_PROPAGATED = 1, /**< composed along an edge from a node that had a pose */
-    VFSLAM_POSE_SOLVED = 2      /**< from the last successful solve */
+    VFSLAM_POSE_PROPAGATED = 1, /**< the first keyframe (the gauge), or composed along an edge
+                                     from a node that had a pose */
+    VFSLAM_POSE_SOLVED = 2      /**< from the last successful solve (or kept by vfslam_update's
+                                     exact shortcut: only new keyframes, each on the optimum) */
 } vfslam_pose_source;
 
-/** What a solve did.  Times in milliseconds of wall clock; chi2 is the g2o objective. */
+/** What a solve did.  Times in milliseconds of wall clock; chi2 is the g2o objective over the
+ *  edges the solve used (rejected ones left out; vfslam_chi2() counts every edge). */
 typedef struct vfslam_solve_stats {
     /** the method that ran (config.method) */
     vfslam_method method;
@@ -197,9 +214,9 @@ typedef struct vfslam_solve_stats {
     double ms_linear;        /**< equations, QR, scale and frames */
     double ms_polish;        /**< Gauss-Newton */
     double ms_total;         /**< the whole solve */
-    size_t qr_nnz_r;         /**< nonzeros in the largest R factor of this solve */
-    size_t qr_nnz_v;         /**< nonzeros in its Householder vectors */
-    size_t qr_bytes;         /**< bytes of that CSparse factorisation (V, R, beta, pinv, q) */
+    size_t qr_nnz_r;         /**< nonzeros in the largest factor of this solve: R (QR) or L (Cholesky) */
+    size_t qr_nnz_v;         /**< nonzeros in its Householder vectors (0 for Cholesky) */
+    size_t qr_bytes;         /**< bytes of that factorisation and the matrices it was formed from */
     uint32_t edges_rejected; /**< §6: edges the solve left out */
     uint32_t edges_readmitted; /**< rejected by the cycle test, re-admitted by the chi2 test */
     int warm_start;          /**< 1: the polish started from the previous solution (streaming) */
@@ -221,7 +238,8 @@ typedef struct vfslam_edge_status {
     vfslam_verdict verdict;  /**< accepted, rejected (and by which test), re-admitted */
     double chi2;             /**< e' Omega e of the edge at the last solution (NAN before one) */
     uint32_t paths;          /**< alternative paths compared (§6) */
-    uint32_t paths_disagreeing; /**< of those, how many fell outside the IQR fence */
+    uint32_t paths_disagreeing; /**< of those, how many failed the chi2 gate against the edge's
+                                     own measurement (config.outlier_chi2_reject) */
     char reason[96];         /**< one line for logs: "cycle: 6 of 7 alternative paths disagree (x, theta)" */
 } vfslam_edge_status;
 
@@ -245,7 +263,8 @@ typedef struct vfslam vfslam_t;
  *  Errors: none.  Memory: writes `*config` only. */
 void vfslam_config_default(vfslam_config *config);
 
-/** Bytes an arena for these limits needs; 0 if a limit is zero or the size overflows size_t.
+/** Bytes an arena for these limits needs; 0 if max_nodes or max_edges is 0, a limit exceeds
+ *  INT32_MAX / 8, or the size overflows size_t.
  *  Errors: none (0, also for a NULL `limits`).  Memory: none: a computation. */
 size_t vfslam_required_bytes(const vfslam_limits *limits);
 
@@ -310,9 +329,10 @@ int vfslam_add_gps_local(vfslam_t *slam, int64_t node_id, double east_m, double 
  * readable and vfslam_last_error() names the component or node.  `stats` may be NULL.
  * Errors: INVALID_ARGUMENT (not a handle), EMPTY, DISCONNECTED, RANK_DEFICIENT, NUMERICAL,
  * OUT_OF_MEMORY, CAPACITY (the solve scratch exhausted).
- * Memory: every array the solvers build comes from the arena's solve scratch; CSparse allocates
- * its symbolic analysis and numeric factor on the heap (the factor's size is
- * vfslam_solve_stats.qr_bytes) and frees all of it before returning, on success or failure.
+ * Memory: every array the solvers build comes from the arena's solve scratch; on the heap go
+ * CSparse's symbolic analyses and products (A', A'A, the permuted pattern) and the numeric
+ * factors (CSparse's QR, or the project's Cholesky), the largest's size in
+ * vfslam_solve_stats.qr_bytes; all of it is freed before returning, on success or failure.
  */
 int vfslam_solve(vfslam_t *slam, vfslam_solve_stats *stats);
 
@@ -330,6 +350,9 @@ int vfslam_solve_due(const vfslam_t *slam);
 /**
  * Streaming: solve if vfslam_solve_due(), reusing the previous solution as a warm start when it
  * can (DESIGN.md "Streaming").  *solved (may be NULL) says whether it did.  Errors as vfslam_solve.
+ * When the chi2 test rejects a new edge on carried-over verdicts it solves a second time with the
+ * whole-graph cycle test: if that second solve fails, the first one's result stays committed and
+ * the error is returned with *solved = 0.
  * Memory: as vfslam_solve when it solves; none otherwise.
  */
 int vfslam_update(vfslam_t *slam, int *solved, vfslam_solve_stats *stats);
@@ -376,7 +399,7 @@ typedef struct vfslam_gps_fix {
     double latitude_deg, longitude_deg;
     /**@}*/
     /**@{*/
-    double east_m, north_m;  /**< local frame: the first geodetic fix is the origin */
+    double east_m, north_m;  /**< geodetic fixes: about the first one; local fixes: as given */
     /**@}*/
     double std_m;            /**< horizontal standard deviation, metres */
 } vfslam_gps_fix;
@@ -391,14 +414,15 @@ int vfslam_get_edge_status(const vfslam_t *slam, uint32_t index, vfslam_edge_sta
 
 /**
  * §5: the similarity from the local map frame (gauge node at the origin) to GPS east/north metres,
- * fitted after the last solve.  Errors: NO_SOLUTION (no solve with GPS yet), GPS_DEGENERATE,
+ * fitted after the last solve.  Errors: NO_SOLUTION (no solve yet, or one without GPS and no
+ * fix since), GPS_DEGENERATE (the last solve found no usable fixes, or the fixes came after it),
  * INVALID_ARGUMENT (NULL).  Memory: none.
  */
 int vfslam_get_georef(const vfslam_t *slam, vfslam_georef *georef);
 
-/** A node's pose in east/north metres about the first GPS fix (heading from east, CCW).
- *  Errors: INVALID_ARGUMENT, UNKNOWN_NODE, NO_SOLUTION (no pose, or no solve with GPS yet),
- *  GPS_DEGENERATE.  Memory: none. */
+/** A node's pose in east/north metres (heading from east, CCW): about the first geodetic fix, or
+ *  in the caller's frame of local fixes.  Errors: INVALID_ARGUMENT, UNKNOWN_NODE, NO_SOLUTION and
+ *  GPS_DEGENERATE as vfslam_get_georef.  Memory: none. */
 int vfslam_get_pose_enu(const vfslam_t *slam, int64_t id, vfslam_pose *pose);
 
 /** A node's WGS84 latitude/longitude and heading (from east, CCW); `heading_rad` may be NULL.
@@ -418,7 +442,8 @@ const char *vfslam_strerror(int code);
  *  (ids, the field, the value, file and line), with the code's text once: print it alone, not
  *  after vfslam_strerror().
  *  Errors: none ("invalid handle" for a pointer that is not one).  Memory: the text lives in the
- *  handle (256 bytes) and is overwritten by the next call that fails or succeeds. */
+ *  handle (256 bytes) and is overwritten by the next vfslam_add_*, vfslam_set_config,
+ *  vfslam_solve, vfslam_update or file load; read-back functions only return a code. */
 const char *vfslam_last_error(const vfslam_t *slam);
 
 #ifdef __cplusplus

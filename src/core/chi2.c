@@ -1,4 +1,4 @@
-/* The g2o objective sum e' Omega e over all edges (ALGORITHM.md §8). */
+/* The g2o objective sum e' Omega e over all edges (docs/ALGORITHM.md §8). */
 #include <math.h>
 
 #include "core/internal.h"
@@ -28,18 +28,30 @@ void vfs_edge_jacobians(const vfs_edge_rec *E, const vfslam_pose *pose, double e
                               E->cos_dtheta, E->sin_dtheta, e, Ji, Jj);
 }
 
-double vfs_chi2_of(const struct vfslam *slam, const vfslam_pose *poses)
+double vfs_chi2_of(const vfs_graph *G, const vfslam_pose *poses)
 {
     double sum = 0.0;
     uint32_t k;
-    for (k = 0; k < slam->edge_count; ++k) {
-        const vfs_edge_rec *E = &slam->edges[k];
+    for (k = 0; k < G->edge_count; ++k) {
+        const vfs_edge_rec *E = &G->edges[k];
         double e[3];
-        if (!vfs_edge_used(slam, k)) continue;
+        if (!vfs_graph_edge_used(G, k)) continue;
         vfs_edge_error(E, poses, e);
         sum += vfs_quadratic_form3(E->info, e);
     }
     return sum;
+}
+
+double vfs_polish_objective(const vfs_graph *G, const vfslam_pose *pose, int gauge)
+{
+    double f = vfs_chi2_of(G, pose);
+    uint32_t k;
+    for (k = 0; !gauge && k < G->gps_count; ++k) {
+        const vfs_gps_rec *F = &G->gps[k];
+        double dx = pose[F->node].x - F->east_m, dy = pose[F->node].y - F->north_m;
+        f += (dx * dx + dy * dy) / (F->std_m * F->std_m);
+    }
+    return f;
 }
 
 int vfslam_chi2(const vfslam_t *slam, double *chi2)
@@ -49,6 +61,9 @@ int vfslam_chi2(const vfslam_t *slam, double *chi2)
     for (k = 0; k < slam->node_count; ++k)
         if (slam->pose_source[k] == VFSLAM_POSE_NONE)
             return VFSLAM_ERR_NO_SOLUTION;
-    *chi2 = vfs_chi2_of(slam, slam->pose);
+    {
+        vfs_graph G = vfs_graph_of(slam);
+        *chi2 = vfs_chi2_of(&G, slam->pose);
+    }
     return VFSLAM_OK;
 }

@@ -65,26 +65,44 @@ static void drop_repeat(char *detail, const char *text)
 
 /* One text a message: vfslam_strerror(code), then ": detail" where the detail adds something
  * (ids, the line, the value), never the code's text twice. */
+static void format_message(char message[VFS_ERROR_MESSAGE_BYTES], int code, const char *fmt,
+                           va_list ap)
+{
+    const char *text = vfslam_strerror(code);
+    char detail[VFS_ERROR_MESSAGE_BYTES];
+    size_t used, room, k;
+    vsnprintf(detail, sizeof detail, fmt, ap);
+    drop_repeat(detail, text);
+    snprintf(message, VFS_ERROR_MESSAGE_BYTES, "%s", text);
+    used = strlen(message);
+    room = VFS_ERROR_MESSAGE_BYTES - 1 - used;
+    if (detail[0] != '\0' && room > 2) {
+        /* ": detail", cut to what is left of the 256 bytes */
+        k = strlen(detail) < room - 2 ? strlen(detail) : room - 2;
+        memcpy(message + used, ": ", 2);
+        memcpy(message + used + 2, detail, k);
+        message[used + 2 + k] = '\0';
+    }
+}
+
 int vfs_vfail(struct vfslam *slam, int code, const char *fmt, va_list ap)
 {
-    if (slam) {
-        const char *text = vfslam_strerror(code);
-        char detail[sizeof slam->message];
-        size_t used, room, k;
-        vsnprintf(detail, sizeof detail, fmt, ap);
-        drop_repeat(detail, text);
-        snprintf(slam->message, sizeof slam->message, "%s", text);
-        used = strlen(slam->message);
-        room = sizeof slam->message - 1 - used;
-        if (detail[0] != '\0' && room > 2) {
-            /* ": detail", cut to what is left of the 256 bytes */
-            k = strlen(detail) < room - 2 ? strlen(detail) : room - 2;
-            memcpy(slam->message + used, ": ", 2);
-            memcpy(slam->message + used + 2, detail, k);
-            slam->message[used + 2 + k] = '\0';
-        }
-    }
+    if (slam) format_message(slam->message, code, fmt, ap);
     return code;
+}
+
+int vfs_stage_fail(const vfs_stage *S, int code, const char *fmt, ...)
+{
+    va_list ap;
+    va_start(ap, fmt);
+    format_message(S->message, code, fmt, ap);
+    va_end(ap);
+    return code;
+}
+
+void vfs_stage_clear_error(const vfs_stage *S)
+{
+    S->message[0] = '\0';
 }
 
 int vfs_fail(struct vfslam *slam, int code, const char *fmt, ...)

@@ -26,6 +26,11 @@ static inline size_t vfs_size_mul(size_t a, size_t b)
 {
     return (a != 0 && b > SIZE_MAX / a) ? SIZE_MAX : a * b;
 }
+/* x rounded up to the arena's alignment, 16 bytes (SIZE_MAX stays SIZE_MAX) */
+static inline size_t vfs_align16(size_t x)
+{
+    return (x == SIZE_MAX || x > SIZE_MAX - 15u) ? SIZE_MAX : (x + 15u) & ~(size_t)15u;
+}
 /* largest |dx|, |dy|, |dtheta|, GPS coordinate or std accepted (vfslam_add_*: NOT_FINITE beyond) */
 #define VFS_MAX_TRANSLATION 1e9
 #define VFS_ERROR_MESSAGE_BYTES 256
@@ -117,8 +122,6 @@ struct vfslam {
     double gps_origin_lat, gps_origin_lon;
 
     vfs_check *checks;          /* §6 verdict of the last solve, one per edge */
-    /* during a solve: which edges the stages use (scratch); NULL means all */
-    const uint8_t *active;
 
     vfs_scratch scratch;
     int has_solution;
@@ -137,10 +140,47 @@ struct vfslam {
 
 #define VFS_MAGIC 0x76667331u /* "vfs1" */
 
-/* the stages of a solve use edge k? */
-static inline int vfs_edge_used(const struct vfslam *slam, uint32_t k)
+/*
+ * What a stage of a solve is given (DESIGN.md "Stages"), instead of the handle: the graph as a
+ * read-only view of the committed records, with the edges in use during this solve; the
+ * settings; the stage's scratch; and where a failure says why.  The dispatcher (solve/solve.c)
+ * builds both from the handle; a test can build them from arrays of its own.
+ */
+typedef struct vfs_graph {
+    uint32_t node_count, edge_count, gps_count;
+    const int64_t *node_ids;
+    const vfs_edge_rec *edges;
+    const vfs_ctriplet *triplets; /* VFS_TRIPLETS_PER_EDGE per edge */
+    const vfs_gps_rec *gps;
+    const uint8_t *active;        /* the edges this solve uses (1) and leaves out (0); NULL: all */
+} vfs_graph;
+
+typedef struct vfs_stage {
+    const vfs_graph *graph;
+    const vfslam_config *config;
+    vfs_scratch *scratch;
+    char *message;                /* VFS_ERROR_MESSAGE_BYTES: the handle's vfslam_last_error() */
+} vfs_stage;
+
+/* the view of a handle's committed graph, every edge in use */
+static inline vfs_graph vfs_graph_of(const struct vfslam *slam)
 {
-    return !slam->active || slam->active[k];
+    vfs_graph G;
+    G.node_count = slam->node_count;
+    G.edge_count = slam->edge_count;
+    G.gps_count = slam->gps_count;
+    G.node_ids = slam->node_ids;
+    G.edges = slam->edges;
+    G.triplets = slam->triplets;
+    G.gps = slam->gps;
+    G.active = NULL;
+    return G;
+}
+
+/* the stage uses edge k? */
+static inline int vfs_graph_edge_used(const vfs_graph *G, uint32_t k)
+{
+    return !G->active || G->active[k];
 }
 
 /* error.c: set the handle's message and return `code` (printf-style). */
@@ -153,47 +193,25 @@ static inline int vfs_resource_error(int rc)
 }
 int vfs_vfail(struct vfslam *slam, int code, const char *fmt, va_list ap);
 void vfs_clear_error(struct vfslam *slam);
+/* the same for a stage: its message is the handle's */
+int vfs_stage_fail(const vfs_stage *S, int code, const char *fmt, ...);
+void vfs_stage_clear_error(const vfs_stage *S);
 
-/* graph.c */
-uint32_t vfs_find_node(const struct vfslam *slam, int64_t id); /* VFS_NO_INDEX if absent */
 
-/* A snapshot of the counts, to roll back a multi-call operation (a file load) as a whole. */
-typedef struct vfs_checkpoint {
-    uint32_t node_count, edge_count, gps_count;
-    int gps_mode;
-    double gps_origin_lat, gps_origin_lon;
-    uint32_t closures_since_solve, cycle_edges_since_solve;
-} vfs_checkpoint;
-void vfs_checkpoint_take(const struct vfslam *slam, vfs_checkpoint *cp);
-void vfs_checkpoint_restore(struct vfslam *slam, const vfs_checkpoint *cp);
-
-/* chi2.c: the g2o objective at the given poses (one per node) */
-double vfs_chi2_of(const struct vfslam *slam, const vfslam_pose *poses);
+/* chi2.c: the g2o objective at the given poses (one per node), over the edges in use */
+double vfs_chi2_of(const vfs_graph *G, const vfslam_pose *poses);
+/* chi2.c: the polish's objective: chi2, plus sum |p - g|^2 / sigma^2 over GPS fixes when !gauge */
+double vfs_polish_objective(const vfs_graph *G, const vfslam_pose *pose, int gauge);
 /* chi2.c: the g2o error of edge E at the poses (and its Jacobians), the measurement's cos/sin
  * taken from the record */
 void vfs_edge_error(const vfs_edge_rec *E, const vfslam_pose *pose, double e[3]);
 void vfs_edge_jacobians(const vfs_edge_rec *E, const vfslam_pose *pose, double e[3], double Ji[9],
                         double Jj[9]);
 
-/* equations/triangles.c: §2, an edge's two equations (E->kind, E->eq_cov, the triplets) */
-int vfs_edge_equations(vfs_edge_rec *E, uint32_t edge_index, double eps_thres,
-                       vfs_ctriplet *triplets);
-
-/* equations/weights.c: §3 and §8.1, the derived covariances of an edge; VFSLAM_OK or
- * VFSLAM_ERR_NOT_POSITIVE_DEFINITE (with the pivot in *bad_pivot) */
-int vfs_edge_weights(vfs_edge_rec *E, double *bad_pivot);
-
-/* arena.c: solve scratch */
+/* scratch.c: the solve scratch, a bump allocator (the plan of its size: solve/plan.c) */
 void vfs_scratch_reset(vfs_scratch *s);
 void *vfs_scratch_alloc(vfs_scratch *s, size_t bytes); /* 16-byte aligned, NULL when full */
-size_t vfs_scratch_bytes(const vfslam_limits *limits);
-/* outliers/cycle.c: an upper bound on the §6 stage's scratch for any valid config */
-size_t vfs_outlier_scratch_bytes(size_t nodes, size_t edges);
 
-/* geo: WGS84 geodetic <-> local east/north about an origin (GeographicLib or unavailable). */
-int vfs_geo_available(void);
-int vfs_geo_forward(double lat0, double lon0, double lat, double lon, double *east, double *north);
-int vfs_geo_reverse(double lat0, double lon0, double east, double north, double *lat, double *lon);
 
 #ifdef __cplusplus
 }

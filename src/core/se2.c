@@ -14,30 +14,28 @@ double vfs_wrap_angle(double theta)
 
 vfslam_pose vfs_se2_compose(vfslam_pose a, vfslam_pose b)
 {
-    double c = cos(a.theta), s = sin(a.theta);
+    vfs_rt A = vfs_rt_of(a);
     vfslam_pose r;
-    r.x = a.x + c * b.x - s * b.y;
-    r.y = a.y + s * b.x + c * b.y;
+    vfs_rt_apply(&A, b.x, b.y, &r.x, &r.y);
     r.theta = vfs_wrap_angle(a.theta + b.theta);
     return r;
 }
 
 vfslam_pose vfs_se2_inverse(vfslam_pose a)
 {
-    double c = cos(a.theta), s = sin(a.theta);
+    vfs_rt I = vfs_rt_inverse(vfs_rt_of(a));
     vfslam_pose r;
-    r.x = -(c * a.x + s * a.y);
-    r.y = -(-s * a.x + c * a.y);
+    r.x = I.x;
+    r.y = I.y;
     r.theta = vfs_wrap_angle(-a.theta);
     return r;
 }
 
 vfslam_pose vfs_se2_between(vfslam_pose a, vfslam_pose b)
 {
-    double c = cos(a.theta), s = sin(a.theta), dx = b.x - a.x, dy = b.y - a.y;
+    vfs_rt A = vfs_rt_of(a);
     vfslam_pose r;
-    r.x = c * dx + s * dy;
-    r.y = -s * dx + c * dy;
+    vfs_rt_unapply(&A, b.x, b.y, &r.x, &r.y);
     r.theta = vfs_wrap_angle(b.theta - a.theta);
     return r;
 }
@@ -45,11 +43,13 @@ vfslam_pose vfs_se2_between(vfslam_pose a, vfslam_pose b)
 void vfs_se2_edge_error_cs(vfslam_pose xi, vfslam_pose xj, vfslam_pose z, double ci, double si,
                            double cz, double sz, double e[3])
 {
-    /* vfs_se2_between(xi, xj) with its cosine and sine given */
-    double dx = xj.x - xi.x, dy = xj.y - xi.y;
-    double ex = (ci * dx + si * dy) - z.x, ey = (-si * dx + ci * dy) - z.y;
-    e[0] = cz * ex + sz * ey;
-    e[1] = -sz * ex + cz * ey;
+    /* t2v(Z^-1 (Xi^-1 Xj)): xj's position in xi's frame, then in z's */
+    vfs_rt Xi, Z;
+    double px, py;
+    Xi.x = xi.x; Xi.y = xi.y; Xi.c = ci; Xi.s = si;
+    Z.x = z.x; Z.y = z.y; Z.c = cz; Z.s = sz;
+    vfs_rt_unapply(&Xi, xj.x, xj.y, &px, &py);
+    vfs_rt_unapply(&Z, px, py, &e[0], &e[1]);
     e[2] = vfs_wrap_angle(vfs_wrap_angle(xj.theta - xi.theta) - z.theta);
 }
 

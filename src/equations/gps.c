@@ -12,6 +12,7 @@
 #include <complex.h>
 #include <math.h>
 
+#include "core/splitmix.h"
 #include "equations/gps.h"
 
 #define VFS_GPS_SIDE_SIGMAS 10.0
@@ -21,18 +22,11 @@ static double complex fix_position(const vfs_gps_rec *g)
     return g->east_m + I * g->north_m;
 }
 
-/* splitmix64: a small, seedable, platform-independent generator for procedure 6's draws */
-static uint64_t next_random(uint64_t *state)
-{
-    uint64_t z = (*state += 0x9e3779b97f4a7c15ull);
-    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
-    z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
-    return z ^ (z >> 31);
-}
-
+/* §5 procedure 6's draws: splitmix64 is small, seedable (config.gps_seed) and the same on every
+ * platform */
 static uint32_t draw(uint64_t *state, uint32_t n)
 {
-    return (uint32_t)(next_random(state) % n);
+    return (uint32_t)(vfs_splitmix64_next(state) % n);
 }
 
 /* both sides at vertex `at` are long enough, and the longer over the shorter is within p_thres */
@@ -42,11 +36,11 @@ static int vertex_ok(double side_a, double side_b, double ratio_max)
     return lo > 0.0 && hi / lo <= ratio_max;
 }
 
-int vfs_gps_triangle_ok(const struct vfslam *slam, uint32_t a, uint32_t b, uint32_t c)
+int vfs_gps_triangle_ok(const vfs_stage *S, uint32_t a, uint32_t b, uint32_t c)
 {
-    const vfs_gps_rec *G = slam->gps;
+    const vfs_gps_rec *G = S->graph->gps;
     double complex pa = fix_position(&G[a]), pb = fix_position(&G[b]), pc = fix_position(&G[c]);
-    double ab = cabs(pb - pa), ac = cabs(pc - pa), bc = cabs(pc - pb), eps = slam->config.gps_eps_m;
+    double ab = cabs(pb - pa), ac = cabs(pc - pa), bc = cabs(pc - pb), eps = S->config->gps_eps_m;
     if (G[a].node == G[b].node || G[a].node == G[c].node || G[b].node == G[c].node) return 0;
     /* beyond the draft: a side shorter than VFS_GPS_SIDE_SIGMAS times its own noise makes w
      * mostly noise, and the scale-free frames of §2 bend to fit it (DESIGN.md, GPS) */
@@ -55,19 +49,19 @@ int vfs_gps_triangle_ok(const struct vfslam *slam, uint32_t a, uint32_t b, uint3
            bc > fmax(eps, VFS_GPS_SIDE_SIGMAS * hypot(G[b].std_m, G[c].std_m));
 }
 
-int vfs_gps_cross_ok(const struct vfslam *slam, uint32_t a, uint32_t b, uint32_t c)
+int vfs_gps_cross_ok(const vfs_stage *S, uint32_t a, uint32_t b, uint32_t c)
 {
-    const vfs_gps_rec *G = slam->gps;
+    const vfs_gps_rec *G = S->graph->gps;
     double complex pa = fix_position(&G[a]), pb = fix_position(&G[b]), pc = fix_position(&G[c]);
-    double ab = cabs(pb - pa), ac = cabs(pc - pa), bc = cabs(pc - pb), r = slam->config.gps_ratio_max;
-    if (!vfs_gps_triangle_ok(slam, a, b, c)) return 0;
+    double ab = cabs(pb - pa), ac = cabs(pc - pa), bc = cabs(pc - pb), r = S->config->gps_ratio_max;
+    if (!vfs_gps_triangle_ok(S, a, b, c)) return 0;
     return vertex_ok(ab, ac, r) && vertex_ok(ab, bc, r) && vertex_ok(ac, bc, r);
 }
 
 /* one triangle equation p_k - p_i = w (p_j - p_i) on fixes (i, j, k), real-expanded into sys */
-static void add_triangle(const struct vfslam *slam, vfs_rsys *sys, uint32_t fi, uint32_t fj, uint32_t fk)
+static void add_triangle(const vfs_stage *S, vfs_rsys *sys, uint32_t fi, uint32_t fj, uint32_t fk)
 {
-    const vfs_gps_rec *G = slam->gps;
+    const vfs_gps_rec *G = S->graph->gps;
     double complex gi = fix_position(&G[fi]), gj = fix_position(&G[fj]), gk = fix_position(&G[fk]);
     double complex w = (gk - gi) / (gj - gi);
     double s_ij = G[fi].std_m * G[fi].std_m + G[fj].std_m * G[fj].std_m;
@@ -101,37 +95,37 @@ static void add_triangle(const struct vfslam *slam, vfs_rsys *sys, uint32_t fi, 
  * least squares bend more of the scale-free local frames toward GPS noise (DESIGN.md, GPS).
  * Never more than twice the fixes: with procedure 5's g - 2 that keeps within the 3 triangles a
  * fix the solve scratch is planned for (vfs_scratch_bytes). */
-static uint32_t cross_wanted(const struct vfslam *slam)
+static uint32_t cross_wanted(const vfs_stage *S)
 {
-    uint32_t want = slam->gps_count / 4, cap = 2u * slam->gps_count;
-    if (slam->config.gps_cross_triangles) want = slam->config.gps_cross_triangles;
+    uint32_t want = S->graph->gps_count / 4, cap = 2u * S->graph->gps_count;
+    if (S->config->gps_cross_triangles) want = S->config->gps_cross_triangles;
     else if (want < 3) want = 3;
     return want < cap ? want : cap;
 }
 
-uint32_t vfs_gps_max_triangles(const struct vfslam *slam)
+uint32_t vfs_gps_max_triangles(const vfs_stage *S)
 {
-    return slam->gps_count < 3 ? 0 : slam->gps_count + cross_wanted(slam);
+    return S->graph->gps_count < 3 ? 0 : S->graph->gps_count + cross_wanted(S);
 }
 
-uint32_t vfs_gps_add_triangles(const struct vfslam *slam, vfs_rsys *sys)
+uint32_t vfs_gps_add_triangles(const vfs_stage *S, vfs_rsys *sys)
 {
-    uint32_t g = slam->gps_count, q, added = 0, accepted = 0, draws, want;
-    uint64_t state = slam->config.gps_seed;
+    uint32_t g = S->graph->gps_count, q, added = 0, accepted = 0, draws, want;
+    uint64_t state = S->config->gps_seed;
     if (g < 3) return 0;
     /* procedure 5: consecutive fixes in arrival order */
     for (q = 0; q + 2 < g; ++q)
-        if (vfs_gps_triangle_ok(slam, q, q + 1, q + 2)) {
-            add_triangle(slam, sys, q + 1, q, q + 2);
+        if (vfs_gps_triangle_ok(S, q, q + 1, q + 2)) {
+            add_triangle(S, sys, q + 1, q, q + 2);
             ++added;
         }
     /* procedure 6: random well-shaped triangles across the map */
-    want = cross_wanted(slam);
-    draws = slam->config.gps_cross_draws ? slam->config.gps_cross_draws : 20u * g;
+    want = cross_wanted(S);
+    draws = S->config->gps_cross_draws ? S->config->gps_cross_draws : 20u * g;
     for (q = 0; q < draws && accepted < want; ++q) {
         uint32_t a = draw(&state, g), b = draw(&state, g), c = draw(&state, g);
-        if (a == b || a == c || b == c || !vfs_gps_cross_ok(slam, a, b, c)) continue; /* redraw */
-        add_triangle(slam, sys, a, b, c);
+        if (a == b || a == c || b == c || !vfs_gps_cross_ok(S, a, b, c)) continue; /* redraw */
+        add_triangle(S, sys, a, b, c);
         ++accepted;
     }
     return added + accepted;

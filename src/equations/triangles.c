@@ -9,7 +9,7 @@
 #include <complex.h>
 #include <math.h>
 
-#include "core/internal.h"
+#include "equations/equations.h"
 
 #define VFS_EPS_FLOOR 1e-12
 

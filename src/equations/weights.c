@@ -5,7 +5,7 @@
  */
 #include <math.h>
 
-#include "core/internal.h"
+#include "equations/equations.h"
 
 /* Relative pivot floor: below it the information is numerically singular (DESIGN.md). */
 #define VFS_PD_RELATIVE_PIVOT 1e-12
@@ -75,4 +75,15 @@ int vfs_edge_weights(vfs_edge_rec *E, double *bad_pivot)
 not_pd:
     *bad_pivot = p;
     return VFSLAM_ERR_NOT_POSITIVE_DEFINITE;
+}
+
+double vfs_equation_weight(vfslam_weighting weighting, const vfs_edge_rec *E, int v)
+{
+    if (weighting == VFSLAM_WEIGHTS_COVARIANCE) {
+        /* §8.1: the rotation-invariant part of the residual covariance; the equation's frame
+         * rotation is unknown before the solve, so its anisotropy cannot be used here */
+        double s2 = 0.5 * (E->eq_cov[v][0] + E->eq_cov[v][2]);
+        if (s2 > 0.0 && isfinite(s2)) return 1.0 / sqrt(s2);
+    }
+    return 1.0 / sqrt(E->sigma2_scalar);
 }

@@ -10,9 +10,7 @@
 
 #include <GeographicLib/LocalCartesian.hpp>
 
-extern "C" {
-#include "core/internal.h"
-}
+#include "geo/geo.h"
 
 namespace {
 

@@ -1,5 +1,5 @@
 /* Built without GeographicLib: geodetic fixes cannot be converted; local ones still work. */
-#include "core/internal.h"
+#include "geo/geo.h"
 
 int vfs_geo_available(void) { return 0; }
 

@@ -10,6 +10,7 @@
 #include "vfslam/io.h"
 
 #include "core/internal.h"
+#include "ingest/ingest.h"
 
 #include <errno.h>
 #include <limits.h>

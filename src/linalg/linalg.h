@@ -1,6 +1,6 @@
 /*
  * The real least-squares systems the solvers build in the arena's scratch, and the CSparse QR
- * that solves them (ALGORITHM.md §4: a complex coefficient a + b i on the unknown x + y i becomes
+ * that solves them (docs/ALGORITHM.md §4: a complex coefficient a + b i on the unknown x + y i becomes
  * the block [[a, -b], [b, a]] on rows (Re, Im) and columns (x, y)).
  */
 #ifndef VFSLAM_LINALG_H

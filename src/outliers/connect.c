@@ -14,14 +14,14 @@ static uint32_t find_root(uint32_t *parent, uint32_t x)
     return x;
 }
 
-uint32_t vfs_keep_connected(struct vfslam *slam, uint8_t *active, vfs_check *checks,
+uint32_t vfs_keep_connected(const vfs_stage *S, uint8_t *active, vfs_check *checks,
                             const uint32_t *order, uint32_t count)
 {
-    uint32_t n = slam->node_count, m = slam->edge_count, k, components = n, restored = 0;
-    size_t mark = slam->scratch.used;
+    uint32_t n = S->graph->node_count, m = S->graph->edge_count, k, components = n, restored = 0;
+    size_t mark = S->scratch->used;
     uint32_t *parent;
     if (count == 0 || n < 2) return 0;
-    parent = vfs_scratch_alloc(&slam->scratch, sizeof(uint32_t) * n);
+    parent = vfs_scratch_alloc(S->scratch, sizeof(uint32_t) * n);
     if (!parent) {
         /* no room to check: restore everything rather than risk a disconnected solve */
         for (k = 0; k < count; ++k) {
@@ -34,7 +34,7 @@ uint32_t vfs_keep_connected(struct vfslam *slam, uint8_t *active, vfs_check *che
     for (k = 0; k < n; ++k) parent[k] = k;
     for (k = 0; k < m; ++k)
         if (active[k]) {
-            uint32_t a = find_root(parent, slam->edges[k].from), b = find_root(parent, slam->edges[k].to);
+            uint32_t a = find_root(parent, S->graph->edges[k].from), b = find_root(parent, S->graph->edges[k].to);
             if (a != b) {
                 parent[a] = b;
                 --components;
@@ -42,7 +42,7 @@ uint32_t vfs_keep_connected(struct vfslam *slam, uint8_t *active, vfs_check *che
         }
     for (k = 0; k < count && components > 1; ++k) {
         uint32_t e = order[k];
-        uint32_t a = find_root(parent, slam->edges[e].from), b = find_root(parent, slam->edges[e].to);
+        uint32_t a = find_root(parent, S->graph->edges[e].from), b = find_root(parent, S->graph->edges[e].to);
         if (a == b || active[e]) continue;
         parent[a] = b;
         --components;
@@ -51,7 +51,7 @@ uint32_t vfs_keep_connected(struct vfslam *slam, uint8_t *active, vfs_check *che
         checks[e].components |= VFS_CHECK_KEPT;
         ++restored;
     }
-    slam->scratch.used = mark;
+    S->scratch->used = mark;
     return restored;
 }
 

@@ -1,5 +1,5 @@
 /*
- * §6 outlier removal by cycle consistency (ALGORITHM.md §6), and what the project adds to it.
+ * §6 outlier removal by cycle consistency (docs/ALGORITHM.md §6), and what the project adds to it.
  *
  * WHY.  A single false loop closure bends a least-squares map, and the linear method cannot wrap
  * its equations in a robust kernel, so outliers are removed before the solve (§6) and checked
@@ -189,15 +189,15 @@ size_t vfs_outlier_scratch_bytes(size_t nodes, size_t edges)
 }
 
 /* Everything beyond the paths (built first, in Cy->G). */
-static int cycle_alloc(vfs_cycle *Cy, struct vfslam *slam)
+static int cycle_alloc(vfs_cycle *Cy, const vfs_stage *S)
 {
-    uint32_t m = slam->edge_count, K;
-    vfs_scratch *s = &slam->scratch;
+    uint32_t m = S->graph->edge_count, K;
+    vfs_scratch *s = S->scratch;
     K = Cy->G.walk_cap;
     Cy->K = Cy->G.walk_cap;
-    Cy->gate = slam->config.outlier_chi2_reject;
-    Cy->iqr_k = slam->config.outlier_iqr_k;
-    Cy->max_hops = slam->config.outlier_max_path_edges;
+    Cy->gate = S->config->outlier_chi2_reject;
+    Cy->iqr_k = S->config->outlier_iqr_k;
+    Cy->max_hops = S->config->outlier_max_path_edges;
     Cy->vote_for = vfs_scratch_alloc(s, sizeof(float) * m);
     Cy->vote_against = vfs_scratch_alloc(s, sizeof(float) * m);
     Cy->slot = vfs_scratch_alloc(s, sizeof(uint32_t) * m);
@@ -224,7 +224,7 @@ static int cycle_alloc(vfs_cycle *Cy, struct vfslam *slam)
      * (order and key, 12 B an edge); when it runs out, pass 2 repeats every comparison instead */
     {
         size_t want = 48u * (size_t)Cy->G.candidates + Cy->touch_cap;
-        size_t reserve = 12u * ((size_t)m + 1) + 4u * ((size_t)slam->node_count + 1) + 256u;
+        size_t reserve = 12u * ((size_t)m + 1) + 4u * ((size_t)S->graph->node_count + 1) + 256u;
         size_t left = s->size > s->used + reserve ? (s->size - s->used - reserve) / sizeof(vfs_vote) : 0;
         if (left > 16) left -= 16; /* alignment */
         Cy->log_cap = (uint32_t)(want < left ? want : left);
@@ -494,11 +494,11 @@ static uint32_t decide(vfs_cycle *Cy, uint8_t *active)
     return rejected;
 }
 
-int vfs_outliers_cycle(struct vfslam *slam, uint8_t *active, vfs_check *checks)
+int vfs_outliers_cycle(const vfs_stage *S, uint8_t *active, vfs_check *checks)
 {
     vfs_cycle Cy;
-    size_t mark = slam->scratch.used;
-    uint32_t m = slam->edge_count, k, rejected = 0;
+    size_t mark = S->scratch->used;
+    uint32_t m = S->graph->edge_count, k, rejected = 0;
     uint32_t *order;
     double *key;
     int rc;
@@ -508,15 +508,15 @@ int vfs_outliers_cycle(struct vfslam *slam, uint8_t *active, vfs_check *checks)
         memset(&checks[k], 0, sizeof checks[k]);
         checks[k].verdict = VFSLAM_VERDICT_ACCEPTED;
     }
-    rc = vfs_paths_build(&Cy.G, slam);
+    rc = vfs_paths_build(&Cy.G, S);
     if (rc == VFSLAM_OK && Cy.G.candidates == 0) { /* all backbone: nothing to compare */
         for (k = 0; k < m; ++k) checks[k].components = VFS_CHECK_BACKBONE;
-        slam->scratch.used = mark;
+        S->scratch->used = mark;
         return VFSLAM_OK;
     }
-    if (rc == VFSLAM_OK) rc = cycle_alloc(&Cy, slam);
+    if (rc == VFSLAM_OK) rc = cycle_alloc(&Cy, S);
     if (rc != VFSLAM_OK) {
-        slam->scratch.used = mark;
+        S->scratch->used = mark;
         return rc;
     }
     /* pass 1: every comparison on the whole graph */
@@ -554,10 +554,10 @@ int vfs_outliers_cycle(struct vfslam *slam, uint8_t *active, vfs_check *checks)
         decide(&Cy, active);
     }
     rejected = 0;
-    order = vfs_scratch_alloc(&slam->scratch, sizeof(uint32_t) * (m + 1));
-    key = vfs_scratch_alloc(&slam->scratch, sizeof(double) * (m + 1));
+    order = vfs_scratch_alloc(S->scratch, sizeof(uint32_t) * (m + 1));
+    key = vfs_scratch_alloc(S->scratch, sizeof(double) * (m + 1));
     if (!order || !key) {
-        slam->scratch.used = mark;
+        S->scratch->used = mark;
         return VFSLAM_ERR_CAPACITY;
     }
     for (k = 0; k < m; ++k) {
@@ -581,7 +581,7 @@ int vfs_outliers_cycle(struct vfslam *slam, uint8_t *active, vfs_check *checks)
     }
     /* no set of rejections may disconnect the graph: restore the weakest-evidence ones first */
     vfs_sort_by_key(order, rejected, key);
-    vfs_keep_connected(slam, active, checks, order, rejected);
-    slam->scratch.used = mark;
+    vfs_keep_connected(S, active, checks, order, rejected);
+    S->scratch->used = mark;
     return VFSLAM_OK;
 }

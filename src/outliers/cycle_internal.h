@@ -2,7 +2,8 @@
  * §6 internals shared by the files of src/outliers/ (cycle.c has the design).  Not installed.
  *
  *   paths.c    the odometry backbone, its prefix products, the compressed graph and the bounded
- *              bidirectional search for alternative paths; SE(2) covariance propagation
+ *              bidirectional search for alternative paths; SE(2) covariance propagation (the
+ *              transforms themselves, vfs_rt, are core/se2.h's)
  *   cycle.c    one comparison per candidate edge (IQR fence + Mahalanobis gate), blame, votes
  *   recheck.c  the chi2 test against a solution
  *   connect.c  keeping the accepted set connected (no bridge is ever rejected); a small sort
@@ -11,6 +12,7 @@
 #ifndef VFSLAM_OUTLIERS_CYCLE_INTERNAL_H
 #define VFSLAM_OUTLIERS_CYCLE_INTERNAL_H
 
+#include "core/se2.h"
 #include "outliers/outliers.h"
 
 /* vfs_check.components: bits 0-2 are the components in which the edge's own estimate fell
@@ -32,11 +34,6 @@
 typedef struct vfs_cov3 {
     double a[6];
 } vfs_cov3;
-
-/* a rigid transform with its rotation as (cos, sin): composing needs no trigonometry */
-typedef struct vfs_rt {
-    double x, y, c, s;
-} vfs_rt;
 
 /* an estimate of a relative transform with its first-order covariance, expressed in the frame
  * at the end of the transform (the g2o convention: right perturbation) */
@@ -81,7 +78,7 @@ typedef struct vfs_walk {
 
 /* Everything the cycle test builds, in the solve scratch. */
 typedef struct vfs_paths {
-    const struct vfslam *slam;
+    const vfs_stage *stage;     /* the graph, settings and scratch the test works on */
     uint32_t n, m;
     uint32_t candidates;       /* edges that are not backbone */
     uint32_t max_hops;         /* the current search's cap on measured edges */
@@ -119,7 +116,7 @@ typedef struct vfs_paths {
 } vfs_paths;
 
 /* paths.c */
-int vfs_paths_build(vfs_paths *G, struct vfslam *slam);
+int vfs_paths_build(vfs_paths *G, const vfs_stage *S);
 int vfs_is_backbone(const vfs_paths *G, uint32_t k);
 /* Both searches from the endpoints of candidate edge c, c left out, walks of at most max_hops
  * measured edges; fills G->walks with up to walk_cap distinct walks, in about weight order (the
@@ -128,11 +125,7 @@ void vfs_paths_search(vfs_paths *G, uint32_t c, uint32_t max_hops);
 /* A walk as an estimate of T_ab (a = from, b = to of the searched edge). */
 void vfs_walk_estimate(vfs_paths *G, const vfs_walk *W, vfs_est *out);
 
-/* SE(2) algebra on vfs_rt and covariances (paths.c) */
-vfs_rt vfs_rt_of(vfslam_pose p);
-vfs_rt vfs_rt_compose(vfs_rt a, vfs_rt b);   /* a b */
-vfs_rt vfs_rt_inverse(vfs_rt a);
-vfslam_pose vfs_rt_between(vfs_rt a, vfs_rt b); /* t2v(a^-1 b), angle wrapped */
+/* covariances over vfs_rt (core/se2.h) and their propagation (paths.c) */
 void vfs_cov_from_info(const double info[6], vfs_cov3 *C);
 void vfs_cov_adjoint(vfs_rt T, const vfs_cov3 *C, vfs_cov3 *out); /* Ad(T) C Ad(T)' */
 void vfs_est_compose(const vfs_est *A, const vfs_est *B, vfs_est *out);
@@ -142,7 +135,7 @@ double vfs_mahalanobis(const double r[3], const vfs_cov3 *C1, const vfs_cov3 *C2
 
 /* connect.c: restore rejected edges (in the order given) until the active set connects every
  * node; sets VFS_CHECK_KEPT and verdict ACCEPTED on each edge it restores.  Returns how many. */
-uint32_t vfs_keep_connected(struct vfslam *slam, uint8_t *active, vfs_check *checks,
+uint32_t vfs_keep_connected(const vfs_stage *S, uint8_t *active, vfs_check *checks,
                             const uint32_t *order, uint32_t count);
 /* sort idx[0..n) by key[idx[i]] ascending (heap sort: no allocation, O(n log n)) */
 void vfs_sort_by_key(uint32_t *idx, uint32_t n, const double *key);

@@ -15,7 +15,7 @@
  * (with paths / disagreeing / components filled where it compared alternatives).  Never rejects a
  * bridge (an edge whose removal disconnects the graph).  Errors: CAPACITY (scratch).
  */
-int vfs_outliers_cycle(struct vfslam *slam, uint8_t *active, vfs_check *checks);
+int vfs_outliers_cycle(const vfs_stage *S, uint8_t *active, vfs_check *checks);
 
 /*
  * After a solve at `pose`: every checked edge's e' Omega e into checks[k].chi2; a used edge above
@@ -23,7 +23,11 @@ int vfs_outliers_cycle(struct vfslam *slam, uint8_t *active, vfs_check *checks);
  * it becomes READMITTED (active 1).  Returns the number of edges whose use changed (>= 0), so the
  * caller knows whether a final solve on the accepted set is needed.
  */
-int vfs_outliers_recheck(struct vfslam *slam, const vfslam_pose *pose, uint8_t *active,
+int vfs_outliers_recheck(const vfs_stage *S, const vfslam_pose *pose, uint8_t *active,
                          vfs_check *checks);
+
+/* An upper bound on the §6 stage's scratch for any valid config (cycle.c; solve/plan.c adds it
+ * to the solve's plan). */
+size_t vfs_outlier_scratch_bytes(size_t nodes, size_t edges);
 
 #endif /* VFSLAM_OUTLIERS_H */

@@ -14,51 +14,10 @@
 #include <string.h>
 
 #include "core/se2.h"
+#include "core/splitmix.h"
 #include "outliers/cycle_internal.h"
 
-/* --- SE(2) algebra ------------------------------------------------------------------------ */
-
-vfs_rt vfs_rt_of(vfslam_pose p)
-{
-    vfs_rt r;
-    r.x = p.x;
-    r.y = p.y;
-    r.c = cos(p.theta);
-    r.s = sin(p.theta);
-    return r;
-}
-
-vfs_rt vfs_rt_compose(vfs_rt a, vfs_rt b)
-{
-    vfs_rt r;
-    double c = a.c * b.c - a.s * b.s, s = a.s * b.c + a.c * b.s;
-    double k = 1.5 - 0.5 * (c * c + s * s); /* one Newton step back to the unit circle */
-    r.x = a.x + a.c * b.x - a.s * b.y;
-    r.y = a.y + a.s * b.x + a.c * b.y;
-    r.c = c * k;
-    r.s = s * k;
-    return r;
-}
-
-vfs_rt vfs_rt_inverse(vfs_rt a)
-{
-    vfs_rt r;
-    r.x = -(a.c * a.x + a.s * a.y);
-    r.y = a.s * a.x - a.c * a.y;
-    r.c = a.c;
-    r.s = -a.s;
-    return r;
-}
-
-vfslam_pose vfs_rt_between(vfs_rt a, vfs_rt b)
-{
-    vfslam_pose p;
-    double dx = b.x - a.x, dy = b.y - a.y;
-    p.x = a.c * dx + a.s * dy;
-    p.y = -a.s * dx + a.c * dy;
-    p.theta = atan2(a.c * b.s - a.s * b.c, a.c * b.c + a.s * b.s); /* in [-pi, pi] */
-    return p;
-}
+/* --- §6 estimates: transforms with covariances ------------------------------------------- */
 
 void vfs_cov_from_info(const double I[6], vfs_cov3 *C)
 {
@@ -160,37 +119,37 @@ static void cov_zero(vfs_cov3 *C)
 
 int vfs_is_backbone(const vfs_paths *G, uint32_t k)
 {
-    const vfs_edge_rec *E = &G->slam->edges[k];
+    const vfs_edge_rec *E = &G->stage->graph->edges[k];
     uint32_t lo = E->from < E->to ? E->from : E->to, hi = E->from < E->to ? E->to : E->from;
     return hi == lo + 1 && G->bb[lo] == k;
 }
 
 /* §6 prior outlier probability of a transform from its variance (config thresholds) */
-static double prior_p(const struct vfslam *slam, const vfs_edge_rec *E)
+static double prior_p(const vfs_stage *S, const vfs_edge_rec *E)
 {
-    if (E->sigma2_scalar < slam->config.outlier_sigma2_low) return 0.1;
-    if (E->sigma2_scalar > slam->config.outlier_sigma2_high) return 0.3;
+    if (E->sigma2_scalar < S->config->outlier_sigma2_low) return 0.1;
+    if (E->sigma2_scalar > S->config->outlier_sigma2_high) return 0.3;
     return 0.2;
 }
 
 #define ALLOC(ptr, count)                                                                  \
     do {                                                                                   \
-        (ptr) = vfs_scratch_alloc(&slam->scratch, sizeof *(ptr) * ((size_t)(count) + 1));  \
+        (ptr) = vfs_scratch_alloc(S->scratch, sizeof *(ptr) * ((size_t)(count) + 1));  \
         if (!(ptr)) return VFSLAM_ERR_CAPACITY;                                            \
     } while (0)
 
-int vfs_paths_build(vfs_paths *G, struct vfslam *slam)
+int vfs_paths_build(vfs_paths *G, const vfs_stage *S)
 {
-    uint32_t n = slam->node_count, m = slam->edge_count, k, K, nk = 0;
+    uint32_t n = S->graph->node_count, m = S->graph->edge_count, k, K, nk = 0;
     uint32_t *fill;
     size_t adj_total;
 
     memset(G, 0, sizeof *G);
-    G->slam = slam;
+    G->stage = S;
     G->n = n;
     G->m = m;
-    K = slam->config.outlier_max_paths;
-    G->max_hops = slam->config.outlier_max_path_edges;
+    K = S->config->outlier_max_paths;
+    G->max_hops = S->config->outlier_max_path_edges;
     G->settle_cap = 64u * K;
     G->relax_cap = 8u * G->settle_cap;
     G->walk_cap = K > 63 ? 63 : K; /* the fence sorts at most 64 estimates (cycle.c) */
@@ -209,9 +168,9 @@ int vfs_paths_build(vfs_paths *G, struct vfslam *slam)
     /* the backbone: the first non-loop-closure edge joining k and k+1, either direction */
     for (k = 0; k < n; ++k) G->bb[k] = VFS_NO_INDEX;
     for (k = 0; k < m; ++k) {
-        const vfs_edge_rec *E = &slam->edges[k];
+        const vfs_edge_rec *E = &S->graph->edges[k];
         uint32_t lo = E->from < E->to ? E->from : E->to, hi = E->from < E->to ? E->to : E->from;
-        G->p[k] = prior_p(slam, E);
+        G->p[k] = prior_p(S, E);
         G->w[k] = -log1p(-G->p[k]);
         G->excluded[k] = 0;
         {
@@ -229,7 +188,7 @@ int vfs_paths_build(vfs_paths *G, struct vfslam *slam)
      * prior weight; a segment between two nodes of a run is then O(1) (step_est) */
     for (k = 0; k < n; ++k) {
         if (k > 0 && G->bb[k - 1] != VFS_NO_INDEX) {
-            const vfs_edge_rec *E = &slam->edges[G->bb[k - 1]];
+            const vfs_edge_rec *E = &S->graph->edges[G->bb[k - 1]];
             const vfs_est *z = &G->Z[G->bb[k - 1]];
             vfs_cov3 world;
             int j;
@@ -241,8 +200,7 @@ int vfs_paths_build(vfs_paths *G, struct vfslam *slam)
             G->W[k] = G->W[k - 1] + G->w[G->bb[k - 1]];
         } else {
             G->run[k] = k;
-            G->P[k].x = G->P[k].y = G->P[k].s = 0.0;
-            G->P[k].c = 1.0;
+            G->P[k] = vfs_rt_identity();
             cov_zero(&G->S[k]);
             G->W[k] = 0.0;
         }
@@ -252,8 +210,8 @@ int vfs_paths_build(vfs_paths *G, struct vfslam *slam)
     for (k = 0; k < n; ++k) G->key_of[k] = VFS_NO_INDEX;
     for (k = 0; k < m; ++k)
         if (!vfs_is_backbone(G, k)) {
-            G->key_of[slam->edges[k].from] = 0;
-            G->key_of[slam->edges[k].to] = 0;
+            G->key_of[S->graph->edges[k].from] = 0;
+            G->key_of[S->graph->edges[k].to] = 0;
         }
     for (k = 0; k < n; ++k)
         if (G->key_of[k] != VFS_NO_INDEX) G->key_of[k] = nk++;
@@ -270,8 +228,8 @@ int vfs_paths_build(vfs_paths *G, struct vfslam *slam)
     memset(G->adj_start, 0, sizeof(uint32_t) * (nk + 1));
     for (k = 0; k < m; ++k)
         if (!vfs_is_backbone(G, k)) {
-            G->adj_start[G->key_of[slam->edges[k].from] + 1]++;
-            G->adj_start[G->key_of[slam->edges[k].to] + 1]++;
+            G->adj_start[G->key_of[S->graph->edges[k].from] + 1]++;
+            G->adj_start[G->key_of[S->graph->edges[k].to] + 1]++;
         }
     for (k = 0; k + 1 < nk; ++k)
         if (G->run[G->key_node[k]] == G->run[G->key_node[k + 1]]) {
@@ -292,7 +250,7 @@ int vfs_paths_build(vfs_paths *G, struct vfslam *slam)
         }
     for (k = 0; k < m; ++k)
         if (!vfs_is_backbone(G, k)) {
-            uint32_t a = G->key_of[slam->edges[k].from], b = G->key_of[slam->edges[k].to];
+            uint32_t a = G->key_of[S->graph->edges[k].from], b = G->key_of[S->graph->edges[k].to];
             G->adj[fill[a]].key = b;
             G->adj[fill[a]++].edge = k;
             G->adj[fill[b]].key = a;
@@ -349,7 +307,7 @@ static void step_est(const vfs_paths *G, uint32_t x, uint32_t y, uint32_t edge, 
         out->T = vfs_rt_compose(vfs_rt_inverse(G->P[nx]), G->P[ny]);
         vfs_cov_adjoint(vfs_rt_inverse(G->P[ny]), &D, &out->C);
     } else {
-        if (G->slam->edges[edge].from == nx) *out = G->Z[edge];
+        if (G->stage->graph->edges[edge].from == nx) *out = G->Z[edge];
         else vfs_est_inverse(&G->Z[edge], out);
     }
 }
@@ -405,14 +363,12 @@ static int push_edge(uint32_t *out, uint32_t *n, uint32_t cap, uint32_t e)
     return 1;
 }
 
-/* splitmix64 of an edge index: the signature of a walk is the sum over its candidate edges */
+/* splitmix64 of an edge index (its first output from state e): the signature of a walk is the
+ * sum over its candidate edges, so chain segments add nothing */
 static uint64_t edge_hash(uint32_t e)
 {
-    uint64_t z = (uint64_t)e + 0x9E3779B97F4A7C15ull;
     if (e == VFS_CHAIN_EDGE || e == VFS_NO_INDEX) return 0;
-    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-    return z ^ (z >> 31);
+    return vfs_splitmix64_mix((uint64_t)e + VFS_SPLITMIX64_GAMMA);
 }
 
 static void add_walk(vfs_paths *G, uint32_t x, uint32_t via, uint32_t y, double w, uint32_t hops)
@@ -450,7 +406,7 @@ static void add_walk(vfs_paths *G, uint32_t x, uint32_t via, uint32_t y, double 
 
 void vfs_paths_search(vfs_paths *G, uint32_t c, uint32_t max_hops)
 {
-    const vfs_edge_rec *E = &G->slam->edges[c];
+    const vfs_edge_rec *E = &G->stage->graph->edges[c];
     uint32_t root[2], settled[2] = {0, 0}, relaxed[2] = {0, 0}, s, i;
 
     if (++G->stamp == 0) { /* wrapped: clear the old marks once */
@@ -545,8 +501,7 @@ static const vfs_est *reach_est(vfs_paths *G, int s, uint32_t key)
         k = REACH(G, s, k).parent;
     }
     if (!REACH(G, s, k).has_est) { /* the root */
-        X[k].T.x = X[k].T.y = X[k].T.s = 0.0;
-        X[k].T.c = 1.0;
+        X[k].T = vfs_rt_identity();
         cov_zero(&X[k].C);
         REACH(G, s, k).has_est = 1;
     }

@@ -7,18 +7,18 @@
 #include "core/se2.h"
 #include "outliers/cycle_internal.h"
 
-int vfs_outliers_recheck(struct vfslam *slam, const vfslam_pose *pose, uint8_t *active,
+int vfs_outliers_recheck(const vfs_stage *S, const vfslam_pose *pose, uint8_t *active,
                          vfs_check *checks)
 {
-    uint32_t m = slam->edge_count, k, fresh = 0;
-    double gate = slam->config.outlier_chi2_reject;
-    size_t mark = slam->scratch.used;
-    uint32_t *order = vfs_scratch_alloc(&slam->scratch, sizeof(uint32_t) * (m + 1));
-    double *key = vfs_scratch_alloc(&slam->scratch, sizeof(double) * (m + 1));
+    uint32_t m = S->graph->edge_count, k, fresh = 0;
+    double gate = S->config->outlier_chi2_reject;
+    size_t mark = S->scratch->used;
+    uint32_t *order = vfs_scratch_alloc(S->scratch, sizeof(uint32_t) * (m + 1));
+    double *key = vfs_scratch_alloc(S->scratch, sizeof(double) * (m + 1));
     int changes = 0;
 
     for (k = 0; k < m; ++k) {
-        const vfs_edge_rec *E = &slam->edges[k];
+        const vfs_edge_rec *E = &S->graph->edges[k];
         vfs_check *c = &checks[k];
         double e[3], chi2;
         vfs_edge_error(E, pose, e);
@@ -48,7 +48,7 @@ int vfs_outliers_recheck(struct vfslam *slam, const vfslam_pose *pose, uint8_t *
      * the best-fitting first */
     if (order && key) {
         vfs_sort_by_key(order, fresh, key);
-        changes -= (int)vfs_keep_connected(slam, active, checks, order, fresh);
+        changes -= (int)vfs_keep_connected(S, active, checks, order, fresh);
     } else {
         /* no scratch to check connectivity: undo this call's rejections */
         for (k = 0; k < m; ++k)
@@ -60,6 +60,6 @@ int vfs_outliers_recheck(struct vfslam *slam, const vfslam_pose *pose, uint8_t *
                 --changes;
             }
     }
-    slam->scratch.used = mark;
+    S->scratch->used = mark;
     return changes;
 }

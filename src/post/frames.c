@@ -9,18 +9,18 @@
 
 #include "post/post.h"
 
-void vfs_frame_headings(const struct vfslam *slam, const double complex *p, const double complex *px,
+void vfs_frame_headings(const vfs_graph *G, const double complex *p, const double complex *px,
                         const double complex *py, double complex *acc, double *theta)
 {
-    uint32_t n = slam->node_count, k;
+    uint32_t n = G->node_count, k;
     for (k = 0; k < n; ++k)
         acc[k] = (px[k] - p[k]) * 1.0 + (py[k] - p[k]) * conj(I);
-    for (k = 0; k < slam->edge_count; ++k) {
-        const vfs_edge_rec *E = &slam->edges[k];
+    for (k = 0; k < G->edge_count; ++k) {
+        const vfs_edge_rec *E = &G->edges[k];
         double complex t = E->dx + I * E->dy;
         /* j seen from i is t_ij; i seen from j is the inverse transform's translation */
         double complex t_inv = -cexp(-I * E->dtheta) * t;
-        if (!vfs_edge_used(slam, k)) continue;
+        if (!vfs_graph_edge_used(G, k)) continue;
         acc[E->from] += (p[E->to] - p[E->from]) * conj(t);
         acc[E->to] += (p[E->from] - p[E->to]) * conj(t_inv);
     }

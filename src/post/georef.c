@@ -8,32 +8,34 @@
 #include <math.h>
 
 #include "core/internal.h"
+#include "geo/geo.h"
 #include "post/post.h"
 
-int vfs_gps_usable(const struct vfslam *slam)
+int vfs_gps_usable(const vfs_graph *F, double gps_eps_m)
 {
-    uint32_t p, q, g = slam->gps_count;
-    double eps = fmax(slam->config.gps_eps_m, 1e-9);
+    uint32_t p, q, g = F->gps_count;
+    double eps = fmax(gps_eps_m, 1e-9);
     /* two fixes apart, on two different keyframes: coincident fixes, or fixes that all sit on one
      * keyframe, give no heading (collinear ones are fine).  The second index only scans until a
      * pair is found, so this is O(g) unless almost every fix is on one spot. */
     for (p = 0; p + 1 < g && p < 64; ++p)
         for (q = p + 1; q < g; ++q)
-            if (slam->gps[q].node != slam->gps[p].node &&
-                hypot(slam->gps[q].east_m - slam->gps[p].east_m,
-                      slam->gps[q].north_m - slam->gps[p].north_m) > eps)
+            if (F->gps[q].node != F->gps[p].node &&
+                hypot(F->gps[q].east_m - F->gps[p].east_m,
+                      F->gps[q].north_m - F->gps[p].north_m) > eps)
                 return 1;
     return 0;
 }
 
-int vfs_fit_georef(const struct vfslam *slam, const vfslam_pose *pose, int with_scale, vfs_georef *T)
+int vfs_fit_georef(const vfs_graph *F, double gps_eps_m, const vfslam_pose *pose, int with_scale,
+                   vfs_georef *T)
 {
     double complex src_mean = 0, dst_mean = 0, num = 0, a;
     double wsum = 0, den = 0;
     uint32_t q;
-    if (!vfs_gps_usable(slam)) return VFSLAM_ERR_GPS_DEGENERATE;
-    for (q = 0; q < slam->gps_count; ++q) {
-        const vfs_gps_rec *G = &slam->gps[q];
+    if (!vfs_gps_usable(F, gps_eps_m)) return VFSLAM_ERR_GPS_DEGENERATE;
+    for (q = 0; q < F->gps_count; ++q) {
+        const vfs_gps_rec *G = &F->gps[q];
         double w = 1.0 / (G->std_m * G->std_m);
         src_mean += w * (pose[G->node].x + I * pose[G->node].y);
         dst_mean += w * (G->east_m + I * G->north_m);
@@ -41,8 +43,8 @@ int vfs_fit_georef(const struct vfslam *slam, const vfslam_pose *pose, int with_
     }
     src_mean /= wsum;
     dst_mean /= wsum;
-    for (q = 0; q < slam->gps_count; ++q) {
-        const vfs_gps_rec *G = &slam->gps[q];
+    for (q = 0; q < F->gps_count; ++q) {
+        const vfs_gps_rec *G = &F->gps[q];
         double w = 1.0 / (G->std_m * G->std_m);
         double complex s = pose[G->node].x + I * pose[G->node].y - src_mean;
         double complex d = G->east_m + I * G->north_m - dst_mean;

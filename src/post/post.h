@@ -31,15 +31,16 @@ int vfs_quartic_argmin(const vfs_quartic *J, double *rho);
 /* §7: node headings from 2-D registration of neighbours and virtual nodes.  p, px, py: global
  * complex positions of every node and its virtual nodes; acc: workspace of node_count; theta:
  * out, one per node. */
-void vfs_frame_headings(const struct vfslam *slam, const double complex *p, const double complex *px,
+void vfs_frame_headings(const vfs_graph *G, const double complex *p, const double complex *px,
                         const double complex *py, double complex *acc, double *theta);
 
 /* georef.c: at least two fixes more than gps_eps_m apart (so a heading can be fitted) */
-int vfs_gps_usable(const struct vfslam *slam);
+int vfs_gps_usable(const vfs_graph *G, double gps_eps_m);
 
 /* Fit local positions of the fixed nodes to their GPS east/north, with scale or rigid.
  * Errors: GPS_DEGENERATE (fewer than two distinct fix positions), NUMERICAL. */
-int vfs_fit_georef(const struct vfslam *slam, const vfslam_pose *pose, int with_scale, vfs_georef *T);
+int vfs_fit_georef(const vfs_graph *G, double gps_eps_m, const vfslam_pose *pose, int with_scale,
+                   vfs_georef *T);
 
 vfslam_pose vfs_georef_apply(const vfs_georef *T, vfslam_pose p);
 

@@ -19,6 +19,8 @@
 #include "vfslam/sim.h"
 
 #include "core/internal.h"
+#include "core/splitmix.h"
+#include "geo/geo.h"
 
 #include <inttypes.h>
 #include <math.h>
@@ -53,15 +55,6 @@ typedef struct rng {
 
 enum { STREAM_PATH = 1, STREAM_ODOMETRY, STREAM_LOOP, STREAM_GPS, STREAM_FALSE };
 
-/* splitmix64: the seeding generator recommended for xoshiro. */
-static uint64_t splitmix64(uint64_t *x)
-{
-    uint64_t z = (*x += UINT64_C(0x9E3779B97F4A7C15));
-    z = (z ^ (z >> 30)) * UINT64_C(0xBF58476D1CE4E5B9);
-    z = (z ^ (z >> 27)) * UINT64_C(0x94D049BB133111EB);
-    return z ^ (z >> 31);
-}
-
 static uint64_t rotl(uint64_t x, int k)
 {
     return (x << k) | (x >> (64 - k));
@@ -72,9 +65,10 @@ static void rng_seed(rng *r, uint64_t seed, uint64_t stream)
 {
     uint64_t x = seed, t = stream;
     int k;
-    x ^= splitmix64(&t);
+    /* splitmix64 is the seeding generator Blackman and Vigna recommend for xoshiro */
+    x ^= vfs_splitmix64_next(&t);
     for (k = 0; k < 4; ++k)
-        r->s[k] = splitmix64(&x);
+        r->s[k] = vfs_splitmix64_next(&x);
     r->has_spare = 0;
     r->spare = 0.0;
 }
@@ -396,9 +390,10 @@ static void drive(sim_state *st, vfslam_sim_graph *g)
 
 static uint64_t cell_hash(int64_t cx, int64_t cy)
 {
-    uint64_t h = (uint64_t)cx * UINT64_C(0x9E3779B97F4A7C15) ^
-                 (uint64_t)cy * UINT64_C(0xC2B2AE3D27D4EB4F);
-    return splitmix64(&h);
+    /* the two coordinates multiplied by distinct odd constants (the golden-ratio gamma and
+     * xxHash64's PRIME64_2) so (cx, cy) and (cy, cx) differ, then one splitmix64 step */
+    uint64_t h = (uint64_t)cx * VFS_SPLITMIX64_GAMMA ^ (uint64_t)cy * UINT64_C(0xC2B2AE3D27D4EB4F);
+    return vfs_splitmix64_next(&h);
 }
 
 static void cell_of(const sim_state *st, const vfslam_pose *p, int64_t *cx, int64_t *cy)

@@ -13,33 +13,34 @@
 #include "post/post.h"
 #include "solve/normal_equations.h"
 #include "solve/solve.h"
+#include "solve/stage.h"
 
 /* Both stages are one factorise-and-solve with the configured backend. */
-static int solve_once(struct vfslam *slam, vfs_rsys *sys, double *x, vfslam_solve_stats *st,
+static int solve_once(const vfs_stage *S, vfs_rsys *sys, double *x, vfslam_solve_stats *st,
                       int per_node, const char *stage)
 {
-    return vfs_lsq_solve_once(slam, sys, slam->config.linear_solver == VFSLAM_LINEAR_CHOLESKY, x, st,
+    return vfs_lsq_solve_once(S, sys, S->config->linear_solver == VFSLAM_LINEAR_CHOLESKY, x, st,
                               per_node, stage);
 }
 
-static int solve_axes(struct vfslam *slam, double *theta, vfslam_solve_stats *st)
+static int solve_axes(const vfs_stage *S, double *theta, vfslam_solve_stats *st)
 {
-    uint32_t n = slam->node_count, m = slam->edge_count, k;
+    uint32_t n = S->graph->node_count, m = S->graph->edge_count, k;
     int cols = 2 * (int)(n - 1), rc;
     vfs_rsys sys;
     double *x;
-    rc = vfs_rsys_init(&sys, &slam->scratch, 2 * (int)m, cols, 8 * (int)m, 1);
-    x = vfs_scratch_alloc(&slam->scratch, sizeof(double) * (size_t)(cols > 0 ? cols : 1));
-    if (rc != VFSLAM_OK || !x) return vfs_fail(slam, VFSLAM_ERR_CAPACITY, "axes: scratch exhausted");
+    rc = vfs_rsys_init(&sys, S->scratch, 2 * (int)m, cols, 8 * (int)m, 1);
+    x = vfs_scratch_alloc(S->scratch, sizeof(double) * (size_t)(cols > 0 ? cols : 1));
+    if (rc != VFSLAM_OK || !x) return vfs_stage_fail(S, VFSLAM_ERR_CAPACITY, "axes: scratch exhausted");
     for (k = 0; k < m; ++k) {
-        const vfs_edge_rec *E = &slam->edges[k];
+        const vfs_edge_rec *E = &S->graph->edges[k];
         double c = cos(E->dtheta), s = sin(E->dtheta);
         /* residual i e^{i theta} u_i dtheta: isotropic with the heading's variance */
-        double w = slam->config.weighting == VFSLAM_WEIGHTS_COVARIANCE ? 1.0 / sqrt(E->cov[5])
+        double w = S->config->weighting == VFSLAM_WEIGHTS_COVARIANCE ? 1.0 / sqrt(E->cov[5])
                                                                        : 1.0 / sqrt(E->sigma2_scalar);
         int row, crow;
         double *rhs = vfs_rsys_rhs(&sys, 0);
-        if (!vfs_edge_used(slam, k)) continue;
+        if (!vfs_graph_edge_used(S->graph, k)) continue;
         row = vfs_rsys_new_row(&sys);
         crow = row / 2;
         (void)vfs_rsys_new_row(&sys);
@@ -49,15 +50,15 @@ static int solve_axes(struct vfslam *slam, double *theta, vfslam_solve_stats *st
         if (E->from != 0) vfs_rsys_add_complex(&sys, crow, (int)E->from - 1, -c, -s, w);
         if (E->to != 0) vfs_rsys_add_complex(&sys, crow, (int)E->to - 1, 1.0, 0.0, w);
     }
-    rc = solve_once(slam, &sys, x, st, 2, "axes");
+    rc = solve_once(S, &sys, x, st, 2, "axes");
     if (rc != VFSLAM_OK) return rc;
     theta[0] = 0.0;
     for (k = 1; k < n; ++k) {
         double ur = x[2 * (k - 1)], ui = x[2 * (k - 1) + 1];
         /* normalising a vanishing axis would pick an arbitrary heading */
         if (!(hypot(ur, ui) > 1e-12) || !isfinite(ur) || !isfinite(ui))
-            return vfs_fail(slam, VFSLAM_ERR_NUMERICAL, "axes: the axis of node %lld vanished",
-                            (long long)slam->node_ids[k]);
+            return vfs_stage_fail(S, VFSLAM_ERR_NUMERICAL, "axes: the axis of node %lld vanished",
+                            (long long)S->graph->node_ids[k]);
         theta[k] = atan2(ui, ur);
     }
     return VFSLAM_OK;
@@ -70,32 +71,32 @@ static int solve_axes(struct vfslam *slam, double *theta, vfslam_solve_stats *st
  * (the heading part of the g2o objective, one real unknown a node) brings the headings to its
  * optimum.  LAGO does the same step with a spanning tree to choose the wrapping.
  */
-static int refine_headings(struct vfslam *slam, double *theta, vfslam_solve_stats *st)
+static int refine_headings(const vfs_stage *S, double *theta, vfslam_solve_stats *st)
 {
-    uint32_t n = slam->node_count, m = slam->edge_count, k;
+    uint32_t n = S->graph->node_count, m = S->graph->edge_count, k;
     int cols = (int)(n - 1), rc;
     vfs_rsys sys;
     double *x;
-    size_t mark = slam->scratch.used;
-    rc = vfs_rsys_init(&sys, &slam->scratch, (int)m, cols, 2 * (int)m, 1);
-    x = vfs_scratch_alloc(&slam->scratch, sizeof(double) * (size_t)(cols > 0 ? cols : 1));
-    if (rc != VFSLAM_OK || !x) return vfs_fail(slam, VFSLAM_ERR_CAPACITY, "headings: scratch exhausted");
+    size_t mark = S->scratch->used;
+    rc = vfs_rsys_init(&sys, S->scratch, (int)m, cols, 2 * (int)m, 1);
+    x = vfs_scratch_alloc(S->scratch, sizeof(double) * (size_t)(cols > 0 ? cols : 1));
+    if (rc != VFSLAM_OK || !x) return vfs_stage_fail(S, VFSLAM_ERR_CAPACITY, "headings: scratch exhausted");
     for (k = 0; k < m; ++k) {
-        const vfs_edge_rec *E = &slam->edges[k];
-        double w = slam->config.weighting == VFSLAM_WEIGHTS_COVARIANCE ? 1.0 / sqrt(E->cov[5])
+        const vfs_edge_rec *E = &S->graph->edges[k];
+        double w = S->config->weighting == VFSLAM_WEIGHTS_COVARIANCE ? 1.0 / sqrt(E->cov[5])
                                                                        : 1.0 / sqrt(E->sigma2_scalar);
         int row;
-        if (!vfs_edge_used(slam, k)) continue;
+        if (!vfs_graph_edge_used(S->graph, k)) continue;
         row = vfs_rsys_new_row(&sys);
         /* w (d_j - d_i) = w wrap(dtheta_ij - (theta_j - theta_i)) */
         vfs_rsys_rhs(&sys, 0)[row] = w * vfs_wrap_angle(E->dtheta - (theta[E->to] - theta[E->from]));
         if (E->from != 0) vfs_rsys_add(&sys, row, (int)E->from - 1, -w);
         if (E->to != 0) vfs_rsys_add(&sys, row, (int)E->to - 1, w);
     }
-    rc = solve_once(slam, &sys, x, st, 1, "headings");
+    rc = solve_once(S, &sys, x, st, 1, "headings");
     if (rc == VFSLAM_OK)
         for (k = 1; k < n; ++k) theta[k] = vfs_wrap_angle(theta[k] + x[k - 1]);
-    slam->scratch.used = mark;
+    S->scratch->used = mark;
     return rc;
 }
 
@@ -107,11 +108,11 @@ static int refine_headings(struct vfslam *slam, double *theta, vfslam_solve_stat
  * of the marginal translational covariance (in i's frame) and R the rotation by theta_i.  The §3
  * scalar weighting: one 1/sigma on every row.
  */
-static void global_whitener(const struct vfslam *slam, const vfs_edge_rec *E, double theta_i,
+static void global_whitener(const vfs_stage *S, const vfs_edge_rec *E, double theta_i,
                             int joint, double W[3][3])
 {
     memset(W, 0, sizeof(double[3][3]));
-    if (slam->config.weighting != VFSLAM_WEIGHTS_COVARIANCE) {
+    if (S->config->weighting != VFSLAM_WEIGHTS_COVARIANCE) {
         W[0][0] = W[1][1] = W[2][2] = 1.0 / sqrt(E->sigma2_scalar);
     } else if (joint) {
         const double *U = E->sqrt_info;
@@ -145,26 +146,26 @@ static int position_column(uint32_t k, int gauge)
  * or, with GPS, no gauge: the headings are already in east/north and each fix adds the two rows
  * (p_i - g) / sigma.
  */
-static int solve_positions(struct vfslam *slam, const double *theta, vfslam_pose *pose,
+static int solve_positions(const vfs_stage *S, const double *theta, vfslam_pose *pose,
                            vfslam_solve_stats *st, int gauge)
 {
-    uint32_t n = slam->node_count, m = slam->edge_count, g = gauge ? 0 : slam->gps_count, k;
+    uint32_t n = S->graph->node_count, m = S->graph->edge_count, g = gauge ? 0 : S->graph->gps_count, k;
     int cols = gauge ? 2 * (int)(n - 1) : 2 * (int)n, rc, a;
     vfs_rsys sys;
     double *x;
-    size_t mark = slam->scratch.used;
-    rc = vfs_rsys_init(&sys, &slam->scratch, 2 * (int)(m + g), cols, 8 * (int)m + 2 * (int)g, 1);
-    x = vfs_scratch_alloc(&slam->scratch, sizeof(double) * (size_t)(cols > 0 ? cols : 1));
-    if (rc != VFSLAM_OK || !x) return vfs_fail(slam, VFSLAM_ERR_CAPACITY, "positions: scratch exhausted");
+    size_t mark = S->scratch->used;
+    rc = vfs_rsys_init(&sys, S->scratch, 2 * (int)(m + g), cols, 8 * (int)m + 2 * (int)g, 1);
+    x = vfs_scratch_alloc(S->scratch, sizeof(double) * (size_t)(cols > 0 ? cols : 1));
+    if (rc != VFSLAM_OK || !x) return vfs_stage_fail(S, VFSLAM_ERR_CAPACITY, "positions: scratch exhausted");
     for (k = 0; k < m; ++k) {
-        const vfs_edge_rec *E = &slam->edges[k];
+        const vfs_edge_rec *E = &S->graph->edges[k];
         double ti = theta[E->from], c = cos(ti), s = sin(ti);
         double gx = c * E->dx - s * E->dy, gy = s * E->dx + c * E->dy; /* R(theta_i) t_ij */
         double W[3][3];
         int row, ci = position_column(E->from, gauge), cj = position_column(E->to, gauge);
         double *rhs = vfs_rsys_rhs(&sys, 0);
-        if (!vfs_edge_used(slam, k)) continue;
-        global_whitener(slam, E, ti, 0, W);
+        if (!vfs_graph_edge_used(S->graph, k)) continue;
+        global_whitener(S, E, ti, 0, W);
         row = vfs_rsys_new_row(&sys);
         (void)vfs_rsys_new_row(&sys);
         /* W (p_j - p_i) = W R t, rows in order so each column's rows stay sorted */
@@ -181,7 +182,7 @@ static int solve_positions(struct vfslam *slam, const double *theta, vfslam_pose
         }
     }
     for (k = 0; k < g; ++k) {
-        const vfs_gps_rec *G = &slam->gps[k];
+        const vfs_gps_rec *G = &S->graph->gps[k];
         double w = 1.0 / G->std_m;
         int row = vfs_rsys_new_row(&sys);
         (void)vfs_rsys_new_row(&sys);
@@ -190,7 +191,7 @@ static int solve_positions(struct vfslam *slam, const double *theta, vfslam_pose
         vfs_rsys_rhs(&sys, 0)[row] = w * G->east_m;
         vfs_rsys_rhs(&sys, 0)[row + 1] = w * G->north_m;
     }
-    rc = solve_once(slam, &sys, x, st, 2, "positions");
+    rc = solve_once(S, &sys, x, st, 2, "positions");
     if (rc != VFSLAM_OK) return rc;
     for (k = 0; k < n; ++k) {
         int c = position_column(k, gauge);
@@ -198,10 +199,10 @@ static int solve_positions(struct vfslam *slam, const double *theta, vfslam_pose
         pose[k].y = c < 0 ? 0.0 : x[c + 1];
         pose[k].theta = theta[k];
         if (!isfinite(pose[k].x) || !isfinite(pose[k].y))
-            return vfs_fail(slam, VFSLAM_ERR_NUMERICAL, "positions: node %lld came out non-finite",
-                            (long long)slam->node_ids[k]);
+            return vfs_stage_fail(S, VFSLAM_ERR_NUMERICAL, "positions: node %lld came out non-finite",
+                            (long long)S->graph->node_ids[k]);
     }
-    slam->scratch.used = mark;
+    S->scratch->used = mark;
     return VFSLAM_OK;
 }
 
@@ -212,7 +213,7 @@ static int solve_positions(struct vfslam *slam, const double *theta, vfslam_pose
  *   d_j - d_i - wrap(dtheta_ij - (theta_j - theta_i)),
  * whitened by W (global_whitener, joint).
  */
-static void joint_rows(const struct vfslam *slam, const vfs_edge_rec *E, const vfslam_pose *base,
+static void joint_rows(const vfs_stage *S, const vfs_edge_rec *E, const vfslam_pose *base,
                        double r[3], double Ai[9], double Aj[9])
 {
     double ti = base[E->from].theta, c = cos(ti), s = sin(ti);
@@ -220,7 +221,7 @@ static void joint_rows(const struct vfslam *slam, const vfs_edge_rec *E, const v
     double h = vfs_wrap_angle(E->dtheta - (base[E->to].theta - ti));
     double W[3][3];
     int a;
-    global_whitener(slam, E, ti, 1, W);
+    global_whitener(S, E, ti, 1, W);
     for (a = 0; a < 3; ++a) {
         const double *w = W[a];
         r[a] = -(w[0] * gx + w[1] * gy + w[2] * h);
@@ -243,20 +244,20 @@ static void joint_rows(const struct vfslam *slam, const vfs_edge_rec *E, const v
  * fix's (p_i - g) / sigma.
  */
 #define VFS_JOINT_PASSES 2
-static int solve_joint(struct vfslam *slam, const double *theta, vfslam_pose *pose, int gauge)
+static int solve_joint(const vfs_stage *S, const double *theta, vfslam_pose *pose, int gauge)
 {
-    uint32_t n = slam->node_count, k;
-    size_t mark = slam->scratch.used;
-    vfslam_pose *base = vfs_scratch_alloc(&slam->scratch, sizeof(vfslam_pose) * n);
-    double *dx = vfs_scratch_alloc(&slam->scratch, sizeof(double) * 3 * (size_t)n);
+    uint32_t n = S->graph->node_count, k;
+    size_t mark = S->scratch->used;
+    vfslam_pose *base = vfs_scratch_alloc(S->scratch, sizeof(vfslam_pose) * n);
+    double *dx = vfs_scratch_alloc(S->scratch, sizeof(double) * 3 * (size_t)n);
     vfs_normal H;
     int rc;
-    if (!base || !dx) return vfs_fail(slam, VFSLAM_ERR_CAPACITY, "joint poses: scratch exhausted");
+    if (!base || !dx) return vfs_stage_fail(S, VFSLAM_ERR_CAPACITY, "joint poses: scratch exhausted");
     for (k = 0; k < n; ++k) {
         base[k].x = base[k].y = 0.0;
         base[k].theta = theta[k];
     }
-    rc = vfs_normal_analyze(&H, slam, gauge, &slam->scratch);
+    rc = vfs_normal_analyze(&H, S, gauge, S->scratch);
     if (rc == VFSLAM_OK) {
         int pass;
         for (pass = 0; pass < VFS_JOINT_PASSES && rc == VFSLAM_OK; ++pass) {
@@ -265,11 +266,11 @@ static int solve_joint(struct vfslam *slam, const double *theta, vfslam_pose *po
                     int c = vfs_pose_column(k, gauge);
                     if (c >= 0) base[k].theta = vfs_wrap_angle(base[k].theta + dx[c + 2]);
                 }
-            vfs_normal_assemble_with(&H, slam, base, 0.0, joint_rows);
+            vfs_normal_assemble_with(&H, S, base, 0.0, joint_rows);
             rc = vfs_normal_solve(&H, dx);
         }
     }
-    if (rc != VFSLAM_OK) rc = vfs_normal_error(slam, rc, &H, "joint poses");
+    if (rc != VFSLAM_OK) rc = vfs_normal_error(S, rc, &H, "joint poses");
     vfs_normal_free(&H);
     for (k = 0; rc == VFSLAM_OK && k < n; ++k) {
         int c = vfs_pose_column(k, gauge);
@@ -277,10 +278,10 @@ static int solve_joint(struct vfslam *slam, const double *theta, vfslam_pose *po
         pose[k].y = c < 0 ? 0.0 : dx[c + 1];
         pose[k].theta = vfs_wrap_angle(base[k].theta + (c < 0 ? 0.0 : dx[c + 2]));
         if (!isfinite(pose[k].x) || !isfinite(pose[k].y) || !isfinite(pose[k].theta))
-            rc = vfs_fail(slam, VFSLAM_ERR_NUMERICAL, "joint poses: node %lld came out non-finite",
-                          (long long)slam->node_ids[k]);
+            rc = vfs_stage_fail(S, VFSLAM_ERR_NUMERICAL, "joint poses: node %lld came out non-finite",
+                          (long long)S->graph->node_ids[k]);
     }
-    slam->scratch.used = mark;
+    S->scratch->used = mark;
     return rc;
 }
 
@@ -292,48 +293,48 @@ static int solve_joint(struct vfslam *slam, const double *theta, vfslam_pose *po
  * Method full: positions alone, a start the polish needs no better than (the same iterations
  * from either), at half the linear stage's time.
  */
-static int solve_poses(struct vfslam *slam, const double *theta, vfslam_pose *pose,
+static int solve_poses(const vfs_stage *S, const double *theta, vfslam_pose *pose,
                        vfslam_solve_stats *st, int gauge)
 {
-    uint32_t n = slam->node_count;
-    size_t mark = slam->scratch.used;
+    uint32_t n = S->graph->node_count;
+    size_t mark = S->scratch->used;
     vfslam_pose *joint;
-    int rc = solve_positions(slam, theta, pose, st, gauge);
-    if (rc != VFSLAM_OK || slam->config.method != VFSLAM_METHOD_DECOUPLED) return rc;
-    joint = vfs_scratch_alloc(&slam->scratch, sizeof(vfslam_pose) * n);
-    if (!joint) return vfs_fail(slam, VFSLAM_ERR_CAPACITY, "joint poses: scratch exhausted");
-    rc = solve_joint(slam, theta, joint, gauge);
-    if (rc == VFSLAM_OK && vfs_polish_objective(slam, joint, gauge) < vfs_polish_objective(slam, pose, gauge))
+    int rc = solve_positions(S, theta, pose, st, gauge);
+    if (rc != VFSLAM_OK || S->config->method != VFSLAM_METHOD_DECOUPLED) return rc;
+    joint = vfs_scratch_alloc(S->scratch, sizeof(vfslam_pose) * n);
+    if (!joint) return vfs_stage_fail(S, VFSLAM_ERR_CAPACITY, "joint poses: scratch exhausted");
+    rc = solve_joint(S, theta, joint, gauge);
+    if (rc == VFSLAM_OK && vfs_polish_objective(S->graph, joint, gauge) < vfs_polish_objective(S->graph, pose, gauge))
         memcpy(pose, joint, sizeof(vfslam_pose) * n);
-    slam->scratch.used = mark;
+    S->scratch->used = mark;
     /* a resource failure is the solve's (its answer must not depend on memory); any other
      * failure of the joint step leaves the positions-alone estimate, which stands on its own */
     if (vfs_resource_error(rc)) return rc;
-    vfs_clear_error(slam);
+    vfs_stage_clear_error(S);
     return VFSLAM_OK;
 }
 
-int vfs_solve_decoupled(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_stats *st)
+int vfs_solve_decoupled(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stats *st)
 {
-    double *theta = vfs_scratch_alloc(&slam->scratch, sizeof(double) * slam->node_count);
+    double *theta = vfs_scratch_alloc(S->scratch, sizeof(double) * S->graph->node_count);
     int rc;
-    if (!theta) return vfs_fail(slam, VFSLAM_ERR_CAPACITY, "decoupled: scratch exhausted");
+    if (!theta) return vfs_stage_fail(S, VFSLAM_ERR_CAPACITY, "decoupled: scratch exhausted");
     uint32_t k;
-    rc = solve_axes(slam, theta, st);
-    if (rc == VFSLAM_OK) rc = refine_headings(slam, theta, st);
-    if (rc == VFSLAM_OK) rc = solve_poses(slam, theta, pose, st, 1);
-    if (rc == VFSLAM_OK && vfs_gps_usable(slam)) {
+    rc = solve_axes(S, theta, st);
+    if (rc == VFSLAM_OK) rc = refine_headings(S, theta, st);
+    if (rc == VFSLAM_OK) rc = solve_poses(S, theta, pose, st, 1);
+    if (rc == VFSLAM_OK && vfs_gps_usable(S->graph, S->config->gps_eps_m)) {
         /* §5 beyond the paper: turn the gauge-frame headings into east/north with a rigid fit of
          * the map to the fixes, then solve the positions again anchored by the fixes themselves */
         vfs_georef T;
-        rc = vfs_fit_georef(slam, pose, 0, &T);
+        rc = vfs_fit_georef(S->graph, S->config->gps_eps_m, pose, 0, &T);
         /* the fixes apart, but not on this map (their keyframes coincide in it, or the weights
          * leave one effective point): no heading from them, so the map stays in the gauge frame
          * without GPS, as with fewer than two fixes apart (DESIGN.md "GPS") */
         if (rc == VFSLAM_ERR_GPS_DEGENERATE) return VFSLAM_OK;
-        if (rc != VFSLAM_OK) return vfs_fail(slam, rc, "decoupled: GPS fit failed");
-        for (k = 0; k < slam->node_count; ++k) theta[k] = vfs_wrap_angle(pose[k].theta + T.rotation);
-        rc = solve_poses(slam, theta, pose, st, 0);
+        if (rc != VFSLAM_OK) return vfs_stage_fail(S, rc, "decoupled: GPS fit failed");
+        for (k = 0; k < S->graph->node_count; ++k) theta[k] = vfs_wrap_angle(pose[k].theta + T.rotation);
+        rc = solve_poses(S, theta, pose, st, 0);
         if (rc == VFSLAM_OK) st->georeferenced = 1;
     }
     return rc;

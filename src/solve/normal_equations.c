@@ -15,7 +15,7 @@
 
 #include "core/se2.h"
 #include "solve/normal_equations.h"
-#include "solve/solve.h"
+#include "solve/stage.h"
 
 /* position of (row, col), row <= col, in the sorted column `col` of C; -1 if absent */
 static int find_slot(const cs_di *C, int row, int col)
@@ -31,16 +31,16 @@ static int find_slot(const cs_di *C, int row, int col)
 }
 
 /* the node (block) permutation from AMD on the node graph of the used edges */
-static int order_nodes(vfs_normal *N, const struct vfslam *slam, int gauge)
+static int order_nodes(vfs_normal *N, const vfs_stage *S, int gauge)
 {
-    uint32_t m = slam->edge_count, k;
+    uint32_t m = S->graph->edge_count, k;
     int nb = N->blocks, nz = 0, *P;
     cs_di *T = cs_di_spalloc(nb, nb, 2 * (int)m + 1, 1, 1), *A;
     if (!T) return VFSLAM_ERR_OUT_OF_MEMORY;
     for (k = 0; k < m; ++k) {
-        const vfs_edge_rec *E = &slam->edges[k];
+        const vfs_edge_rec *E = &S->graph->edges[k];
         int a = vfs_pose_column(E->from, gauge), b = vfs_pose_column(E->to, gauge);
-        if (!vfs_edge_used(slam, k) || a < 0 || b < 0) continue;
+        if (!vfs_graph_edge_used(S->graph, k) || a < 0 || b < 0) continue;
         cs_di_entry(T, a / 3, b / 3, 1.0);
         ++nz;
     }
@@ -56,9 +56,9 @@ static int order_nodes(vfs_normal *N, const struct vfslam *slam, int gauge)
     return VFSLAM_OK;
 }
 
-int vfs_normal_analyze(vfs_normal *N, const struct vfslam *slam, int gauge, vfs_scratch *sc)
+int vfs_normal_analyze(vfs_normal *N, const vfs_stage *S, int gauge, vfs_scratch *sc)
 {
-    uint32_t n = slam->node_count, m = slam->edge_count, k;
+    uint32_t n = S->graph->node_count, m = S->graph->edge_count, k;
     int rc, b;
     cs_di *T, *C1;
     memset(N, 0, sizeof *N);
@@ -71,7 +71,7 @@ int vfs_normal_analyze(vfs_normal *N, const struct vfslam *slam, int gauge, vfs_
     N->g = vfs_scratch_alloc(sc, sizeof(double) * (size_t)N->n);
     N->w = vfs_scratch_alloc(sc, sizeof(double) * (size_t)N->n);
     if (!N->block_of || !N->edge_slot || !N->diag_slot || !N->g || !N->w) return VFSLAM_ERR_CAPACITY;
-    rc = order_nodes(N, slam, gauge);
+    rc = order_nodes(N, S, gauge);
     if (rc != VFSLAM_OK) return rc;
 
     /* the permuted upper triangle of the node graph: every diagonal block, every edge's pair */
@@ -79,9 +79,9 @@ int vfs_normal_analyze(vfs_normal *N, const struct vfslam *slam, int gauge, vfs_
     if (!T) return VFSLAM_ERR_OUT_OF_MEMORY;
     for (b = 0; b < N->blocks; ++b) cs_di_entry(T, N->block_of[b], N->block_of[b], 0.0);
     for (k = 0; k < m; ++k) {
-        const vfs_edge_rec *E = &slam->edges[k];
+        const vfs_edge_rec *E = &S->graph->edges[k];
         int a = vfs_pose_column(E->from, gauge), d = vfs_pose_column(E->to, gauge), bi, bj;
-        if (!vfs_edge_used(slam, k) || a < 0 || d < 0) continue;
+        if (!vfs_graph_edge_used(S->graph, k) || a < 0 || d < 0) continue;
         bi = N->block_of[a / 3];
         bj = N->block_of[d / 3];
         cs_di_entry(T, bi < bj ? bi : bj, bi < bj ? bj : bi, 0.0);
@@ -100,10 +100,10 @@ int vfs_normal_analyze(vfs_normal *N, const struct vfslam *slam, int gauge, vfs_
     for (b = 0; b < N->blocks; ++b)
         N->diag_slot[b] = find_slot(N->C, N->block_of[b], N->block_of[b]);
     for (k = 0; k < m; ++k) {
-        const vfs_edge_rec *E = &slam->edges[k];
+        const vfs_edge_rec *E = &S->graph->edges[k];
         int a = vfs_pose_column(E->from, gauge), d = vfs_pose_column(E->to, gauge), bi, bj;
         N->edge_slot[k] = -1;
-        if (!vfs_edge_used(slam, k) || a < 0 || d < 0) continue;
+        if (!vfs_graph_edge_used(S->graph, k) || a < 0 || d < 0) continue;
         bi = N->block_of[a / 3];
         bj = N->block_of[d / 3];
         /* 2 slot + 1 when the stored block is the mirror (i's block after j's) */
@@ -139,13 +139,13 @@ static void add_gradient(vfs_normal *N, int block, const double X[9], const doub
     }
 }
 
-void vfs_gauss_newton_rows(const struct vfslam *slam, const vfs_edge_rec *E, const vfslam_pose *pose,
+void vfs_gauss_newton_rows(const vfs_stage *S, const vfs_edge_rec *E, const vfslam_pose *pose,
                            double r[3], double Ai[9], double Aj[9])
 {
     const double *U = E->sqrt_info;
     double e[3], Ji[9], Jj[9];
     int a, b;
-    (void)slam;
+    (void)S; /* the pluggable linearisation's signature; these rows need no settings */
     vfs_edge_jacobians(E, pose, e, Ji, Jj);
     /* whiten: A = U J and r = U e with U upper triangular (U'U = Omega) */
     for (a = 0; a < 3; ++a) {
@@ -159,25 +159,25 @@ void vfs_gauss_newton_rows(const struct vfslam *slam, const vfs_edge_rec *E, con
     }
 }
 
-void vfs_normal_assemble(vfs_normal *N, const struct vfslam *slam, const vfslam_pose *pose, double lambda)
+void vfs_normal_assemble(vfs_normal *N, const vfs_stage *S, const vfslam_pose *pose, double lambda)
 {
-    vfs_normal_assemble_with(N, slam, pose, lambda, vfs_gauss_newton_rows);
+    vfs_normal_assemble_with(N, S, pose, lambda, vfs_gauss_newton_rows);
 }
 
-void vfs_normal_assemble_with(vfs_normal *N, const struct vfslam *slam, const vfslam_pose *pose,
+void vfs_normal_assemble_with(vfs_normal *N, const vfs_stage *S, const vfslam_pose *pose,
                               double lambda, vfs_edge_rows rows)
 {
-    uint32_t m = slam->edge_count, k;
+    uint32_t m = S->graph->edge_count, k;
     int a, b, p;
     double *Hx = N->F.Hx;
     memset(Hx, 0, sizeof(double) * 9 * (size_t)N->C->p[N->blocks]);
     memset(N->g, 0, sizeof(double) * (size_t)N->n);
     for (k = 0; k < m; ++k) {
-        const vfs_edge_rec *E = &slam->edges[k];
+        const vfs_edge_rec *E = &S->graph->edges[k];
         double Ai[9], Aj[9], r[3];
         int ci = vfs_pose_column(E->from, N->gauge), cj = vfs_pose_column(E->to, N->gauge);
-        if (!vfs_edge_used(slam, k)) continue;
-        rows(slam, E, pose, r, Ai, Aj);
+        if (!vfs_graph_edge_used(S->graph, k)) continue;
+        rows(S, E, pose, r, Ai, Aj);
         if (ci >= 0) { add_block(&Hx[9 * N->diag_slot[ci / 3]], Ai, Ai); add_gradient(N, ci / 3, Ai, r); }
         if (cj >= 0) { add_block(&Hx[9 * N->diag_slot[cj / 3]], Aj, Aj); add_gradient(N, cj / 3, Aj, r); }
         if (ci >= 0 && cj >= 0) {
@@ -188,8 +188,8 @@ void vfs_normal_assemble_with(vfs_normal *N, const struct vfslam *slam, const vf
         }
     }
     /* GPS position factors (georeferenced: no gauge), residual (p - g) / sigma */
-    for (k = 0; !N->gauge && k < slam->gps_count; ++k) {
-        const vfs_gps_rec *G = &slam->gps[k];
+    for (k = 0; !N->gauge && k < S->graph->gps_count; ++k) {
+        const vfs_gps_rec *G = &S->graph->gps[k];
         double w2 = 1.0 / (G->std_m * G->std_m), *D = &Hx[9 * N->diag_slot[G->node]];
         p = 3 * N->block_of[G->node];
         D[0] += w2;
@@ -228,15 +228,15 @@ double vfs_normal_resolve(vfs_normal *N, double *dx)
     return promised;
 }
 
-int vfs_normal_error(struct vfslam *slam, int rc, const vfs_normal *N, const char *stage)
+int vfs_normal_error(const vfs_stage *S, int rc, const vfs_normal *N, const char *stage)
 {
-    if (rc == VFSLAM_ERR_CAPACITY) return vfs_fail(slam, rc, "%s: scratch exhausted", stage);
-    if (rc == VFSLAM_ERR_OUT_OF_MEMORY) return vfs_fail(slam, rc, "%s: CSparse could not allocate", stage);
+    if (rc == VFSLAM_ERR_CAPACITY) return vfs_stage_fail(S, rc, "%s: scratch exhausted", stage);
+    if (rc == VFSLAM_ERR_OUT_OF_MEMORY) return vfs_stage_fail(S, rc, "%s: CSparse could not allocate", stage);
     if (rc == VFSLAM_ERR_RANK_DEFICIENT)
-        return vfs_fail(slam, rc, "%s: the pose of node %lld is not determined by the edges "
+        return vfs_stage_fail(S, rc, "%s: the pose of node %lld is not determined by the edges "
                                   "(normal equations not positive definite)",
-                        stage, (long long)slam->node_ids[(uint32_t)N->failed_block + (N->gauge ? 1u : 0u)]);
-    return vfs_fail(slam, rc, "%s", stage);
+                        stage, (long long)S->graph->node_ids[(uint32_t)N->failed_block + (N->gauge ? 1u : 0u)]);
+    return vfs_stage_fail(S, rc, "%s", stage);
 }
 
 void vfs_normal_free(vfs_normal *N)

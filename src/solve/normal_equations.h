@@ -4,6 +4,13 @@
 
 #include "linalg/linalg.h"
 
+/* First of node k's three unknowns (x, y, theta) in a pose system; -1 for the gauge node, which
+ * has none when `gauge` (node 0 fixed at the origin). */
+static inline int vfs_pose_column(uint32_t k, int gauge)
+{
+    return gauge ? 3 * ((int)k - 1) : 3 * (int)k;
+}
+
 typedef struct vfs_normal {
     int gauge;          /* 1: node 0 is fixed and has no unknowns */
     int blocks, n;      /* unknown nodes, scalar unknowns (3 a node) */
@@ -20,22 +27,22 @@ typedef struct vfs_normal {
 
 /* Ordering, pattern, slots and symbolic analysis for the used edges (and GPS when !gauge).
  * Errors: CAPACITY (scratch), OUT_OF_MEMORY (CSparse). */
-int vfs_normal_analyze(vfs_normal *N, const struct vfslam *slam, int gauge, vfs_scratch *sc);
+int vfs_normal_analyze(vfs_normal *N, const vfs_stage *S, int gauge, vfs_scratch *sc);
 
 /* H = J'WJ (+ GPS factors) and g = J'We at `pose`; with lambda > 0, H + lambda diag(H). */
-void vfs_normal_assemble(vfs_normal *N, const struct vfslam *slam, const vfslam_pose *pose, double lambda);
+void vfs_normal_assemble(vfs_normal *N, const vfs_stage *S, const vfslam_pose *pose, double lambda);
 
 /* One edge's whitened rows at `pose`: r (3) and the 3x3 blocks A_i, A_j (row-major) of
  * min |r + A_i dx_i + A_j dx_j|^2. */
-typedef void (*vfs_edge_rows)(const struct vfslam *slam, const vfs_edge_rec *E, const vfslam_pose *pose,
+typedef void (*vfs_edge_rows)(const vfs_stage *S, const vfs_edge_rec *E, const vfslam_pose *pose,
                               double r[3], double Ai[9], double Aj[9]);
 
 /* Gauss-Newton's: the g2o error and its Jacobians, whitened by U (U'U = Omega). */
-void vfs_gauss_newton_rows(const struct vfslam *slam, const vfs_edge_rec *E, const vfslam_pose *pose,
+void vfs_gauss_newton_rows(const vfs_stage *S, const vfs_edge_rec *E, const vfslam_pose *pose,
                            double r[3], double Ai[9], double Aj[9]);
 
 /* vfs_normal_assemble with another linearisation of the edges (the GPS factors as there). */
-void vfs_normal_assemble_with(vfs_normal *N, const struct vfslam *slam, const vfslam_pose *pose,
+void vfs_normal_assemble_with(vfs_normal *N, const vfs_stage *S, const vfslam_pose *pose,
                               double lambda, vfs_edge_rows rows);
 
 /* dx = -H^-1 g in the natural order (node k's unknowns at 3 (k - gauge)).  RANK_DEFICIENT when
@@ -50,6 +57,6 @@ void vfs_normal_free(vfs_normal *N);
 
 /* The error of a failed vfs_normal_analyze / vfs_normal_solve, its message prefixed by `stage`:
  * CAPACITY (scratch), OUT_OF_MEMORY (CSparse), RANK_DEFICIENT naming the node not determined. */
-int vfs_normal_error(struct vfslam *slam, int rc, const vfs_normal *N, const char *stage);
+int vfs_normal_error(const vfs_stage *S, int rc, const vfs_normal *N, const char *stage);
 
 #endif /* VFSLAM_NORMAL_EQUATIONS_H */

@@ -12,6 +12,7 @@
 #include "core/se2.h"
 #include "solve/normal_equations.h"
 #include "solve/solve.h"
+#include "solve/stage.h"
 
 #define VFS_LAMBDA_FIRST 1e-5
 #define VFS_LAMBDA_MAX 1e10
@@ -19,20 +20,20 @@
 
 /* Build the whitened Jacobian and residual at `pose`, plus the damping rows.  Without the gauge
  * (georeferenced) every node is free and each GPS fix adds (p_i - g) / sigma, in east/north. */
-static void build_system(const struct vfslam *slam, const vfslam_pose *pose, vfs_rsys *sys,
+static void build_system(const vfs_stage *S, const vfslam_pose *pose, vfs_rsys *sys,
                          const double *damping, int gauge)
 {
-    uint32_t m = slam->edge_count, k;
+    uint32_t m = S->graph->edge_count, k;
     int a, b, c, cols = sys->cols;
     double *rhs = vfs_rsys_rhs(sys, 0);
     vfs_rsys_clear(sys);
     for (k = 0; k < m; ++k) {
-        const vfs_edge_rec *E = &slam->edges[k];
+        const vfs_edge_rec *E = &S->graph->edges[k];
         const double *U = E->sqrt_info;
         double Uf[3][3] = {{0, 0, 0}, {0, 0, 0}, {0, 0, 0}};
         double e[3], Ji[9], Jj[9];
         int row0;
-        if (!vfs_edge_used(slam, k)) continue;
+        if (!vfs_graph_edge_used(S->graph, k)) continue;
         vfs_edge_jacobians(E, pose, e, Ji, Jj);
         Uf[0][0] = U[0]; Uf[0][1] = U[1]; Uf[0][2] = U[2];
         Uf[1][1] = U[3]; Uf[1][2] = U[4]; Uf[2][2] = U[5];
@@ -55,8 +56,8 @@ static void build_system(const struct vfslam *slam, const vfslam_pose *pose, vfs
             }
         }
     }
-    for (k = 0; !gauge && k < slam->gps_count; ++k) {
-        const vfs_gps_rec *G = &slam->gps[k];
+    for (k = 0; !gauge && k < S->graph->gps_count; ++k) {
+        const vfs_gps_rec *G = &S->graph->gps[k];
         double w = 1.0 / G->std_m;
         int row = vfs_rsys_new_row(sys);
         (void)vfs_rsys_new_row(sys);
@@ -84,23 +85,11 @@ static void column_scale(const cs_di *A, double *d)
 
 /* Factor and solve one (plain or damped) system, analysing its pattern the first time. */
 /* chi2 plus the GPS factors' sum of squares when they are part of the objective */
-double vfs_polish_objective(const struct vfslam *slam, const vfslam_pose *pose, int gauge)
-{
-    double f = vfs_chi2_of(slam, pose);
-    uint32_t k;
-    for (k = 0; !gauge && k < slam->gps_count; ++k) {
-        const vfs_gps_rec *G = &slam->gps[k];
-        double dx = pose[G->node].x - G->east_m, dy = pose[G->node].y - G->north_m;
-        f += (dx * dx + dy * dy) / (G->std_m * G->std_m);
-    }
-    return f;
-}
-
 /* pose + dx into out, the headings wrapped */
-static void apply_step(const struct vfslam *slam, const vfslam_pose *pose, const double *dx,
+static void apply_step(const vfs_stage *S, const vfslam_pose *pose, const double *dx,
                        vfslam_pose *out, int gauge)
 {
-    uint32_t k, n = slam->node_count;
+    uint32_t k, n = S->graph->node_count;
     memcpy(out, pose, sizeof(vfslam_pose) * n);
     for (k = gauge ? 1 : 0; k < n; ++k) {
         int c = vfs_pose_column(k, gauge);
@@ -118,31 +107,31 @@ static void apply_step(const struct vfslam *slam, const vfslam_pose *pose, const
  * chi2, and the polish ends without the factorisation that would only have confirmed it.
  * Otherwise H stays assembled for the next iteration's factorisation.
  */
-static int converged_on_last_factor(struct vfslam *slam, vfs_normal *H, vfslam_pose *pose,
+static int converged_on_last_factor(const vfs_stage *S, vfs_normal *H, vfslam_pose *pose,
                                     vfslam_pose *trial, double *dx, double *chi2, int gauge)
 {
     double promised, chi2_trial;
-    vfs_normal_assemble(H, slam, pose, 0.0);
+    vfs_normal_assemble(H, S, pose, 0.0);
     promised = vfs_normal_resolve(H, dx);
-    if (!(promised <= slam->config.gn_relative_tolerance * *chi2)) return 0;
-    apply_step(slam, pose, dx, trial, gauge);
-    chi2_trial = vfs_polish_objective(slam, trial, gauge);
+    if (!(promised <= S->config->gn_relative_tolerance * *chi2)) return 0;
+    apply_step(S, pose, dx, trial, gauge);
+    chi2_trial = vfs_polish_objective(S->graph, trial, gauge);
     if (isfinite(chi2_trial) && chi2_trial <= *chi2) {
-        memcpy(pose, trial, sizeof(vfslam_pose) * slam->node_count);
+        memcpy(pose, trial, sizeof(vfslam_pose) * S->graph->node_count);
         *chi2 = chi2_trial;
     }
     return 1;
 }
 
-static int step(struct vfslam *slam, vfs_lsq *L, int *analysed, vfs_rsys *sys, double *dx,
+static int step(const vfs_stage *S, vfs_lsq *L, int *analysed, vfs_rsys *sys, double *dx,
                 vfslam_solve_stats *st)
 {
     int rc;
     vfs_rsys_compress(sys);
     if (sys->overflow) return VFSLAM_ERR_NUMERICAL;
     if (!*analysed) {
-        rc = vfs_lsq_analyze(L, slam->config.linear_solver == VFSLAM_LINEAR_CHOLESKY, &sys->A,
-                             &slam->scratch);
+        rc = vfs_lsq_analyze(L, S->config->linear_solver == VFSLAM_LINEAR_CHOLESKY, &sys->A,
+                             S->scratch);
         if (rc != VFSLAM_OK) return rc;
         *analysed = 1;
     }
@@ -153,13 +142,13 @@ static int step(struct vfslam *slam, vfs_lsq *L, int *analysed, vfs_rsys *sys, d
     return VFSLAM_OK;
 }
 
-int vfs_polish(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_stats *st, double deadline_ms)
+int vfs_polish(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stats *st, double deadline_ms)
 {
-    vfs_scratch *sc = &slam->scratch;
-    uint32_t n = slam->node_count, m = slam->edge_count;
-    int gauge = !st->georeferenced, g = gauge ? 0 : (int)slam->gps_count;
+    vfs_scratch *sc = S->scratch;
+    uint32_t n = S->graph->node_count, m = S->graph->edge_count;
+    int gauge = !st->georeferenced, g = gauge ? 0 : (int)S->graph->gps_count;
     int cols = gauge ? 3 * (int)(n - 1) : 3 * (int)n, rc = VFSLAM_OK, it, j, have_plain = 0, have_damped = 0;
-    int normal = slam->config.linear_solver == VFSLAM_LINEAR_CHOLESKY;
+    int normal = S->config->linear_solver == VFSLAM_LINEAR_CHOLESKY;
     vfs_rsys sys;
     vfs_lsq plain, damped;
     vfs_normal H;
@@ -168,16 +157,16 @@ int vfs_polish(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_stats *st, d
     int assembled = 0;     /* H and g already assembled at pose (the decrement test did it) */
     double lambda_used;
 
-    if (cols == 0 || slam->config.gn_max_iterations == 0) return VFSLAM_OK;
+    if (cols == 0 || S->config->gn_max_iterations == 0) return VFSLAM_OK;
     memset(&plain, 0, sizeof plain);
     memset(&damped, 0, sizeof damped);
     memset(&H, 0, sizeof H);
     if (normal) {
         /* Cholesky: assemble J'WJ directly (normal_equations.c); the Jacobian is never stored */
         memset(&sys, 0, sizeof sys);
-        rc = vfs_normal_analyze(&H, slam, gauge, sc);
+        rc = vfs_normal_analyze(&H, S, gauge, sc);
         if (rc != VFSLAM_OK) {
-            rc = vfs_normal_error(slam, rc, &H, "polish");
+            rc = vfs_normal_error(S, rc, &H, "polish");
             vfs_normal_free(&H);
             return rc;
         }
@@ -188,15 +177,17 @@ int vfs_polish(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_stats *st, d
     colnorm = vfs_scratch_alloc(sc, sizeof(double) * (size_t)cols);
     damp = vfs_scratch_alloc(sc, sizeof(double) * (size_t)cols);
     trial = vfs_scratch_alloc(sc, sizeof(vfslam_pose) * n);
-    if (rc != VFSLAM_OK || !dx || !colnorm || !damp || !trial)
-        return vfs_fail(slam, VFSLAM_ERR_CAPACITY, "polish: scratch exhausted");
+    if (rc != VFSLAM_OK || !dx || !colnorm || !damp || !trial) {
+        vfs_normal_free(&H); /* the analysis above may hold CSparse's heap */
+        return vfs_stage_fail(S, VFSLAM_ERR_CAPACITY, "polish: scratch exhausted");
+    }
 
-    chi2 = vfs_polish_objective(slam, pose, gauge);
-    for (it = 0; it < slam->config.gn_max_iterations;) {
+    chi2 = vfs_polish_objective(S->graph, pose, gauge);
+    for (it = 0; it < S->config->gn_max_iterations;) {
         double chi2_trial;
         lambda_used = lambda;
         if (normal) {
-            if (!assembled) vfs_normal_assemble(&H, slam, pose, lambda);
+            if (!assembled) vfs_normal_assemble(&H, S, pose, lambda);
             assembled = 0;
             rc = vfs_normal_solve(&H, dx);
             if (rc == VFSLAM_OK && H.bytes > st->qr_bytes) {
@@ -204,30 +195,30 @@ int vfs_polish(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_stats *st, d
                 st->qr_nnz_r = H.nnz_l;
                 st->qr_nnz_v = 0;
             }
-        } else if (build_system(slam, pose, &sys, NULL, gauge), lambda > 0.0) {
+        } else if (build_system(S, pose, &sys, NULL, gauge), lambda > 0.0) {
             /* Levenberg-Marquardt rows sqrt(lambda) diag(J'J)^1/2 under the Jacobian */
             vfs_rsys_compress(&sys);
             column_scale(&sys.A, colnorm);
             for (j = 0; j < cols; ++j) damp[j] = sqrt(lambda * colnorm[j]);
-            build_system(slam, pose, &sys, damp, gauge);
-            rc = step(slam, &damped, &have_damped, &sys, dx, st);
+            build_system(S, pose, &sys, damp, gauge);
+            rc = step(S, &damped, &have_damped, &sys, dx, st);
         } else {
-            rc = step(slam, &plain, &have_plain, &sys, dx, st);
+            rc = step(S, &plain, &have_plain, &sys, dx, st);
         }
         if (rc != VFSLAM_OK) break;
         ++it;
-        apply_step(slam, pose, dx, trial, gauge);
-        chi2_trial = vfs_polish_objective(slam, trial, gauge);
+        apply_step(S, pose, dx, trial, gauge);
+        chi2_trial = vfs_polish_objective(S->graph, trial, gauge);
         if (isfinite(chi2_trial) && chi2_trial <= chi2) {
             double decrease = chi2 - chi2_trial;
             memcpy(pose, trial, sizeof(vfslam_pose) * n);
             chi2 = chi2_trial;
             /* keep some damping while it is helping; plain Gauss-Newton once it is negligible */
             lambda = lambda > VFS_LAMBDA_LAST ? lambda / 10.0 : 0.0;
-            if (decrease <= slam->config.gn_relative_tolerance * chi2) break;
+            if (decrease <= S->config->gn_relative_tolerance * chi2) break;
             if (deadline_ms > 0.0 && vfs_now_ms() > deadline_ms) break; /* streaming budget */
             if (normal && lambda_used == 0.0 && lambda == 0.0 &&
-                converged_on_last_factor(slam, &H, pose, trial, dx, &chi2, gauge)) break;
+                converged_on_last_factor(S, &H, pose, trial, dx, &chi2, gauge)) break;
             assembled = normal && lambda == 0.0 && lambda_used == 0.0;
         } else {
             /* no measurable change: already at the minimum (chi2 may be exactly 0) */
@@ -238,9 +229,9 @@ int vfs_polish(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_stats *st, d
     }
     st->iterations += it;
     if (rc != VFSLAM_OK && normal)
-        rc = vfs_normal_error(slam, rc, &H, "polish");
+        rc = vfs_normal_error(S, rc, &H, "polish");
     else if (rc != VFSLAM_OK)
-        rc = vfs_lsq_error(slam, rc, have_damped ? &damped : &plain, 3, "polish");
+        rc = vfs_lsq_error(S, rc, have_damped ? &damped : &plain, 3, "polish");
     vfs_normal_free(&H);
     if (have_plain) vfs_lsq_free(&plain);
     if (have_damped) vfs_lsq_free(&damped);

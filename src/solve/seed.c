@@ -7,17 +7,19 @@
 #include <complex.h>
 #include <math.h>
 
+#include "equations/equations.h"
 #include "equations/gps.h"
 #include "post/post.h"
 #include "solve/solve.h"
+#include "solve/stage.h"
 
 /* §2 procedure 4: the node from its virtual nodes, p_i = (p_iy - i p_ix) / (1 - i) */
 #define NODE_OF(vy, vx) (((vy) - I * (vx)) / (1.0 - I))
 
-int vfs_solve_seed(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_stats *st)
+int vfs_solve_seed(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stats *st)
 {
-    vfs_scratch *sc = &slam->scratch;
-    uint32_t n = slam->node_count, m = slam->edge_count, k;
+    vfs_scratch *sc = S->scratch;
+    uint32_t n = S->graph->node_count, m = S->graph->edge_count, k;
     int cols = 4 * (int)(n - 1), rc, v, t, tri_cap;
     vfs_rsys sys;
     vfs_lsq qr;
@@ -26,15 +28,15 @@ int vfs_solve_seed(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_stats *s
     vfs_quartic J = {{0, 0, 0, 0, 0}};
 
     /* §5: each GPS triangle adds one complex row with up to six virtual-node coefficients */
-    tri_cap = (int)vfs_gps_max_triangles(slam);
+    tri_cap = (int)vfs_gps_max_triangles(S);
     rc = vfs_rsys_init(&sys, sc, 4 * (int)m + 2 * tri_cap, cols, 24 * (int)m + 24 * tri_cap, 2);
-    if (rc != VFSLAM_OK) return vfs_fail(slam, rc, "seed: solve scratch exhausted");
+    if (rc != VFSLAM_OK) return vfs_stage_fail(S, rc, "seed: solve scratch exhausted");
     for (k = 0; k < m; ++k) {
-        const vfs_edge_rec *E = &slam->edges[k];
-        const vfs_ctriplet *T = &slam->triplets[(size_t)k * VFS_TRIPLETS_PER_EDGE];
-        if (!vfs_edge_used(slam, k)) continue;
+        const vfs_edge_rec *E = &S->graph->edges[k];
+        const vfs_ctriplet *T = &S->graph->triplets[(size_t)k * VFS_TRIPLETS_PER_EDGE];
+        if (!vfs_graph_edge_used(S->graph, k)) continue;
         for (v = 0; v < VFS_EQ_PER_EDGE; ++v) {
-            double w = vfs_equation_weight(slam, E, v);
+            double w = vfs_equation_weight(S->config->weighting, E, v);
             int re_row = vfs_rsys_new_row(&sys), crow = re_row / 2;
             double complex fixed = 0.0;
             (void)vfs_rsys_new_row(&sys);
@@ -52,15 +54,15 @@ int vfs_solve_seed(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_stats *s
             vfs_rsys_rhs(&sys, 1)[re_row + 1] = -w * cimag(fixed);
         }
     }
-    (void)vfs_gps_add_triangles(slam, &sys);
-    if (sys.overflow) return vfs_fail(slam, VFSLAM_ERR_NUMERICAL, "seed: system larger than planned");
+    (void)vfs_gps_add_triangles(S, &sys);
+    if (sys.overflow) return vfs_stage_fail(S, VFSLAM_ERR_NUMERICAL, "seed: system larger than planned");
     vfs_rsys_compress(&sys);
 
     /* the paper's solver: QR always (squaring this system would square its condition) */
     rc = vfs_lsq_analyze(&qr, 0, &sys.A, sc);
     if (rc == VFSLAM_OK) rc = vfs_lsq_factor(&qr, &sys.A);
     if (rc != VFSLAM_OK) {
-        rc = vfs_lsq_error(slam, rc, &qr, 4, "seed");
+        rc = vfs_lsq_error(S, rc, &qr, 4, "seed");
         vfs_lsq_free(&qr);
         return rc;
     }
@@ -76,7 +78,7 @@ int vfs_solve_seed(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_stats *s
     theta = vfs_scratch_alloc(sc, sizeof(double) * n);
     if (!x_const || !x_rho || !p || !px || !py || !bx || !by || !acc || !theta) {
         vfs_lsq_free(&qr);
-        return vfs_fail(slam, VFSLAM_ERR_CAPACITY, "seed: solve scratch exhausted");
+        return vfs_stage_fail(S, VFSLAM_ERR_CAPACITY, "seed: solve scratch exhausted");
     }
     /* the constant column is zero without GPS; solving it anyway keeps the general affine form */
     vfs_lsq_solve(&qr, vfs_rsys_rhs(&sys, 0), x_const);
@@ -102,16 +104,16 @@ int vfs_solve_seed(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_stats *s
         vfs_quartic_add_term(&J, an - py[k], bn - by[k], 1.0);
     }
     for (k = 0; k < m; ++k) {
-        const vfs_edge_rec *E = &slam->edges[k];
+        const vfs_edge_rec *E = &S->graph->edges[k];
         uint32_t i = E->from, j = E->to;
-        if (!vfs_edge_used(slam, k)) continue;
+        if (!vfs_graph_edge_used(S->graph, k)) continue;
         vfs_quartic_add_term(&J, NODE_OF(py[i], px[i]) - NODE_OF(py[j], px[j]),
                              NODE_OF(by[i], bx[i]) - NODE_OF(by[j], bx[j]),
                              E->dx * E->dx + E->dy * E->dy);
     }
     rc = vfs_quartic_argmin(&J, &rho);
-    if (rc != VFSLAM_OK) return vfs_fail(slam, rc, "seed: the scale quartic has no positive minimum");
-    if (vfs_gps_usable(slam)) {
+    if (rc != VFSLAM_OK) return vfs_stage_fail(S, rc, "seed: the scale quartic has no positive minimum");
+    if (vfs_gps_usable(S->graph, S->config->gps_eps_m)) {
         /* beyond §5: GPS measures the scale directly; the quartic only balances unit axes
          * against edge lengths.  Fit the rho = 1 map to the fixes and take its scale. */
         vfs_georef T;
@@ -120,7 +122,7 @@ int vfs_solve_seed(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_stats *s
             pose[k].x = creal(q);
             pose[k].y = cimag(q);
         }
-        if (vfs_fit_georef(slam, pose, 1, &T) == VFSLAM_OK && T.scale > 0.0) rho = T.scale;
+        if (vfs_fit_georef(S->graph, S->config->gps_eps_m, pose, 1, &T) == VFSLAM_OK && T.scale > 0.0) rho = T.scale;
     }
     for (k = 0; k < n; ++k) {
         px[k] = px[k] * rho + bx[k];
@@ -129,14 +131,14 @@ int vfs_solve_seed(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_stats *s
     }
     st->scale = rho;
     /* §7: headings by registration */
-    vfs_frame_headings(slam, p, px, py, acc, theta);
+    vfs_frame_headings(S->graph, p, px, py, acc, theta);
     for (k = 0; k < n; ++k) {
         pose[k].x = creal(p[k]);
         pose[k].y = cimag(p[k]);
         pose[k].theta = theta[k];
         if (!isfinite(pose[k].x) || !isfinite(pose[k].y) || !isfinite(pose[k].theta))
-            return vfs_fail(slam, VFSLAM_ERR_NUMERICAL, "seed: node %lld came out non-finite",
-                            (long long)slam->node_ids[k]);
+            return vfs_stage_fail(S, VFSLAM_ERR_NUMERICAL, "seed: node %lld came out non-finite",
+                            (long long)S->graph->node_ids[k]);
     }
     return VFSLAM_OK;
 }

@@ -1,100 +1,32 @@
 /* vfslam_solve(): checks, the method's pipeline, and committing the result (or nothing). */
-#define _POSIX_C_SOURCE 199309L
 #include <math.h>
 #include <string.h>
-#include <time.h>
 
 #include "core/se2.h"
 #include "outliers/outliers.h"
 #include "post/post.h"
 #include "solve/solve.h"
-
-double vfs_now_ms(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec * 1e3 + (double)ts.tv_nsec * 1e-6;
-}
-
-double vfs_equation_weight(const struct vfslam *slam, const vfs_edge_rec *E, int v)
-{
-    if (slam->config.weighting == VFSLAM_WEIGHTS_COVARIANCE) {
-        /* §8.1: the rotation-invariant part of the residual covariance; the equation's frame
-         * rotation is unknown before the solve, so its anisotropy cannot be used here */
-        double s2 = 0.5 * (E->eq_cov[v][0] + E->eq_cov[v][2]);
-        if (s2 > 0.0 && isfinite(s2)) return 1.0 / sqrt(s2);
-    }
-    return 1.0 / sqrt(E->sigma2_scalar);
-}
-
-void vfs_note_lsq(vfslam_solve_stats *st, const vfs_lsq *L)
-{
-    if (L->bytes > st->qr_bytes) {
-        st->qr_bytes = L->bytes;
-        st->qr_nnz_r = L->use_cholesky ? (size_t)L->S->cp[L->AtA->n] : L->qr.nnz_r;
-        st->qr_nnz_v = L->use_cholesky ? 0 : L->qr.nnz_v;
-    }
-}
-
-int vfs_lsq_solve_once(struct vfslam *slam, vfs_rsys *sys, int use_cholesky, double *x,
-                       vfslam_solve_stats *st, int unknowns_per_node, const char *stage)
-{
-    vfs_lsq L;
-    int rc;
-    if (sys->overflow)
-        return vfs_fail(slam, VFSLAM_ERR_NUMERICAL, "%s: system larger than planned", stage);
-    vfs_rsys_compress(sys);
-    rc = vfs_lsq_analyze(&L, use_cholesky, &sys->A, &slam->scratch);
-    if (rc == VFSLAM_OK) rc = vfs_lsq_factor(&L, &sys->A);
-    if (rc == VFSLAM_OK) {
-        vfs_note_lsq(st, &L);
-        vfs_lsq_solve(&L, vfs_rsys_rhs(sys, 0), x);
-    } else {
-        rc = vfs_lsq_error(slam, rc, &L, unknowns_per_node, stage);
-    }
-    vfs_lsq_free(&L);
-    return rc;
-}
-
-int vfs_lsq_error(struct vfslam *slam, int rc, const vfs_lsq *L, int unknowns_per_node,
-                  const char *stage)
-{
-    if (rc == VFSLAM_ERR_RANK_DEFICIENT && L->failed_column < 0)
-        return vfs_fail(slam, rc, "%s: the normal equations are not positive definite "
-                        "(some pose is not determined by the edges)", stage);
-    if (rc == VFSLAM_ERR_RANK_DEFICIENT) {
-        /* unknowns start at the second node: the gauge node has none */
-        uint32_t node = (uint32_t)(L->failed_column / unknowns_per_node) + 1;
-        if (node < slam->node_count)
-            return vfs_fail(slam, rc, "%s: the pose of node %lld is not determined by the edges",
-                            stage, (long long)slam->node_ids[node]);
-    }
-    if (rc == VFSLAM_ERR_OUT_OF_MEMORY)
-        return vfs_fail(slam, rc, "%s: CSparse could not allocate the factorisation", stage);
-    if (rc == VFSLAM_ERR_CAPACITY)
-        return vfs_fail(slam, rc, "%s: solve scratch exhausted", stage);
-    return vfs_fail(slam, rc, "%s: QR factorisation failed", stage);
-}
+#include "solve/stage.h"
 
 /* Breadth-first search from the gauge node; DISCONNECTED names a node it cannot reach. */
-static int check_connected(struct vfslam *slam)
+static int check_connected(const vfs_stage *S)
 {
-    uint32_t n = slam->node_count, m = slam->edge_count, k, head = 0, tail = 0, reached = 1;
-    uint32_t *start = vfs_scratch_alloc(&slam->scratch, sizeof(uint32_t) * (n + 1));
-    uint32_t *adj = vfs_scratch_alloc(&slam->scratch, sizeof(uint32_t) * 2 * (size_t)m);
-    uint32_t *queue = vfs_scratch_alloc(&slam->scratch, sizeof(uint32_t) * n);
-    uint8_t *seen = vfs_scratch_alloc(&slam->scratch, n);
-    size_t mark = slam->scratch.used;
-    if (!start || !adj || !queue || !seen) return vfs_fail(slam, VFSLAM_ERR_CAPACITY, "scratch exhausted");
+    uint32_t n = S->graph->node_count, m = S->graph->edge_count, k, head = 0, tail = 0, reached = 1;
+    uint32_t *start = vfs_scratch_alloc(S->scratch, sizeof(uint32_t) * (n + 1));
+    uint32_t *adj = vfs_scratch_alloc(S->scratch, sizeof(uint32_t) * 2 * (size_t)m);
+    uint32_t *queue = vfs_scratch_alloc(S->scratch, sizeof(uint32_t) * n);
+    uint8_t *seen = vfs_scratch_alloc(S->scratch, n);
+    size_t mark = S->scratch->used;
+    if (!start || !adj || !queue || !seen) return vfs_stage_fail(S, VFSLAM_ERR_CAPACITY, "scratch exhausted");
     memset(start, 0, sizeof(uint32_t) * (n + 1));
     for (k = 0; k < m; ++k)
-        if (vfs_edge_used(slam, k)) { start[slam->edges[k].from + 1]++; start[slam->edges[k].to + 1]++; }
+        if (vfs_graph_edge_used(S->graph, k)) { start[S->graph->edges[k].from + 1]++; start[S->graph->edges[k].to + 1]++; }
     for (k = 0; k < n; ++k) start[k + 1] += start[k];
     memcpy(queue, start, sizeof(uint32_t) * n); /* fill cursors */
     for (k = 0; k < m; ++k)
-        if (vfs_edge_used(slam, k)) {
-            adj[queue[slam->edges[k].from]++] = slam->edges[k].to;
-            adj[queue[slam->edges[k].to]++] = slam->edges[k].from;
+        if (vfs_graph_edge_used(S->graph, k)) {
+            adj[queue[S->graph->edges[k].from]++] = S->graph->edges[k].to;
+            adj[queue[S->graph->edges[k].to]++] = S->graph->edges[k].from;
         }
     memset(seen, 0, n);
     seen[0] = 1;
@@ -104,27 +36,29 @@ static int check_connected(struct vfslam *slam)
         for (p = start[u]; p < start[u + 1]; ++p)
             if (!seen[adj[p]]) { seen[adj[p]] = 1; queue[tail++] = adj[p]; ++reached; }
     }
-    slam->scratch.used = mark;
+    S->scratch->used = mark;
     if (reached < n) {
         for (k = 0; k < n && seen[k]; ++k) {}
-        return vfs_fail(slam, VFSLAM_ERR_DISCONNECTED,
+        return vfs_stage_fail(S, VFSLAM_ERR_DISCONNECTED,
                         "%u of %u nodes cannot be reached from the gauge node %lld, e.g. node %lld",
-                        n - reached, n, (long long)slam->node_ids[0], (long long)slam->node_ids[k]);
+                        n - reached, n, (long long)S->graph->node_ids[0], (long long)S->graph->node_ids[k]);
     }
     return VFSLAM_OK;
 }
 
 /* The linear stage, or the warm start from the previous solution when streaming allows it. */
-static int initial_estimate(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_stats *st, int warm)
+/* The linear stage: the method's estimate, or (warm) the last solution `last`. */
+static int initial_estimate(const vfs_stage *S, const vfslam_pose *last, vfslam_pose *pose,
+                            vfslam_solve_stats *st, int warm)
 {
     uint32_t k;
     if (warm) {
-        for (k = 0; k < slam->node_count; ++k) pose[k] = slam->pose[k];
+        for (k = 0; k < S->graph->node_count; ++k) pose[k] = last[k];
         /* the gauge: the previous solution has node 0 at the origin with heading 0 */
         return VFSLAM_OK;
     }
-    return slam->config.method == VFSLAM_METHOD_SEED ? vfs_solve_seed(slam, pose, st)
-                                                     : vfs_solve_decoupled(slam, pose, st);
+    return S->config->method == VFSLAM_METHOD_SEED ? vfs_solve_seed(S, pose, st)
+                                                   : vfs_solve_decoupled(S, pose, st);
 }
 
 /*
@@ -150,13 +84,14 @@ static int verdicts_carry_over(const struct vfslam *slam)
 
 static int warm_start_allowed(const struct vfslam *slam)
 {
+    vfs_graph G = vfs_graph_of(slam);
     uint32_t k;
     double chi2_now, allowance;
     if (!slam->has_solution || slam->config.method != VFSLAM_METHOD_FULL) return 0;
-    if (vfs_gps_usable(slam)) return 0; /* the polish then runs in east/north: start afresh */
+    if (vfs_gps_usable(&G, slam->config.gps_eps_m)) return 0; /* the polish then runs in east/north: start afresh */
     for (k = 0; k < slam->node_count; ++k)
         if (slam->pose_source[k] == VFSLAM_POSE_NONE) return 0;
-    chi2_now = vfs_chi2_of(slam, slam->pose);
+    chi2_now = vfs_chi2_of(&G, slam->pose);
     /* 10 per new edge above the last optimum, or plainly within what noise explains
      * (3x the degrees of freedom + 100: the second-start test's bound) */
     allowance = 10.0 * (double)(slam->edge_count - slam->solved_edges);
@@ -171,7 +106,7 @@ static int warm_start_allowed(const struct vfslam *slam)
  * gauge node at the origin with heading 0, and the map is moved into it.  The seed method solved
  * in the gauge frame with its own scale: fit a similarity (scale, rotation, offset) to the fixes.
  */
-static int georeference(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_stats *st, vfs_georef *T)
+static int georeference(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stats *st, vfs_georef *T)
 {
     uint32_t k;
     if (st->georeferenced) {
@@ -180,11 +115,12 @@ static int georeference(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_sta
         T->rotation = pose[0].theta;
         T->east = pose[0].x;
         T->north = pose[0].y;
-        for (k = 0; k < slam->node_count; ++k) pose[k] = vfs_se2_compose(to_local, pose[k]);
+        for (k = 0; k < S->graph->node_count; ++k) pose[k] = vfs_se2_compose(to_local, pose[k]);
         pose[0].x = pose[0].y = pose[0].theta = 0.0; /* exactly, not to rounding */
         return VFSLAM_OK;
     }
-    if (vfs_gps_usable(slam) && vfs_fit_georef(slam, pose, 1, T) == VFSLAM_OK) st->georeferenced = 1;
+    if (vfs_gps_usable(S->graph, S->config->gps_eps_m) &&
+        vfs_fit_georef(S->graph, S->config->gps_eps_m, pose, 1, T) == VFSLAM_OK) st->georeferenced = 1;
     return VFSLAM_OK;
 }
 
@@ -196,44 +132,44 @@ static int georeference(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_sta
  * GPS in its equations) and keep whichever ends lower.  Never triggered on well-posed graphs, so
  * it costs nothing there.
  */
-static int second_start(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_stats *st, double deadline)
+static int second_start(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stats *st, double deadline)
 {
-    uint32_t n = slam->node_count, m = 0, k;
+    uint32_t n = S->graph->node_count, m = 0, k;
     int gauge = !st->georeferenced, rc;
-    double f = vfs_polish_objective(slam, pose, gauge), dof, f_alt;
-    size_t mark = slam->scratch.used, alt_mark;
+    double f = vfs_polish_objective(S->graph, pose, gauge), dof, f_alt;
+    size_t mark = S->scratch->used, alt_mark;
     vfslam_solve_stats alt_st;
     vfslam_pose *alt;
-    for (k = 0; k < slam->edge_count; ++k) m += vfs_edge_used(slam, k) ? 1u : 0u;
-    dof = 3.0 * m + (gauge ? 0.0 : 2.0 * slam->gps_count) - 3.0 * (double)(gauge ? n - 1 : n);
+    for (k = 0; k < S->graph->edge_count; ++k) m += vfs_graph_edge_used(S->graph, k) ? 1u : 0u;
+    dof = 3.0 * m + (gauge ? 0.0 : 2.0 * S->graph->gps_count) - 3.0 * (double)(gauge ? n - 1 : n);
     if (!(f > 3.0 * fmax(dof, 1.0) + 100.0)) return VFSLAM_OK;
-    alt = vfs_scratch_alloc(&slam->scratch, sizeof(vfslam_pose) * n);
-    if (!alt) return vfs_fail(slam, VFSLAM_ERR_CAPACITY, "second start: solve scratch exhausted");
-    alt_mark = slam->scratch.used;
+    alt = vfs_scratch_alloc(S->scratch, sizeof(vfslam_pose) * n);
+    if (!alt) return vfs_stage_fail(S, VFSLAM_ERR_CAPACITY, "second start: solve scratch exhausted");
+    alt_mark = S->scratch->used;
     alt_st = *st;
-    rc = vfs_solve_seed(slam, alt, &alt_st);
+    rc = vfs_solve_seed(S, alt, &alt_st);
     if (rc == VFSLAM_OK && !gauge) {
         /* the seed solved in the gauge frame with its own scale: move it into east/north */
         vfs_georef T;
-        rc = vfs_fit_georef(slam, alt, 1, &T);
+        rc = vfs_fit_georef(S->graph, S->config->gps_eps_m, alt, 1, &T);
         for (k = 0; rc == VFSLAM_OK && k < n; ++k) alt[k] = vfs_georef_apply(&T, alt[k]);
     }
     /* the seed's systems are dead: the polish gets the scratch above the second start's poses */
-    slam->scratch.used = alt_mark;
-    if (rc == VFSLAM_OK) rc = vfs_polish(slam, alt, &alt_st, deadline);
+    S->scratch->used = alt_mark;
+    if (rc == VFSLAM_OK) rc = vfs_polish(S, alt, &alt_st, deadline);
     /* A resource failure is the solve's failure: the answer must not depend on whether memory
      * was there.  Any other failure of the second start (its linear system rank-deficient, its
      * polish diverging) only means that start is no better: keep the first. */
     if (vfs_resource_error(rc)) {
-        slam->scratch.used = mark;
+        S->scratch->used = mark;
         return rc;
     }
-    vfs_clear_error(slam);
-    if (rc == VFSLAM_OK && (f_alt = vfs_polish_objective(slam, alt, gauge)) < f) {
+    vfs_stage_clear_error(S);
+    if (rc == VFSLAM_OK && (f_alt = vfs_polish_objective(S->graph, alt, gauge)) < f) {
         memcpy(pose, alt, sizeof(vfslam_pose) * n);
         st->iterations = alt_st.iterations;
     }
-    slam->scratch.used = mark;
+    S->scratch->used = mark;
     return VFSLAM_OK;
 }
 
@@ -242,6 +178,9 @@ static int second_start(struct vfslam *slam, vfslam_pose *pose, vfslam_solve_sta
 static int solve_internal(struct vfslam *slam, vfslam_solve_stats *stats, int may_warm,
                           int carry_verdicts)
 {
+    /* what the stages are given: the graph read-only, the settings, the scratch, the message */
+    vfs_graph G = vfs_graph_of(slam);
+    vfs_stage S;
     vfslam_solve_stats st;
     vfslam_pose *pose;
     uint8_t *active;
@@ -252,6 +191,10 @@ static int solve_internal(struct vfslam *slam, vfslam_solve_stats *stats, int ma
     size_t pose_mark;
     int rc = VFSLAM_OK, warm, round, cycle_tested_now = 0;
 
+    S.graph = &G;
+    S.config = &slam->config;
+    S.scratch = &slam->scratch;
+    S.message = slam->message;
     memset(&st, 0, sizeof st);
     st.method = slam->config.method;
     st.nodes = n;
@@ -290,22 +233,22 @@ static int solve_internal(struct vfslam *slam, vfslam_solve_stats *stats, int ma
                         checks[k].verdict == VFSLAM_VERDICT_READMITTED;
         }
     } else if (slam->config.outliers == VFSLAM_OUTLIERS_REJECT) {
-        rc = vfs_outliers_cycle(slam, active, checks);
+        rc = vfs_outliers_cycle(&S, active, checks);
         slam->scratch.used = pose_mark;
         if (rc != VFSLAM_OK) return vfs_fail(slam, rc, "outliers: solve scratch exhausted");
         cycle_tested_now = 1;
     }
     st.ms_outliers = vfs_now_ms() - t0;
-    slam->active = active;
-    rc = check_connected(slam);
+    G.active = active; /* from here on the stages use the accepted edges only */
+    rc = check_connected(&S);
     if (rc != VFSLAM_OK) goto fail;
-    rc = initial_estimate(slam, pose, &st, warm);
+    rc = initial_estimate(&S, slam->pose, pose, &st, warm);
     if (rc != VFSLAM_OK) goto fail;
     /* the linear stage's systems are dead: give their scratch to the polish */
     slam->scratch.used = pose_mark;
     t1 = vfs_now_ms();
     st.ms_linear = t1 - t0 - st.ms_outliers;
-    st.chi2_linear = vfs_chi2_of(slam, pose);
+    st.chi2_linear = vfs_chi2_of(&G, pose);
     st.warm_start = warm;
     if (slam->config.policy == VFSLAM_POLICY_TIME_BUDGET && may_warm)
         deadline = t0 + slam->config.policy_budget_ms; /* from the start of the solve */
@@ -313,35 +256,34 @@ static int solve_internal(struct vfslam *slam, vfslam_solve_stats *stats, int ma
      * on the accepted set if that changed it */
     for (round = 0; round < 2; ++round) {
         if (slam->config.method == VFSLAM_METHOD_FULL) {
-            rc = vfs_polish(slam, pose, &st, deadline);
+            rc = vfs_polish(&S, pose, &st, deadline);
             if (rc == VFSLAM_OK && !warm) {
                 slam->scratch.used = pose_mark; /* the first polish's systems are dead too */
-                rc = second_start(slam, pose, &st, deadline);
+                rc = second_start(&S, pose, &st, deadline);
             }
             if (rc != VFSLAM_OK) goto fail;
         }
         if (slam->config.outliers != VFSLAM_OUTLIERS_REJECT || round == 1) break;
-        if (vfs_outliers_recheck(slam, pose, active, checks) == 0) break;
+        if (vfs_outliers_recheck(&S, pose, active, checks) == 0) break;
         slam->scratch.used = pose_mark;
-        rc = check_connected(slam);
+        rc = check_connected(&S);
         if (rc != VFSLAM_OK) goto fail;
         /* the accepted set changed: start again from the linear stage, not from a map the
          * rejected edges had bent (a polish from there can stall in its basin) */
-        rc = initial_estimate(slam, pose, &st, 0);
+        rc = initial_estimate(&S, slam->pose, pose, &st, 0);
         slam->scratch.used = pose_mark;
         if (rc != VFSLAM_OK) goto fail;
     }
     st.ms_polish = vfs_now_ms() - t1;
-    rc = georeference(slam, pose, &st, &georef);
+    rc = georeference(&S, pose, &st, &georef);
     if (rc != VFSLAM_OK) goto fail;
-    st.chi2_final = vfs_chi2_of(slam, pose);
+    st.chi2_final = vfs_chi2_of(&G, pose);
     if (!isfinite(st.chi2_final)) {
         rc = vfs_fail(slam, VFSLAM_ERR_NUMERICAL, "chi2 of the solution is not finite");
         goto fail;
     }
 commit:
     /* only now does the handle's state change */
-    slam->active = NULL;
     for (k = 0; k < n; ++k) {
         slam->pose[k] = pose[k];
         slam->pose_source[k] = VFSLAM_POSE_SOLVED;
@@ -377,7 +319,6 @@ commit:
     return VFSLAM_OK;
 
 fail:
-    slam->active = NULL;
     return rc;
 }
 

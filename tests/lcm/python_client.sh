@@ -15,6 +15,10 @@ if [ "${VFSLAM_IN_NETNS:-}" != 1 ]; then
        ! "$venv/bin/pip" install -q --disable-pip-version-check -r "$HERE/requirements.txt" \
          > "$venv.pip.log" 2>&1; then
       tail -3 "$venv.pip.log" 2>/dev/null || true
+      if grep -q CERTIFICATE_VERIFY_FAILED "$venv.pip.log" 2>/dev/null; then
+        echo "note: this machine's CA bundle cannot verify the package index's certificate (a" \
+             "TLS-intercepting proxy whose CA is not installed here?)"
+      fi
       skip_test "the Python lcm package could not be installed from PyPI into $venv" \
                 "(see $venv.pip.log); the Python client test needs it"
     fi

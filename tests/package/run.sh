@@ -5,7 +5,8 @@
 #   run.sh BUILD_DIR WORK_DIR SOURCE_DIR
 #
 # 1. `cmake --install BUILD_DIR --prefix WORK_DIR/prefix`; every file of the layout is there
-#    (headers, libvfslam.a, libvfslam.so with its soname links, libvfslam_sim.a, the CMake
+#    (headers, libvfslam.a, libvfslam.so with its soname link libvfslam.so.0.1 (0.x: MAJOR.MINOR),
+#    libvfslam_sim.a, the CMake
 #    package, vfslam.pc, the tools, the LCM message definitions).
 # 2. The consumer project (tests/package/consumer, C only) configured with
 #    CMAKE_PREFIX_PATH=prefix: find_package(vfslam CONFIG) must come from the prefix; it builds
@@ -33,6 +34,9 @@ incdir=${VFSLAM_PKG_INCLUDEDIR:-include}
 bindir=${VFSLAM_PKG_BINDIR:-bin}
 datadir=${VFSLAM_PKG_DATADIR:-share}
 version=${VFSLAM_PKG_VERSION:?}
+# the soname's version: MAJOR.MINOR while the major is 0 (cmake/install.cmake), else MAJOR
+major=${version%%.*}
+if [ "$major" = 0 ]; then soversion=$(cut -d. -f1,2 <<<"$version"); else soversion=$major; fi
 
 rm -rf "$work"
 mkdir -p "$work"
@@ -53,14 +57,14 @@ run() { "$@" >>"$log" 2>&1 || fail "$* (exit $?)"; }
 step "cmake --install $build --prefix $prefix"
 run cmake --install "$build" --prefix "$prefix"
 for f in "$incdir/vfslam/vfslam.h" "$incdir/vfslam/io.h" "$incdir/vfslam/sim.h" \
-         "$libdir/libvfslam.a" "$libdir/libvfslam.so" "$libdir/libvfslam.so.0" \
+         "$libdir/libvfslam.a" "$libdir/libvfslam.so" "$libdir/libvfslam.so.$soversion" \
          "$libdir/libvfslam.so.$version" "$libdir/libvfslam_sim.a" \
          "$libdir/cmake/vfslam/vfslamConfig.cmake" "$libdir/cmake/vfslam/vfslamConfigVersion.cmake" \
          "$libdir/cmake/vfslam/vfslamTargets.cmake" "$libdir/pkgconfig/vfslam.pc" \
          "$bindir/vfslam-solve" "$bindir/vfslam-sim"; do
   [ -e "$prefix/$f" ] || fail "not installed: $f"
 done
-[ "$(readlink "$prefix/$libdir/libvfslam.so")" = libvfslam.so.0 ] || fail "libvfslam.so -> $(readlink "$prefix/$libdir/libvfslam.so")"
+[ "$(readlink "$prefix/$libdir/libvfslam.so")" = "libvfslam.so.$soversion" ] || fail "libvfslam.so -> $(readlink "$prefix/$libdir/libvfslam.so")"
 [ -d "$src/lcm_types" ] || fail "no lcm_types/ in the source tree $src"
 for f in "$src"/lcm_types/*.lcm; do
   cmp -s "$f" "$prefix/$datadir/vfslam/lcm_types/$(basename "$f")" ||
@@ -113,10 +117,10 @@ check_run cmake_static "$work/cmake-build/consumer_static"
 if grep -q 'NEEDED.*libvfslam' <<<"$(readelf -d "$work/cmake-build/consumer_static")"; then
   fail "consumer_static links libvfslam.so"
 fi
-grep -q 'NEEDED.*libvfslam.so.0' <<<"$(readelf -d "$work/cmake-build/consumer_shared")" ||
-  fail "consumer_shared does not link libvfslam.so.0"
+grep -q "NEEDED.*libvfslam.so.$soversion\]" <<<"$(readelf -d "$work/cmake-build/consumer_shared")" ||
+  fail "consumer_shared does not link libvfslam.so.$soversion"
 if [ "$run_shared" = 1 ]; then
-  grep -q "libvfslam.so.0 => $prefix/$libdir/" <<<"$(ldd "$work/cmake-build/consumer_shared")" ||
+  grep -q "libvfslam.so.$soversion => $prefix/$libdir/" <<<"$(ldd "$work/cmake-build/consumer_shared")" ||
     fail "consumer_shared does not load libvfslam.so from the prefix: $(ldd "$work/cmake-build/consumer_shared" | grep vfslam)"
   check_run cmake_shared "$work/cmake-build/consumer_shared"
 fi

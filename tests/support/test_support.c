@@ -236,12 +236,18 @@ int vt_run_tests(const char *group, const struct CMUnitTest *tests, size_t count
     return failed != 0 ? 1 : g_skipped ? VT_SKIP_CODE : 0;
 }
 
-double vt_uniform(vt_rng *r)
+uint64_t vt_next(vt_rng *r)
 {
+    /* xorshift64* (Vigna 2016); a zero state would stay zero, so it starts from an odd constant */
     uint64_t x = r->s ? r->s : 0x9e3779b97f4a7c15ull;
     x ^= x >> 12; x ^= x << 25; x ^= x >> 27;
     r->s = x;
-    return (double)((x * 2685821657736338717ull) >> 11) * (1.0 / 9007199254740992.0);
+    return x * 2685821657736338717ull;
+}
+
+double vt_uniform(vt_rng *r)
+{
+    return (double)(vt_next(r) >> 11) * (1.0 / 9007199254740992.0);
 }
 
 double vt_normal(vt_rng *r)

@@ -16,6 +16,7 @@
 
 /* A small deterministic generator for test data (xorshift64*), and normals (Box-Muller). */
 typedef struct vt_rng { uint64_t s; } vt_rng;
+uint64_t vt_next(vt_rng *r);           /* 64 random bits */
 double vt_uniform(vt_rng *r);           /* [0, 1) */
 double vt_normal(vt_rng *r);
 

@@ -4,25 +4,21 @@
  *   [struct vfslam][node ids][timestamps][poses][pose sources][pose edges][id table]
  *   [edge records][complex triplets][GPS records][solve scratch]
  *
- * Every region is 16-byte aligned.  The solve scratch is a bump allocator reset at the start of
- * each solve: the solvers' own matrices and vectors live there, so the only heap a solve touches
- * is CSparse's factorisation.
+ * Every region is 16-byte aligned.  The solve scratch is a bump allocator (core/scratch.c) reset
+ * at the start of each solve: the solvers' own matrices and vectors live there, so the only heap
+ * a solve touches is CSparse's factorisation.  Its size is the solve's plan (solve/plan.c).
  */
 #include <math.h>
 #include <string.h>
 
 #include "core/internal.h"
+#include "equations/equations.h"
 
-#define VFS_ALIGN 16u
+#include "solve/plan.h"
 
 #define add_size vfs_size_add
 #define mul_size vfs_size_mul
-
-static size_t align_up(size_t x)
-{
-    if (x == SIZE_MAX || x > SIZE_MAX - (VFS_ALIGN - 1)) return SIZE_MAX;
-    return (x + VFS_ALIGN - 1) & ~(size_t)(VFS_ALIGN - 1);
-}
+#define align_up vfs_align16
 
 /* Power of two >= 2 * max_nodes, so probing stays short; 0 if it cannot be represented. */
 static uint32_t id_table_capacity(uint32_t max_nodes)
@@ -30,39 +26,6 @@ static uint32_t id_table_capacity(uint32_t max_nodes)
     uint64_t want = 2ull * max_nodes, cap = 16;
     while (cap < want) cap <<= 1;
     return cap > UINT32_MAX ? 0 : (uint32_t)cap;
-}
-
-/*
- * Scratch for the largest system a solve builds (DESIGN.md "Solve scratch"): the seed system has
- * 4 real rows and 24 nonzeros per edge; GPS adds at most 3 triangles per fix, 24 nonzeros each;
- * Gauss-Newton adds 3 damping entries per node.  Each nonzero costs a triplet (16 B) and a CSC
- * entry (12 B); rows and columns carry a few vectors each.  The §6 cycle test has its own bound
- * (vfs_outlier_scratch_bytes, for the widest search any config allows), which decides on graphs
- * dense in loop closures and on small ones.  On top, a fixed part for the alignment padding of
- * the ~150 sub-allocations of a solve.
- */
-#define VFS_SCRATCH_FIXED_BYTES ((size_t)4096)
-size_t vfs_scratch_bytes(const vfslam_limits *limits)
-{
-    size_t nodes = limits->max_nodes, edges = limits->max_edges, gps = limits->max_gps_fixes;
-    size_t top, outliers;
-    size_t nnz = add_size(add_size(mul_size(24, edges), mul_size(72, gps)), mul_size(3, nodes));
-    size_t rows = add_size(add_size(mul_size(4, edges), mul_size(6, gps)), mul_size(3, nodes));
-    size_t cols = mul_size(4, nodes);
-    size_t bytes = mul_size(nnz, 28);
-    bytes = add_size(bytes, mul_size(rows, 6 * sizeof(double)));
-    bytes = add_size(bytes, mul_size(cols, 12 * sizeof(double)));
-    bytes = add_size(bytes, mul_size(nodes, 96));   /* adjacency, queues, per-node complex values */
-    bytes = add_size(bytes, mul_size(edges, 24));
-    bytes = add_size(bytes, mul_size(gps, 64));
-    /* the solve's poses and the full method's second start (solve.c), under every stage */
-    bytes = add_size(bytes, mul_size(nodes, 2 * sizeof(vfslam_pose)));
-    /* the §6 stage runs alone after the solve's poses, use flags and verdicts */
-    top = add_size(add_size(mul_size(nodes, sizeof(vfslam_pose)), edges),
-                   mul_size(edges, sizeof(vfs_check)));
-    outliers = add_size(top, vfs_outlier_scratch_bytes(nodes, edges));
-    if (outliers > bytes) bytes = outliers;
-    return add_size(bytes, VFS_SCRATCH_FIXED_BYTES);
 }
 
 typedef struct layout {
@@ -252,19 +215,4 @@ int vfslam_get_config(const vfslam_t *slam, vfslam_config *config)
     if (!slam || slam->magic != VFS_MAGIC || !config) return VFSLAM_ERR_INVALID_ARGUMENT;
     *config = slam->config;
     return VFSLAM_OK;
-}
-
-void vfs_scratch_reset(vfs_scratch *s)
-{
-    s->used = 0;
-}
-
-void *vfs_scratch_alloc(vfs_scratch *s, size_t bytes)
-{
-    size_t start = align_up(s->used);
-    size_t end = add_size(start, bytes ? bytes : 1);
-    if (start == SIZE_MAX || end > s->size) return NULL;
-    s->used = end;
-    if (end > s->peak) s->peak = end;
-    return s->base + start;
 }

@@ -7,6 +7,10 @@
 
 #include "core/internal.h"
 #include "core/se2.h"
+#include "core/splitmix.h"
+#include "equations/equations.h"
+#include "geo/geo.h"
+#include "ingest/ingest.h"
 
 #define CHECK_HANDLE(slam)                                           \
     do {                                                             \
@@ -14,13 +18,11 @@
             return VFSLAM_ERR_INVALID_ARGUMENT;                      \
     } while (0)
 
-/* splitmix64 finaliser: ids are often consecutive, so spread them over the table */
+/* ids are often consecutive, so spread them over the table (splitmix64's first output from
+ * state id) */
 static uint32_t id_hash(int64_t id)
 {
-    uint64_t z = (uint64_t)id + 0x9e3779b97f4a7c15ull;
-    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
-    z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
-    return (uint32_t)(z ^ (z >> 31));
+    return (uint32_t)vfs_splitmix64_mix((uint64_t)id + VFS_SPLITMIX64_GAMMA);
 }
 
 /* The slot holding `id`, or the empty slot where it would go. */
@@ -318,35 +320,37 @@ int vfslam_node_id(const vfslam_t *slam, uint32_t index, int64_t *id)
     return VFSLAM_OK;
 }
 
+/* The first step of every read-back call that names a keyframe by id: a handle, somewhere to
+ * write (`out`), and the id's index in *k. */
+static int find_for_read(const vfslam_t *slam, int64_t id, const void *out, uint32_t *k)
+{
+    CHECK_HANDLE(slam);
+    if (!out) return VFSLAM_ERR_INVALID_ARGUMENT;
+    *k = vfs_find_node(slam, id);
+    return *k == VFS_NO_INDEX ? VFSLAM_ERR_UNKNOWN_NODE : VFSLAM_OK;
+}
+
 int vfslam_node_index(const vfslam_t *slam, int64_t id, uint32_t *index)
 {
     uint32_t k;
-    CHECK_HANDLE(slam);
-    if (!index) return VFSLAM_ERR_INVALID_ARGUMENT;
-    k = vfs_find_node(slam, id);
-    if (k == VFS_NO_INDEX) return VFSLAM_ERR_UNKNOWN_NODE;
-    *index = k;
-    return VFSLAM_OK;
+    int rc = find_for_read(slam, id, index, &k);
+    if (rc == VFSLAM_OK) *index = k;
+    return rc;
 }
 
 int vfslam_node_timestamp(const vfslam_t *slam, int64_t id, double *timestamp)
 {
     uint32_t k;
-    CHECK_HANDLE(slam);
-    if (!timestamp) return VFSLAM_ERR_INVALID_ARGUMENT;
-    k = vfs_find_node(slam, id);
-    if (k == VFS_NO_INDEX) return VFSLAM_ERR_UNKNOWN_NODE;
-    *timestamp = slam->node_time[k];
-    return VFSLAM_OK;
+    int rc = find_for_read(slam, id, timestamp, &k);
+    if (rc == VFSLAM_OK) *timestamp = slam->node_time[k];
+    return rc;
 }
 
 int vfslam_get_pose(const vfslam_t *slam, int64_t id, vfslam_pose *pose, vfslam_pose_source *source)
 {
     uint32_t k;
-    CHECK_HANDLE(slam);
-    if (!pose) return VFSLAM_ERR_INVALID_ARGUMENT;
-    k = vfs_find_node(slam, id);
-    if (k == VFS_NO_INDEX) return VFSLAM_ERR_UNKNOWN_NODE;
+    int rc = find_for_read(slam, id, pose, &k);
+    if (rc != VFSLAM_OK) return rc;
     if (source) *source = (vfslam_pose_source)slam->pose_source[k];
     if (slam->pose_source[k] == VFSLAM_POSE_NONE) return VFSLAM_ERR_NO_SOLUTION;
     *pose = slam->pose[k];

@@ -1,0 +1,63 @@
+/* What every stage of a solve shares (stage.h): the clock, the bookkeeping of factorisations, and
+ * one least-squares solve with its errors named.  A leaf of src/solve: it calls no stage and not
+ * the dispatcher (solve.c). */
+#define _POSIX_C_SOURCE 199309L /* clock_gettime */
+#include <time.h>
+
+#include "solve/stage.h"
+
+double vfs_now_ms(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec * 1e3 + (double)ts.tv_nsec * 1e-6;
+}
+
+void vfs_note_lsq(vfslam_solve_stats *st, const vfs_lsq *L)
+{
+    if (L->bytes > st->qr_bytes) {
+        st->qr_bytes = L->bytes;
+        st->qr_nnz_r = L->use_cholesky ? (size_t)L->S->cp[L->AtA->n] : L->qr.nnz_r;
+        st->qr_nnz_v = L->use_cholesky ? 0 : L->qr.nnz_v;
+    }
+}
+
+int vfs_lsq_solve_once(const vfs_stage *S, vfs_rsys *sys, int use_cholesky, double *x,
+                       vfslam_solve_stats *st, int unknowns_per_node, const char *stage)
+{
+    vfs_lsq L;
+    int rc;
+    if (sys->overflow)
+        return vfs_stage_fail(S, VFSLAM_ERR_NUMERICAL, "%s: system larger than planned", stage);
+    vfs_rsys_compress(sys);
+    rc = vfs_lsq_analyze(&L, use_cholesky, &sys->A, S->scratch);
+    if (rc == VFSLAM_OK) rc = vfs_lsq_factor(&L, &sys->A);
+    if (rc == VFSLAM_OK) {
+        vfs_note_lsq(st, &L);
+        vfs_lsq_solve(&L, vfs_rsys_rhs(sys, 0), x);
+    } else {
+        rc = vfs_lsq_error(S, rc, &L, unknowns_per_node, stage);
+    }
+    vfs_lsq_free(&L);
+    return rc;
+}
+
+int vfs_lsq_error(const vfs_stage *S, int rc, const vfs_lsq *L, int unknowns_per_node,
+                  const char *stage)
+{
+    if (rc == VFSLAM_ERR_RANK_DEFICIENT && L->failed_column < 0)
+        return vfs_stage_fail(S, rc, "%s: the normal equations are not positive definite "
+                        "(some pose is not determined by the edges)", stage);
+    if (rc == VFSLAM_ERR_RANK_DEFICIENT) {
+        /* unknowns start at the second node: the gauge node has none */
+        uint32_t node = (uint32_t)(L->failed_column / unknowns_per_node) + 1;
+        if (node < S->graph->node_count)
+            return vfs_stage_fail(S, rc, "%s: the pose of node %lld is not determined by the edges",
+                            stage, (long long)S->graph->node_ids[node]);
+    }
+    if (rc == VFSLAM_ERR_OUT_OF_MEMORY)
+        return vfs_stage_fail(S, rc, "%s: CSparse could not allocate the factorisation", stage);
+    if (rc == VFSLAM_ERR_CAPACITY)
+        return vfs_stage_fail(S, rc, "%s: solve scratch exhausted", stage);
+    return vfs_stage_fail(S, rc, "%s: QR factorisation failed", stage);
+}
