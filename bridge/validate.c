@@ -24,9 +24,10 @@
 
 static void reason(vfb_reason *why, int32_t code, const char *text)
 {
+    size_t n = strlen(text) < sizeof why->text - 1 ? strlen(text) : sizeof why->text - 1;
     why->code = code;
-    strncpy(why->text, text, sizeof why->text - 1);
-    why->text[sizeof why->text - 1] = '\0';
+    memcpy(why->text, text, n); /* cut to the buffer, always terminated */
+    why->text[n] = '\0';
 }
 
 static unsigned long long be64(const unsigned char *p)
