@@ -502,10 +502,7 @@ static void recheck_readmits_and_rejects(void **state)
     vfs_scratch_reset(&slam->scratch);
     /* the stage on its own: the graph read-only, the settings, the scratch, the message */
     G = vfs_graph_of(slam);
-    S.graph = &G;
-    S.config = &slam->config;
-    S.scratch = &slam->scratch;
-    S.message = slam->message;
+    S = vfs_stage_of(slam, &G);
     assert_int_equal(vfs_outliers_recheck(&S, pose, active, checks), 2);
     assert_int_equal(checks[t].verdict, VFSLAM_VERDICT_READMITTED);
     assert_int_equal(active[t], 1);

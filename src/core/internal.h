@@ -177,6 +177,18 @@ static inline vfs_graph vfs_graph_of(const struct vfslam *slam)
     return G;
 }
 
+/* the stage a handle's solve gives: `G` (a view of the handle's graph), its config, scratch and
+ * message */
+static inline vfs_stage vfs_stage_of(struct vfslam *slam, const vfs_graph *G)
+{
+    vfs_stage S;
+    S.graph = G;
+    S.config = &slam->config;
+    S.scratch = &slam->scratch;
+    S.message = slam->message;
+    return S;
+}
+
 /* the stage uses edge k? */
 static inline int vfs_graph_edge_used(const vfs_graph *G, uint32_t k)
 {

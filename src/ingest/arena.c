@@ -6,7 +6,8 @@
  *
  * Every region is 16-byte aligned.  The solve scratch is a bump allocator (core/scratch.c) reset
  * at the start of each solve: the solvers' own matrices and vectors live there, so the only heap
- * a solve touches is CSparse's factorisation.  Its size is the solve's plan (solve/plan.c).
+ * a solve touches is its factorisations' (DESIGN.md "Solve scratch").  Its size is the solve's
+ * plan (solve/plan.c).
  */
 #include <math.h>
 #include <string.h>
@@ -18,7 +19,6 @@
 
 #define add_size vfs_size_add
 #define mul_size vfs_size_mul
-#define align_up vfs_align16
 
 /* Power of two >= 2 * max_nodes, so probing stays short; 0 if it cannot be represented. */
 static uint32_t id_table_capacity(uint32_t max_nodes)
@@ -36,7 +36,7 @@ typedef struct layout {
 
 static int compute_layout(const vfslam_limits *lim, layout *L)
 {
-    size_t off = align_up(sizeof(struct vfslam));
+    size_t off = vfs_align16(sizeof(struct vfslam));
     size_t n = lim->max_nodes;
     if (lim->max_nodes == 0 || lim->max_edges == 0) return VFSLAM_ERR_BAD_LIMITS;
     /* dense indices and CSparse's int sizes must hold 4 * nodes and 4 * edges + rows */
@@ -48,7 +48,7 @@ static int compute_layout(const vfslam_limits *lim, layout *L)
 #define PLACE(field, bytes)                    \
     do {                                       \
         L->field = off;                        \
-        off = align_up(add_size(off, (bytes)));\
+        off = vfs_align16(add_size(off, (bytes)));\
     } while (0)
     PLACE(ids, mul_size(n, sizeof(int64_t)));
     PLACE(times, mul_size(n, sizeof(double)));

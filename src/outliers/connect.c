@@ -34,7 +34,8 @@ uint32_t vfs_keep_connected(const vfs_stage *S, uint8_t *active, vfs_check *chec
     for (k = 0; k < n; ++k) parent[k] = k;
     for (k = 0; k < m; ++k)
         if (active[k]) {
-            uint32_t a = find_root(parent, S->graph->edges[k].from), b = find_root(parent, S->graph->edges[k].to);
+            const vfs_edge_rec *E = &S->graph->edges[k];
+            uint32_t a = find_root(parent, E->from), b = find_root(parent, E->to);
             if (a != b) {
                 parent[a] = b;
                 --components;

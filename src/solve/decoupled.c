@@ -58,7 +58,7 @@ static int solve_axes(const vfs_stage *S, double *theta, vfslam_solve_stats *st)
         /* normalising a vanishing axis would pick an arbitrary heading */
         if (!(hypot(ur, ui) > 1e-12) || !isfinite(ur) || !isfinite(ui))
             return vfs_stage_fail(S, VFSLAM_ERR_NUMERICAL, "axes: the axis of node %lld vanished",
-                            (long long)S->graph->node_ids[k]);
+                                  (long long)S->graph->node_ids[k]);
         theta[k] = atan2(ui, ur);
     }
     return VFSLAM_OK;
@@ -200,7 +200,7 @@ static int solve_positions(const vfs_stage *S, const double *theta, vfslam_pose 
         pose[k].theta = theta[k];
         if (!isfinite(pose[k].x) || !isfinite(pose[k].y))
             return vfs_stage_fail(S, VFSLAM_ERR_NUMERICAL, "positions: node %lld came out non-finite",
-                            (long long)S->graph->node_ids[k]);
+                                  (long long)S->graph->node_ids[k]);
     }
     S->scratch->used = mark;
     return VFSLAM_OK;
@@ -257,7 +257,7 @@ static int solve_joint(const vfs_stage *S, const double *theta, vfslam_pose *pos
         base[k].x = base[k].y = 0.0;
         base[k].theta = theta[k];
     }
-    rc = vfs_normal_analyze(&H, S, gauge, S->scratch);
+    rc = vfs_normal_analyze(&H, S, gauge);
     if (rc == VFSLAM_OK) {
         int pass;
         for (pass = 0; pass < VFS_JOINT_PASSES && rc == VFSLAM_OK; ++pass) {
@@ -279,7 +279,7 @@ static int solve_joint(const vfs_stage *S, const double *theta, vfslam_pose *pos
         pose[k].theta = vfs_wrap_angle(base[k].theta + (c < 0 ? 0.0 : dx[c + 2]));
         if (!isfinite(pose[k].x) || !isfinite(pose[k].y) || !isfinite(pose[k].theta))
             rc = vfs_stage_fail(S, VFSLAM_ERR_NUMERICAL, "joint poses: node %lld came out non-finite",
-                          (long long)S->graph->node_ids[k]);
+                                (long long)S->graph->node_ids[k]);
     }
     S->scratch->used = mark;
     return rc;
@@ -304,7 +304,8 @@ static int solve_poses(const vfs_stage *S, const double *theta, vfslam_pose *pos
     joint = vfs_scratch_alloc(S->scratch, sizeof(vfslam_pose) * n);
     if (!joint) return vfs_stage_fail(S, VFSLAM_ERR_CAPACITY, "joint poses: scratch exhausted");
     rc = solve_joint(S, theta, joint, gauge);
-    if (rc == VFSLAM_OK && vfs_polish_objective(S->graph, joint, gauge) < vfs_polish_objective(S->graph, pose, gauge))
+    if (rc == VFSLAM_OK &&
+        vfs_polish_objective(S->graph, joint, gauge) < vfs_polish_objective(S->graph, pose, gauge))
         memcpy(pose, joint, sizeof(vfslam_pose) * n);
     S->scratch->used = mark;
     /* a resource failure is the solve's (its answer must not depend on memory); any other

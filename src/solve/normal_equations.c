@@ -56,8 +56,9 @@ static int order_nodes(vfs_normal *N, const vfs_stage *S, int gauge)
     return VFSLAM_OK;
 }
 
-int vfs_normal_analyze(vfs_normal *N, const vfs_stage *S, int gauge, vfs_scratch *sc)
+int vfs_normal_analyze(vfs_normal *N, const vfs_stage *S, int gauge)
 {
+    vfs_scratch *sc = S->scratch;
     uint32_t n = S->graph->node_count, m = S->graph->edge_count, k;
     int rc, b;
     cs_di *T, *C1;
@@ -234,8 +235,9 @@ int vfs_normal_error(const vfs_stage *S, int rc, const vfs_normal *N, const char
     if (rc == VFSLAM_ERR_OUT_OF_MEMORY) return vfs_stage_fail(S, rc, "%s: CSparse could not allocate", stage);
     if (rc == VFSLAM_ERR_RANK_DEFICIENT)
         return vfs_stage_fail(S, rc, "%s: the pose of node %lld is not determined by the edges "
-                                  "(normal equations not positive definite)",
-                        stage, (long long)S->graph->node_ids[(uint32_t)N->failed_block + (N->gauge ? 1u : 0u)]);
+                              "(normal equations not positive definite)",
+                              stage, (long long)S->graph->node_ids[(uint32_t)N->failed_block +
+                                                                   (N->gauge ? 1u : 0u)]);
     return vfs_stage_fail(S, rc, "%s", stage);
 }
 

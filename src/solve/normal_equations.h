@@ -27,7 +27,7 @@ typedef struct vfs_normal {
 
 /* Ordering, pattern, slots and symbolic analysis for the used edges (and GPS when !gauge).
  * Errors: CAPACITY (scratch), OUT_OF_MEMORY (CSparse). */
-int vfs_normal_analyze(vfs_normal *N, const vfs_stage *S, int gauge, vfs_scratch *sc);
+int vfs_normal_analyze(vfs_normal *N, const vfs_stage *S, int gauge);
 
 /* H = J'WJ (+ GPS factors) and g = J'We at `pose`; with lambda > 0, H + lambda diag(H). */
 void vfs_normal_assemble(vfs_normal *N, const vfs_stage *S, const vfslam_pose *pose, double lambda);

@@ -164,7 +164,7 @@ int vfs_polish(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stats *st, do
     if (normal) {
         /* Cholesky: assemble J'WJ directly (normal_equations.c); the Jacobian is never stored */
         memset(&sys, 0, sizeof sys);
-        rc = vfs_normal_analyze(&H, S, gauge, sc);
+        rc = vfs_normal_analyze(&H, S, gauge);
         if (rc != VFSLAM_OK) {
             rc = vfs_normal_error(S, rc, &H, "polish");
             vfs_normal_free(&H);

@@ -122,7 +122,8 @@ int vfs_solve_seed(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stats *st
             pose[k].x = creal(q);
             pose[k].y = cimag(q);
         }
-        if (vfs_fit_georef(S->graph, S->config->gps_eps_m, pose, 1, &T) == VFSLAM_OK && T.scale > 0.0) rho = T.scale;
+        if (vfs_fit_georef(S->graph, S->config->gps_eps_m, pose, 1, &T) == VFSLAM_OK && T.scale > 0.0)
+            rho = T.scale;
     }
     for (k = 0; k < n; ++k) {
         px[k] = px[k] * rho + bx[k];
@@ -138,7 +139,7 @@ int vfs_solve_seed(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stats *st
         pose[k].theta = theta[k];
         if (!isfinite(pose[k].x) || !isfinite(pose[k].y) || !isfinite(pose[k].theta))
             return vfs_stage_fail(S, VFSLAM_ERR_NUMERICAL, "seed: node %lld came out non-finite",
-                            (long long)S->graph->node_ids[k]);
+                                  (long long)S->graph->node_ids[k]);
     }
     return VFSLAM_OK;
 }

@@ -11,7 +11,8 @@
 /* Breadth-first search from the gauge node; DISCONNECTED names a node it cannot reach. */
 static int check_connected(const vfs_stage *S)
 {
-    uint32_t n = S->graph->node_count, m = S->graph->edge_count, k, head = 0, tail = 0, reached = 1;
+    const vfs_graph *G = S->graph;
+    uint32_t n = G->node_count, m = G->edge_count, k, head = 0, tail = 0, reached = 1;
     uint32_t *start = vfs_scratch_alloc(S->scratch, sizeof(uint32_t) * (n + 1));
     uint32_t *adj = vfs_scratch_alloc(S->scratch, sizeof(uint32_t) * 2 * (size_t)m);
     uint32_t *queue = vfs_scratch_alloc(S->scratch, sizeof(uint32_t) * n);
@@ -20,13 +21,13 @@ static int check_connected(const vfs_stage *S)
     if (!start || !adj || !queue || !seen) return vfs_stage_fail(S, VFSLAM_ERR_CAPACITY, "scratch exhausted");
     memset(start, 0, sizeof(uint32_t) * (n + 1));
     for (k = 0; k < m; ++k)
-        if (vfs_graph_edge_used(S->graph, k)) { start[S->graph->edges[k].from + 1]++; start[S->graph->edges[k].to + 1]++; }
+        if (vfs_graph_edge_used(G, k)) { start[G->edges[k].from + 1]++; start[G->edges[k].to + 1]++; }
     for (k = 0; k < n; ++k) start[k + 1] += start[k];
     memcpy(queue, start, sizeof(uint32_t) * n); /* fill cursors */
     for (k = 0; k < m; ++k)
-        if (vfs_graph_edge_used(S->graph, k)) {
-            adj[queue[S->graph->edges[k].from]++] = S->graph->edges[k].to;
-            adj[queue[S->graph->edges[k].to]++] = S->graph->edges[k].from;
+        if (vfs_graph_edge_used(G, k)) {
+            adj[queue[G->edges[k].from]++] = G->edges[k].to;
+            adj[queue[G->edges[k].to]++] = G->edges[k].from;
         }
     memset(seen, 0, n);
     seen[0] = 1;
@@ -40,14 +41,14 @@ static int check_connected(const vfs_stage *S)
     if (reached < n) {
         for (k = 0; k < n && seen[k]; ++k) {}
         return vfs_stage_fail(S, VFSLAM_ERR_DISCONNECTED,
-                        "%u of %u nodes cannot be reached from the gauge node %lld, e.g. node %lld",
-                        n - reached, n, (long long)S->graph->node_ids[0], (long long)S->graph->node_ids[k]);
+                              "%u of %u nodes cannot be reached from the gauge node %lld, e.g. node %lld",
+                              n - reached, n, (long long)G->node_ids[0], (long long)G->node_ids[k]);
     }
     return VFSLAM_OK;
 }
 
-/* The linear stage, or the warm start from the previous solution when streaming allows it. */
-/* The linear stage: the method's estimate, or (warm) the last solution `last`. */
+/* The linear stage: the method's estimate, or the warm start from the previous solution `last`
+ * when streaming allows it. */
 static int initial_estimate(const vfs_stage *S, const vfslam_pose *last, vfslam_pose *pose,
                             vfslam_solve_stats *st, int warm)
 {
@@ -88,7 +89,8 @@ static int warm_start_allowed(const struct vfslam *slam)
     uint32_t k;
     double chi2_now, allowance;
     if (!slam->has_solution || slam->config.method != VFSLAM_METHOD_FULL) return 0;
-    if (vfs_gps_usable(&G, slam->config.gps_eps_m)) return 0; /* the polish then runs in east/north: start afresh */
+    /* with usable GPS the polish runs in east/north: start afresh */
+    if (vfs_gps_usable(&G, slam->config.gps_eps_m)) return 0;
     for (k = 0; k < slam->node_count; ++k)
         if (slam->pose_source[k] == VFSLAM_POSE_NONE) return 0;
     chi2_now = vfs_chi2_of(&G, slam->pose);
@@ -180,7 +182,7 @@ static int solve_internal(struct vfslam *slam, vfslam_solve_stats *stats, int ma
 {
     /* what the stages are given: the graph read-only, the settings, the scratch, the message */
     vfs_graph G = vfs_graph_of(slam);
-    vfs_stage S;
+    vfs_stage S = vfs_stage_of(slam, &G);
     vfslam_solve_stats st;
     vfslam_pose *pose;
     uint8_t *active;
@@ -191,10 +193,6 @@ static int solve_internal(struct vfslam *slam, vfslam_solve_stats *stats, int ma
     size_t pose_mark;
     int rc = VFSLAM_OK, warm, round, cycle_tested_now = 0;
 
-    S.graph = &G;
-    S.config = &slam->config;
-    S.scratch = &slam->scratch;
-    S.message = slam->message;
     memset(&st, 0, sizeof st);
     st.method = slam->config.method;
     st.nodes = n;

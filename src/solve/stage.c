@@ -47,13 +47,13 @@ int vfs_lsq_error(const vfs_stage *S, int rc, const vfs_lsq *L, int unknowns_per
 {
     if (rc == VFSLAM_ERR_RANK_DEFICIENT && L->failed_column < 0)
         return vfs_stage_fail(S, rc, "%s: the normal equations are not positive definite "
-                        "(some pose is not determined by the edges)", stage);
+                              "(some pose is not determined by the edges)", stage);
     if (rc == VFSLAM_ERR_RANK_DEFICIENT) {
         /* unknowns start at the second node: the gauge node has none */
         uint32_t node = (uint32_t)(L->failed_column / unknowns_per_node) + 1;
         if (node < S->graph->node_count)
             return vfs_stage_fail(S, rc, "%s: the pose of node %lld is not determined by the edges",
-                            stage, (long long)S->graph->node_ids[node]);
+                                  stage, (long long)S->graph->node_ids[node]);
     }
     if (rc == VFSLAM_ERR_OUT_OF_MEMORY)
         return vfs_stage_fail(S, rc, "%s: CSparse could not allocate the factorisation", stage);
