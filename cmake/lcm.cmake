@@ -15,8 +15,18 @@ if(NOT LCM_GEN_EXECUTABLE OR NOT LCM_INCLUDE_DIR OR NOT LCM_LIBRARY)
   return()
 endif()
 
+# libsodium (Debian libsodium-dev): HMAC-SHA-256 of the bridge's authenticated messages (--key).
+# A well-kept library, never a hand-written hash; without it the bridge is not built.
+find_path(SODIUM_INCLUDE_DIR sodium.h)
+find_library(SODIUM_LIBRARY sodium)
+if(NOT SODIUM_INCLUDE_DIR OR NOT SODIUM_LIBRARY)
+  message(WARNING "libsodium not found: the LCM bridge is not built. Debian: apt-get install libsodium-dev")
+  return()
+endif()
+
 # --- message types: C sources generated into the build tree ----------------------------------
-set(VFSLAM_LCM_TYPES edge_t gps_t solve_request_t pose_array_t status_t)
+set(VFSLAM_LCM_TYPES edge_t gps_t sequenced_edge_t sequenced_gps_t resend_request_t solve_request_t
+    pose_array_t status_t)
 set(VFSLAM_LCM_GEN_DIR ${CMAKE_BINARY_DIR}/lcm_gen/c)
 set(_vfslam_lcm_files "")
 set(_vfslam_lcm_sources "")

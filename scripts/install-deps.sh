@@ -23,6 +23,8 @@ packages=(
   libgeographiclib-dev
   # the LCM bridge: library, lcm-gen, and glib's dev files that lcm.pc asks for
   liblcm-dev liblcm-bin libglib2.0-dev
+  # the bridge's message authentication (HMAC-SHA-256, crypto_auth_hmacsha256)
+  libsodium-dev
   # ip, unshare: the LCM tests' and the demo's private network namespace
   iproute2 util-linux
   # the second compiler CI builds with, and its AddressSanitizer/UBSan/libFuzzer runtime (the
