@@ -76,42 +76,132 @@ static void solve_request(vfb_bridge *b, const vfslam_solve_request_t *m)
     vfb_publish_poses(b, m->seq, &st);
 }
 
+/* The MAC of a live input (a replayed one was checked before it was logged, and the log holds
+ * the payload only).  1 and *payload_size to go on, 0 when it is refused (counted, reported). */
+static int authentic(vfb_bridge *b, const char *channel, const void *data, uint32_t size,
+                     uint32_t *payload_size)
+{
+    int64_t counter;
+    vfb_verdict v;
+    *payload_size = size;
+    if (!b->has_key || b->replaying) {
+        /* a signed message to a bridge without a key (or a log written by one): the payload */
+        uint32_t n;
+        if (vfb_has_trailer(data, size, &n)) *payload_size = n;
+        return 1;
+    }
+    v = vfb_verify(&b->key, channel, data, size, payload_size, &counter);
+    if (v == VFB_AUTH_OK || (v == VFB_AUTH_UNSIGNED && b->opt.accept_unsigned)) return 1;
+    b->c.auth_failures++;
+    vfb_report(b, VFSLAM_STATUS_T_AUTH_FAILED, 0, 2, "%s: %s input dropped", channel,
+               vfb_verdict_name(v));
+    return 0;
+}
+
+/* Log one input (write-ahead); 0, or -1 when the log refused it (reported; not taken). */
+static int log_input(vfb_bridge *b, const char *channel, const void *data, uint32_t size,
+                     int64_t recv_utime)
+{
+    if (b->replaying || vfb_log_append(&b->log, channel, data, size, recv_utime) == 0) return 0;
+    b->c.log_failures++;
+    vfb_report(b, VFSLAM_STATUS_T_LOG_FAILED, VFSLAM_ERR_IO, 1,
+               "%s: the log %s cannot be written (%s): input dropped%s", channel, b->opt.log_path,
+               strerror(errno), " (a sequenced one is asked for again)");
+    return -1;
+}
+
+/* A solve request waits until the last request's solve is solve_interval_s old (so requests
+ * cannot starve ingestion) and until no gap is open (so the answer holds what was published
+ * before the request), the latter at most gap_timeout_s.  A request that comes while one waits
+ * replaces it: the waiting one is answered by the later one's solve (SOLVE_COALESCED).  The
+ * request is logged when it runs, not when it came: a replay runs the same solves. */
+static void run_waiting_solve(vfb_bridge *b, int64_t now_us)
+{
+    unsigned char buf[64];
+    int len;
+    if (!b->solve_wanted) return;
+    if (b->last_request_solve_us != 0 &&
+        now_us - b->last_request_solve_us < (int64_t)(b->opt.solve_interval_s * 1e6))
+        return;
+    if (vfb_delivery_gap_open(&b->delivery) &&
+        now_us - b->solve_since_us < (int64_t)(b->opt.gap_timeout_s * 1e6))
+        return;
+    b->solve_wanted = 0;
+    len = vfslam_solve_request_t_encode(buf, 0, (int)sizeof buf, &b->solve_req);
+    if (len < 0 || log_input(b, b->opt.ch_solve, buf, (uint32_t)len, now_us) != 0) return;
+    b->c.inputs++;
+    b->last_request_solve_us = now_us;
+    if (b->after_log) b->after_log(b->after_log_ctx);
+    solve_request(b, &b->solve_req);
+}
+
+static void want_solve(vfb_bridge *b, const vfslam_solve_request_t *m, int64_t now_us)
+{
+    if (b->solve_wanted) {
+        b->c.solves_coalesced++;
+        vfb_report(b, VFSLAM_STATUS_T_SOLVE_COALESCED, 0, 2,
+                   "solve request seq %lld is answered by the later seq %lld",
+                   (long long)b->solve_req.seq, (long long)m->seq);
+    } else {
+        b->solve_since_us = now_us;
+    }
+    b->solve_wanted = 1;
+    b->solve_req = *m;
+    run_waiting_solve(b, now_us);
+}
+
 void vfb_bridge_input(vfb_bridge *b, vfb_input kind, const char *channel, const void *data,
                       uint32_t size, int64_t recv_utime)
 {
     vfslam_edge_t edge;
     vfslam_gps_t gps;
     vfslam_solve_request_t req;
+    vfb_envelope env;
     vfb_reason why;
+    uint32_t n;
     int bad;
 
+    if (!authentic(b, channel, data, size, &n)) return;
+    memset(&env, 0, sizeof env);
     switch (kind) {
-    case VFB_IN_EDGE: bad = vfb_decode_edge(data, size, &edge, &why); break;
-    case VFB_IN_GPS: bad = vfb_decode_gps(data, size, &gps, &why); break;
-    default: bad = vfb_decode_solve(data, size, &req, &why); break;
+    case VFB_IN_EDGE: bad = vfb_decode_edge_input(data, n, &edge, &env, &why); break;
+    case VFB_IN_GPS: bad = vfb_decode_gps_input(data, n, &gps, &env, &why); break;
+    default: bad = vfb_decode_solve(data, n, &req, &why); break;
     }
     if (bad) {
         b->c.messages_malformed++;
         vfb_report(b, why.code, 0, 2, "%s: %s", channel, why.text);
         return;
     }
-    if (!b->replaying && vfb_log_append(&b->log, channel, data, size, recv_utime) != 0) {
-        if (kind == VFB_IN_EDGE) b->c.edges_rejected++;
-        if (kind == VFB_IN_GPS) b->c.gps_rejected++;
-        vfb_report(b, VFSLAM_STATUS_T_LOG_FAILED, VFSLAM_ERR_IO, 1,
-                   "%s: the log %s cannot be written (%s): input dropped", channel,
-                   b->opt.log_path, strerror(errno));
+    if (kind == VFB_IN_SOLVE && !b->replaying) {
+        want_solve(b, &req, vfb_now_us());
         return;
     }
+    if (env.sequenced) {
+        int fresh = vfb_delivery_is_new(&b->delivery, env.source, env.seq);
+        if (fresh == 0) return; /* a duplicate: counted by the delivery table, nothing else */
+        if (fresh < 0) {
+            b->c.messages_malformed++;
+            vfb_report(b, VFSLAM_STATUS_T_BAD_FIELD, 0, 2,
+                       "%s: source %lld is one more than --max-sources %lu: input dropped",
+                       channel, (long long)env.source, (unsigned long)b->opt.max_sources);
+            return;
+        }
+    }
+    if (log_input(b, channel, data, n, recv_utime) != 0) return;
+    if (env.sequenced)
+        vfb_delivery_take(&b->delivery, env.source, env.seq, recv_utime);
+    else if (kind != VFB_IN_SOLVE)
+        b->c.legacy_inputs++;
     b->c.inputs++;
     if (b->after_log) b->after_log(b->after_log_ctx);
     switch (kind) {
     case VFB_IN_EDGE:
-        vfb_keyframes_edge(b, &edge);
+        vfb_keyframes_edge(b, &edge, &env, recv_utime);
         policy_update(b);
         break;
     case VFB_IN_GPS:
-        vfb_keyframes_gps(b, &gps);
+        vfb_keyframes_gps(b, &gps, &env, recv_utime);
         policy_update(b);
         break;
     default: solve_request(b, &req); break;
@@ -160,7 +250,7 @@ static int alloc_outputs(vfb_bridge *b)
     b->out_y = malloc(n * sizeof *b->out_y);
     b->out_theta = malloc(n * sizeof *b->out_theta);
     /* fingerprint, utime, seq, num_poses, 4 x n, chi2, num_edges, solve_ms */
-    b->out_cap = 8 + 8 + 8 + 4 + 32 * n + 8 + 4 + 8;
+    b->out_cap = 8 + 8 + 8 + 4 + 32 * n + 8 + 4 + 8 + VFB_TRAILER_BYTES;
     b->out_buf = b->out_cap <= 0x7fffffffu ? malloc(b->out_cap) : NULL;
     return b->out_ids && b->out_x && b->out_y && b->out_theta && b->out_buf ? 0 : -1;
 }
@@ -190,9 +280,28 @@ static int open_log(vfb_bridge *b, vfb_replay_report *rep, char *err, size_t err
     return 0;
 }
 
+/* A udpm URL without recv_buf_size gets one sized for expected_rate_hz: one second of datagrams
+ * at 1 KiB of kernel accounting each (the kernel charges a small datagram's whole buffer, about
+ * 1 KiB on loopback, not its 150 bytes), at least LCM's 2 MiB.  The kernel caps it at
+ * net.core.rmem_max; STARTED says what the socket got.  url[0] = 0: use the URL as given. */
+static void sized_url(const vfb_bridge *b, char *url, size_t len)
+{
+    const char *base = b->opt.lcm_url ? b->opt.lcm_url : getenv("LCM_DEFAULT_URL");
+    double bytes = b->opt.expected_rate_hz * 1024.0;
+    url[0] = '\0';
+    if (base == NULL || *base == '\0') base = "udpm://239.255.76.67:7667?ttl=0";
+    if (strncmp(base, "udpm://", 7) != 0 || strstr(base, "recv_buf_size") != NULL) return;
+    if (bytes < 2097152.0) bytes = 2097152.0;
+    if (bytes > 1073741824.0) bytes = 1073741824.0;
+    if ((size_t)snprintf(url, len, "%s%srecv_buf_size=%.0f", base, strchr(base, '?') ? "&" : "?",
+                         bytes) >= len)
+        url[0] = '\0';
+}
+
 int vfb_bridge_open(vfb_bridge *b, const vfb_options *opt, char *err, size_t errlen)
 {
     vfb_replay_report rep;
+    char url[1024];
     int rc;
     int64_t t0;
     memset(b, 0, sizeof *b);
@@ -217,13 +326,29 @@ int vfb_bridge_open(vfb_bridge *b, const vfb_options *opt, char *err, size_t err
         vfb_bridge_close(b);
         return -1;
     }
-    if (vfb_keyframes_init(b) != 0 || alloc_outputs(b) != 0) {
+    if (b->opt.key_path != NULL) {
+        if (vfb_key_load(&b->key, b->opt.key_path, err, errlen) != 0) {
+            vfb_bridge_close(b);
+            return -1;
+        }
+        b->has_key = 1;
+        vfb_signer_init(&b->signer, &b->key);
+    }
+    b->gap_report[0] = b->gap_report[1] = b->gap_report[2] = -1;
+    b->kernel_drops = -1;
+    if (vfb_delivery_init(&b->delivery, b->opt.max_sources) != 0 || vfb_keyframes_init(b) != 0 ||
+        alloc_outputs(b) != 0) {
         snprintf(err, errlen, "out of memory for the pending queues or output buffers");
         vfb_bridge_close(b);
         return -1;
     }
     b->own_lcm = b->opt.lcm == NULL;
-    b->lcm = b->own_lcm ? lcm_create(b->opt.lcm_url) : b->opt.lcm;
+    if (b->own_lcm) {
+        sized_url(b, url, sizeof url);
+        b->lcm = lcm_create(url[0] ? url : b->opt.lcm_url);
+    } else {
+        b->lcm = b->opt.lcm;
+    }
     if (b->lcm == NULL) {
         snprintf(err, errlen, "lcm_create(%s) failed", b->opt.lcm_url ? b->opt.lcm_url : "default");
         vfb_bridge_close(b);
@@ -235,6 +360,8 @@ int vfb_bridge_open(vfb_bridge *b, const vfb_options *opt, char *err, size_t err
         vfb_bridge_close(b);
         return -1;
     }
+    /* a gap found in the log gets the whole timeout to be filled from now */
+    vfb_delivery_restart_clocks(&b->delivery, vfb_now_us());
     b->sub_edge = subscribe(b, b->opt.ch_edge, on_edge);
     b->sub_gps = subscribe(b, b->opt.ch_gps, on_gps);
     b->sub_solve = subscribe(b, b->opt.ch_solve, on_solve);
@@ -254,11 +381,50 @@ int vfb_bridge_open(vfb_bridge *b, const vfb_options *opt, char *err, size_t err
         if (b->c.inputs > 0 && b->last_solve_input == b->c.inputs)
             vfb_publish_poses(b, b->last_seq, &b->last_stats);
     } else {
-        vfb_report(b, VFSLAM_STATUS_T_STARTED, 0, 1, "listening on %s, %s, %s; arena %lu bytes",
-                   b->opt.ch_edge, b->opt.ch_gps, b->opt.ch_solve, (unsigned long)b->arena_bytes);
+        int rcvbuf = 0;
+        (void)vfb_kernel_drops(b, &rcvbuf);
+        vfb_report(b, VFSLAM_STATUS_T_STARTED, 0, 1,
+                   "listening on %s, %s, %s; arena %lu bytes; receive buffer %d bytes%s; %s",
+                   b->opt.ch_edge, b->opt.ch_gps, b->opt.ch_solve, (unsigned long)b->arena_bytes,
+                   rcvbuf, rcvbuf == 0 ? " (not a UDP provider, or not measurable)" : "",
+                   b->has_key ? (b->opt.accept_unsigned ? "signing, unsigned input taken"
+                                                        : "signing, signed input only")
+                              : "unauthenticated");
     }
     b->next_status_us = vfb_now_us() + (int64_t)(b->opt.status_period_s * 1e6);
     return 0;
+}
+
+static void ask_resend(void *ctx, int64_t source, int64_t from, int64_t to)
+{
+    vfb_bridge *b = ctx;
+    if (vfb_publish_resend(b, source, from, to) == 0) b->c.resend_requests++;
+}
+
+static void give_up_gap(void *ctx, int64_t source, int64_t from, int64_t to)
+{
+    vfb_bridge *b = ctx;
+    b->gap_report[0] = source;
+    b->gap_report[1] = from;
+    b->gap_report[2] = to;
+    vfb_report(b, VFSLAM_STATUS_T_GAP_UNFILLED, 0, 1,
+               "source %lld: seqs %lld..%lld (%lld) missing for %.1f s; still taken if they come",
+               (long long)source, (long long)from, (long long)to, (long long)(to - from + 1),
+               b->opt.gap_timeout_s);
+    b->gap_report[0] = b->gap_report[1] = b->gap_report[2] = -1;
+}
+
+/* The time-driven work: resend requests and given-up gaps (at most every 10 ms), and a solve
+ * request that waited for them or for the rate limit. */
+static void tick(vfb_bridge *b)
+{
+    int64_t now = vfb_now_us();
+    if (now >= b->next_tick_us) {
+        b->next_tick_us = now + 10000;
+        vfb_delivery_tick(&b->delivery, now, (int64_t)(b->opt.gap_timeout_s * 1e6), 16, ask_resend,
+                          give_up_gap, b);
+    }
+    run_waiting_solve(b, now);
 }
 
 int vfb_bridge_poll(vfb_bridge *b, int timeout_ms)
@@ -268,6 +434,8 @@ int vfb_bridge_poll(vfb_bridge *b, int timeout_ms)
     struct timeval tv;
     FD_ZERO(&fds);
     FD_SET(fd, &fds);
+    if ((b->solve_wanted || vfb_delivery_missing(&b->delivery) > 0) && timeout_ms > 10)
+        timeout_ms = 10; /* time-driven work is waiting: come back for it */
     tv.tv_sec = timeout_ms / 1000;
     tv.tv_usec = (timeout_ms % 1000) * 1000;
     rc = select(fd + 1, &fds, NULL, NULL, &tv);
@@ -276,6 +444,7 @@ int vfb_bridge_poll(vfb_bridge *b, int timeout_ms)
         if (lcm_handle(b->lcm) != 0) return -1;
         handled = 1;
     }
+    tick(b);
     if (b->opt.status_period_s > 0.0 && vfb_now_us() >= b->next_status_us) {
         vfb_report(b, VFSLAM_STATUS_T_OK, 0, 3, "running");
         b->next_status_us = vfb_now_us() + (int64_t)(b->opt.status_period_s * 1e6);
@@ -296,11 +465,12 @@ void vfb_bridge_close(vfb_bridge *b)
         if (b->own_lcm) lcm_destroy(b->lcm);
     }
     vfb_keyframes_free(b);
+    vfb_delivery_free(&b->delivery);
     free(b->out_ids);
     free(b->out_x);
     free(b->out_y);
     free(b->out_theta);
     free(b->out_buf);
     free(b->arena);
-    memset(b, 0, sizeof *b);
+    memset(b, 0, sizeof *b); /* the key with it */
 }

@@ -31,6 +31,8 @@
 #include <lcm/eventlog.h>
 #include <lcm/lcm.h>
 
+#include "auth.h"
+#include "delivery.h"
 #include "vfslam/vfslam.h"
 #include "vfslam_edge_t.h"
 #include "vfslam_gps_t.h"
@@ -54,6 +56,17 @@ typedef struct vfb_options {
     double status_period_s;    /* periodic status_t, 0 = only on events */
     int queue_capacity;        /* LCM subscription queue, messages (0 = unlimited) */
     int verbose;               /* 0 quiet, 1 start/stop lines (default), 2 every refusal */
+
+    /* delivery and protection (bridge/README.md "Delivery", "Authentication") */
+    const char *ch_resend;     /* resend_request_t out (default VFSLAM_RESEND) */
+    double gap_timeout_s;      /* a hole missing this long is reported GAP_UNFILLED (5) */
+    uint32_t max_sources;      /* sequenced publishers remembered (64) */
+    uint32_t pending_per_source; /* held inputs of one source, 0: max_pending / 4, at least 1 */
+    double pending_horizon_s;  /* a held input older than this is dropped (60; 0: never) */
+    double solve_interval_s;   /* solve requests closer than this are coalesced (0.2; 0: none) */
+    double expected_rate_hz;   /* sizes a udpm receive buffer that the URL does not (10000) */
+    const char *key_path;      /* --key: sign outputs, verify inputs; NULL: no authentication */
+    int accept_unsigned;       /* with a key, still take unsigned inputs */
 } vfb_options;
 
 void vfb_options_default(vfb_options *o);
@@ -68,7 +81,20 @@ typedef struct vfb_reason {
     char text[192];
 } vfb_reason;
 
-/* 0 and *m filled, or -1 and *why says which status code and why. */
+/* Where an input came from: a sequenced one names its source and seq; a plain edge_t / gps_t
+ * (legacy) has sequenced = 0. */
+typedef struct vfb_envelope {
+    int sequenced;
+    int64_t source, seq;
+} vfb_envelope;
+
+/* 0 and *m filled, or -1 and *why says which status code and why.  vfb_decode_edge_input and
+ * vfb_decode_gps_input take the plain type or its sequenced_*_t (told apart by the fingerprint);
+ * the others the plain type only. */
+int vfb_decode_edge_input(const void *data, uint32_t size, vfslam_edge_t *m, vfb_envelope *env,
+                          vfb_reason *why);
+int vfb_decode_gps_input(const void *data, uint32_t size, vfslam_gps_t *m, vfb_envelope *env,
+                         vfb_reason *why);
 int vfb_decode_edge(const void *data, uint32_t size, vfslam_edge_t *m, vfb_reason *why);
 int vfb_decode_gps(const void *data, uint32_t size, vfslam_gps_t *m, vfb_reason *why);
 int vfb_decode_solve(const void *data, uint32_t size, vfslam_solve_request_t *m, vfb_reason *why);
@@ -119,16 +145,28 @@ typedef struct vfb_counters {
     int64_t gps_accepted, gps_rejected;
     int64_t solves, solve_failures;
     int64_t inputs;            /* valid input messages taken (logged), in arrival order */
+    int64_t legacy_inputs;     /* of them, plain edge_t / gps_t */
+    int64_t pending_evicted, pending_expired;
+    int64_t resend_requests;   /* published (not rebuilt by a replay: from the process start) */
+    int64_t auth_failures;     /* from the process start (never logged) */
+    int64_t solves_coalesced;  /* from the process start (a coalesced request is never logged) */
+    int64_t log_failures;      /* from the process start (never logged) */
 } vfb_counters;
+
+/* Held inputs remember whose they are (the per-source share) and when they came (the horizon):
+ * `holder` is the source of a sequenced input, VFB_LEGACY_HOLDER for a plain one. */
+#define VFB_LEGACY_HOLDER INT64_MIN
 
 typedef struct vfb_pending_edge {
     vfslam_edge edge;
     int64_t utime;
+    int64_t holder, seq, recv_utime;
 } vfb_pending_edge;
 
 typedef struct vfb_pending_gps {
     int64_t utime, node_id;
     double latitude_deg, longitude_deg, std_m;
+    int64_t holder, seq, recv_utime;
 } vfb_pending_gps;
 
 struct vfb_bridge;
@@ -152,6 +190,8 @@ typedef struct vfb_bridge {
     uint32_t n_pend_edge;
     vfb_pending_gps *pend_gps;
     uint32_t n_pend_gps;
+    int64_t *holder_id;        /* keyframes.c's scratch: entries per holder, max_sources + 1 */
+    uint32_t *holder_n, holder_cap;
 
     vfb_counters c;
     vfslam_solve_stats last_stats;
@@ -169,6 +209,20 @@ typedef struct vfb_bridge {
     size_t out_cap;
 
     int64_t next_status_us;
+
+    vfb_delivery delivery;     /* sequenced input: what was taken, what is missing */
+    int64_t next_tick_us;      /* the gap work's next run */
+    int has_key;
+    vfb_key key;
+    vfb_signer signer;         /* every output is signed with it when has_key */
+    int64_t gap_report[3];     /* the GAP_UNFILLED range vfb_report puts on status_t, else -1 */
+
+    /* solve requests wait for the rate limit and for open gaps (bridge.c) */
+    int solve_wanted;
+    vfslam_solve_request_t solve_req;
+    int64_t solve_since_us, last_request_solve_us;
+
+    int64_t kernel_drops, kernel_drops_read_us; /* cached /proc reading, -1 unknown */
 
     /* test seam: called after an input is logged and before it is applied */
     void (*after_log)(void *ctx);
@@ -203,8 +257,14 @@ int vfb_bridge_kind(const vfb_bridge *b, const char *channel);
  * each refusal is counted, then handed to b->on_refusal. */
 int vfb_keyframes_init(vfb_bridge *b);  /* probe arena, pending queues; 0 or -1 (no memory) */
 void vfb_keyframes_free(vfb_bridge *b);
-void vfb_keyframes_edge(vfb_bridge *b, const vfslam_edge_t *m);
-void vfb_keyframes_gps(vfb_bridge *b, const vfslam_gps_t *m);
+/* env: the input's source and seq (or plain); recv_utime: its receive time, which also expires
+ * what was held longer than the horizon (a function of the logged inputs, so a replay expires
+ * the same ones).  A sequenced input evicted from a queue is handed back to the delivery table
+ * (vfb_delivery_untake): asked for again, not lost. */
+void vfb_keyframes_edge(vfb_bridge *b, const vfslam_edge_t *m, const vfb_envelope *env,
+                        int64_t recv_utime);
+void vfb_keyframes_gps(vfb_bridge *b, const vfslam_gps_t *m, const vfb_envelope *env,
+                       int64_t recv_utime);
 
 /* publish.c */
 int64_t vfb_now_us(void); /* the bridge's one clock: CLOCK_REALTIME in microseconds (utime) */
@@ -216,5 +276,11 @@ void vfb_report(vfb_bridge *b, int32_t code, int library_error, int level, const
 #endif
     ;
 const char *vfb_status_name(int32_t code);
+/* A resend_request_t for source's from..to (signed with a key). */
+int vfb_publish_resend(vfb_bridge *b, int64_t source, int64_t from, int64_t to);
+/* Datagrams the kernel dropped at this process's UDP sockets (/proc/self/net/udp{,6}), read at
+ * most every 0.1 s; -1 where that cannot be read.  *rcvbuf (when not NULL): the largest receive
+ * buffer among them, 0 unknown. */
+int64_t vfb_kernel_drops(vfb_bridge *b, int *rcvbuf);
 
 #endif /* VFSLAM_BRIDGE_H */

@@ -5,9 +5,15 @@
  *   2. an edge whose from_id is known and whose to_id is new creates to_id;
  *   3. an edge between two known nodes is added as it is;
  *   4. any other edge (from_id unknown) is held in a bounded FIFO pending queue; whenever a
- *      keyframe is created the queue is retried, oldest first, until no held edge applies.  With
- *      the queue full the edge is refused (status PENDING_FULL).
+ *      keyframe is created the queue is retried, oldest first, until no held edge applies.
  * A GPS fix on an unknown node is held the same way, in a queue of its own.
+ *
+ * The queues cannot be jammed (issue #19): each source (a sequenced publisher; plain inputs
+ * share one) may hold at most pending_per_source entries, its oldest evicted beyond that; a full
+ * queue evicts the oldest entry of the source holding most; and every input's receive time
+ * expires what was held longer than pending_horizon_s before it.  Evictions and expiries are
+ * counted and reported (PENDING_EVICTED, PENDING_EXPIRED).  All three depend only on the logged
+ * inputs (their order and receive times), so a replay evicts and expires the same entries.
  *
  * The library refuses an edge without changing anything, but under rules 1 and 2 the keyframe is
  * made before the edge: an edge refused then (information not positive definite, a self loop)
@@ -23,6 +29,8 @@
 #include "bridge.h"
 
 #include <stdarg.h>
+#include <stddef.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -44,7 +52,10 @@ int vfb_keyframes_init(vfb_bridge *b)
     b->pend_edge = malloc(n * sizeof *b->pend_edge);
     b->pend_gps = malloc(n * sizeof *b->pend_gps);
     b->n_pend_edge = b->n_pend_gps = 0;
-    return b->probe_arena && b->pend_edge && b->pend_gps ? 0 : -1;
+    b->holder_cap = b->opt.max_sources + 1;
+    b->holder_id = malloc(b->holder_cap * sizeof *b->holder_id);
+    b->holder_n = malloc(b->holder_cap * sizeof *b->holder_n);
+    return b->probe_arena && b->pend_edge && b->pend_gps && b->holder_id && b->holder_n ? 0 : -1;
 }
 
 void vfb_keyframes_free(vfb_bridge *b)
@@ -52,6 +63,10 @@ void vfb_keyframes_free(vfb_bridge *b)
     free(b->probe_arena);
     free(b->pend_edge);
     free(b->pend_gps);
+    free(b->holder_id);
+    free(b->holder_n);
+    b->holder_id = NULL;
+    b->holder_n = NULL;
     b->probe_arena = NULL;
     b->pend_edge = NULL;
     b->pend_gps = NULL;
@@ -120,6 +135,50 @@ static int probe_gps(vfb_bridge *b, const vfb_pending_gps *g, char *msg, size_t 
     if (rc == VFSLAM_OK) rc = vfslam_add_gps(p, g->node_id, g->latitude_deg, g->longitude_deg, g->std_m);
     if (rc != VFSLAM_OK) probe_message(p, rc, msg, len);
     return rc;
+}
+
+static uint32_t share(const vfb_bridge *b)
+{
+    uint32_t n = b->opt.pending_per_source ? b->opt.pending_per_source : b->opt.max_pending / 4;
+    return n ? n : 1;
+}
+
+/* Which held entry to evict so that one more of `holder` fits, or -1 when it fits as it is:
+ * the holder's own oldest when it is at its share; with the whole queue full, the oldest entry of
+ * the holder that holds most (itself on a tie).  The queue's holders are read through base,
+ * stride and offset, so one function serves both queues.  O(n x holders), holders <= max_sources
+ * + 1, and only when a queue is at a limit. */
+static int choose_victim(vfb_bridge *b, const void *base, size_t stride, size_t offset, uint32_t n,
+                         int64_t holder)
+{
+    const unsigned char *p = base;
+    uint32_t k, h, distinct = 0, own = 0, most = 0;
+    int64_t victim_holder = holder;
+#define HOLDER(k_) (*(const int64_t *)(const void *)(p + (size_t)(k_) * stride + offset))
+    for (k = 0; k < n; ++k) own += HOLDER(k) == holder;
+    if (own < share(b)) {
+        if (n < b->opt.max_pending) return -1;
+        /* full: count per holder (the table has room for every source and the legacy bucket) */
+        for (k = 0; k < n; ++k) {
+            for (h = 0; h < distinct && b->holder_id[h] != HOLDER(k); ++h) {}
+            if (h == distinct) {
+                if (distinct == b->holder_cap) continue;
+                b->holder_id[distinct] = HOLDER(k);
+                b->holder_n[distinct++] = 0;
+            }
+            b->holder_n[h]++;
+        }
+        for (h = 0; h < distinct; ++h)
+            if (b->holder_n[h] > most) {
+                most = b->holder_n[h];
+                victim_holder = b->holder_id[h];
+            }
+        if (most <= own) victim_holder = holder;
+    }
+    for (k = 0; k < n; ++k)
+        if (HOLDER(k) == victim_holder) return (int)k;
+#undef HOLDER
+    return -1; /* the holder holds nothing and the queue is empty: max_pending is 0 */
 }
 
 static void refuse_edge(vfb_bridge *b, const vfslam_edge *e, int32_t code, int rc, const char *why,
@@ -217,11 +276,72 @@ static void drain(vfb_bridge *b)
     b->n_pend_gps = w;
 }
 
-void vfb_keyframes_edge(vfb_bridge *b, const vfslam_edge_t *m)
+static void describe_holder(char *out, size_t len, int64_t holder)
+{
+    if (holder == VFB_LEGACY_HOLDER)
+        snprintf(out, len, "unsequenced input");
+    else
+        snprintf(out, len, "source %lld", (long long)holder);
+}
+
+static void evict_edge(vfb_bridge *b, uint32_t k, int32_t code, const char *why)
+{
+    vfb_pending_edge e = b->pend_edge[k];
+    char who[48];
+    describe_holder(who, sizeof who, e.holder);
+    memmove(&b->pend_edge[k], &b->pend_edge[k + 1], (b->n_pend_edge - k - 1) * sizeof e);
+    b->n_pend_edge--;
+    if (code == VFSLAM_STATUS_T_PENDING_EXPIRED) {
+        b->c.pending_expired++;
+    } else {
+        b->c.pending_evicted++;
+        if (e.holder != VFB_LEGACY_HOLDER)
+            vfb_delivery_untake(&b->delivery, e.holder, e.seq, e.recv_utime);
+    }
+    refused(b, code, 0, "held edge %lld->%lld of %s dropped: %s%s", (long long)e.edge.from_id,
+            (long long)e.edge.to_id, who, why,
+            code == VFSLAM_STATUS_T_PENDING_EVICTED && e.holder != VFB_LEGACY_HOLDER
+                ? " (to be asked for again)" : "");
+}
+
+static void evict_gps(vfb_bridge *b, uint32_t k, int32_t code, const char *why)
+{
+    vfb_pending_gps g = b->pend_gps[k];
+    char who[48];
+    describe_holder(who, sizeof who, g.holder);
+    memmove(&b->pend_gps[k], &b->pend_gps[k + 1], (b->n_pend_gps - k - 1) * sizeof g);
+    b->n_pend_gps--;
+    if (code == VFSLAM_STATUS_T_PENDING_EXPIRED) {
+        b->c.pending_expired++;
+    } else {
+        b->c.pending_evicted++;
+        if (g.holder != VFB_LEGACY_HOLDER)
+            vfb_delivery_untake(&b->delivery, g.holder, g.seq, g.recv_utime);
+    }
+    refused(b, code, 0, "held gps on %lld of %s dropped: %s%s", (long long)g.node_id, who, why,
+            code == VFSLAM_STATUS_T_PENDING_EVICTED && g.holder != VFB_LEGACY_HOLDER
+                ? " (to be asked for again)" : "");
+}
+
+/* The horizon: entries are in arrival order, so the expired ones are at the front. */
+static void expire(vfb_bridge *b, int64_t recv_utime)
+{
+    int64_t horizon_us = (int64_t)(b->opt.pending_horizon_s * 1e6);
+    if (b->opt.pending_horizon_s <= 0.0) return;
+    while (b->n_pend_edge > 0 && recv_utime - b->pend_edge[0].recv_utime > horizon_us)
+        evict_edge(b, 0, VFSLAM_STATUS_T_PENDING_EXPIRED, "its node did not come within the horizon");
+    while (b->n_pend_gps > 0 && recv_utime - b->pend_gps[0].recv_utime > horizon_us)
+        evict_gps(b, 0, VFSLAM_STATUS_T_PENDING_EXPIRED, "its node did not come within the horizon");
+}
+
+void vfb_keyframes_edge(vfb_bridge *b, const vfslam_edge_t *m, const vfb_envelope *env,
+                        int64_t recv_utime)
 {
     vfslam_edge e;
     char msg[160];
-    int rc;
+    int rc, victim;
+    int64_t holder = env->sequenced ? env->source : VFB_LEGACY_HOLDER;
+    expire(b, recv_utime);
     vfb_edge_from_msg(m, &e);
     if (vfslam_node_count(b->slam) == 0 || known(b, e.from_id)) {
         if (apply_edge(b, &e, m->utime, ""))
@@ -234,28 +354,40 @@ void vfb_keyframes_edge(vfb_bridge *b, const vfslam_edge_t *m)
         refuse_edge(b, &e, VFSLAM_STATUS_T_REFUSED, rc, "", msg);
         return;
     }
-    if (b->n_pend_edge >= b->opt.max_pending) {
-        char t[96];
-        snprintf(t, sizeof t, "node %lld unknown and the pending queue is full (%lu held)",
-                 (long long)e.from_id, (unsigned long)b->n_pend_edge);
-        refuse_edge(b, &e, VFSLAM_STATUS_T_PENDING_FULL, 0, "", t);
+    if (b->opt.max_pending == 0) {
+        refuse_edge(b, &e, VFSLAM_STATUS_T_PENDING_FULL, 0, "",
+                    "node unknown and no pending queue (--max-pending 0)");
         return;
     }
+    victim = choose_victim(b, b->pend_edge, sizeof *b->pend_edge, offsetof(vfb_pending_edge, holder),
+                           b->n_pend_edge, holder);
+    if (victim >= 0)
+        evict_edge(b, (uint32_t)victim, VFSLAM_STATUS_T_PENDING_EVICTED,
+                   "its source's share of the pending queue is full (oldest evicted first)");
     b->pend_edge[b->n_pend_edge].edge = e;
     b->pend_edge[b->n_pend_edge].utime = m->utime;
+    b->pend_edge[b->n_pend_edge].holder = holder;
+    b->pend_edge[b->n_pend_edge].seq = env->seq;
+    b->pend_edge[b->n_pend_edge].recv_utime = recv_utime;
     b->n_pend_edge++;
 }
 
-void vfb_keyframes_gps(vfb_bridge *b, const vfslam_gps_t *m)
+void vfb_keyframes_gps(vfb_bridge *b, const vfslam_gps_t *m, const vfb_envelope *env,
+                       int64_t recv_utime)
 {
     vfb_pending_gps g;
     char msg[160];
-    int rc;
+    int rc, victim;
+    int64_t holder = env->sequenced ? env->source : VFB_LEGACY_HOLDER;
+    expire(b, recv_utime);
     g.utime = m->utime;
     g.node_id = m->node_id;
     g.latitude_deg = m->latitude_deg;
     g.longitude_deg = m->longitude_deg;
     g.std_m = m->std_m;
+    g.holder = holder;
+    g.seq = env->seq;
+    g.recv_utime = recv_utime;
     if (known(b, g.node_id)) {
         apply_gps(b, &g, "");
         return;
@@ -266,12 +398,17 @@ void vfb_keyframes_gps(vfb_bridge *b, const vfslam_gps_t *m)
         refused(b, VFSLAM_STATUS_T_REFUSED, rc, "gps on %lld: %s", (long long)g.node_id, msg);
         return;
     }
-    if (b->n_pend_gps >= b->opt.max_pending) {
+    if (b->opt.max_pending == 0) {
         b->c.gps_rejected++;
         refused(b, VFSLAM_STATUS_T_PENDING_FULL, 0,
-                "gps on %lld: node unknown and the pending queue is full (%lu held)",
-                (long long)g.node_id, (unsigned long)b->n_pend_gps);
+                "gps on %lld: node unknown and no pending queue (--max-pending 0)",
+                (long long)g.node_id);
         return;
     }
+    victim = choose_victim(b, b->pend_gps, sizeof *b->pend_gps, offsetof(vfb_pending_gps, holder),
+                           b->n_pend_gps, holder);
+    if (victim >= 0)
+        evict_gps(b, (uint32_t)victim, VFSLAM_STATUS_T_PENDING_EVICTED,
+                  "its source's share of the pending queue is full (oldest evicted first)");
     b->pend_gps[b->n_pend_gps++] = g;
 }

@@ -17,7 +17,7 @@ void vfb_options_default(vfb_options *o)
     o->limits.max_nodes = 20000;
     o->limits.max_edges = 40000;
     o->limits.max_gps_fixes = 5000;
-    o->max_pending = 1024;
+    o->max_pending = 16384; /* ~2 MB each queue: a second of a 10 kHz stream held behind a gap */
     vfslam_config_default(&o->config);
     o->config.policy = VFSLAM_POLICY_LOOP_CLOSURE;
     o->ch_edge = "VFSLAM_EDGE";
@@ -28,6 +28,13 @@ void vfb_options_default(vfb_options *o)
     o->status_period_s = 1.0;
     o->queue_capacity = 100000;
     o->verbose = 1;
+    o->ch_resend = "VFSLAM_RESEND";
+    o->gap_timeout_s = 5.0;
+    o->max_sources = 64;
+    o->pending_per_source = 0; /* max_pending / 4 */
+    o->pending_horizon_s = 60.0;
+    o->solve_interval_s = 0.2;
+    o->expected_rate_hz = 10000.0;
 }
 
 void vfb_options_usage(FILE *out)
@@ -51,13 +58,27 @@ void vfb_options_usage(FILE *out)
             "  --max-nodes N         keyframes (default 20000)\n"
             "  --max-edges N         edges (default 40000)\n"
             "  --max-gps N           GPS fixes (default 5000)\n"
-            "  --max-pending N       edges, and GPS fixes, held for an unknown node (default 1024)\n"
+            "  --max-pending N       edges, and GPS fixes, held for an unknown node (default 16384)\n"
+            "  --pending-per-source N  of them, held for one source; its oldest is evicted beyond\n"
+            "                        (default max-pending / 4)\n"
+            "  --pending-horizon S   drop what was held longer than S seconds (default 60, 0 = never)\n"
+            "delivery (sequenced input, bridge/README.md \"Delivery\"):\n"
+            "  --gap-timeout S       report a gap not filled in S seconds: GAP_UNFILLED (default 5)\n"
+            "  --max-sources N       sequenced publishers remembered (default 64)\n"
+            "  --expected-rate HZ    size a udpm receive buffer for this many messages/s (default\n"
+            "                        10000; a recv_buf_size in the URL wins)\n"
+            "  --solve-interval S    coalesce solve requests closer than S seconds (default 0.2)\n"
+            "authentication (HMAC-SHA-256, bridge/README.md \"Authentication\"):\n"
+            "  --key FILE            sign every output, take only signed input (a 32-byte key, or 64\n"
+            "                        hex digits; the file owner-only)\n"
+            "  --accept-unsigned-inputs  with --key, still take unsigned input\n"
             "channels:\n"
             "  --edge-channel C      (default VFSLAM_EDGE)\n"
             "  --gps-channel C       (default VFSLAM_GPS)\n"
             "  --solve-channel C     (default VFSLAM_SOLVE)\n"
             "  --poses-channel C     (default VFSLAM_POSES)\n"
             "  --status-channel C    (default VFSLAM_STATUS)\n"
+            "  --resend-channel C    (default VFSLAM_RESEND)\n"
             "other:\n"
             "  --status-period S     periodic status_t every S seconds, 0 = off (default 1)\n"
             "  --queue N             LCM queue per subscription, messages, 0 = unlimited\n"
@@ -137,6 +158,26 @@ int vfb_options_parse(int argc, char **argv, vfb_options *o, FILE *err)
         } else if (strcmp(a, "--quiet") == 0) {
             o->verbose = 0;
             used = 0;
+        } else if (strcmp(a, "--accept-unsigned-inputs") == 0) {
+            o->accept_unsigned = 1;
+            used = 0;
+        } else if (strcmp(a, "--key") == 0) {
+            ok = v != NULL && *v != '\0';
+            o->key_path = v;
+        } else if (strcmp(a, "--pending-per-source") == 0) {
+            ok = parse_u32(v, 1, &o->pending_per_source);
+        } else if (strcmp(a, "--pending-horizon") == 0) {
+            ok = parse_nonneg(v, &o->pending_horizon_s);
+        } else if (strcmp(a, "--gap-timeout") == 0) {
+            ok = parse_nonneg(v, &o->gap_timeout_s) && o->gap_timeout_s > 0.0;
+        } else if (strcmp(a, "--max-sources") == 0) {
+            ok = parse_u32(v, 1, &o->max_sources) && o->max_sources <= 4096;
+        } else if (strcmp(a, "--expected-rate") == 0) {
+            ok = parse_nonneg(v, &o->expected_rate_hz) && o->expected_rate_hz > 0.0;
+        } else if (strcmp(a, "--solve-interval") == 0) {
+            ok = parse_nonneg(v, &o->solve_interval_s);
+        } else if (strcmp(a, "--resend-channel") == 0) {
+            ok = parse_channel(v, &o->ch_resend);
         } else if (strcmp(a, "--verbose") == 0 || strcmp(a, "-v") == 0) {
             o->verbose = 2;
             used = 0;
@@ -197,6 +238,10 @@ int vfb_options_parse(int argc, char **argv, vfb_options *o, FILE *err)
         }
         i += used;
     }
+    if (o->accept_unsigned && o->key_path == NULL) {
+        fprintf(err, "vfslam-lcm-bridge: --accept-unsigned-inputs needs --key FILE\n");
+        return 0;
+    }
     if (o->recover && o->log_path == NULL) {
         fprintf(err, "vfslam-lcm-bridge: --recover needs --log FILE\n");
         return 0;
@@ -204,15 +249,16 @@ int vfb_options_parse(int argc, char **argv, vfb_options *o, FILE *err)
     {
         /* five distinct channels: an output on an input channel would feed the bridge its own
          * status messages, each one malformed and answered by another */
-        const char *ch[5];
+        const char *ch[6];
         int p, q;
         ch[0] = o->ch_edge;
         ch[1] = o->ch_gps;
         ch[2] = o->ch_solve;
         ch[3] = o->ch_poses;
         ch[4] = o->ch_status;
-        for (p = 0; p < 5; ++p)
-            for (q = p + 1; q < 5; ++q)
+        ch[5] = o->ch_resend;
+        for (p = 0; p < 6; ++p)
+            for (q = p + 1; q < 6; ++q)
                 if (strcmp(ch[p], ch[q]) == 0) {
                     fprintf(err, "vfslam-lcm-bridge: two roles on one channel: %s\n", ch[p]);
                     return 0;

@@ -6,14 +6,28 @@
  * The bridge's clock is here, because every utime it stamps is on what it says; bridge.c reads
  * the same clock (status period, recovery time) by calling down, so time has one source.
  */
-#define _POSIX_C_SOURCE 200809L /* clock_gettime */
+#define _POSIX_C_SOURCE 200809L /* clock_gettime, readlink, getsockopt */
 
 #include "bridge.h"
 
+#include <dirent.h>
 #include <stdarg.h>
 #include <math.h>
+#include <stdlib.h>
 #include <string.h>
+#include <sys/socket.h>
 #include <time.h>
+#include <unistd.h>
+
+#include "vfslam_resend_request_t.h"
+
+/* Every output goes out here: signed when the bridge has a key (the buffers have room for the
+ * trailer). */
+static int publish_raw(vfb_bridge *b, const char *channel, unsigned char *buf, uint32_t len)
+{
+    if (b->has_key) len = vfb_sign(&b->signer, channel, buf, len, vfb_now_us());
+    return lcm_publish(b->lcm, channel, buf, len);
+}
 
 int64_t vfb_now_us(void)
 {
@@ -60,15 +74,15 @@ int vfb_publish_poses(vfb_bridge *b, int64_t seq, const vfslam_solve_stats *st)
     msg.chi2 = st->chi2_final;
     msg.num_edges = (int32_t)vfslam_edge_count(b->slam);
     msg.solve_ms = st->ms_total;
-    len = vfslam_pose_array_t_encode(b->out_buf, 0, (int)b->out_cap, &msg);
+    len = vfslam_pose_array_t_encode(b->out_buf, 0, (int)(b->out_cap - VFB_TRAILER_BYTES), &msg);
     if (len < 0) return -1;
-    return lcm_publish(b->lcm, b->opt.ch_poses, b->out_buf, (unsigned int)len);
+    return publish_raw(b, b->opt.ch_poses, b->out_buf, (uint32_t)len);
 }
 
 void vfb_report(vfb_bridge *b, int32_t code, int library_error, int level, const char *fmt, ...)
 {
     vfslam_status_t msg;
-    unsigned char buf[1024];
+    unsigned char buf[1024 + VFB_TRAILER_BYTES];
     char text[256];
     va_list ap;
     int len;
@@ -105,7 +119,96 @@ void vfb_report(vfb_bridge *b, int32_t code, int library_error, int level, const
         msg.certificate_objective = cert.verdict == VFSLAM_CERTIFICATE_NOT_RUN ? NAN : cert.objective;
         msg.certificate_gap = cert.verdict == VFSLAM_CERTIFICATE_CERTIFIED ? cert.relative_gap : NAN;
     }
-    len = vfslam_status_t_encode(buf, 0, (int)sizeof buf, &msg);
-    if (len > 0 && b->lcm != NULL)
-        lcm_publish(b->lcm, b->opt.ch_status, buf, (unsigned int)len);
+    msg.duplicates = b->delivery.duplicates;
+    msg.legacy_inputs = b->c.legacy_inputs;
+    msg.resend_requests = b->c.resend_requests;
+    msg.seqs_missing = vfb_delivery_missing(&b->delivery);
+    msg.seqs_given_up = b->delivery.given_up;
+    msg.gap_source = b->gap_report[0];
+    msg.gap_from_seq = b->gap_report[1];
+    msg.gap_to_seq = b->gap_report[2];
+    msg.kernel_drops = vfb_kernel_drops(b, NULL);
+    msg.pending_evicted = b->c.pending_evicted;
+    msg.pending_expired = b->c.pending_expired;
+    msg.auth_failures = b->c.auth_failures;
+    msg.solves_coalesced = b->c.solves_coalesced;
+    msg.log_failures = b->c.log_failures;
+    len = vfslam_status_t_encode(buf, 0, (int)sizeof buf - VFB_TRAILER_BYTES, &msg);
+    if (len > 0 && b->lcm != NULL) publish_raw(b, b->opt.ch_status, buf, (uint32_t)len);
+}
+
+int vfb_publish_resend(vfb_bridge *b, int64_t source, int64_t from, int64_t to)
+{
+    vfslam_resend_request_t m;
+    unsigned char buf[64 + VFB_TRAILER_BYTES];
+    int len;
+    if (b->replaying || b->lcm == NULL) return -1;
+    m.utime = vfb_now_us();
+    m.source = source;
+    m.from_seq = from;
+    m.to_seq = to;
+    len = vfslam_resend_request_t_encode(buf, 0, 64, &m);
+    if (len < 0) return -1;
+    return publish_raw(b, b->opt.ch_resend, buf, (uint32_t)len);
+}
+
+/* The inodes of this process's sockets: /proc/self/fd's links read "socket:[inode]". */
+static int socket_fds(int *fd, unsigned long *inode, int cap)
+{
+    DIR *d = opendir("/proc/self/fd");
+    struct dirent *e;
+    int n = 0;
+    if (d == NULL) return -1;
+    while ((e = readdir(d)) != NULL && n < cap) {
+        char path[300], link[64];
+        ssize_t m;
+        snprintf(path, sizeof path, "/proc/self/fd/%s", e->d_name);
+        m = readlink(path, link, sizeof link - 1);
+        if (m <= 0) continue;
+        link[m] = '\0';
+        if (sscanf(link, "socket:[%lu]", &inode[n]) == 1) fd[n++] = atoi(e->d_name);
+    }
+    closedir(d);
+    return n;
+}
+
+/* /proc/self/net/udp{,6}: "sl local rem st tx:rx tr:when retr uid timeout inode ref ptr drops". */
+int64_t vfb_kernel_drops(vfb_bridge *b, int *rcvbuf)
+{
+    static const char *const tables[2] = {"/proc/self/net/udp", "/proc/self/net/udp6"};
+    int fd[64], n, k, t, found = 0;
+    unsigned long inode[64];
+    int64_t drops = 0, now = vfb_now_us();
+    if (rcvbuf == NULL && now - b->kernel_drops_read_us < 100000) return b->kernel_drops;
+    b->kernel_drops_read_us = now;
+    if (rcvbuf) *rcvbuf = 0;
+    n = socket_fds(fd, inode, 64);
+    for (t = 0; t < 2 && n > 0; ++t) {
+        FILE *f = fopen(tables[t], "r");
+        char line[512];
+        if (f == NULL) continue;
+        if (fgets(line, sizeof line, f) == NULL) { /* the header */
+            fclose(f);
+            continue;
+        }
+        while (fgets(line, sizeof line, f) != NULL) {
+            unsigned long ino = 0, dr = 0;
+            /* fields 10 (inode) and 13 (drops), counted from 1 */
+            if (sscanf(line, "%*s %*s %*s %*s %*s %*s %*s %*s %*s %lu %*s %*s %lu", &ino, &dr) != 2)
+                continue;
+            for (k = 0; k < n; ++k)
+                if (inode[k] == ino) {
+                    int size = 0;
+                    socklen_t sl = sizeof size;
+                    drops += (int64_t)dr;
+                    found = 1;
+                    if (rcvbuf && getsockopt(fd[k], SOL_SOCKET, SO_RCVBUF, &size, &sl) == 0 &&
+                        size > *rcvbuf)
+                        *rcvbuf = size;
+                }
+        }
+        fclose(f);
+    }
+    b->kernel_drops = found ? drops : -1;
+    return b->kernel_drops;
 }

@@ -14,6 +14,9 @@
 #include <math.h>
 #include <string.h>
 
+#include "vfslam_sequenced_edge_t.h"
+#include "vfslam_sequenced_gps_t.h"
+
 /* The expected fingerprint and size of a type, taken from encoding a zeroed message. */
 #define ENCODED(type, buf, cap, size_out)                                                        \
     do {                                                                                         \
@@ -73,21 +76,13 @@ static int not_finite(vfb_reason *why, const char *type, const char *field)
     return -1;
 }
 
-int vfb_decode_edge(const void *data, uint32_t size, vfslam_edge_t *m, vfb_reason *why)
+/* The numbers and the sensor of a decoded edge. */
+static int edge_fields(const vfslam_edge_t *m, vfb_reason *why)
 {
     static const char *const info_names[6] = {"information[0]", "information[1]",
                                                "information[2]", "information[3]",
                                                "information[4]", "information[5]"};
-    unsigned char ref[256];
-    int ref_size, k;
-    ENCODED(vfslam_edge_t, ref, (int)sizeof ref, &ref_size);
-    if (check_frame("vfslam.edge_t", data, size, ref, ref_size, why) < 0)
-        return -1;
-    memset(m, 0, sizeof *m);
-    if (vfslam_edge_t_decode(data, 0, (int)size, m) != ref_size) {
-        reason(why, VFSLAM_STATUS_T_DECODE_FAILED, "vfslam.edge_t: decoder refused it");
-        return -1;
-    }
+    int k;
     if (!isfinite(m->dx)) return not_finite(why, "vfslam.edge_t", "dx");
     if (!isfinite(m->dy)) return not_finite(why, "vfslam.edge_t", "dy");
     if (!isfinite(m->dtheta)) return not_finite(why, "vfslam.edge_t", "dtheta");
@@ -104,6 +99,29 @@ int vfb_decode_edge(const void *data, uint32_t size, vfslam_edge_t *m, vfb_reaso
     return 0;
 }
 
+int vfb_decode_edge(const void *data, uint32_t size, vfslam_edge_t *m, vfb_reason *why)
+{
+    unsigned char ref[256];
+    int ref_size;
+    ENCODED(vfslam_edge_t, ref, (int)sizeof ref, &ref_size);
+    if (check_frame("vfslam.edge_t", data, size, ref, ref_size, why) < 0)
+        return -1;
+    memset(m, 0, sizeof *m);
+    if (vfslam_edge_t_decode(data, 0, (int)size, m) != ref_size) {
+        reason(why, VFSLAM_STATUS_T_DECODE_FAILED, "vfslam.edge_t: decoder refused it");
+        return -1;
+    }
+    return edge_fields(m, why);
+}
+
+static int gps_fields(const vfslam_gps_t *m, vfb_reason *why)
+{
+    if (!isfinite(m->latitude_deg)) return not_finite(why, "vfslam.gps_t", "latitude_deg");
+    if (!isfinite(m->longitude_deg)) return not_finite(why, "vfslam.gps_t", "longitude_deg");
+    if (!isfinite(m->std_m)) return not_finite(why, "vfslam.gps_t", "std_m");
+    return 0;
+}
+
 int vfb_decode_gps(const void *data, uint32_t size, vfslam_gps_t *m, vfb_reason *why)
 {
     unsigned char ref[128];
@@ -116,10 +134,64 @@ int vfb_decode_gps(const void *data, uint32_t size, vfslam_gps_t *m, vfb_reason 
         reason(why, VFSLAM_STATUS_T_DECODE_FAILED, "vfslam.gps_t: decoder refused it");
         return -1;
     }
-    if (!isfinite(m->latitude_deg)) return not_finite(why, "vfslam.gps_t", "latitude_deg");
-    if (!isfinite(m->longitude_deg)) return not_finite(why, "vfslam.gps_t", "longitude_deg");
-    if (!isfinite(m->std_m)) return not_finite(why, "vfslam.gps_t", "std_m");
-    return 0;
+    return gps_fields(m, why);
+}
+
+/* A sequence number is a count from 0: a negative one is a bad field. */
+static int bad_seq(vfb_reason *why, const char *type, int64_t seq)
+{
+    char t[sizeof why->text];
+    snprintf(t, sizeof t, "%s: seq %lld is negative", type, (long long)seq);
+    reason(why, VFSLAM_STATUS_T_BAD_FIELD, t);
+    return -1;
+}
+
+int vfb_decode_edge_input(const void *data, uint32_t size, vfslam_edge_t *m, vfb_envelope *env,
+                          vfb_reason *why)
+{
+    unsigned char ref[256];
+    int ref_size;
+    vfslam_sequenced_edge_t q;
+    memset(env, 0, sizeof *env);
+    ENCODED(vfslam_sequenced_edge_t, ref, (int)sizeof ref, &ref_size);
+    if (data == NULL || size < 8 || memcmp(data, ref, 8) != 0) /* not sequenced: the plain type */
+        return vfb_decode_edge(data, size, m, why);
+    if (check_frame("vfslam.sequenced_edge_t", data, size, ref, ref_size, why) < 0) return -1;
+    memset(&q, 0, sizeof q);
+    if (vfslam_sequenced_edge_t_decode(data, 0, (int)size, &q) != ref_size) {
+        reason(why, VFSLAM_STATUS_T_DECODE_FAILED, "vfslam.sequenced_edge_t: decoder refused it");
+        return -1;
+    }
+    if (q.seq < 0) return bad_seq(why, "vfslam.sequenced_edge_t", q.seq);
+    *m = q.edge;
+    env->sequenced = 1;
+    env->source = q.source;
+    env->seq = q.seq;
+    return edge_fields(m, why);
+}
+
+int vfb_decode_gps_input(const void *data, uint32_t size, vfslam_gps_t *m, vfb_envelope *env,
+                         vfb_reason *why)
+{
+    unsigned char ref[128];
+    int ref_size;
+    vfslam_sequenced_gps_t q;
+    memset(env, 0, sizeof *env);
+    ENCODED(vfslam_sequenced_gps_t, ref, (int)sizeof ref, &ref_size);
+    if (data == NULL || size < 8 || memcmp(data, ref, 8) != 0)
+        return vfb_decode_gps(data, size, m, why);
+    if (check_frame("vfslam.sequenced_gps_t", data, size, ref, ref_size, why) < 0) return -1;
+    memset(&q, 0, sizeof q);
+    if (vfslam_sequenced_gps_t_decode(data, 0, (int)size, &q) != ref_size) {
+        reason(why, VFSLAM_STATUS_T_DECODE_FAILED, "vfslam.sequenced_gps_t: decoder refused it");
+        return -1;
+    }
+    if (q.seq < 0) return bad_seq(why, "vfslam.sequenced_gps_t", q.seq);
+    *m = q.gps;
+    env->sequenced = 1;
+    env->source = q.source;
+    env->seq = q.seq;
+    return gps_fields(m, why);
 }
 
 int vfb_decode_solve(const void *data, uint32_t size, vfslam_solve_request_t *m, vfb_reason *why)

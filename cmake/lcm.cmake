@@ -53,16 +53,28 @@ target_link_libraries(vfslam_lcm_types PUBLIC ${LCM_LIBRARY})
 # VFSLAM_WARNINGS stays, errors included.  Its headers pass the full set in our own targets.
 target_compile_options(vfslam_lcm_types PRIVATE -Wall -Wextra -Wno-unused-parameter -Werror)
 
+# --- HMAC trailers (libsodium) and the publisher side of the delivery contract: linked by the
+# daemon, the robot simulator and the listener, and by any C program that feeds the bridge
+add_library(vfslam_lcm_auth STATIC bridge/auth.c)
+target_include_directories(vfslam_lcm_auth PUBLIC ${PROJECT_SOURCE_DIR}/bridge ${SODIUM_INCLUDE_DIR})
+target_link_libraries(vfslam_lcm_auth PUBLIC ${SODIUM_LIBRARY})
+target_compile_options(vfslam_lcm_auth PRIVATE ${VFSLAM_WARNINGS})
+
+add_library(vfslam_lcm_publisher STATIC bridge/publisher.c)
+target_link_libraries(vfslam_lcm_publisher PUBLIC vfslam_lcm_auth vfslam_lcm_types)
+target_compile_options(vfslam_lcm_publisher PRIVATE ${VFSLAM_WARNINGS})
+
 # --- the daemon: everything but main() is a library, so the tests drive the same handlers -----
 add_library(vfslam_bridge STATIC
   bridge/options.c      # command line
   bridge/validate.c     # decode, fingerprint, finite numbers, field ranges
   bridge/keyframes.c    # keyframe rule, pending queues
   bridge/eventlog.c     # write-ahead LCM event log, replay, torn-tail repair
-  bridge/publish.c      # pose_array_t and status_t
+  bridge/publish.c      # pose_array_t, status_t and resend_request_t; kernel drops
+  bridge/delivery.c     # exactly-once sequenced input, gaps, resend schedule
   bridge/bridge.c)      # handlers, policy, poll loop
 target_include_directories(vfslam_bridge PUBLIC ${PROJECT_SOURCE_DIR}/bridge)
-target_link_libraries(vfslam_bridge PUBLIC vfslam vfslam_lcm_types m)
+target_link_libraries(vfslam_bridge PUBLIC vfslam vfslam_lcm_auth vfslam_lcm_types m)
 target_compile_options(vfslam_bridge PRIVATE ${VFSLAM_WARNINGS})
 
 add_executable(vfslam-lcm-bridge bridge/main.c)
@@ -71,9 +83,9 @@ target_compile_options(vfslam-lcm-bridge PRIVATE ${VFSLAM_WARNINGS})
 
 # --- examples (LCM ones live here, not in examples/examples.cmake) ---------------------------
 add_executable(vfslam-robot-sim examples/robot_sim.c)
-target_link_libraries(vfslam-robot-sim PRIVATE vfslam_sim vfslam vfslam_lcm_types m)
+target_link_libraries(vfslam-robot-sim PRIVATE vfslam_sim vfslam vfslam_lcm_publisher m)
 target_compile_options(vfslam-robot-sim PRIVATE ${VFSLAM_WARNINGS})
 
 add_executable(vfslam-listener examples/listener.c)
-target_link_libraries(vfslam-listener PRIVATE vfslam_lcm_types m)
+target_link_libraries(vfslam-listener PRIVATE vfslam_lcm_auth vfslam_lcm_types m)
 target_compile_options(vfslam-listener PRIVATE ${VFSLAM_WARNINGS})

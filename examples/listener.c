@@ -15,9 +15,12 @@
  */
 #define _POSIX_C_SOURCE 200809L /* sigaction, clock_gettime, select */
 
+#include "auth.h"
 #include "vfslam_edge_t.h"
 #include "vfslam_gps_t.h"
 #include "vfslam_pose_array_t.h"
+#include "vfslam_sequenced_edge_t.h"
+#include "vfslam_sequenced_gps_t.h"
 #include "vfslam_solve_request_t.h"
 #include "vfslam_status_t.h"
 
@@ -31,7 +34,7 @@
 #include <time.h>
 
 typedef struct options {
-    const char *lcm_url, *poses_out;
+    const char *lcm_url, *poses_out, *key_path;
     const char *ch_edge, *ch_gps, *ch_solve, *ch_poses, *ch_status;
     int json, dump, quiet;
     int has_seq, has_status, has_poses_seq;
@@ -46,6 +49,10 @@ typedef struct listener {
     long long malformed;
     vfslam_pose_array_t last; /* a copy of the pose array to write, when --poses-out */
     int have_last;
+    int has_key;              /* --key: every message must carry a valid, fresh MAC */
+    vfb_key key;
+    vfb_replay_guard guard;
+    long long auth_rejected[4]; /* by vfb_verdict: [1] unsigned, [2] bad MAC, [3] replayed */
 } listener;
 
 static volatile sig_atomic_t g_stop = 0;
@@ -54,7 +61,9 @@ static void on_signal(int sig) { (void)sig; g_stop = 1; }
 static const char *const k_status[] = {"OK",           "DECODE_FAILED", "BAD_FINGERPRINT",
                                        "NOT_FINITE",   "BAD_FIELD",     "REFUSED",
                                        "PENDING_FULL", "SOLVE_FAILED",  "LOG_FAILED",
-                                       "STARTED",      "RECOVERED",     "STOPPING"};
+                                       "STARTED",      "RECOVERED",     "STOPPING",
+                                       "GAP_UNFILLED", "PENDING_EVICTED", "PENDING_EXPIRED",
+                                       "AUTH_FAILED",  "SOLVE_COALESCED", "LOG_DAMAGED"};
 #define N_STATUS ((int)(sizeof k_status / sizeof k_status[0]))
 
 static void usage(FILE *out)
@@ -70,6 +79,8 @@ static void usage(FILE *out)
             "                       last one with seq S; with --until-seq S, that one) as\n"
             "                       VERTEX_SE2 lines (%%.17g)\n"
             "  --timeout S          exit 3 if --until-* is not met within S seconds\n"
+            "  --key FILE           take only messages signed with this key (HMAC-SHA-256 trailer,\n"
+            "                       bridge/README.md \"Authentication\"); count the others\n"
             "  --quiet              print nothing but errors\n"
             "  --poses-channel C --status-channel C --edge-channel C --gps-channel C\n"
             "  --solve-channel C    channel names (defaults VFSLAM_POSES, VFSLAM_STATUS, ...)\n");
@@ -92,6 +103,7 @@ static int parse_args(int argc, char **argv, options *o)
         ++i;
         if (strcmp(a, "--lcm-url") == 0) o->lcm_url = v;
         else if (strcmp(a, "--poses-out") == 0) o->poses_out = v;
+        else if (strcmp(a, "--key") == 0) o->key_path = v;
         else if (strcmp(a, "--poses-channel") == 0) o->ch_poses = v;
         else if (strcmp(a, "--status-channel") == 0) o->ch_status = v;
         else if (strcmp(a, "--edge-channel") == 0) o->ch_edge = v;
@@ -166,6 +178,25 @@ static void malformed(listener *l, const char *channel, const char *why)
     fprintf(stderr, "vfslam-listener: malformed message on %s: %s\n", channel, why);
 }
 
+/* The payload of a message: with --key, only one whose MAC is valid and whose counter is newer
+ * than the last taken on its channel (else counted and 0); without, a trailer is cut off
+ * unread. */
+static int payload(listener *l, const lcm_recv_buf_t *rb, const char *channel, uint32_t *size)
+{
+    vfb_verdict v;
+    *size = rb->data_size;
+    if (!l->has_key) {
+        uint32_t n;
+        if (vfb_has_trailer(rb->data, rb->data_size, &n)) *size = n;
+        return 1;
+    }
+    v = vfb_verify_fresh(&l->key, &l->guard, channel, rb->data, rb->data_size, size);
+    if (v == VFB_AUTH_OK) return 1;
+    l->auth_rejected[v]++;
+    fprintf(stderr, "vfslam-listener: %s message on %s rejected\n", vfb_verdict_name(v), channel);
+    return 0;
+}
+
 /* FNV-1a over the encoded poses and chi2: two runs that print the same digest hold the same
  * poses bit for bit. */
 static unsigned long long digest(const unsigned char *p, size_t n)
@@ -208,20 +239,21 @@ static void on_poses(const lcm_recv_buf_t *rb, const char *channel, void *u)
     const unsigned char *d = rb->data;
     unsigned char ref[64];
     int base;
-    uint32_t n;
+    uint32_t n, size;
+    if (!payload(l, rb, channel, &size)) return;
     memset(&z, 0, sizeof z);
     base = vfslam_pose_array_t_encode(ref, 0, (int)sizeof ref, &z); /* the message without poses */
-    if (base < 0 || rb->data_size < 28 || memcmp(d, ref, 8) != 0) {
+    if (base < 0 || size < 28 || memcmp(d, ref, 8) != 0) {
         malformed(l, channel, "not a vfslam.pose_array_t (length or fingerprint)");
         return;
     }
     n = be32(d + 24);
-    if (n > 0x7fffffffu || (uint64_t)rb->data_size != (uint64_t)base + 32u * (uint64_t)n) {
+    if (n > 0x7fffffffu || (uint64_t)size != (uint64_t)base + 32u * (uint64_t)n) {
         malformed(l, channel, "pose_array_t: num_poses does not match the length");
         return;
     }
     memset(&m, 0, sizeof m);
-    if (vfslam_pose_array_t_decode(rb->data, 0, (int)rb->data_size, &m) != (int)rb->data_size) {
+    if (vfslam_pose_array_t_decode(rb->data, 0, (int)size, &m) != (int)size) {
         vfslam_pose_array_t_decode_cleanup(&m);
         malformed(l, channel, "pose_array_t: decoder refused it");
         return;
@@ -253,25 +285,26 @@ static void on_status(const lcm_recv_buf_t *rb, const char *channel, void *u)
     listener *l = u;
     vfslam_status_t z, m;
     const unsigned char *d = rb->data;
-    unsigned char ref[256];
+    unsigned char ref[1024];
     int base;
-    uint32_t len;
+    uint32_t len, size;
     const char *name;
+    if (!payload(l, rb, channel, &size)) return;
     memset(&z, 0, sizeof z);
     z.message = (char *)"";
     base = vfslam_status_t_encode(ref, 0, (int)sizeof ref, &z) - 1; /* without the string bytes */
-    if (base < 0 || rb->data_size < 24 || memcmp(d, ref, 8) != 0) {
+    if (base < 0 || size < 24 || memcmp(d, ref, 8) != 0) {
         malformed(l, channel, "not a vfslam.status_t (length or fingerprint)");
         return;
     }
     len = be32(d + 20); /* string length, NUL included */
-    if (len < 1 || len > rb->data_size || (uint64_t)rb->data_size != (uint64_t)base + len ||
+    if (len < 1 || len > size || (uint64_t)size != (uint64_t)base + len ||
         d[24 + len - 1] != '\0' || memchr(d + 24, '\0', len - 1) != NULL) {
         malformed(l, channel, "status_t: bad string length or terminator");
         return;
     }
     memset(&m, 0, sizeof m);
-    if (vfslam_status_t_decode(rb->data, 0, (int)rb->data_size, &m) != (int)rb->data_size) {
+    if (vfslam_status_t_decode(rb->data, 0, (int)size, &m) != (int)size) {
         vfslam_status_t_decode_cleanup(&m);
         malformed(l, channel, "status_t: decoder refused it");
         return;
@@ -287,12 +320,24 @@ static void on_status(const lcm_recv_buf_t *rb, const char *channel, void *u)
             printf(",\"edges_accepted\":%lld,\"edges_rejected\":%lld,\"messages_malformed\":%lld,"
                    "\"library_error\":%d,\"gps_accepted\":%lld,\"gps_rejected\":%lld,"
                    "\"edges_pending\":%lld,\"gps_pending\":%lld,\"num_nodes\":%lld,"
-                   "\"solves\":%lld,\"solve_failures\":%lld,\"inputs\":%lld}\n",
+                   "\"solves\":%lld,\"solve_failures\":%lld,\"inputs\":%lld,"
+                   "\"duplicates\":%lld,\"legacy_inputs\":%lld,\"resend_requests\":%lld,"
+                   "\"seqs_missing\":%lld,\"seqs_given_up\":%lld,\"gap_source\":%lld,"
+                   "\"gap_from_seq\":%lld,\"gap_to_seq\":%lld,\"kernel_drops\":%lld,"
+                   "\"pending_evicted\":%lld,\"pending_expired\":%lld,\"auth_failures\":%lld,"
+                   "\"solves_coalesced\":%lld,\"log_damaged\":%lld,\"log_failures\":%lld}\n",
                    (long long)m.edges_accepted, (long long)m.edges_rejected,
                    (long long)m.messages_malformed, (int)m.library_error,
                    (long long)m.gps_accepted, (long long)m.gps_rejected,
                    (long long)m.edges_pending, (long long)m.gps_pending, (long long)m.num_nodes,
-                   (long long)m.solves, (long long)m.solve_failures, (long long)m.inputs);
+                   (long long)m.solves, (long long)m.solve_failures, (long long)m.inputs,
+                   (long long)m.duplicates, (long long)m.legacy_inputs,
+                   (long long)m.resend_requests, (long long)m.seqs_missing,
+                   (long long)m.seqs_given_up, (long long)m.gap_source, (long long)m.gap_from_seq,
+                   (long long)m.gap_to_seq, (long long)m.kernel_drops,
+                   (long long)m.pending_evicted, (long long)m.pending_expired,
+                   (long long)m.auth_failures, (long long)m.solves_coalesced,
+                   (long long)m.log_damaged, (long long)m.log_failures);
         } else {
             printf("status %s \"%s\" nodes=%lld accepted=%lld rejected=%lld malformed=%lld "
                    "pending=%lld inputs=%lld\n",
@@ -310,15 +355,23 @@ static void on_edge(const lcm_recv_buf_t *rb, const char *channel, void *u)
 {
     listener *l = u;
     vfslam_edge_t m;
-    int k;
+    vfslam_sequenced_edge_t q;
+    uint32_t size;
+    int k, sequenced;
+    if (!payload(l, rb, channel, &size)) return;
     memset(&m, 0, sizeof m);
-    if (vfslam_edge_t_decode(rb->data, 0, (int)rb->data_size, &m) != (int)rb->data_size) {
-        malformed(l, channel, "not a vfslam.edge_t");
+    memset(&q, 0, sizeof q);
+    sequenced = vfslam_sequenced_edge_t_decode(rb->data, 0, (int)size, &q) == (int)size;
+    if (sequenced)
+        m = q.edge;
+    else if (vfslam_edge_t_decode(rb->data, 0, (int)size, &m) != (int)size) {
+        malformed(l, channel, "not a vfslam.edge_t or vfslam.sequenced_edge_t");
         return;
     }
     if (l->o.quiet) return;
     if (l->o.json) {
         json_head("edge", channel);
+        if (sequenced) printf(",\"source\":%lld,\"seq\":%lld", (long long)q.source, (long long)q.seq);
         printf(",\"utime\":%lld,\"from_id\":%lld,\"to_id\":%lld", (long long)m.utime,
                (long long)m.from_id, (long long)m.to_id);
         json_num("dx", m.dx);
@@ -341,14 +394,23 @@ static void on_gps(const lcm_recv_buf_t *rb, const char *channel, void *u)
 {
     listener *l = u;
     vfslam_gps_t m;
+    vfslam_sequenced_gps_t q;
+    uint32_t size;
+    int sequenced;
+    if (!payload(l, rb, channel, &size)) return;
     memset(&m, 0, sizeof m);
-    if (vfslam_gps_t_decode(rb->data, 0, (int)rb->data_size, &m) != (int)rb->data_size) {
-        malformed(l, channel, "not a vfslam.gps_t");
+    memset(&q, 0, sizeof q);
+    sequenced = vfslam_sequenced_gps_t_decode(rb->data, 0, (int)size, &q) == (int)size;
+    if (sequenced)
+        m = q.gps;
+    else if (vfslam_gps_t_decode(rb->data, 0, (int)size, &m) != (int)size) {
+        malformed(l, channel, "not a vfslam.gps_t or vfslam.sequenced_gps_t");
         return;
     }
     if (l->o.quiet) return;
     if (l->o.json) {
         json_head("gps", channel);
+        if (sequenced) printf(",\"source\":%lld,\"seq\":%lld", (long long)q.source, (long long)q.seq);
         printf(",\"utime\":%lld,\"node_id\":%lld", (long long)m.utime, (long long)m.node_id);
         json_num("latitude_deg", m.latitude_deg);
         json_num("longitude_deg", m.longitude_deg);
@@ -365,8 +427,10 @@ static void on_solve(const lcm_recv_buf_t *rb, const char *channel, void *u)
 {
     listener *l = u;
     vfslam_solve_request_t m;
+    uint32_t size;
+    if (!payload(l, rb, channel, &size)) return;
     memset(&m, 0, sizeof m);
-    if (vfslam_solve_request_t_decode(rb->data, 0, (int)rb->data_size, &m) != (int)rb->data_size) {
+    if (vfslam_solve_request_t_decode(rb->data, 0, (int)size, &m) != (int)size) {
         malformed(l, channel, "not a vfslam.solve_request_t");
         return;
     }
@@ -408,6 +472,14 @@ int main(int argc, char **argv)
     if (l.o.has_seq && !l.o.has_poses_seq) {
         l.o.has_poses_seq = 1;
         l.o.poses_seq = l.o.until_seq;
+    }
+    if (l.o.key_path != NULL) {
+        char err[512];
+        if (vfb_key_load(&l.key, l.o.key_path, err, sizeof err) != 0) {
+            fprintf(stderr, "vfslam-listener: %s\n", err);
+            return 2;
+        }
+        l.has_key = 1;
     }
     memset(&sa, 0, sizeof sa);
     sa.sa_handler = on_signal;
@@ -454,6 +526,10 @@ int main(int argc, char **argv)
         rc = 1;
     }
     if (l.have_last) vfslam_pose_array_t_decode_cleanup(&l.last);
+    if (l.o.json && !l.o.quiet)
+        printf("{\"type\":\"summary\",\"malformed\":%lld,\"auth_unsigned\":%lld,"
+               "\"auth_bad_mac\":%lld,\"auth_replayed\":%lld}\n",
+               l.malformed, l.auth_rejected[1], l.auth_rejected[2], l.auth_rejected[3]);
     lcm_destroy(lcm);
     return rc;
 }

@@ -5,8 +5,12 @@
  *
  * Message order: edges in graph order (the simulator's time order, or file order), each GPS fix
  * right after the first edge that names its node (and never before the fix ahead of it).  Every
- * message is numbered from 0; --skip N resumes after the first N, which is how a publisher
- * catches up with a bridge that restarted: its status_t.inputs says how many it holds.
+ * message is numbered from 0 and goes out through the publisher library (bridge/publisher.h) as
+ * sequenced_edge_t / sequenced_gps_t with that number as its seq: the bridge takes each once and
+ * asks for what it misses, which this program answers from its history while it publishes and
+ * for --linger seconds after.  --legacy publishes plain edge_t / gps_t instead (no sequence, no
+ * resend).  --skip N starts after the first N (a restarted publisher with --source of its first
+ * run resumes there; the bridge asks for any it still lacks).
  *
  *   vfslam-robot-sim --keyframes 2000 --seed 7 --rate 500 --final-solve 1
  *   vfslam-robot-sim --g2o city.g2o --rate 0 --final-solve 42
@@ -18,6 +22,7 @@
 #include "vfslam/sim.h"
 #include "vfslam/vfslam.h"
 
+#include "publisher.h"
 #include "vfslam_edge_t.h"
 #include "vfslam_gps_t.h"
 #include "vfslam_solve_request_t.h"
@@ -36,8 +41,12 @@ typedef struct options {
     unsigned long long skip, count;
     int has_final;
     long long final_seq;
-    const char *ch_edge, *ch_gps, *ch_solve;
-    int quiet;
+    const char *ch_edge, *ch_gps, *ch_solve, *ch_resend;
+    int quiet, legacy;
+    long long source;          /* 0: random */
+    unsigned long long history;
+    const char *key_path;
+    double drop_fraction, linger_s;
 } options;
 
 /* The whole stream: edges, fixes, and the order to publish them in. */
@@ -69,6 +78,16 @@ static void usage(FILE *out)
             "  --edge-channel C    (default VFSLAM_EDGE)\n"
             "  --gps-channel C     (default VFSLAM_GPS)\n"
             "  --solve-channel C   (default VFSLAM_SOLVE)\n"
+            "delivery (bridge/README.md \"Delivery\"):\n"
+            "  --source ID         this publisher's source id (default: random)\n"
+            "  --history N         messages kept to answer resend requests (default 65536)\n"
+            "  --linger S          after the last message, answer resend requests for S seconds\n"
+            "                      (default 2)\n"
+            "  --key FILE          sign every message (HMAC-SHA-256) and take only signed requests\n"
+            "  --drop-fraction F   test: skip the first transmission of a fraction F of the\n"
+            "                      messages (the bridge must ask for them again)\n"
+            "  --resend-channel C  (default VFSLAM_RESEND)\n"
+            "  --legacy            plain edge_t / gps_t: no sequence, no resend\n"
             "  --quiet             no summary line\n");
 }
 
@@ -108,12 +127,21 @@ static int parse_args(int argc, char **argv, options *o)
         int ok = 1;
         if (strcmp(a, "--noise-free") == 0) { o->sim.noise_free = 1; continue; }
         if (strcmp(a, "--quiet") == 0) { o->quiet = 1; continue; }
+        if (strcmp(a, "--legacy") == 0) { o->legacy = 1; continue; }
         if (strcmp(a, "--help") == 0) { usage(stdout); exit(0); }
         if (strcmp(a, "--g2o") == 0) ok = (o->g2o = v) != NULL;
         else if (strcmp(a, "--lcm-url") == 0) ok = (o->lcm_url = v) != NULL;
         else if (strcmp(a, "--edge-channel") == 0) ok = (o->ch_edge = v) != NULL;
         else if (strcmp(a, "--gps-channel") == 0) ok = (o->ch_gps = v) != NULL;
         else if (strcmp(a, "--solve-channel") == 0) ok = (o->ch_solve = v) != NULL;
+        else if (strcmp(a, "--resend-channel") == 0) ok = (o->ch_resend = v) != NULL;
+        else if (strcmp(a, "--key") == 0) ok = (o->key_path = v) != NULL;
+        else if (strcmp(a, "--source") == 0) ok = parse_ll(v, &o->source) && o->source > 0;
+        else if (strcmp(a, "--history") == 0) {
+            ok = parse_ull(v, &o->history) && o->history >= 1 && o->history <= 100000000ull;
+        } else if (strcmp(a, "--drop-fraction") == 0) {
+            ok = parse_real(v, &o->drop_fraction) && o->drop_fraction < 1.0;
+        } else if (strcmp(a, "--linger") == 0) ok = parse_real(v, &o->linger_s);
         else if (strcmp(a, "--keyframes") == 0) {
             ok = parse_ull(v, &u) && u >= 2 && u <= 10000000ull;
             o->sim.keyframes = (uint32_t)u;
@@ -253,16 +281,17 @@ static void sleep_until(double t)
     while (nanosleep(&ts, &ts) != 0 && errno == EINTR) {}
 }
 
-static int publish_edge(lcm_t *lcm, const options *o, const vfslam_edge *e);
-static int publish_gps(lcm_t *lcm, const options *o, const vfslam_sim_gps *g);
-
 /* Where the stream stands: message numbers, the rate, what went out. */
 typedef struct player {
     const options *o;
     lcm_t *lcm;
+    vfp_publisher *pub;        /* NULL with --legacy */
     double t0;
     unsigned long long index, published, edges, gps;
 } player;
+
+static int publish_edge(player *p, const vfslam_edge *e);
+static int publish_gps(player *p, const vfslam_sim_gps *g);
 
 /* Wait for the next slot at --rate. */
 static void pace(player *p)
@@ -278,17 +307,17 @@ static int emit(player *p, const vfslam_edge *e, const vfslam_sim_gps *g)
     if (i < p->o->skip || (p->o->count && p->published >= p->o->count)) return 0;
     pace(p);
     if (e != NULL) {
-        rc = publish_edge(p->lcm, p->o, e);
+        rc = publish_edge(p, e);
         p->edges++;
     } else {
-        rc = publish_gps(p->lcm, p->o, g);
+        rc = publish_gps(p, g);
         p->gps++;
     }
     p->published++;
     return rc;
 }
 
-static int publish_edge(lcm_t *lcm, const options *o, const vfslam_edge *e)
+static int publish_edge(player *p, const vfslam_edge *e)
 {
     vfslam_edge_t m;
     m.utime = now_us();
@@ -299,10 +328,11 @@ static int publish_edge(lcm_t *lcm, const options *o, const vfslam_edge *e)
     m.dtheta = e->dtheta;
     memcpy(m.information, e->information, sizeof m.information);
     m.sensor = (int8_t)e->sensor;
-    return vfslam_edge_t_publish(lcm, o->ch_edge, &m);
+    if (p->pub) return vfp_publish_edge(p->pub, &m);
+    return vfslam_edge_t_publish(p->lcm, p->o->ch_edge, &m);
 }
 
-static int publish_gps(lcm_t *lcm, const options *o, const vfslam_sim_gps *g)
+static int publish_gps(player *p, const vfslam_sim_gps *g)
 {
     vfslam_gps_t m;
     m.utime = now_us();
@@ -310,7 +340,8 @@ static int publish_gps(lcm_t *lcm, const options *o, const vfslam_sim_gps *g)
     m.latitude_deg = g->latitude_deg;
     m.longitude_deg = g->longitude_deg;
     m.std_m = g->std_m;
-    return vfslam_gps_t_publish(lcm, o->ch_gps, &m);
+    if (p->pub) return vfp_publish_gps(p->pub, &m);
+    return vfslam_gps_t_publish(p->lcm, p->o->ch_gps, &m);
 }
 
 int main(int argc, char **argv)
@@ -321,6 +352,8 @@ int main(int argc, char **argv)
     void *arena = NULL;
     lcm_t *lcm;
     player pl;
+    vfp_publisher pub;
+    vfb_key key;
     uint32_t e, k = 0;
     int rc = 0;
 
@@ -332,6 +365,9 @@ int main(int argc, char **argv)
     o.ch_edge = "VFSLAM_EDGE";
     o.ch_gps = "VFSLAM_GPS";
     o.ch_solve = "VFSLAM_SOLVE";
+    o.ch_resend = "VFSLAM_RESEND";
+    o.history = 65536;
+    o.linger_s = 2.0;
     if (!parse_args(argc, argv, &o)) {
         usage(stderr);
         return 2;
@@ -345,6 +381,32 @@ int main(int argc, char **argv)
     memset(&pl, 0, sizeof pl);
     pl.o = &o;
     pl.lcm = lcm;
+    if (!o.legacy) {
+        vfp_options po;
+        char err[512];
+        vfp_options_default(&po);
+        po.source = o.source;
+        po.first_seq = (int64_t)o.skip;
+        po.history = (uint32_t)o.history;
+        po.ch_edge = o.ch_edge;
+        po.ch_gps = o.ch_gps;
+        po.ch_resend = o.ch_resend;
+        po.drop_fraction = o.drop_fraction;
+        if (o.key_path != NULL) {
+            if (vfb_key_load(&key, o.key_path, err, sizeof err) != 0) {
+                fprintf(stderr, "vfslam-robot-sim: %s\n", err);
+                lcm_destroy(lcm);
+                return 1;
+            }
+            po.key = &key;
+        }
+        if (vfp_init(&pub, lcm, &po, err, sizeof err) != 0) {
+            fprintf(stderr, "vfslam-robot-sim: %s\n", err);
+            lcm_destroy(lcm);
+            return 1;
+        }
+        pl.pub = &pub;
+    }
     pl.t0 = mono_s();
     /* message i is the i-th of: each edge, then the fixes placed after it */
     for (e = 0; e < s.n_edges && rc == 0; ++e) {
@@ -356,15 +418,36 @@ int main(int argc, char **argv)
         pace(&pl);
         req.utime = now_us();
         req.seq = o.final_seq;
-        rc = vfslam_solve_request_t_publish(lcm, o.ch_solve, &req);
+        if (pl.pub && o.key_path) {
+            /* signed like the rest: a bridge with --key takes only signed input */
+            unsigned char buf[64 + VFB_TRAILER_BYTES];
+            int len = vfslam_solve_request_t_encode(buf, 0, 64, &req);
+            rc = len < 0 ? -1 : lcm_publish(lcm, o.ch_solve, buf,
+                                            vfb_sign(&pub.signer, o.ch_solve, buf, (uint32_t)len,
+                                                     now_us()));
+        } else {
+            rc = vfslam_solve_request_t_publish(lcm, o.ch_solve, &req);
+        }
     }
+    if (rc == 0 && pl.pub) rc = vfp_linger(pl.pub, o.linger_s);
     if (rc != 0) fprintf(stderr, "vfslam-robot-sim: lcm_publish failed\n");
-    if (!o.quiet)
+    if (!o.quiet) {
         printf("{\"messages\":%llu,\"published\":%llu,\"edges\":%llu,\"gps\":%llu,\"skipped\":%llu,"
-               "\"final_solve\":%s,\"seconds\":%.3f}\n",
+               "\"final_solve\":%s,\"seconds\":%.3f",
                (unsigned long long)(s.n_edges + s.n_gps), pl.published, pl.edges, pl.gps,
                o.skip < pl.index ? o.skip : pl.index, o.has_final ? "true" : "false",
                mono_s() - pl.t0);
+        if (pl.pub)
+            printf(",\"source\":%lld,\"dropped_on_purpose\":%lld,\"resend_requests\":%lld,"
+                   "\"resent\":%lld,\"resend_unavailable\":%lld,\"requests_rejected\":%lld,"
+                   "\"heartbeats\":%lld",
+                   (long long)pub.o.source, (long long)pub.c.dropped_on_purpose,
+                   (long long)pub.c.resend_requests, (long long)pub.c.resent,
+                   (long long)pub.c.resend_unavailable, (long long)pub.c.requests_rejected,
+                   (long long)pub.c.heartbeats);
+        printf("}\n");
+    }
+    if (pl.pub) vfp_free(pl.pub);
     lcm_destroy(lcm);
     if (o.g2o) {
         free(s.edges);

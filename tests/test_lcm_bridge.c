@@ -97,7 +97,8 @@ static void test_pending_edges_wait_for_their_node(void **state)
     lt_close(&b, &c);
 }
 
-static void test_pending_queue_full_is_refused(void **state)
+/* A full queue evicts its oldest entry, reported (the jam cases: tests/test_lcm_delivery.c). */
+static void test_pending_queue_full_evicts_the_oldest(void **state)
 {
     vfb_bridge b;
     vfb_options o;
@@ -105,17 +106,21 @@ static void test_pending_queue_full_is_refused(void **state)
     (void)state;
     lt_options(&o);
     o.max_pending = 2;
+    o.pending_per_source = 2;
     lt_open(&b, &o, &c);
     send_edge(&b, 0, 1, 1.0, 0.0, 0.0);
     send_edge(&b, 5, 6, 1.0, 0.0, 0.0);
     send_edge(&b, 6, 7, 1.0, 0.0, 0.0);
     assert_int_equal(b.n_pend_edge, 2);
     send_edge(&b, 7, 8, 1.0, 0.0, 0.0);
-    assert_int_equal(lt_last_code(&c), VFSLAM_STATUS_T_PENDING_FULL);
-    assert_int_equal(c.last_status.edges_rejected, 1);
-    assert_int_equal(c.last_status.edges_pending, 2);
-    assert_non_null(strstr(c.last_message, "7->8"));
+    assert_int_equal(lt_last_code(&c), VFSLAM_STATUS_T_PENDING_EVICTED);
+    assert_int_equal(c.last_status.edges_rejected, 0);
+    assert_int_equal(c.last_status.pending_evicted, 1);
+    assert_int_equal(c.last_status.edges_pending, 1); /* published between eviction and holding */
+    assert_non_null(strstr(c.last_message, "5->6"));
     assert_int_equal(b.n_pend_edge, 2);
+    assert_int_equal(b.pend_edge[0].edge.from_id, 6);
+    assert_int_equal(b.pend_edge[1].edge.from_id, 7);
     lt_close(&b, &c);
 }
 
@@ -550,7 +555,7 @@ int main(void)
         cmocka_unit_test(test_first_edge_and_new_nodes),
         cmocka_unit_test(test_status_carries_the_certificate),
         cmocka_unit_test(test_pending_edges_wait_for_their_node),
-        cmocka_unit_test(test_pending_queue_full_is_refused),
+        cmocka_unit_test(test_pending_queue_full_evicts_the_oldest),
         cmocka_unit_test(test_gps_held_until_its_node),
         cmocka_unit_test(test_refused_edges_leave_no_trace),
         cmocka_unit_test(test_probe_that_cannot_start_refuses),

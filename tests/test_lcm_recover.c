@@ -466,7 +466,8 @@ static void test_unwritable_log_drops_the_input(void **state)
     assert_int_equal(lt_last_code(&c), VFSLAM_STATUS_T_LOG_FAILED);
     assert_int_equal(b.c.inputs, 0);
     assert_int_equal(vfslam_node_count(b.slam), 0);
-    assert_int_equal(b.c.edges_rejected, 1);
+    assert_int_equal(b.c.edges_rejected, 0); /* never taken, so not refused either */
+    assert_int_equal(b.c.log_failures, 1);
     lt_close(&b, &c);
 }
 

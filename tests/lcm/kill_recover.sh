@@ -3,7 +3,9 @@
 #   run A: bridge, robot sim publishes a city at a fixed rate, final solve request; SIGTERM.
 #   run B: the same, but the bridge is SIGKILLed mid-stream; the sim goes on publishing into the
 #          void; the bridge restarts with --recover and reports in its RECOVERED status how many
-#          inputs it holds (N); the sim resumes with --skip N; final solve request; SIGINT.
+#          inputs it holds (N); the sim, as the same source, publishes the whole stream again
+#          from seq 0; the bridge takes only what it lacks (exactly once: the first N are
+#          duplicates); final solve request; SIGINT.
 # Asserts: B published the same stream of pose messages as A, digest for digest and in the same
 # order (every policy solve, at the same input, and the answer to the final request), apart from
 # the one answer --recover may send again (at least once: the last input replayed made a solve
@@ -47,7 +49,7 @@ start_listener b
 "$BIN/vfslam-lcm-bridge" "${bridge_flags[@]}" --log b.log 2> b1.err &
 BRIDGE=$!; PIDS+=("$BRIDGE")
 wait_for_line b.jsonl '"type":"status"' 30
-"$BIN/vfslam-robot-sim" --g2o city.g2o --rate "$rate" --final-solve 4242 > b.sim1.json &
+"$BIN/vfslam-robot-sim" --g2o city.g2o --rate "$rate" --source 77 --linger 0 --final-solve 4242 > b.sim1.json &
 SIM=$!; PIDS+=("$SIM")
 sleep 0.4
 kill -KILL "$BRIDGE"
@@ -63,7 +65,7 @@ held=$(json_field b.jsonl '"code_name":"RECOVERED"' inputs)
 echo "killed after $held of $total inputs (log $log_bytes bytes): $(json_field b.jsonl RECOVERED message)"
 [ "$held" -gt 0 ] && [ "$held" -lt $((total - 200)) ] ||
   { echo "FAIL: the kill did not land mid-stream (inputs=$held of $total)"; exit 1; }
-"$BIN/vfslam-robot-sim" --g2o city.g2o --rate "$rate" --skip "$held" --final-solve 4242 > b.sim2.json
+"$BIN/vfslam-robot-sim" --g2o city.g2o --rate "$rate" --source 77 --final-solve 4242 > b.sim2.json
 wait_for_line b.jsonl '"type":"pose_array".*"seq":4242,' 120
 kill -INT "$BRIDGE"
 rc=0; wait "$BRIDGE" || rc=$?
@@ -104,5 +106,11 @@ for f in edges_accepted edges_rejected inputs num_nodes solves; do
   [ "$va" = "$vb" ] || { echo "FAIL: $f: A=$va B=$vb"; exit 1; }
 done
 [ "$(json_field a.jsonl STOPPING edges_accepted)" -eq "$total" ] || { echo "FAIL: edges lost"; exit 1; }
+dups=$(json_field b.jsonl STOPPING duplicates)
+[ "$dups" -ge "$held" ] || { echo "FAIL: run B took $held inputs before the kill but dropped only $dups duplicates"; exit 1; }
+for f in seqs_missing seqs_given_up; do
+  [ "$(json_field b.jsonl STOPPING "$f")" -eq 0 ] || { echo "FAIL: run B ends with $f != 0"; exit 1; }
+done
+echo "run B: $dups duplicates dropped (the $held inputs taken before the kill, sent again, and heartbeats)"
 compare_poses a.g2o batch.g2o 1e-9 || { echo "FAIL: run A differs from the batch solve"; exit 1; }
 echo "PASS: lcm_kill_recover"

@@ -1,0 +1,223 @@
+/*
+ * Publisher-side delivery (publisher.h).  Everything is sent through one path, send_slot(), so a
+ * first transmission, a resend and a heartbeat are the same bytes under a fresh trailer: the
+ * bridge takes whichever copy arrives first and counts the others as duplicates.
+ */
+#define _POSIX_C_SOURCE 200809L /* clock_gettime */
+
+#include "publisher.h"
+
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+#include <unistd.h>
+
+#include "vfslam_resend_request_t.h"
+#include "vfslam_sequenced_edge_t.h"
+#include "vfslam_sequenced_gps_t.h"
+
+static double mono_s(void)
+{
+    struct timespec t;
+    clock_gettime(CLOCK_MONOTONIC, &t);
+    return (double)t.tv_sec + (double)t.tv_nsec * 1e-9;
+}
+
+static int64_t real_us(void)
+{
+    struct timespec t;
+    clock_gettime(CLOCK_REALTIME, &t);
+    return (int64_t)t.tv_sec * 1000000 + t.tv_nsec / 1000;
+}
+
+static uint64_t splitmix(uint64_t *x)
+{
+    uint64_t z = (*x += 0x9E3779B97F4A7C15ull);
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+    return z ^ (z >> 31);
+}
+
+/* A source id nobody else picks: 63 random bits (urandom; time and pid if it cannot be read). */
+static int64_t random_source(void)
+{
+    uint64_t v = 0;
+    FILE *f = fopen("/dev/urandom", "rb");
+    if (f == NULL || fread(&v, sizeof v, 1, f) != 1) {
+        v = (uint64_t)real_us() ^ ((uint64_t)getpid() << 40);
+        v = splitmix(&v);
+    }
+    if (f) fclose(f);
+    v &= 0x7fffffffffffffffull;
+    return v ? (int64_t)v : 1;
+}
+
+void vfp_options_default(vfp_options *o)
+{
+    memset(o, 0, sizeof *o);
+    o->history = 65536;
+    o->ch_edge = "VFSLAM_EDGE";
+    o->ch_gps = "VFSLAM_GPS";
+    o->ch_resend = "VFSLAM_RESEND";
+    o->heartbeat_s = 0.5;
+}
+
+static int send_slot(vfp_publisher *p, int64_t seq)
+{
+    uint32_t at = (uint32_t)((uint64_t)seq % p->o.history);
+    unsigned char buf[VFP_SLOT_BYTES + VFB_TRAILER_BYTES];
+    uint32_t n = p->len[at];
+    const char *ch = p->kind[at] ? p->o.ch_gps : p->o.ch_edge;
+    memcpy(buf, p->slot + (size_t)at * VFP_SLOT_BYTES, n);
+    if (p->has_key) n = vfb_sign(&p->signer, ch, buf, n, real_us());
+    p->last_send_s = mono_s();
+    return lcm_publish(p->lcm, ch, buf, n) == 0 ? 0 : -1;
+}
+
+static void on_resend(const lcm_recv_buf_t *rb, const char *channel, void *u)
+{
+    vfp_publisher *p = u;
+    vfslam_resend_request_t r;
+    uint32_t size = rb->data_size;
+    int64_t s, oldest;
+    int n = 0;
+    if (p->has_key) {
+        if (vfb_verify_fresh(&p->o.key[0], &p->guard, channel, rb->data, rb->data_size, &size) !=
+            VFB_AUTH_OK) {
+            p->c.requests_rejected++;
+            return;
+        }
+    }
+    if (vfslam_resend_request_t_decode(rb->data, 0, (int)size, &r) < 0) return;
+    if (r.source != p->o.source || r.to_seq < r.from_seq) return;
+    p->c.resend_requests++;
+    oldest = p->next_seq - (int64_t)p->o.history;
+    if (oldest < p->o.first_seq) oldest = p->o.first_seq;
+    for (s = r.from_seq; s <= r.to_seq && n < VFP_RESEND_MAX; ++s, ++n) {
+        if (s < oldest || s >= p->next_seq) {
+            p->c.resend_unavailable++;
+            continue;
+        }
+        if (send_slot(p, s) == 0) p->c.resent++;
+    }
+}
+
+int vfp_init(vfp_publisher *p, lcm_t *lcm, const vfp_options *o, char *err, size_t errlen)
+{
+    memset(p, 0, sizeof *p);
+    p->lcm = lcm;
+    p->o = *o;
+    if (p->o.history == 0) p->o.history = 1;
+    if (p->o.source == 0) p->o.source = random_source();
+    if (p->o.first_seq < 0) {
+        snprintf(err, errlen, "first_seq %lld is negative", (long long)p->o.first_seq);
+        return -1;
+    }
+    p->next_seq = p->o.first_seq;
+    p->rng = (uint64_t)p->o.source;
+    p->slot = malloc((size_t)p->o.history * VFP_SLOT_BYTES);
+    p->len = calloc(p->o.history, sizeof *p->len);
+    p->kind = calloc(p->o.history, sizeof *p->kind);
+    if (p->slot == NULL || p->len == NULL || p->kind == NULL) {
+        snprintf(err, errlen, "no memory for a history of %lu messages",
+                 (unsigned long)p->o.history);
+        vfp_free(p);
+        return -1;
+    }
+    if (o->key != NULL) {
+        p->has_key = 1;
+        vfb_signer_init(&p->signer, o->key);
+        p->o.key = &p->signer.key; /* our own copy: the caller's may go */
+    }
+    p->sub = lcm_subscribe(lcm, p->o.ch_resend, on_resend, p);
+    if (p->sub == NULL) {
+        snprintf(err, errlen, "lcm_subscribe(%s) failed", p->o.ch_resend);
+        vfp_free(p);
+        return -1;
+    }
+    p->last_send_s = mono_s();
+    return 0;
+}
+
+/* Keep the encoding of the next seq and send it (unless the test knob drops it). */
+static int keep_and_send(vfp_publisher *p, int kind, int len)
+{
+    int64_t seq = p->next_seq++;
+    uint32_t at = (uint32_t)((uint64_t)seq % p->o.history);
+    p->len[at] = (uint16_t)len;
+    p->kind[at] = (uint8_t)kind;
+    p->c.published++;
+    /* answer requests as we go, without a syscall per message */
+    if (++p->since_handle >= 64) {
+        p->since_handle = 0;
+        if (vfp_poll(p, 0) != 0) return -1;
+    }
+    if (p->o.drop_fraction > 0.0 &&
+        (double)(splitmix(&p->rng) >> 11) * (1.0 / 9007199254740992.0) < p->o.drop_fraction) {
+        p->c.dropped_on_purpose++;
+        return 0;
+    }
+    return send_slot(p, seq);
+}
+
+int vfp_publish_edge(vfp_publisher *p, const vfslam_edge_t *e)
+{
+    vfslam_sequenced_edge_t m;
+    uint32_t at = (uint32_t)((uint64_t)p->next_seq % p->o.history);
+    int len;
+    m.source = p->o.source;
+    m.seq = p->next_seq;
+    m.edge = *e;
+    len = vfslam_sequenced_edge_t_encode(p->slot + (size_t)at * VFP_SLOT_BYTES, 0, VFP_SLOT_BYTES,
+                                         &m);
+    if (len < 0) return -1;
+    return keep_and_send(p, 0, len);
+}
+
+int vfp_publish_gps(vfp_publisher *p, const vfslam_gps_t *g)
+{
+    vfslam_sequenced_gps_t m;
+    uint32_t at = (uint32_t)((uint64_t)p->next_seq % p->o.history);
+    int len;
+    m.source = p->o.source;
+    m.seq = p->next_seq;
+    m.gps = *g;
+    len = vfslam_sequenced_gps_t_encode(p->slot + (size_t)at * VFP_SLOT_BYTES, 0, VFP_SLOT_BYTES,
+                                        &m);
+    if (len < 0) return -1;
+    return keep_and_send(p, 1, len);
+}
+
+int vfp_poll(vfp_publisher *p, int timeout_ms)
+{
+    double until = mono_s() + (double)timeout_ms * 1e-3;
+    do {
+        double left = until - mono_s();
+        int ms = left > 0.0 ? (int)(left * 1e3) : 0;
+        if (p->o.heartbeat_s > 0.0 && ms > (int)(p->o.heartbeat_s * 1e3))
+            ms = (int)(p->o.heartbeat_s * 1e3);
+        if (lcm_handle_timeout(p->lcm, ms) < 0) return -1;
+        if (p->o.heartbeat_s > 0.0 && p->next_seq > p->o.first_seq &&
+            mono_s() - p->last_send_s >= p->o.heartbeat_s) {
+            p->c.heartbeats++;
+            if (send_slot(p, p->next_seq - 1) != 0) return -1;
+        }
+    } while (mono_s() < until);
+    return 0;
+}
+
+int vfp_linger(vfp_publisher *p, double seconds)
+{
+    return vfp_poll(p, seconds > 0.0 ? (int)(seconds * 1e3) : 0);
+}
+
+void vfp_free(vfp_publisher *p)
+{
+    if (p->sub != NULL) lcm_unsubscribe(p->lcm, p->sub);
+    free(p->slot);
+    free(p->len);
+    free(p->kind);
+    if (p->has_key) memset(&p->signer, 0, sizeof p->signer);
+    memset(p, 0, sizeof *p);
+}
