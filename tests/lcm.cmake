@@ -13,6 +13,9 @@
 #                       ways, hostile messages, a solve answered to Python
 #   lcm_python_publisher_unit  bridge/python/vfslam_lcm_publisher.py alone over memq:// (no
 #                       bridge, no namespace): seqs, resends, drops, heartbeat, MACs, key files
+#   lcm_python_publisher  that library against the bridge with --key: a lossy city with
+#                       duplicates taken exactly once, poses = batch solve, signed outputs
+#                       verified, forged and replayed ones rejected
 #   lcm_bridge_corpus   fuzz/corpus/fuzz_lcm_bridge/ through the libFuzzer target itself
 #                       (lcm/fuzz_replay.c calls its entry points; no libFuzzer needed)
 # The namespace tests need `unshare -n` (root, or user namespaces); without it they exit 77 and
@@ -41,7 +44,7 @@ add_test(NAME lcm_bridge_corpus
   COMMAND lcm_fuzz_replay ${PROJECT_SOURCE_DIR}/fuzz/corpus/fuzz_lcm_bridge)
 
 set(_lcm_work ${CMAKE_BINARY_DIR}/tests/lcm-work)
-foreach(_t e2e_namespace kill_recover python_client python_publisher_unit)
+foreach(_t e2e_namespace kill_recover python_client python_publisher_unit python_publisher)
   add_test(NAME lcm_${_t}
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/lcm/${_t}.sh ${CMAKE_BINARY_DIR}/bin ${_lcm_work}/${_t})
   set_tests_properties(lcm_${_t} PROPERTIES
