@@ -21,6 +21,7 @@ with --key; one key file is shared by the bridge, the Publisher and a Verifier. 
 """
 
 import collections
+import glob
 import json
 import os
 import secrets
@@ -85,12 +86,29 @@ class SignedOutputs:
             self.poses_taken += 1
 
 
+BRIDGE = None
+
+
+def give_up(why):
+    """A step the rest depends on failed: say why, with the bridge's stderr, and stop."""
+    print("FAIL " + why)
+    for name in sorted(glob.glob(os.path.join(WORK, "bridge.*.err"))):
+        print("--- %s:\n%s" % (name, open(name).read()[-2000:]))
+    if BRIDGE is not None and BRIDGE.poll() is None:
+        pc.stop(BRIDGE)
+    print("FAILED: " + "; ".join(pc.FAILS + [why]))
+    sys.exit(1)
+
+
 def wait(pub, pred, seconds, what):
-    """Poll through the Publisher (so it answers resends meanwhile) until pred() holds."""
+    """Poll through the Publisher (so it answers resends meanwhile) until pred() holds; a bridge
+    that exits ends the test at once."""
     end = time.time() + seconds
     while time.time() < end:
         if pred():
             return True
+        if BRIDGE is not None and BRIDGE.poll() is not None:
+            give_up("the bridge exited (%s) while the test waited for %s" % (BRIDGE.returncode, what))
         pub.poll(0.05)
     check(False, "waited %.0f s for %s" % (seconds, what))
     return False
@@ -116,6 +134,7 @@ def seq_of(channel, signed):
 
 
 def main():
+    global BRIDGE
     subprocess.run([os.path.join(BIN, "vfslam-sim"), "--keyframes", "600", "--seed", "19",
                     "--gps-every", "30", "-o", "city.g2o"], check=True, stdout=subprocess.DEVNULL)
     stats = subprocess.run([os.path.join(BIN, "vfslam-solve"), "city.g2o", "-o", "batch.g2o",
@@ -138,8 +157,11 @@ def main():
     out = SignedOutputs(lc, key)
     rec = RecordingLCM(lc)
     pub = vp.Publisher(rec, source=source, key=key, drop_fraction=DROP_FRACTION, types=vfslam)
-    bridge = pc.start_bridge("--key", key_path, "--log", "bridge.log")
-    wait(pub, lambda: len(out.status) > 0, 20, "the bridge's first signed status")
+    BRIDGE = pc.start_bridge("--key", key_path, "--log", "bridge.log")
+    if not wait(pub, lambda: len(out.status) > 0, 20, "the bridge's first signed status"):
+        give_up("no signed status from the bridge (%d rejected: %s)"
+                % (out.verifier.rejected_unsigned + out.verifier.rejected_bad_mac,
+                   out.verifier.counters()))
 
     # 1: the city, lossy, then deliberate duplicates of three messages that were sent
     for ch, m in msgs:
@@ -164,7 +186,11 @@ def main():
         return (s is not None and s.edges_accepted == len(edges) and s.gps_accepted == len(gps)
                 and s.seqs_missing == 0 and s.duplicates >= n_dups)
 
-    wait(pub, complete, 60, "every edge and fix taken, no seq missing")
+    if not wait(pub, complete, 60, "every edge and fix taken, no seq missing"):
+        s = out.status[-1]
+        give_up("the bridge ended at edges_accepted %d gps_accepted %d duplicates %d "
+                "seqs_missing %d; the publisher: %s"
+                % (s.edges_accepted, s.gps_accepted, s.duplicates, s.seqs_missing, pub.counters()))
     pub.linger(0.5)  # one more status period: nothing taken twice after all
     last = out.status[-1]
     print("bridge: edges_accepted %d gps_accepted %d duplicates %d seqs_missing %d "
@@ -240,7 +266,7 @@ def main():
           "no forged status taken")
 
     # 5: SIGTERM
-    rc = pc.stop(bridge)
+    rc = pc.stop(BRIDGE)
     check(rc == 0, "SIGTERM: bridge exit %s" % rc)
     pub.close()
 

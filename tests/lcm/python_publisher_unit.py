@@ -258,7 +258,8 @@ def test_heartbeat():
           "every heartbeat is the newest message, bit for bit")
     times = [last_publish] + [b[0] for b in beats]
     gaps = [t1 - t0 for t0, t1 in zip(times, times[1:])]
-    check(min(gaps) >= hb, "no heartbeat before %.2f s of silence: smallest gap %.4f s"
+    # the 1e-9: rounding of the float times, not slack in the rule
+    check(min(gaps) >= hb - 1e-9, "no heartbeat before %.2f s of silence: smallest gap %.4f s"
           % (hb, min(gaps)))
     pub.poll(0)
     check(bus.seqs()[:3] == [0, 1, 2] and set(bus.seqs()[3:]) == {2},
