@@ -202,10 +202,11 @@ class Publisher:
 
     Counters: published (messages given a seq), dropped_on_purpose (of those, first transmission
     skipped), resent (messages sent again answering requests), heartbeats, resend_requests_seen
-    (requests that decoded and, with a key, verified), resend_other_source (of those, for another
-    source: ignored), resend_unavailable (seqs asked for that are not, or no longer, held),
-    resend_requests_invalid (did not decode, or an empty or negative range); with a key,
-    self.verifier counts the unsigned, badly signed and replayed requests ignored.
+    (well-formed requests: decoded, a valid range and, with a key, verified),
+    resend_other_source (of those, for another source: ignored), resend_unavailable (seqs asked
+    for that are not, or no longer, held), resend_requests_invalid (did not decode, or an empty
+    or negative range); with a key, self.verifier counts the unsigned, badly signed and replayed
+    requests ignored.
     """
 
     def __init__(self, lc, source=None, history=65536, key=None, types="vfslam",
