@@ -3,20 +3,28 @@
  * plus main.c, so the tests drive exactly the handlers the daemon runs, over LCM's memq://.
  *
  * Data flow of one input message (bridge.c, which calls each step in turn):
+ *   auth.c       with --key: the MAC trailer (else AUTH_FAILED); the trailer cut off
  *   validate.c   decode, fingerprint, exact length, finite numbers, field ranges -> malformed
+ *   delivery.c   a sequenced input's (source, seq): a duplicate is dropped here, before the log
  *   eventlog.c   append to the write-ahead LCM event log and flush     (nothing applied before)
+ *   delivery.c   the seq marked taken (only now: an input the log refused is asked for again)
  *   keyframes.c  the keyframe rule: apply, or hold in a bounded pending queue, or refuse
- *   bridge.c     vfslam_update() (the solve policy); vfslam_solve() for a solve request
- *   publish.c    pose_array_t after a solve, status_t after a refusal and periodically
+ *   bridge.c     vfslam_update() (the solve policy); a solve request waits for the rate limit
+ *                and open gaps, then is logged and runs vfslam_solve()
+ *   publish.c    pose_array_t after a solve, status_t after a refusal and periodically,
+ *                resend_request_t for gaps (bridge.c's poll loop: delivery.c's tick), all signed
+ *                with --key
  * Under --recover bridge.c reads the log's records (vfb_log_next) and feeds each to the same
  * input handler, with logging and publishing off.
  *
  * Calls run one way, down from bridge.c, so each file can be read (and tested) without the ones
  * above it:
  *   main.c      -> options.c, bridge.c
- *   bridge.c    -> validate.c, eventlog.c, keyframes.c, publish.c
- *   keyframes.c -> validate.c (vfb_edge_from_msg)
- *   validate.c, eventlog.c, publish.c, options.c: leaves (the library, LCM, libc only)
+ *   bridge.c    -> validate.c, eventlog.c, keyframes.c, publish.c, delivery.c, auth.c
+ *   keyframes.c -> validate.c (vfb_edge_from_msg), delivery.c (untake an evicted input)
+ *   publish.c   -> auth.c (signing)
+ *   validate.c, eventlog.c, options.c, delivery.c, auth.c: leaves (the library, LCM, libsodium,
+ *   libc only); publisher.c (the publisher library, not the daemon) -> auth.c
  * The keyframe rule's refusals go out through b->on_refusal, a plain function pointer bridge.c
  * sets (to publish.c's status_t), not by keyframes.c calling publish.c.  The clock is
  * vfb_now_us() in publish.c, which stamps every output; bridge.c reads the same clock.

@@ -3,7 +3,8 @@
  *
  * A message is malformed when it is shorter than a fingerprint or than its type (DECODE_FAILED),
  * carries another type's fingerprint (BAD_FINGERPRINT: another type, or another version of this
- * one), has bytes after its end (DECODE_FAILED: LCM's decoders would ignore them, we do not),
+ * one; the edge and GPS channels take the plain type and its sequenced_*_t, told apart by the
+ * fingerprint, and a negative seq is a BAD_FIELD), has bytes after its end (DECODE_FAILED: LCM's decoders would ignore them, we do not),
  * holds NaN or infinity (NOT_FINITE), or a sensor outside the edge_t constants (BAD_FIELD).  The
  * three input types have no strings or arrays, so decoding allocates nothing.  What only the
  * library can judge (information positive definite, GPS ranges, self loops) is its business
