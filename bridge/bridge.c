@@ -16,6 +16,7 @@
 #define _POSIX_C_SOURCE 200809L /* select */
 
 #include "bridge.h"
+#include "lcm_url.h"
 
 #include <errno.h>
 #include <stdlib.h>
@@ -280,24 +281,6 @@ static int open_log(vfb_bridge *b, vfb_replay_report *rep, char *err, size_t err
     return 0;
 }
 
-/* A udpm URL without recv_buf_size gets one sized for expected_rate_hz: one second of datagrams
- * at 1 KiB of kernel accounting each (the kernel charges a small datagram's whole buffer, about
- * 1 KiB on loopback, not its 150 bytes), at least LCM's 2 MiB.  The kernel caps it at
- * net.core.rmem_max; STARTED says what the socket got.  url[0] = 0: use the URL as given. */
-static void sized_url(const vfb_bridge *b, char *url, size_t len)
-{
-    const char *base = b->opt.lcm_url ? b->opt.lcm_url : getenv("LCM_DEFAULT_URL");
-    double bytes = b->opt.expected_rate_hz * 1024.0;
-    url[0] = '\0';
-    if (base == NULL || *base == '\0') base = "udpm://239.255.76.67:7667?ttl=0";
-    if (strncmp(base, "udpm://", 7) != 0 || strstr(base, "recv_buf_size") != NULL) return;
-    if (bytes < 2097152.0) bytes = 2097152.0;
-    if (bytes > 1073741824.0) bytes = 1073741824.0;
-    if ((size_t)snprintf(url, len, "%s%srecv_buf_size=%.0f", base, strchr(base, '?') ? "&" : "?",
-                         bytes) >= len)
-        url[0] = '\0';
-}
-
 int vfb_bridge_open(vfb_bridge *b, const vfb_options *opt, char *err, size_t errlen)
 {
     vfb_replay_report rep;
@@ -344,8 +327,13 @@ int vfb_bridge_open(vfb_bridge *b, const vfb_options *opt, char *err, size_t err
     }
     b->own_lcm = b->opt.lcm == NULL;
     if (b->own_lcm) {
-        sized_url(b, url, sizeof url);
-        b->lcm = lcm_create(url[0] ? url : b->opt.lcm_url);
+        /* one second of datagrams at 1 KiB of kernel accounting each (a small datagram is
+         * charged its whole buffer, about 1 KiB on loopback, not its 150 bytes), at least
+         * 2 MiB; a recv_buf_size in the URL wins */
+        double bytes = b->opt.expected_rate_hz * 1024.0;
+        b->lcm = lcm_create(vfb_url_with_receive_buffer(b->opt.lcm_url,
+                                                        bytes > 2097152.0 ? bytes : 2097152.0, url,
+                                                        sizeof url));
     } else {
         b->lcm = b->opt.lcm;
     }

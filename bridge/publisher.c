@@ -194,10 +194,12 @@ int vfp_poll(vfp_publisher *p, int timeout_ms)
     double until = mono_s() + (double)timeout_ms * 1e-3;
     do {
         double left = until - mono_s();
-        int ms = left > 0.0 ? (int)(left * 1e3) : 0;
+        int ms = left > 0.0 ? (int)(left * 1e3) : 0, rc;
         if (p->o.heartbeat_s > 0.0 && ms > (int)(p->o.heartbeat_s * 1e3))
             ms = (int)(p->o.heartbeat_s * 1e3);
-        if (lcm_handle_timeout(p->lcm, ms) < 0) return -1;
+        if ((rc = lcm_handle_timeout(p->lcm, ms)) < 0) return -1;
+        while (rc > 0) /* every request already waiting, not one a call */
+            if ((rc = lcm_handle_timeout(p->lcm, 0)) < 0) return -1;
         if (p->o.heartbeat_s > 0.0 && p->next_seq > p->o.first_seq &&
             mono_s() - p->last_send_s >= p->o.heartbeat_s) {
             p->c.heartbeats++;

@@ -53,9 +53,9 @@ target_link_libraries(vfslam_lcm_types PUBLIC ${LCM_LIBRARY})
 # VFSLAM_WARNINGS stays, errors included.  Its headers pass the full set in our own targets.
 target_compile_options(vfslam_lcm_types PRIVATE -Wall -Wextra -Wno-unused-parameter -Werror)
 
-# --- HMAC trailers (libsodium) and the publisher side of the delivery contract: linked by the
+# --- HMAC trailers (libsodium), receive-buffer URLs, and the publisher side of the delivery contract: linked by the
 # daemon, the robot simulator and the listener, and by any C program that feeds the bridge
-add_library(vfslam_lcm_auth STATIC bridge/auth.c)
+add_library(vfslam_lcm_auth STATIC bridge/auth.c bridge/lcm_url.c)
 target_include_directories(vfslam_lcm_auth PUBLIC ${PROJECT_SOURCE_DIR}/bridge ${SODIUM_INCLUDE_DIR})
 target_link_libraries(vfslam_lcm_auth PUBLIC ${SODIUM_LIBRARY})
 target_compile_options(vfslam_lcm_auth PRIVATE ${VFSLAM_WARNINGS})

@@ -16,6 +16,7 @@
 #define _POSIX_C_SOURCE 200809L /* sigaction, clock_gettime, select */
 
 #include "auth.h"
+#include "lcm_url.h"
 #include "vfslam_edge_t.h"
 #include "vfslam_gps_t.h"
 #include "vfslam_pose_array_t.h"
@@ -487,7 +488,12 @@ int main(int argc, char **argv)
     sigaction(SIGINT, &sa, NULL);
     sigaction(SIGTERM, &sa, NULL);
 
-    lcm = lcm_create(l.o.lcm_url);
+    {
+        /* 16 MiB: a 10 000-pose pose_array_t is 320 kB, and a listener that is not scheduled for
+         * a moment must not lose the next ones at its socket */
+        char url[1024];
+        lcm = lcm_create(vfb_url_with_receive_buffer(l.o.lcm_url, 16777216.0, url, sizeof url));
+    }
     if (lcm == NULL) {
         fprintf(stderr, "vfslam-listener: lcm_create(%s) failed\n", l.o.lcm_url ? l.o.lcm_url : "default");
         return 1;

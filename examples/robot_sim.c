@@ -22,6 +22,7 @@
 #include "vfslam/sim.h"
 #include "vfslam/vfslam.h"
 
+#include "lcm_url.h"
 #include "publisher.h"
 #include "vfslam_edge_t.h"
 #include "vfslam_gps_t.h"
@@ -373,7 +374,11 @@ int main(int argc, char **argv)
         return 2;
     }
     if ((o.g2o ? load_g2o(&o, &s, &arena) : load_city(&o, &s, &g)) != 0) return 1;
-    lcm = lcm_create(o.lcm_url);
+    {
+        /* the resend requests come back on this instance: a buffer for bursts of them */
+        char url[1024];
+        lcm = lcm_create(vfb_url_with_receive_buffer(o.lcm_url, 4194304.0, url, sizeof url));
+    }
     if (lcm == NULL) {
         fprintf(stderr, "vfslam-robot-sim: lcm_create(%s) failed\n", o.lcm_url ? o.lcm_url : "default");
         return 1;

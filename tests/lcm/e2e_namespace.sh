@@ -46,6 +46,16 @@ echo "edges=$edges accepted=$accepted rejected=$rejected malformed=$malformed pe
 [ "$rejected" -eq 0 ] && [ "$malformed" -eq 0 ] && [ "$pending" -eq 0 ] || { echo "FAIL: counters"; exit 1; }
 [ "$gps_ok" -eq "$gps" ] || { echo "FAIL: $gps_ok of $gps GPS fixes accepted"; exit 1; }
 [ "$policy" -gt 0 ] || { echo "FAIL: the loop-closure policy never solved"; exit 1; }
+# the delivery counters: every seq taken, none missing or given up, and the kernel's drop count
+# readable (it is /proc's, so -1 would mean the bridge cannot see its own sockets)
+for f in seqs_missing seqs_given_up legacy_inputs; do
+  [ "$(json_field listen.jsonl "$stop" "$f")" -eq 0 ] || { echo "FAIL: $f != 0 at the end"; exit 1; }
+done
+kdrops=$(json_field listen.jsonl "$stop" kernel_drops)
+[ "$kdrops" -ge 0 ] || { echo "FAIL: kernel_drops not measurable ($kdrops)"; exit 1; }
+grep -q '"code_name":"STARTED".*receive buffer [1-9][0-9]* bytes' listen.jsonl ||
+  { echo "FAIL: STARTED does not name the receive buffer the socket got"; exit 1; }
+echo "kernel_drops=$kdrops resend_requests=$(json_field listen.jsonl "$stop" resend_requests)"
 
 compare_poses bridge.g2o batch.g2o 1e-9 || { echo "FAIL: bridge poses differ from batch solve"; exit 1; }
 chi2_bridge=$(json_field listen.jsonl '"seq":77,' chi2)
