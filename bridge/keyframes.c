@@ -284,6 +284,21 @@ static void describe_holder(char *out, size_t len, int64_t holder)
         snprintf(out, len, "source %lld", (long long)holder);
 }
 
+/* The bookkeeping of one held input dropped from a queue: counted by why; an evicted sequenced
+ * one handed back to delivery to be asked for again.  Returns the tail of its report. */
+static const char *count_drop(vfb_bridge *b, int32_t code, int64_t holder, int64_t seq,
+                              int64_t recv_utime)
+{
+    if (code == VFSLAM_STATUS_T_PENDING_EXPIRED) {
+        b->c.pending_expired++;
+        return "";
+    }
+    b->c.pending_evicted++;
+    if (holder == VFB_LEGACY_HOLDER) return "";
+    vfb_delivery_untake(&b->delivery, holder, seq, recv_utime);
+    return " (to be asked for again)";
+}
+
 static void evict_edge(vfb_bridge *b, uint32_t k, int32_t code, const char *why)
 {
     vfb_pending_edge e = b->pend_edge[k];
@@ -291,17 +306,8 @@ static void evict_edge(vfb_bridge *b, uint32_t k, int32_t code, const char *why)
     describe_holder(who, sizeof who, e.holder);
     memmove(&b->pend_edge[k], &b->pend_edge[k + 1], (b->n_pend_edge - k - 1) * sizeof e);
     b->n_pend_edge--;
-    if (code == VFSLAM_STATUS_T_PENDING_EXPIRED) {
-        b->c.pending_expired++;
-    } else {
-        b->c.pending_evicted++;
-        if (e.holder != VFB_LEGACY_HOLDER)
-            vfb_delivery_untake(&b->delivery, e.holder, e.seq, e.recv_utime);
-    }
     refused(b, code, 0, "held edge %lld->%lld of %s dropped: %s%s", (long long)e.edge.from_id,
-            (long long)e.edge.to_id, who, why,
-            code == VFSLAM_STATUS_T_PENDING_EVICTED && e.holder != VFB_LEGACY_HOLDER
-                ? " (to be asked for again)" : "");
+            (long long)e.edge.to_id, who, why, count_drop(b, code, e.holder, e.seq, e.recv_utime));
 }
 
 static void evict_gps(vfb_bridge *b, uint32_t k, int32_t code, const char *why)
@@ -311,16 +317,8 @@ static void evict_gps(vfb_bridge *b, uint32_t k, int32_t code, const char *why)
     describe_holder(who, sizeof who, g.holder);
     memmove(&b->pend_gps[k], &b->pend_gps[k + 1], (b->n_pend_gps - k - 1) * sizeof g);
     b->n_pend_gps--;
-    if (code == VFSLAM_STATUS_T_PENDING_EXPIRED) {
-        b->c.pending_expired++;
-    } else {
-        b->c.pending_evicted++;
-        if (g.holder != VFB_LEGACY_HOLDER)
-            vfb_delivery_untake(&b->delivery, g.holder, g.seq, g.recv_utime);
-    }
     refused(b, code, 0, "held gps on %lld of %s dropped: %s%s", (long long)g.node_id, who, why,
-            code == VFSLAM_STATUS_T_PENDING_EVICTED && g.holder != VFB_LEGACY_HOLDER
-                ? " (to be asked for again)" : "");
+            count_drop(b, code, g.holder, g.seq, g.recv_utime));
 }
 
 /* The horizon: entries are in arrival order, so the expired ones are at the front. */

@@ -161,32 +161,45 @@ static int keep_and_send(vfp_publisher *p, int kind, int len)
     return send_slot(p, seq);
 }
 
+/* Encode the next seq's message into its history slot with encode(slot, cap, source, seq, msg);
+ * then keep and send it.  One path for both kinds. */
+typedef int (*encode_fn)(unsigned char *slot, int cap, int64_t source, int64_t seq, const void *m);
+
+static int publish_kind(vfp_publisher *p, int kind, encode_fn encode, const void *m)
+{
+    uint32_t at = (uint32_t)((uint64_t)p->next_seq % p->o.history);
+    int len = encode(p->slot + (size_t)at * VFP_SLOT_BYTES, VFP_SLOT_BYTES, p->o.source,
+                     p->next_seq, m);
+    if (len < 0) return -1;
+    return keep_and_send(p, kind, len);
+}
+
+static int encode_edge(unsigned char *slot, int cap, int64_t source, int64_t seq, const void *m)
+{
+    vfslam_sequenced_edge_t q;
+    q.source = source;
+    q.seq = seq;
+    q.edge = *(const vfslam_edge_t *)m;
+    return vfslam_sequenced_edge_t_encode(slot, 0, cap, &q);
+}
+
+static int encode_gps(unsigned char *slot, int cap, int64_t source, int64_t seq, const void *m)
+{
+    vfslam_sequenced_gps_t q;
+    q.source = source;
+    q.seq = seq;
+    q.gps = *(const vfslam_gps_t *)m;
+    return vfslam_sequenced_gps_t_encode(slot, 0, cap, &q);
+}
+
 int vfp_publish_edge(vfp_publisher *p, const vfslam_edge_t *e)
 {
-    vfslam_sequenced_edge_t m;
-    uint32_t at = (uint32_t)((uint64_t)p->next_seq % p->o.history);
-    int len;
-    m.source = p->o.source;
-    m.seq = p->next_seq;
-    m.edge = *e;
-    len = vfslam_sequenced_edge_t_encode(p->slot + (size_t)at * VFP_SLOT_BYTES, 0, VFP_SLOT_BYTES,
-                                         &m);
-    if (len < 0) return -1;
-    return keep_and_send(p, 0, len);
+    return publish_kind(p, 0, encode_edge, e);
 }
 
 int vfp_publish_gps(vfp_publisher *p, const vfslam_gps_t *g)
 {
-    vfslam_sequenced_gps_t m;
-    uint32_t at = (uint32_t)((uint64_t)p->next_seq % p->o.history);
-    int len;
-    m.source = p->o.source;
-    m.seq = p->next_seq;
-    m.gps = *g;
-    len = vfslam_sequenced_gps_t_encode(p->slot + (size_t)at * VFP_SLOT_BYTES, 0, VFP_SLOT_BYTES,
-                                        &m);
-    if (len < 0) return -1;
-    return keep_and_send(p, 1, len);
+    return publish_kind(p, 1, encode_gps, g);
 }
 
 int vfp_poll(vfp_publisher *p, int timeout_ms)
