@@ -165,14 +165,16 @@ static int alloc_outputs(vfb_bridge *b)
     return b->out_ids && b->out_x && b->out_y && b->out_theta && b->out_buf ? 0 : -1;
 }
 
-/* The log as opt says: under --recover every complete event goes through the input handler
- * (b->replaying: nothing logged or published), then the log repairs its tail and opens for
- * appending.  Fills rep.  0, or -1 with the reason in err. */
+/* The log as opt says: under --recover every valid record goes through the input handler
+ * (b->replaying: nothing logged or published), then the log cuts its damaged tail off (or, with
+ * --log-salvage, rewrites itself without the damaged records) and opens for appending.  Fills
+ * rep.  0, or -1 with the reason in err. */
 static int open_log(vfb_bridge *b, vfb_replay_report *rep, char *err, size_t errlen)
 {
     vfb_log_record r;
     memset(rep, 0, sizeof *rep);
-    if (vfb_log_open(&b->log, b->opt.log_path, b->opt.recover, b->opt.fsync_each, err, errlen) != 0)
+    if (vfb_log_open(&b->log, b->opt.log_path, b->opt.recover, b->opt.fsync_each,
+                     b->opt.log_salvage, err, errlen) != 0)
         return -1;
     b->replaying = 1;
     while (vfb_log_next(&b->log, &r) > 0) {
@@ -186,8 +188,33 @@ static int open_log(vfb_bridge *b, vfb_replay_report *rep, char *err, size_t err
     if (vfb_log_start(&b->log, err, errlen) != 0) return -1;
     rep->events = b->log.events;
     rep->good_bytes = b->log.bytes;
-    rep->torn_bytes = b->log.torn_bytes;
+    b->c.log_damaged = b->log.damaged_spans;
     return 0;
+}
+
+/* The RECOVERED status, then one LOG_DAMAGED per damaged span found (the first VFB_LOG_SPANS):
+ * what was cut or skipped, and where, so nothing is lost without a word. */
+static void report_recovery(vfb_bridge *b, const vfb_replay_report *rep, int64_t t0)
+{
+    const vfb_log *log = &b->log;
+    long long skipped_bytes = log->damaged_bytes - log->tail_bytes;
+    int64_t k, spans_skipped = log->damaged_spans - (log->tail_bytes > 0 ? 1 : 0);
+    /* the counts first: a long path is what the status's one line cuts short */
+    vfb_report(b, VFSLAM_STATUS_T_RECOVERED, 0, 1,
+               "replayed %lld records (%lld inputs) in %.0f ms; damaged tail cut: %lld bytes; "
+               "damaged records skipped: %lld spans, %lld bytes; log %s%s%s%s",
+               (long long)rep->events, (long long)b->c.inputs, (double)(vfb_now_us() - t0) * 1e-3,
+               log->tail_bytes, (long long)spans_skipped, skipped_bytes, b->opt.log_path,
+               log->rewritten ? " (rewritten; as found: " : "",
+               log->rewritten ? log->original_kept : "", log->rewritten ? ")" : "");
+    for (k = 0; k < log->damaged_spans && k < VFB_LOG_SPANS; ++k) {
+        const vfb_log_span *s = &log->spans[k];
+        vfb_report(b, VFSLAM_STATUS_T_LOG_DAMAGED, 0, 1,
+                   "%s: %lld damaged bytes at offset %lld %s (span %lld of %lld)", b->opt.log_path,
+                   s->length, s->offset,
+                   s->tail ? "cut: no valid record after them" : "skipped (--log-salvage)",
+                   (long long)k + 1, (long long)log->damaged_spans);
+    }
 }
 
 int vfb_bridge_open(vfb_bridge *b, const vfb_options *opt, char *err, size_t errlen)
@@ -244,11 +271,7 @@ int vfb_bridge_open(vfb_bridge *b, const vfb_options *opt, char *err, size_t err
         return -1;
     }
     if (b->opt.recover) {
-        vfb_report(b, VFSLAM_STATUS_T_RECOVERED, 0, 1,
-                   "replayed %lld events (%lld inputs) from %s in %.0f ms; torn tail dropped: "
-                   "%lld bytes",
-                   (long long)rep.events, (long long)b->c.inputs, b->opt.log_path,
-                   (double)(vfb_now_us() - t0) * 1e-3, rep.torn_bytes);
+        report_recovery(b, &rep, t0);
         /* at least once: when the last input logged made a solve, its answer may not have gone
          * out before the crash (inputs are handled one at a time, so any earlier answer did) */
         if (b->c.inputs > 0 && b->last_solve_input == b->c.inputs)

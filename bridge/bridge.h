@@ -4,7 +4,7 @@
  *
  * Data flow of one input message (bridge.c, which calls each step in turn):
  *   validate.c   decode, fingerprint, exact length, finite numbers, field ranges -> malformed
- *   eventlog.c   append to the write-ahead LCM event log and flush     (nothing applied before)
+ *   eventlog.c   append a checksummed record to the write-ahead log   (nothing applied before)
  *   keyframes.c  the keyframe rule: apply, or hold in a bounded pending queue, or refuse
  *   bridge.c     vfslam_update() (the solve policy); vfslam_solve() for a solve request
  *   publish.c    pose_array_t after a solve, status_t after a refusal and periodically
@@ -28,7 +28,6 @@
 #include <stdint.h>
 #include <stdio.h>
 
-#include <lcm/eventlog.h>
 #include <lcm/lcm.h>
 
 #include "vfslam/vfslam.h"
@@ -46,6 +45,7 @@ typedef struct vfb_options {
                                   caller keeps it: tests subscribe before the bridge starts) */
     const char *log_path;      /* write-ahead event log, NULL for none */
     int recover;               /* replay log_path before subscribing */
+    int log_salvage;           /* --log-salvage: recover past damaged records (vfb_log_open) */
     int fsync_each;            /* fsync after every logged event (default: flush only) */
     vfslam_limits limits;      /* the one arena */
     uint32_t max_pending;      /* held edges, and separately held GPS fixes */
@@ -77,40 +77,88 @@ void vfb_edge_from_msg(const vfslam_edge_t *m, vfslam_edge *e);
 
 /* --- eventlog.c: the write-ahead log; records in and out, nothing of the bridge ------------- */
 
+/* A record (bridge/README.md "Log and recovery"): LCM's event-log framing, all big-endian —
+ * sync u32 0xEDA1DA01, eventnum i64, timestamp i64, channellen i32, datalen i32, channel, data —
+ * where data = payload || CRC32C (u32) over eventnum || timestamp || channel || payload, so
+ * lcm-logplayer and Python's lcm.EventLog still read it (payload = data[:-4]).  A record is valid
+ * when its sync word matches, 1 <= channellen <= 255, 4 <= datalen <= VFB_LOG_MAX_DATA, it lies
+ * wholly inside the file, and its CRC matches. */
+#define VFB_LOG_SYNC 0xEDA1DA01u
+#define VFB_LOG_HEADER 28                  /* sync .. datalen */
+#define VFB_LOG_MAX_CHANNEL 255
+#define VFB_LOG_MAX_DATA (1L << 20)        /* payload + CRC: far above any input the bridge takes,
+                                              small enough that a damaged length cannot make the
+                                              reader trust megabytes of garbage */
+#define VFB_LOG_SPANS 16                   /* damaged spans kept for the report; more are counted */
+
+/* CRC32C (Castagnoli, reflected polynomial 0x82F63B78) of n bytes, continuing crc (0 to start):
+ * vfb_crc32c(vfb_crc32c(0, a, na), b, nb) is the CRC of a || b.  "123456789" -> 0xE3069283. */
+uint32_t vfb_crc32c(uint32_t crc, const void *data, size_t n);
+
+/* Bytes recovery found that are not part of any valid record: between two valid records (mid-file
+ * damage, skipped under salvage) or after the last one (the tail: a torn write, garbage, a record
+ * whose CRC fails; cut off). */
+typedef struct vfb_log_span {
+    long long offset;          /* the first damaged byte */
+    long long length;
+    int tail;                  /* 1: nothing valid follows it (cut); 0: skipped (--log-salvage) */
+} vfb_log_span;
+
 typedef struct vfb_log {
     const char *path;          /* NULL: no log (every call below does nothing) */
     int fsync_each;
-    lcm_eventlog_t *in;        /* the events to replay, from vfb_log_open to their end */
-    lcm_eventlog_event_t *ev;  /* the record vfb_log_next gave last (freed by its next call) */
-    lcm_eventlog_t *out;       /* appending, from vfb_log_start */
+    int salvage;               /* --log-salvage: replay past mid-file damage, then rewrite */
+    int appending;             /* fd is open, from vfb_log_start to vfb_log_close */
+    int fd;
+    const unsigned char *map;  /* the log as found, read-only, from vfb_log_open to vfb_log_start */
+    size_t map_len;
+    long long pos;             /* replay: the offset vfb_log_next looks at next */
+    char channel[VFB_LOG_MAX_CHANNEL + 1]; /* the record vfb_log_next gave last, NUL-terminated */
     long long size;            /* the file's size when opened (0: absent or empty; > 0 only
                                   with recover: the others are refused) */
-    int64_t events;            /* complete events read */
-    long long bytes;           /* size of the log up to its last complete event */
-    long long torn_bytes;      /* after it, found by vfb_log_start: a write cut short, cut off */
+    int64_t events;            /* valid records handed out by vfb_log_next */
+    int64_t next_eventnum;     /* the eventnum of the next record appended */
+    long long bytes;           /* the file's length up to the end of its last valid record; while
+                                  appending, its length */
+
+    /* what vfb_log_open found in the whole file (recover only) */
+    int64_t valid_records;
+    int64_t damaged_spans;     /* every span, the tail included; the first VFB_LOG_SPANS below */
+    vfb_log_span spans[VFB_LOG_SPANS];
+    long long damaged_bytes;   /* in all spans, the tail included */
+    long long tail_bytes;      /* after the last valid record: cut off by vfb_log_start */
+    int rewritten;             /* vfb_log_start rewrote the log without the damaged spans */
+    char original_kept[4200];  /* ... and kept the file as found under this name */
 } vfb_log;
 
 typedef struct vfb_log_record {
     const char *channel;
-    const void *data;
+    const void *data;          /* the payload, as LCM received it (the CRC is not part of it) */
     uint32_t size;
     int64_t utime;             /* the receive time it was logged with */
 } vfb_log_record;
 
 /* Open the log at path (NULL for none).  An existing non-empty log is refused without recover;
- * with it, its events are then read with vfb_log_next.  0, or -1 with a one-line reason in err. */
-int vfb_log_open(vfb_log *log, const char *path, int recover, int fsync_each, char *err,
-                 size_t errlen);
-/* The next complete event to replay: 1 and *rec (valid until the next call), 0 at the end. */
+ * with it, the whole file is checked first (nothing is replayed from a log that is then refused):
+ * refused are a log damaged mid-file (a valid record after damaged bytes) unless salvage, a log
+ * in the format before the CRC, and a file with no valid record that is not a log at all.  Then
+ * its valid records are read with vfb_log_next.  0, or -1 with a one-line reason in err. */
+int vfb_log_open(vfb_log *log, const char *path, int recover, int fsync_each, int salvage,
+                 char *err, size_t errlen);
+/* The next valid record to replay, damaged spans skipped: 1 and *rec (valid until
+ * vfb_log_start), 0 at the end. */
 int vfb_log_next(vfb_log *log, vfb_log_record *rec);
-/* After the replay: refuse a damaged log, cut a torn tail off, open for appending (fsync with
- * fsync_each).  Events not yet read are read past first.  0, or -1 with the reason in err. */
+/* After the replay (the records vfb_log_next gave are released here): cut the tail off, or under
+ * salvage with mid-file damage rewrite the log with only its valid records (the original kept as
+ * log->original_kept), then open it for appending (file and directory fsync'd with fsync_each).
+ * 0, or -1 with the reason in err. */
 int vfb_log_start(vfb_log *log, char *err, size_t errlen);
-/* Append one event and flush it (fsync with fsync_each).  0, or -1 with the log left as before
- * and errno saying why. */
+/* Append one record, written whole to the kernel (fsync'd with fsync_each) before it returns.
+ * 0, or -1 with the log left as before (a partial write is cut off again) and errno saying why
+ * (EFBIG: a payload larger than a record may hold). */
 int vfb_log_append(vfb_log *log, const char *channel, const void *data, uint32_t size,
                    int64_t utime);
-void vfb_log_close(vfb_log *log); /* flush, fsync, release; safe on a log never opened */
+void vfb_log_close(vfb_log *log); /* fsync, release; safe on a log never opened */
 
 /* --- the bridge ---------------------------------------------------------------------------- */
 
@@ -119,6 +167,7 @@ typedef struct vfb_counters {
     int64_t gps_accepted, gps_rejected;
     int64_t solves, solve_failures;
     int64_t inputs;            /* valid input messages taken (logged), in arrival order */
+    int64_t log_damaged;       /* damaged spans the last recovery found (vfb_log.damaged_spans) */
 } vfb_counters;
 
 typedef struct vfb_pending_edge {
@@ -177,12 +226,12 @@ typedef struct vfb_bridge {
 
 typedef enum vfb_input { VFB_IN_EDGE = 0, VFB_IN_GPS = 1, VFB_IN_SOLVE = 2 } vfb_input;
 
-/* What --recover found, assembled by bridge.c from the log's counts and its own. */
+/* What --recover found, assembled by bridge.c from the log's counts and its own (the damaged
+ * spans are in b->log). */
 typedef struct vfb_replay_report {
-    int64_t events;            /* complete events replayed */
-    long long good_bytes;      /* offset after the last complete event */
-    long long torn_bytes;      /* bytes after it: a write cut short by a crash, dropped */
-    int64_t skipped;           /* events on channels the bridge does not take */
+    int64_t events;            /* valid records replayed */
+    long long good_bytes;      /* the log's length after recovery */
+    int64_t skipped;           /* records on channels the bridge does not take */
 } vfb_replay_report;
 
 /* bridge.c.  Open: arena, LCM, log (replayed under --recover), subscriptions, STARTED or

@@ -38,6 +38,8 @@ void vfb_options_usage(FILE *out)
             "  --log FILE            append every accepted input to this LCM event log first\n"
             "  --recover             replay --log FILE before subscribing (missing file: start empty)\n"
             "  --fsync               fsync the log after every event (default: flush only)\n"
+            "  --log-salvage         --recover past damaged records mid-log: skip and report\n"
+            "                        each, rewrite the log (the original kept as .damaged.<time>)\n"
             "solve policy:\n"
             "  --policy P            on-demand | every-n | loop-closure | time-budget\n"
             "                        (default loop-closure)\n"
@@ -134,6 +136,9 @@ int vfb_options_parse(int argc, char **argv, vfb_options *o, FILE *err)
         } else if (strcmp(a, "--fsync") == 0) {
             o->fsync_each = 1;
             used = 0;
+        } else if (strcmp(a, "--log-salvage") == 0) {
+            o->log_salvage = 1;
+            used = 0;
         } else if (strcmp(a, "--quiet") == 0) {
             o->verbose = 0;
             used = 0;
@@ -199,6 +204,10 @@ int vfb_options_parse(int argc, char **argv, vfb_options *o, FILE *err)
     }
     if (o->recover && o->log_path == NULL) {
         fprintf(err, "vfslam-lcm-bridge: --recover needs --log FILE\n");
+        return 0;
+    }
+    if (o->log_salvage && !o->recover) {
+        fprintf(err, "vfslam-lcm-bridge: --log-salvage needs --recover\n");
         return 0;
     }
     {
