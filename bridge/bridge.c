@@ -96,8 +96,8 @@ void vfb_bridge_input(vfb_bridge *b, vfb_input kind, const char *channel, const 
         return;
     }
     if (!b->replaying && vfb_log_append(&b->log, channel, data, size, recv_utime) != 0) {
-        if (kind == VFB_IN_EDGE) b->c.edges_rejected++;
-        if (kind == VFB_IN_GPS) b->c.gps_rejected++;
+        /* not taken, so not rejected either: the counters a replay rebuilds stay exact */
+        b->c.log_failures++;
         vfb_report(b, VFSLAM_STATUS_T_LOG_FAILED, VFSLAM_ERR_IO, 1,
                    "%s: the log %s cannot be written (%s): input dropped", channel,
                    b->opt.log_path, strerror(errno));

@@ -168,6 +168,9 @@ typedef struct vfb_counters {
     int64_t solves, solve_failures;
     int64_t inputs;            /* valid input messages taken (logged), in arrival order */
     int64_t log_damaged;       /* damaged spans the last recovery found (vfb_log.damaged_spans) */
+    int64_t log_failures;      /* inputs dropped because the log could not take them; since the
+                                  process started, like messages_malformed (they were never
+                                  logged, so a replay cannot count them) */
 } vfb_counters;
 
 typedef struct vfb_pending_edge {

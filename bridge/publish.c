@@ -95,6 +95,7 @@ void vfb_report(vfb_bridge *b, int32_t code, int library_error, int level, const
     msg.solve_failures = b->c.solve_failures;
     msg.inputs = b->c.inputs;
     msg.log_damaged = b->c.log_damaged;
+    msg.log_failures = b->c.log_failures;
     /* the last solve's certificate: the shortcut of vfslam_update keeps it, so the library's
      * copy, not the one in the bridge's stats, is the one in force */
     {

@@ -5,7 +5,8 @@
  * record: every damage case keeps every complete, valid record and is compared with an
  * uninterrupted bridge fed exactly the inputs that survive — garbage, zeros or stray bytes
  * appended, a torn last record, a changed byte (the CRC), damage mid-file (refused, or skipped and
- * reported with --log-salvage, the log rewritten and the original kept).  An old-format log or a foreign file is refused
+ * reported with --log-salvage, the log rewritten and the original kept), a disk-full episode
+ * (counters rebuilt exactly, log_failures not).  An old-format log or a foreign file is refused
  * untouched; an existing log without --recover is refused; LCM's own file:// provider reads the
  * log; the CRC32C has its check value.
  */
@@ -157,9 +158,9 @@ static void result_free(result *r)
     if (r->after) vfslam_pose_array_t_destroy(r->after);
 }
 
-/* Every counter a replay rebuilds: all but messages_malformed (counted from the process start:
- * malformed input never reaches the log) and log_damaged (what this recovery found, not what the
- * inputs did). */
+/* Every counter a replay rebuilds: all but messages_malformed and log_failures (counted from the
+ * process start: neither kind of input reaches the log) and log_damaged (what this recovery
+ * found, not what the inputs did). */
 static void assert_same_counters(const vfb_counters *a, const vfb_counters *b)
 {
     assert_int_equal(a->edges_accepted, b->edges_accepted);
@@ -1042,7 +1043,8 @@ static void test_recover_without_a_log_starts_empty(void **state)
     assert_true(size_of(log) > 0);
 }
 
-/* No space for the log: the input is dropped, never applied, and the status says why. */
+/* No space for the log: the input is dropped, never applied, counted as a log failure (not as
+ * rejected: it was never taken), and the status says why. */
 static void test_unwritable_log_drops_the_input(void **state)
 {
     vfb_bridge b;
@@ -1057,8 +1059,83 @@ static void test_unwritable_log_drops_the_input(void **state)
     assert_int_equal(lt_last_code(&c), VFSLAM_STATUS_T_LOG_FAILED);
     assert_int_equal(b.c.inputs, 0);
     assert_int_equal(vfslam_node_count(b.slam), 0);
-    assert_int_equal(b.c.edges_rejected, 1);
+    assert_int_equal(b.c.edges_rejected, 0);
+    assert_int_equal(b.c.log_failures, 1);
+    assert_int_equal(c.last_status.log_failures, 1);
     lt_close(&b, &c);
+}
+
+/* A disk-full episode in the middle of a run (the log's descriptor pointed at /dev/full for ten
+ * messages), then a restart: the dropped inputs are in neither state; every counter but
+ * log_failures (and messages_malformed) is rebuilt exactly, edges_rejected included, and the
+ * recovered handle holds the same poses as the live one. */
+static void test_disk_full_episode_then_recover(void **state)
+{
+    const char *log = path_in_tmp("full.log");
+    uint32_t n, k, n_expect, ndrop = 0;
+    lt_msg *m = stream(&n), *kept;
+    vfb_bridge b;
+    vfb_options o;
+    lt_capture c;
+    notes t;
+    result expect, live;
+    int64_t drop[10], input = 0;
+    int full = -1, real_fd = -1;
+    vfslam_pose_array_t *now;
+    (void)state;
+    if (size_of("/dev/full") < 0) vt_skip("no /dev/full to fill the disk");
+    memset(&expect, 0, sizeof expect);
+    memset(&live, 0, sizeof live);
+    for (k = 0; k < n; ++k) { /* the valid inputs among messages 200..209 are lost */
+        if (m[k].kind == KIND_JUNK) continue;
+        if (k >= 200 && k < 210) drop[ndrop++] = input;
+        input++;
+    }
+    assert_true(ndrop > 0);
+    kept = without_inputs(m, n, drop, ndrop, &n_expect);
+    run_uninterrupted(kept, n_expect, path_in_tmp("full-expect.log"), &expect);
+    assert_true(expect.c.edges_rejected > 0); /* a counter a replay must rebuild, not 0 == 0 */
+
+    unlink(log);
+    options_with_log(&o, log, 0);
+    lt_open(&b, &o, &c);
+    for (k = 0; k < n; ++k) {
+        if (k == 200) {
+            full = open("/dev/full", O_WRONLY);
+            assert_true(full >= 0);
+            real_fd = b.log.fd;
+            b.log.fd = full;
+        }
+        if (k == 210) {
+            b.log.fd = real_fd;
+            close(full);
+        }
+        send_msg(&b, &m[k]);
+        if (k >= 200 && k < 210 && m[k].kind != KIND_JUNK)
+            assert_int_equal(lt_last_code(&c), VFSLAM_STATUS_T_LOG_FAILED);
+    }
+    assert_int_equal(b.c.log_failures, ndrop);
+    finish(&b, &c, &live);
+    assert_int_equal(c.last_status.log_failures, ndrop);
+    assert_same_result(&expect, &live);
+    lt_close(&b, &c);
+
+    recover_noting(&b, &c, log, 0, &t);
+    assert_int_equal(b.log.damaged_spans, 0); /* the failed writes left nothing behind */
+    assert_same_counters(&b.c, &live.c);
+    assert_int_equal(b.c.log_failures, 0); /* counted from the process start, as documented */
+    assert_int_equal(t.log_failures[0], 0);
+    now = snapshot(b.slam);
+    lt_assert_same_poses(now, live.after);
+    vfslam_pose_array_t_destroy(now);
+    assert_int_equal(vfslam_node_count(b.slam), live.nodes);
+    assert_int_equal(vfslam_edge_count(b.slam), live.edges);
+    assert_int_equal(b.n_pend_edge + b.n_pend_gps, live.pending);
+    lt_close(&b, &c);
+    result_free(&live);
+    result_free(&expect);
+    free(kept);
+    free(m);
 }
 
 /* CRC32C as specified: the catalogue's check value, chaining, and the CRC stored in a record
@@ -1191,6 +1268,7 @@ int main(void)
         cmocka_unit_test(test_existing_old_format_or_foreign_logs_are_refused),
         cmocka_unit_test(test_recover_without_a_log_starts_empty),
         cmocka_unit_test(test_unwritable_log_drops_the_input),
+        cmocka_unit_test(test_disk_full_episode_then_recover),
         cmocka_unit_test(test_log_reads_with_lcm_file_provider),
         cmocka_unit_test(test_log_salvage_flag),
     };
