@@ -876,7 +876,11 @@ static void damage_mid_file_needs_salvage(void (*damage)(const char *, long long
     assert_int_equal(b.log.damaged_spans, 0);
     assert_int_equal(count_code(&t, VFSLAM_STATUS_T_LOG_DAMAGED), 0);
     assert_same_counters(&b.c, &r.c);
-    lt_assert_same_poses(snapshot(b.slam), r.after);
+    {
+        vfslam_pose_array_t *now = snapshot(b.slam);
+        lt_assert_same_poses(now, r.after);
+        vfslam_pose_array_t_destroy(now);
+    }
     lt_close(&b, &c);
     unlink(original);
     free(as_kept);
