@@ -41,7 +41,9 @@ const char *vfb_status_name(int32_t code)
     static const char *const names[] = {"OK",           "DECODE_FAILED", "BAD_FINGERPRINT",
                                         "NOT_FINITE",   "BAD_FIELD",     "REFUSED",
                                         "PENDING_FULL", "SOLVE_FAILED",  "LOG_FAILED",
-                                        "STARTED",      "RECOVERED",     "STOPPING"};
+                                        "STARTED",      "RECOVERED",     "STOPPING",
+                                        "GAP_UNFILLED", "PENDING_EVICTED", "PENDING_EXPIRED",
+                                        "AUTH_FAILED",  "SOLVE_COALESCED", "LOG_DAMAGED"};
     if (code < 0 || code >= (int32_t)(sizeof names / sizeof names[0])) return "?";
     return names[code];
 }
@@ -133,6 +135,7 @@ void vfb_report(vfb_bridge *b, int32_t code, int library_error, int level, const
     msg.auth_failures = b->c.auth_failures;
     msg.solves_coalesced = b->c.solves_coalesced;
     msg.log_failures = b->c.log_failures;
+    msg.log_damaged = b->c.log_damaged;
     len = vfslam_status_t_encode(buf, 0, (int)sizeof buf - VFB_TRAILER_BYTES, &msg);
     if (len > 0 && b->lcm != NULL) publish_raw(b, b->opt.ch_status, buf, (uint32_t)len);
 }

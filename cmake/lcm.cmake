@@ -69,7 +69,7 @@ add_library(vfslam_bridge STATIC
   bridge/options.c      # command line
   bridge/validate.c     # decode, fingerprint, finite numbers, field ranges
   bridge/keyframes.c    # keyframe rule, pending queues
-  bridge/eventlog.c     # write-ahead LCM event log, replay, torn-tail repair
+  bridge/eventlog.c     # write-ahead LCM event log with a CRC32C per record, recovery, salvage
   bridge/publish.c      # pose_array_t, status_t and resend_request_t; kernel drops
   bridge/delivery.c     # exactly-once sequenced input, gaps, resend schedule
   bridge/bridge.c)      # handlers, policy, poll loop

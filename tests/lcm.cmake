@@ -4,7 +4,10 @@
 #   test_lcm_types      message contract: constants, C round trips, fingerprints, memq
 #   test_lcm_validate   malformed messages named with the right status code; random bytes
 #   test_lcm_bridge     handlers over memq://: keyframe rule, pending queues, refusals, policies
-#   test_lcm_recover    SIGKILL at any point + --recover, torn tails, damaged logs, file://
+#   test_lcm_recover    SIGKILL at any point + --recover; every damage case of the CRC32C log
+#                       (tails cut, mid-file refused or salvaged); counters rebuilt; file://
+#   test_lcm_delivery   sequenced input: duplicates, gaps, resend, the publisher library,
+#                       heartbeat, pending-queue jams and horizon, solve coalescing, HMAC
 #   lcm_e2e_namespace   daemon + robot sim + listener over udpm:// in a private network
 #                       namespace; final poses = batch vfslam-solve of the same graph
 #   lcm_kill_recover    the daemon SIGKILLed mid-stream, restarted with --recover: same poses
