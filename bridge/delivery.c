@@ -143,7 +143,9 @@ static void slide(vfb_delivery *d, vfb_source *s, int64_t seq)
     if (run >= 0) remember_written_off(s, run, q - 1);
     if (lo > s->end) { /* a jump past everything seen: the seqs between were never seen either */
         remember_written_off(s, s->end, lo - 1);
-        d->written_off += lo - s->end;
+        /* saturating: sources that jump 2^62 seqs each would overflow a plain sum */
+        d->written_off = d->written_off > INT64_MAX - (lo - s->end) ? INT64_MAX
+                                                                     : d->written_off + (lo - s->end);
         s->end = lo;
     }
     s->next = lo;

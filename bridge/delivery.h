@@ -14,6 +14,8 @@
 
 #include <stdint.h>
 
+#define VFB_SEQ_MAX (((int64_t)1 << 62) - 1) /* a larger seq is a bad field (validate.c): every
+                                                sum and difference of seqs below fits */
 #define VFB_SEQ_WINDOW 65536u   /* seqs tracked above the lowest missing one: a hole older than
                                    this many later seqs is written off (reported, still taken) */
 #define VFB_HOLE_CLOCKS 256     /* when holes were seen, per source (merged beyond) */

@@ -138,11 +138,11 @@ int vfb_decode_gps(const void *data, uint32_t size, vfslam_gps_t *m, vfb_reason 
     return gps_fields(m, why);
 }
 
-/* A sequence number is a count from 0: a negative one is a bad field. */
+/* A sequence number is a count from 0, below 2^62 (delivery.h): anything else is a bad field. */
 static int bad_seq(vfb_reason *why, const char *type, int64_t seq)
 {
     char t[sizeof why->text];
-    snprintf(t, sizeof t, "%s: seq %lld is negative", type, (long long)seq);
+    snprintf(t, sizeof t, "%s: seq %lld is outside 0..2^62-1", type, (long long)seq);
     reason(why, VFSLAM_STATUS_T_BAD_FIELD, t);
     return -1;
 }
@@ -163,7 +163,7 @@ int vfb_decode_edge_input(const void *data, uint32_t size, vfslam_edge_t *m, vfb
         reason(why, VFSLAM_STATUS_T_DECODE_FAILED, "vfslam.sequenced_edge_t: decoder refused it");
         return -1;
     }
-    if (q.seq < 0) return bad_seq(why, "vfslam.sequenced_edge_t", q.seq);
+    if (q.seq < 0 || q.seq > VFB_SEQ_MAX) return bad_seq(why, "vfslam.sequenced_edge_t", q.seq);
     *m = q.edge;
     env->sequenced = 1;
     env->source = q.source;
@@ -187,7 +187,7 @@ int vfb_decode_gps_input(const void *data, uint32_t size, vfslam_gps_t *m, vfb_e
         reason(why, VFSLAM_STATUS_T_DECODE_FAILED, "vfslam.sequenced_gps_t: decoder refused it");
         return -1;
     }
-    if (q.seq < 0) return bad_seq(why, "vfslam.sequenced_gps_t", q.seq);
+    if (q.seq < 0 || q.seq > VFB_SEQ_MAX) return bad_seq(why, "vfslam.sequenced_gps_t", q.seq);
     *m = q.gps;
     env->sequenced = 1;
     env->source = q.source;

@@ -5,6 +5,8 @@
  *
  * Input: byte 0 chooses the limits and the policy (below); then messages, each
  *   kind byte  bits 0-1: 0 edge_t, 1 gps_t, 2 solve_request_t, 3 an edge_t on the GPS channel;
+ *              bit 6 (edge and GPS): the sequenced type (sequenced_edge_t / sequenced_gps_t);
+ *              bit 6 (edge, GPS): their sequenced types, sequenced_edge_t / sequenced_gps_t;
  *              bit 7: the harness writes the type's own 8-byte fingerprint first, so that the
  *              payload reaches the field checks and the library (else the bytes are the whole
  *              message, fingerprint included)
@@ -20,6 +22,8 @@
 
 #include "bridge.h"
 #include "fuzz_common.h"
+#include "vfslam_sequenced_edge_t.h"
+#include "vfslam_sequenced_gps_t.h"
 
 #include <math.h>
 #include <stdio.h>
@@ -29,7 +33,7 @@
 int LLVMFuzzerInitialize(int *argc, char ***argv);
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
 
-static unsigned char g_fp_edge[8], g_fp_gps[8], g_fp_solve[8];
+static unsigned char g_fp_edge[8], g_fp_gps[8], g_fp_solve[8], g_fp_seq_edge[8], g_fp_seq_gps[8];
 
 /* The fingerprint of a type: the first 8 bytes of a zeroed message's encoding (validate.c). */
 #define FINGERPRINT(type, out)                                  \
@@ -48,6 +52,8 @@ int LLVMFuzzerInitialize(int *argc, char ***argv)
     FINGERPRINT(vfslam_edge_t, g_fp_edge);
     FINGERPRINT(vfslam_gps_t, g_fp_gps);
     FINGERPRINT(vfslam_solve_request_t, g_fp_solve);
+    FINGERPRINT(vfslam_sequenced_edge_t, g_fp_seq_edge);
+    FINGERPRINT(vfslam_sequenced_gps_t, g_fp_seq_gps);
     return 0;
 }
 
@@ -119,6 +125,8 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     opt.max_pending = 1 + ((b0 >> 4) & 3u);
     opt.config.policy = policies[(b0 >> 6) & 3u];
     opt.config.policy_every_n = 2;
+    opt.solve_interval_s = 0.0; /* every request at once: the run is a function of the bytes */
+    opt.max_sources = 4;
     if (vfb_bridge_open(&b, &opt, err, sizeof err) != 0) {
         fprintf(stderr, "vfb_bridge_open: %s\n", err);
         abort();
@@ -139,7 +147,10 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         default: in = VFB_IN_GPS; channel = opt.ch_gps; break; /* an edge's bytes as a fix */
         }
         if (kind & 0x80u) {
-            const unsigned char *fp = (kind & 3u) == 1 ? g_fp_gps : (kind & 3u) == 2 ? g_fp_solve : g_fp_edge;
+            int seq = (kind & 0x40u) != 0; /* the sequenced type of the edge or GPS channel */
+            const unsigned char *fp = (kind & 3u) == 1 ? (seq ? g_fp_seq_gps : g_fp_gps)
+                                    : (kind & 3u) == 2 ? g_fp_solve
+                                                       : (seq ? g_fp_seq_edge : g_fp_edge);
             memcpy(msg, fp, 8);
             w = 8;
         }
