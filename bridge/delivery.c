@@ -186,7 +186,12 @@ void vfb_delivery_untake(vfb_delivery *d, int64_t source, int64_t seq, int64_t n
     if (s->reported_to >= seq) s->reported_to = seq - 1;
     /* its clock, in seq order: first seen now */
     for (k = 0; k < s->n_clock && s->clock[k].below <= seq; ++k) {}
-    if (s->n_clock == VFB_HOLE_CLOCKS) s->n_clock--; /* the newest merges into the one before */
+    if (s->n_clock == VFB_HOLE_CLOCKS) {
+        /* full: the newest clock goes (its holes then read as seen when the one before them
+         * was, older: asked for and given up sooner, never later) */
+        s->n_clock--;
+        if (k > s->n_clock) k = s->n_clock;
+    }
     memmove(&s->clock[k + 1], &s->clock[k], (size_t)(s->n_clock - k) * sizeof s->clock[0]);
     s->clock[k].below = seq + 1;
     s->clock[k].seen_us = now_us;
@@ -223,6 +228,7 @@ void vfb_delivery_take(vfb_delivery *d, int64_t source, int64_t seq, int64_t now
         take_written_off(s, seq);
         return;
     }
+    if (seq < s->end && seq >= s->next && bit(s, seq)) return; /* taken already: nothing */
     if (seq >= s->next + (int64_t)VFB_SEQ_WINDOW) slide(d, s, seq);
     if (seq >= s->end) {
         s->missing += seq - s->end; /* the seqs between the old end and this one: new holes */

@@ -467,6 +467,32 @@ static void test_delivery_window(void **state)
     vfb_delivery_free(&d);
 }
 
+/* More holes than hole clocks, then inputs handed back (evicted) below, among and above them:
+ * the clock table stays in order and in bounds (bench/bridge.sh found a memmove of -1 entries
+ * here: an eviction with the table full and the seq above every hole). */
+static void test_untake_with_every_hole_clock_used(void **state)
+{
+    vfb_delivery d;
+    int64_t q, missing;
+    (void)state;
+    assert_int_equal(vfb_delivery_init(&d, 1), 0);
+    for (q = 0; q <= 2 * (VFB_HOLE_CLOCKS + 40); q += 2) vfb_delivery_take(&d, 1, q, q);
+    assert_int_equal(d.src[0].n_clock, VFB_HOLE_CLOCKS);
+    missing = vfb_delivery_missing(&d);
+    vfb_delivery_untake(&d, 1, 2 * (VFB_HOLE_CLOCKS + 40), 1000000); /* above every hole */
+    vfb_delivery_untake(&d, 1, 100, 1000001);                        /* among them */
+    vfb_delivery_untake(&d, 1, 0, 1000002);                          /* below all: next moves back */
+    assert_int_equal(vfb_delivery_missing(&d), missing + 3);
+    assert_true(d.src[0].n_clock <= VFB_HOLE_CLOCKS);
+    for (q = 1; q < d.src[0].n_clock; ++q) assert_true(d.src[0].clock[q - 1].below <= d.src[0].clock[q].below);
+    assert_int_equal(vfb_delivery_is_new(&d, 1, 0), 1);
+    assert_int_equal(vfb_delivery_is_new(&d, 1, 100), 1);
+    for (q = 0; q <= 2 * (VFB_HOLE_CLOCKS + 40); ++q) vfb_delivery_take(&d, 1, q, 2000000);
+    assert_int_equal(vfb_delivery_missing(&d), 0);
+    assert_int_equal(d.src[0].next, 2 * (VFB_HOLE_CLOCKS + 40) + 1);
+    vfb_delivery_free(&d);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -480,6 +506,7 @@ int main(void)
         cmocka_unit_test(test_key_files_are_checked),
         cmocka_unit_test(test_authentication),
         cmocka_unit_test(test_delivery_window),
+        cmocka_unit_test(test_untake_with_every_hole_clock_used),
     };
     return vt_run_group_tests(tests, NULL, NULL);
 }
