@@ -58,6 +58,81 @@ static void policy_update(vfb_bridge *b)
     vfb_publish_poses(b, 0, &st);
 }
 
+/*
+ * Deferred updates.  Under the loop-closure policy every closure makes a solve (13 ms on a
+ * 10 000-keyframe city), so a burst of input would be handled at the rate of solves, not of
+ * messages, and every answer would be stale when it went out.  So while more input is already
+ * waiting, the update after an input is put off (for at most defer_update_ms from the first one
+ * put off) and made once the queue is empty: one solve for the burst.  Whether input is waiting
+ * is a matter of time, so each skip is written to the log (a SKIP_UPDATE record after the input)
+ * and so is an owed update made later (an UPDATE record): a replay calls vfslam_update exactly
+ * where the live run did, and publishes the same pose stream.
+ */
+static int input_waiting(vfb_bridge *b)
+{
+    fd_set fds;
+    struct timeval tv = {0, 0};
+    int fd = lcm_get_fileno(b->lcm);
+    if (fd < 0) return 0;
+    FD_ZERO(&fds);
+    FD_SET(fd, &fds);
+    return select(fd + 1, &fds, NULL, NULL, &tv) > 0;
+}
+
+static int log_marker(vfb_bridge *b, const char *channel)
+{
+    return vfb_log_append(&b->log, channel, "", 0, vfb_now_us());
+}
+
+/* After an edge or a fix: the policy's update now, or owed (live), or decided by the next record
+ * (replay). */
+static void update_after_input(vfb_bridge *b)
+{
+    int64_t now;
+    if (b->replaying) {
+        b->replay_update_due = 1;
+        return;
+    }
+    now = vfb_now_us();
+    if (b->opt.defer_update_ms > 0.0 &&
+        (!b->update_owed || now - b->owed_since_us < (int64_t)(b->opt.defer_update_ms * 1e3)) &&
+        input_waiting(b) && log_marker(b, VFB_CHANNEL_SKIP_UPDATE) == 0) {
+        if (!b->update_owed) b->owed_since_us = now;
+        b->update_owed = 1;
+        return;
+    }
+    b->update_owed = 0;
+    policy_update(b);
+}
+
+/* The owed update, once no input waits (or the log refuses the marker: then now anyway, rather
+ * than never; a replay would then skip it, which costs one solve's warm start, not an input). */
+static void pay_owed_update(vfb_bridge *b)
+{
+    if (!b->update_owed || input_waiting(b)) return;
+    (void)log_marker(b, VFB_CHANNEL_UPDATE);
+    b->update_owed = 0;
+    policy_update(b);
+}
+
+/* Replay: the last input's update is made before the next record, unless that record says the
+ * live run skipped it. */
+static void replay_settle(vfb_bridge *b, int skip)
+{
+    if (b->replay_update_due && !skip) policy_update(b);
+    b->replay_update_due = 0;
+}
+
+void vfb_bridge_marker(vfb_bridge *b, const char *channel)
+{
+    if (strcmp(channel, VFB_CHANNEL_SKIP_UPDATE) == 0) {
+        replay_settle(b, 1);
+    } else if (strcmp(channel, VFB_CHANNEL_UPDATE) == 0) {
+        replay_settle(b, 0);
+        policy_update(b);
+    }
+}
+
 static void solve_request(vfb_bridge *b, const vfslam_solve_request_t *m)
 {
     vfslam_solve_stats st;
@@ -162,6 +237,8 @@ void vfb_bridge_input(vfb_bridge *b, vfb_input kind, const char *channel, const 
     uint32_t n;
     int bad;
 
+    if (b->replaying) replay_settle(b, 0); /* this record is not a SKIP: the last one's update */
+    else b->queue_delay_us = vfb_now_us() - recv_utime;
     if (!authentic(b, channel, data, size, &n)) return;
     memset(&env, 0, sizeof env);
     switch (kind) {
@@ -199,11 +276,11 @@ void vfb_bridge_input(vfb_bridge *b, vfb_input kind, const char *channel, const 
     switch (kind) {
     case VFB_IN_EDGE:
         vfb_keyframes_edge(b, &edge, &env, recv_utime);
-        policy_update(b);
+        update_after_input(b);
         break;
     case VFB_IN_GPS:
         vfb_keyframes_gps(b, &gps, &env, recv_utime);
-        policy_update(b);
+        update_after_input(b);
         break;
     default: solve_request(b, &req); break;
     }
@@ -270,11 +347,14 @@ static int open_log(vfb_bridge *b, vfb_replay_report *rep, char *err, size_t err
     b->replaying = 1;
     while (vfb_log_next(&b->log, &r) > 0) {
         int kind = vfb_bridge_kind(b, r.channel);
-        if (kind < 0)
+        if (strncmp(r.channel, VFB_CHANNEL_PREFIX, strlen(VFB_CHANNEL_PREFIX)) == 0)
+            vfb_bridge_marker(b, r.channel);
+        else if (kind < 0)
             rep->skipped++;
         else
             vfb_bridge_input(b, (vfb_input)kind, r.channel, r.data, r.size, r.utime);
     }
+    replay_settle(b, 0); /* the last input's update, as the live run made it */
     b->replaying = 0;
     if (vfb_log_start(&b->log, err, errlen) != 0) return -1;
     rep->events = b->log.events;
@@ -435,6 +515,7 @@ static void tick(vfb_bridge *b)
         vfb_delivery_tick(&b->delivery, now, (int64_t)(b->opt.gap_timeout_s * 1e6), 16, ask_resend,
                           give_up_gap, b);
     }
+    pay_owed_update(b);
     run_waiting_solve(b, now);
 }
 

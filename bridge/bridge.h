@@ -73,6 +73,8 @@ typedef struct vfb_options {
     double pending_horizon_s;  /* a held input older than this is dropped (60; 0: never) */
     double solve_interval_s;   /* solve requests closer than this are coalesced (0.2; 0: none) */
     double expected_rate_hz;   /* sizes a udpm receive buffer that the URL does not (10000) */
+    double defer_update_ms;    /* while more input waits, put the policy's vfslam_update off for
+                                  at most this long (100; 0: after every input) */
     const char *key_path;      /* --key: sign outputs, verify inputs; NULL: no authentication */
     int accept_unsigned;       /* with a key, still take unsigned inputs */
 } vfb_options;
@@ -280,6 +282,12 @@ typedef struct vfb_bridge {
     int64_t solve_since_us, last_request_solve_us;
 
     int64_t kernel_drops, kernel_drops_read_us; /* cached /proc reading, -1 unknown */
+    int64_t queue_delay_us;    /* receive-to-handling delay of the last input (the backlog) */
+
+    /* the policy's update put off while input waits (bridge.c "Deferred updates") */
+    int update_owed;           /* live: an input's update was skipped and is still owed */
+    int64_t owed_since_us;
+    int replay_update_due;     /* replay: the last input's update, unless a SKIP record follows */
 
     /* test seam: called after an input is logged and before it is applied */
     void (*after_log)(void *ctx);
@@ -287,6 +295,14 @@ typedef struct vfb_bridge {
 } vfb_bridge;
 
 typedef enum vfb_input { VFB_IN_EDGE = 0, VFB_IN_GPS = 1, VFB_IN_SOLVE = 2 } vfb_input;
+
+/* The log's own records (never on the bus; channel names under this prefix are refused): where a
+ * live run skipped or made the policy's update, so a replay makes the same solves. */
+#define VFB_CHANNEL_PREFIX "VFSLAM_BRIDGE."
+#define VFB_CHANNEL_SKIP_UPDATE "VFSLAM_BRIDGE.SKIP_UPDATE"
+#define VFB_CHANNEL_UPDATE "VFSLAM_BRIDGE.UPDATE"
+/* A marker record read back from the log (bridge.c's replay loop). */
+void vfb_bridge_marker(vfb_bridge *b, const char *channel);
 
 /* What --recover found, assembled by bridge.c from the log's counts and its own (the damaged
  * spans are in b->log). */

@@ -35,6 +35,7 @@ void vfb_options_default(vfb_options *o)
     o->pending_horizon_s = 60.0;
     o->solve_interval_s = 0.2;
     o->expected_rate_hz = 10000.0;
+    o->defer_update_ms = 100.0;
 }
 
 void vfb_options_usage(FILE *out)
@@ -52,6 +53,8 @@ void vfb_options_usage(FILE *out)
             "                        (default loop-closure)\n"
             "  --every-n N           every-n: solve every N new keyframes (default 10)\n"
             "  --budget-ms MS        time-budget: cap of the polish, ms (default 20)\n"
+            "  --defer-update-ms MS  while more input waits, put the policy's solve off for at\n"
+            "                        most MS (default 100; 0: after every input)\n"
             "  --method M            seed | decoupled | full (default full)\n"
             "  --outliers O          keep | reject (default reject)\n"
             "  --certify C           off | check | restart: certify each solve's map globally\n"
@@ -126,12 +129,14 @@ static int parse_nonneg(const char *s, double *out)
     return 1;
 }
 
-/* A channel name: non-empty, printable, no longer than LCM allows (channel < 256 bytes). */
+/* A channel name: non-empty, printable, no longer than LCM allows (channel < 256 bytes), and not
+ * under the prefix of the log's own records. */
 static int parse_channel(const char *s, const char **out)
 {
     size_t n;
     const char *p;
-    if (s == NULL || (n = strlen(s)) == 0 || n > 250)
+    if (s == NULL || (n = strlen(s)) == 0 || n > 250 ||
+        strncmp(s, VFB_CHANNEL_PREFIX, strlen(VFB_CHANNEL_PREFIX)) == 0)
         return 0;
     for (p = s; *p; ++p)
         if ((unsigned char)*p <= ' ' || (unsigned char)*p >= 0x7f)
@@ -179,6 +184,8 @@ int vfb_options_parse(int argc, char **argv, vfb_options *o, FILE *err)
             ok = parse_u32(v, 1, &o->max_sources) && o->max_sources <= 4096;
         } else if (strcmp(a, "--expected-rate") == 0) {
             ok = parse_nonneg(v, &o->expected_rate_hz) && o->expected_rate_hz > 0.0;
+        } else if (strcmp(a, "--defer-update-ms") == 0) {
+            ok = parse_nonneg(v, &o->defer_update_ms);
         } else if (strcmp(a, "--solve-interval") == 0) {
             ok = parse_nonneg(v, &o->solve_interval_s);
         } else if (strcmp(a, "--resend-channel") == 0) {

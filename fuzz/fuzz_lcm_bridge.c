@@ -126,6 +126,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     opt.config.policy = policies[(b0 >> 6) & 3u];
     opt.config.policy_every_n = 2;
     opt.solve_interval_s = 0.0; /* every request at once: the run is a function of the bytes */
+    opt.defer_update_ms = 0.0;
     opt.max_sources = 4;
     if (vfb_bridge_open(&b, &opt, err, sizeof err) != 0) {
         fprintf(stderr, "vfb_bridge_open: %s\n", err);

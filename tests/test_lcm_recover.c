@@ -1251,6 +1251,61 @@ static void test_log_salvage_flag(void **state)
     fclose(devnull);
 }
 
+/* Deferred updates (bridge.c): a live run that met its input in bursts put the policy's update
+ * off while input waited, and wrote each skip and each late update to the log; a replay makes
+ * the same solves at the same points, so its handle ends bit for bit where the live one did
+ * (poses, sources, solve count), which it would not if it updated after every input. */
+static void test_deferred_updates_replay_to_the_same_state(void **state)
+{
+    const char *log = path_in_tmp("deferred.log");
+    vfb_bridge b;
+    vfb_options o;
+    lt_capture c;
+    vfslam_sim_graph g;
+    lt_msg *m;
+    uint32_t n, k, burst;
+    vfslam_pose_array_t *live, *replayed;
+    int64_t live_solves, closures = 0;
+    (void)state;
+    remove(log);
+    memset(&g, 0, sizeof g);
+    m = lt_city_stream(600, 23, 0, 0, &n, &g);
+    vfslam_sim_free(&g);
+    options_with_log(&o, log, 0);
+    o.config.policy = VFSLAM_POLICY_LOOP_CLOSURE;
+    o.defer_update_ms = 60000.0; /* only an empty queue pays the owed update */
+    lt_open(&b, &o, &c);
+    for (k = 0; k < n; k += burst) {
+        uint32_t j;
+        burst = 1 + (k * 7919u) % 40u; /* bursts of 1..40 messages queued before handling */
+        for (j = k; j < n && j < k + burst; ++j) {
+            closures += m[j].edge.sensor == VFSLAM_EDGE_T_LOOP_CLOSURE;
+            if (m[j].kind == VFB_IN_EDGE) vfslam_edge_t_publish(b.lcm, b.opt.ch_edge, &m[j].edge);
+        }
+        lt_pump(&b);
+        vfb_bridge_poll(&b, 0); /* the queue is empty: the owed update is made */
+        lt_pump(&b);
+    }
+    live_solves = b.c.solves;
+    assert_true(live_solves > 0);
+    assert_true(live_solves < closures); /* bursts shared solves: updates were put off */
+    live = snapshot(b.slam);
+    lt_close(&b, &c);
+
+    options_with_log(&o, log, 1);
+    o.config.policy = VFSLAM_POLICY_LOOP_CLOSURE;
+    o.defer_update_ms = 60000.0;
+    lt_open(&b, &o, &c);
+    assert_int_equal(b.c.solves, live_solves);
+    replayed = snapshot(b.slam);
+    lt_assert_same_poses(live, replayed);
+    lt_close(&b, &c);
+    vfslam_pose_array_t_destroy(live);
+    vfslam_pose_array_t_destroy(replayed);
+    free(m);
+    remove(log);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -1275,6 +1330,7 @@ int main(void)
         cmocka_unit_test(test_disk_full_episode_then_recover),
         cmocka_unit_test(test_log_reads_with_lcm_file_provider),
         cmocka_unit_test(test_log_salvage_flag),
+        cmocka_unit_test(test_deferred_updates_replay_to_the_same_state),
     };
     return vt_run_group_tests(tests, NULL, NULL);
 }

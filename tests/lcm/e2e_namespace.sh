@@ -53,8 +53,8 @@ for f in seqs_missing seqs_given_up legacy_inputs; do
 done
 kdrops=$(json_field listen.jsonl "$stop" kernel_drops)
 [ "$kdrops" -ge 0 ] || { echo "FAIL: kernel_drops not measurable ($kdrops)"; exit 1; }
-grep -q '"code_name":"STARTED".*receive buffer [1-9][0-9]* bytes' listen.jsonl ||
-  { echo "FAIL: STARTED does not name the receive buffer the socket got"; exit 1; }
+grep -q 'STARTED: .*receive buffer [1-9][0-9]* bytes' bridge.err ||
+  { echo "FAIL: STARTED does not name the receive buffer the socket got"; cat bridge.err; exit 1; }
 echo "kernel_drops=$kdrops resend_requests=$(json_field listen.jsonl "$stop" resend_requests)"
 
 compare_poses bridge.g2o batch.g2o 1e-9 || { echo "FAIL: bridge poses differ from batch solve"; exit 1; }

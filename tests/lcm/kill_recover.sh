@@ -24,7 +24,10 @@ cd "$WORK"
 "$BIN/vfslam-solve" city.g2o -o batch.g2o >/dev/null
 total=$(grep -c '^EDGE_SE2' city.g2o)
 rate=2000
-bridge_flags=(--policy every-n --every-n 25 --max-nodes 4000 --max-edges 8000)
+# --defer-update-ms 0: an update after every input, so that the two runs, not only a run and its
+# replay, make the same solves (deferral follows the backlog, a matter of time; its replay is
+# tested in test_lcm_recover)
+bridge_flags=(--policy every-n --every-n 25 --max-nodes 4000 --max-edges 8000 --defer-update-ms 0)
 
 start_listener() { # $1: output prefix
   "$BIN/vfslam-listener" --json --poses-seq 4242 --poses-out "$1.g2o" --until-status STOPPING \

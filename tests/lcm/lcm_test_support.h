@@ -69,6 +69,7 @@ static inline void lt_options(vfb_options *o)
     o->limits.max_edges = 8000;
     o->limits.max_gps_fixes = 500;
     o->solve_interval_s = 0.0; /* every solve request answered at once (the rate limit has its own test) */
+    o->defer_update_ms = 0.0;  /* an update after every input (deferral has its own test) */
 }
 
 /* A memq instance with the capture subscribed, then the bridge on it (so the capture sees the

@@ -317,10 +317,13 @@ def main():
 
     # 4: the C log in Python, a Python log in C.  A record's data is payload || CRC32C (u32 BE)
     # over eventnum_be64 || timestamp_be64 || channel || payload (bridge/README.md).
-    events = list(lcm.EventLog("bridge.log", "r"))
+    # the log's own records (VFSLAM_BRIDGE.*: where the live run put the policy's update off)
+    # carry no input and are left aside
+    records = list(lcm.EventLog("bridge.log", "r"))
+    events = [ev for ev in records if not ev.channel.startswith("VFSLAM_BRIDGE.")]
     check(len(events) == last.inputs, "Python reads %d events from the bridge's log" % len(events))
     crc_ok = all(len(ev.data) >= 4 and struct.unpack(">I", ev.data[-4:])[0] == record_crc(
-        ev.eventnum, ev.timestamp, ev.channel, ev.data[:-4]) for ev in events)
+        ev.eventnum, ev.timestamp, ev.channel, ev.data[:-4]) for ev in records)
     check(crc_ok, "every record's CRC32C checks in Python")
     decoded = {"VFSLAM_EDGE": edge_t, "VFSLAM_GPS": gps_t, "VFSLAM_SOLVE": solve_request_t}
     ok = all(ev.channel in decoded and decoded[ev.channel].decode(ev.data[:-4]) is not None
