@@ -330,7 +330,15 @@ static int alloc_outputs(vfb_bridge *b)
     /* fingerprint, utime, seq, num_poses, 4 x n, chi2, num_edges, solve_ms */
     b->out_cap = 8 + 8 + 8 + 4 + 32 * n + 8 + 4 + 8 + VFB_TRAILER_BYTES;
     b->out_buf = b->out_cap <= 0x7fffffffu ? malloc(b->out_cap) : NULL;
-    return b->out_ids && b->out_x && b->out_y && b->out_theta && b->out_buf ? 0 : -1;
+    /* status_t: fixed fields and the message (< 1 KB), 16 bytes per acknowledged source */
+    b->status_cap = 1024 + 16 * (size_t)b->opt.max_sources + VFB_TRAILER_BYTES;
+    b->status_buf = malloc(b->status_cap);
+    b->ack_id = malloc((b->opt.max_sources + 1) * sizeof *b->ack_id);
+    b->ack_next = malloc((b->opt.max_sources + 1) * sizeof *b->ack_next);
+    return b->out_ids && b->out_x && b->out_y && b->out_theta && b->out_buf && b->status_buf &&
+                   b->ack_id && b->ack_next
+               ? 0
+               : -1;
 }
 
 /* The log as opt says: under --recover every valid record goes through the input handler
@@ -512,8 +520,12 @@ static void tick(vfb_bridge *b)
     int64_t now = vfb_now_us();
     if (now >= b->next_tick_us) {
         b->next_tick_us = now + 10000;
-        vfb_delivery_tick(&b->delivery, now, (int64_t)(b->opt.gap_timeout_s * 1e6), 16, ask_resend,
-                          give_up_gap, b);
+        /* a resent message queues behind the bridge's backlog: asking again sooner than the
+         * backlog's delay (twice, for the way out and back) only asks for copies already on
+         * their way, and the timeout counts from when the answer could have arrived */
+        int64_t backlog = b->queue_delay_us > 0 ? b->queue_delay_us : 0;
+        vfb_delivery_tick(&b->delivery, now, (int64_t)(b->opt.gap_timeout_s * 1e6) + backlog,
+                          2 * backlog, 16, ask_resend, give_up_gap, b);
     }
     pay_owed_update(b);
     run_waiting_solve(b, now);
@@ -563,6 +575,9 @@ void vfb_bridge_close(vfb_bridge *b)
     free(b->out_y);
     free(b->out_theta);
     free(b->out_buf);
+    free(b->status_buf);
+    free(b->ack_id);
+    free(b->ack_next);
     free(b->arena);
     memset(b, 0, sizeof *b); /* the key with it */
 }

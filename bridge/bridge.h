@@ -283,6 +283,9 @@ typedef struct vfb_bridge {
 
     int64_t kernel_drops, kernel_drops_read_us; /* cached /proc reading, -1 unknown */
     int64_t queue_delay_us;    /* receive-to-handling delay of the last input (the backlog) */
+    unsigned char *status_buf; /* status_t with its acknowledgement arrays, sized at start */
+    size_t status_cap;
+    int64_t *ack_id, *ack_next; /* max_sources each */
 
     /* the policy's update put off while input waits (bridge.c "Deferred updates") */
     int update_owed;           /* live: an input's update was skipped and is still owed */

@@ -298,8 +298,9 @@ int vfb_delivery_gap_open(const vfb_delivery *d)
     return 0;
 }
 
-void vfb_delivery_tick(vfb_delivery *d, int64_t now_us, int64_t timeout_us, int max_asks,
-                       vfb_gap_fn ask, vfb_gap_fn give_up, void *ctx)
+void vfb_delivery_tick(vfb_delivery *d, int64_t now_us, int64_t timeout_us,
+                       int64_t min_interval_us, int max_asks, vfb_gap_fn ask, vfb_gap_fn give_up,
+                       void *ctx)
 {
     uint32_t k;
     for (k = 0; k < d->n_src; ++k) {
@@ -326,7 +327,7 @@ void vfb_delivery_tick(vfb_delivery *d, int64_t now_us, int64_t timeout_us, int 
             }
             q = to + 1;
         }
-        s->ask_at_us = now_us + s->backoff_us;
+        s->ask_at_us = now_us + (s->backoff_us > min_interval_us ? s->backoff_us : min_interval_us);
         s->backoff_us = s->backoff_us * 2 > ASK_MAX_US ? ASK_MAX_US : s->backoff_us * 2;
     }
 }

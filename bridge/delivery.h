@@ -71,10 +71,13 @@ int64_t vfb_delivery_missing(const vfb_delivery *d);       /* over all sources *
 /* 1 while a hole not yet given up is open (a solve request waits for it, up to the timeout). */
 int vfb_delivery_gap_open(const vfb_delivery *d);
 /* The gap work, at most every few ms: for each source whose request is due, ask(ctx, ...) for
- * each hole (at most max_asks runs per source, lowest first) not reported, then back off; a hole
- * missing for timeout_us goes to give_up(ctx, ...) once and is asked for no more. */
-void vfb_delivery_tick(vfb_delivery *d, int64_t now_us, int64_t timeout_us, int max_asks,
-                       vfb_gap_fn ask, vfb_gap_fn give_up, void *ctx);
+ * each hole (at most max_asks runs per source, lowest first) not reported, then back off (0.1 s
+ * doubling to 1 s, and never sooner than min_interval_us: an answer needs the caller's backlog
+ * to get through); a hole missing for timeout_us goes to give_up(ctx, ...) once and is asked for
+ * no more. */
+void vfb_delivery_tick(vfb_delivery *d, int64_t now_us, int64_t timeout_us,
+                       int64_t min_interval_us, int max_asks, vfb_gap_fn ask, vfb_gap_fn give_up,
+                       void *ctx);
 void vfb_delivery_restart_clocks(vfb_delivery *d, int64_t now_us);
 
 #endif /* VFSLAM_BRIDGE_DELIVERY_H */

@@ -84,7 +84,7 @@ int vfb_publish_poses(vfb_bridge *b, int64_t seq, const vfslam_solve_stats *st)
 void vfb_report(vfb_bridge *b, int32_t code, int library_error, int level, const char *fmt, ...)
 {
     vfslam_status_t msg;
-    unsigned char buf[1024 + VFB_TRAILER_BYTES];
+    unsigned char *buf = b->status_buf;
     char text[256];
     va_list ap;
     int len;
@@ -136,7 +136,19 @@ void vfb_report(vfb_bridge *b, int32_t code, int library_error, int level, const
     msg.solves_coalesced = b->c.solves_coalesced;
     msg.log_failures = b->c.log_failures;
     msg.log_damaged = b->c.log_damaged;
-    len = vfslam_status_t_encode(buf, 0, (int)sizeof buf - VFB_TRAILER_BYTES, &msg);
+    msg.queue_delay_us = b->queue_delay_us;
+    {
+        uint32_t k;
+        for (k = 0; k < b->delivery.n_src && b->ack_id != NULL; ++k) {
+            b->ack_id[k] = b->delivery.src[k].id;
+            b->ack_next[k] = b->delivery.src[k].next;
+        }
+        msg.num_sources = b->ack_id != NULL ? (int32_t)b->delivery.n_src : 0;
+        msg.source_id = b->ack_id;
+        msg.source_next_seq = b->ack_next;
+    }
+    if (buf == NULL) return; /* the buffers are allocated at start: nothing to say before */
+    len = vfslam_status_t_encode(buf, 0, (int)(b->status_cap - VFB_TRAILER_BYTES), &msg);
     if (len > 0 && b->lcm != NULL) publish_raw(b, b->opt.ch_status, buf, (uint32_t)len);
 }
 

@@ -14,6 +14,7 @@
 #include <unistd.h>
 
 #include "vfslam_resend_request_t.h"
+#include "vfslam_status_t.h"
 #include "vfslam_sequenced_edge_t.h"
 #include "vfslam_sequenced_gps_t.h"
 
@@ -60,6 +61,7 @@ void vfp_options_default(vfp_options *o)
     o->ch_edge = "VFSLAM_EDGE";
     o->ch_gps = "VFSLAM_GPS";
     o->ch_resend = "VFSLAM_RESEND";
+    o->ch_status = "VFSLAM_STATUS";
     o->heartbeat_s = 0.5;
 }
 
@@ -103,6 +105,30 @@ static void on_resend(const lcm_recv_buf_t *rb, const char *channel, void *u)
     }
 }
 
+/* The bridge's acknowledgement of this source, from any status_t (signed, with a key). */
+static void on_status(const lcm_recv_buf_t *rb, const char *channel, void *u)
+{
+    vfp_publisher *p = u;
+    vfslam_status_t m;
+    uint32_t size = rb->data_size, n;
+    int32_t k;
+    if (p->has_key) {
+        if (vfb_verify_fresh(&p->signer.key, &p->status_guard, channel, rb->data, rb->data_size,
+                             &size) != VFB_AUTH_OK) {
+            p->c.acks_rejected++;
+            return;
+        }
+    } else if (vfb_has_trailer(rb->data, rb->data_size, &n)) {
+        size = n;
+    }
+    memset(&m, 0, sizeof m);
+    if (vfslam_status_t_decode(rb->data, 0, (int)size, &m) < 0) return;
+    for (k = 0; k < m.num_sources; ++k)
+        if (m.source_id[k] == p->o.source && m.source_next_seq[k] > p->acked_next)
+            p->acked_next = m.source_next_seq[k];
+    vfslam_status_t_decode_cleanup(&m);
+}
+
 int vfp_init(vfp_publisher *p, lcm_t *lcm, const vfp_options *o, char *err, size_t errlen)
 {
     memset(p, 0, sizeof *p);
@@ -136,7 +162,18 @@ int vfp_init(vfp_publisher *p, lcm_t *lcm, const vfp_options *o, char *err, size
         vfp_free(p);
         return -1;
     }
-    p->last_send_s = mono_s();
+    if (p->o.ch_status != NULL) {
+        p->sub_status = lcm_subscribe(lcm, p->o.ch_status, on_status, p);
+        if (p->sub_status == NULL) {
+            snprintf(err, errlen, "lcm_subscribe(%s) failed", p->o.ch_status);
+            vfp_free(p);
+            return -1;
+        }
+        /* the latest acknowledgement is all that matters: do not queue old ones */
+        lcm_subscription_set_queue_capacity(p->sub_status, 8);
+    }
+    p->acked_next = -1;
+    p->last_send_s = p->last_handle_s = mono_s();
     return 0;
 }
 
@@ -148,8 +185,10 @@ static int keep_and_send(vfp_publisher *p, int kind, int len)
     p->len[at] = (uint16_t)len;
     p->kind[at] = (uint8_t)kind;
     p->c.published++;
-    /* answer requests as we go, without a syscall per message */
-    if (++p->since_handle >= 64) {
+    /* answer requests as we go: every 64 messages, or 10 ms, whichever comes first (a syscall
+     * per message would cost more than the message at full rate; a slow stream must not leave
+     * requests waiting for 64 messages) */
+    if (++p->since_handle >= 64 || mono_s() - p->last_handle_s >= 0.01) {
         p->since_handle = 0;
         if (vfp_poll(p, 0) != 0) return -1;
     }
@@ -205,6 +244,7 @@ int vfp_publish_gps(vfp_publisher *p, const vfslam_gps_t *g)
 int vfp_poll(vfp_publisher *p, int timeout_ms)
 {
     double until = mono_s() + (double)timeout_ms * 1e-3;
+    p->last_handle_s = mono_s();
     do {
         double left = until - mono_s();
         int ms = left > 0.0 ? (int)(left * 1e3) : 0, rc;
@@ -222,14 +262,25 @@ int vfp_poll(vfp_publisher *p, int timeout_ms)
     return 0;
 }
 
+int vfp_all_acked(const vfp_publisher *p)
+{
+    return p->acked_next >= p->next_seq;
+}
+
 int vfp_linger(vfp_publisher *p, double seconds)
 {
-    return vfp_poll(p, seconds > 0.0 ? (int)(seconds * 1e3) : 0);
+    double until = mono_s() + (seconds > 0.0 ? seconds : 0.0);
+    do {
+        if (vfp_poll(p, 50) != 0) return -1;
+        if (vfp_all_acked(p)) return 1;
+    } while (mono_s() < until);
+    return 0;
 }
 
 void vfp_free(vfp_publisher *p)
 {
     if (p->sub != NULL) lcm_unsubscribe(p->lcm, p->sub);
+    if (p->sub_status != NULL) lcm_unsubscribe(p->lcm, p->sub_status);
     free(p->slot);
     free(p->len);
     free(p->kind);

@@ -9,7 +9,7 @@
  *   vfp_publisher p;  vfp_options o;  vfp_options_default(&o);
  *   vfp_init(&p, lcm, &o, err, sizeof err);
  *   vfp_publish_edge(&p, &edge);  ...            // also answers resend requests as it goes
- *   vfp_linger(&p, 2.0);                          // answer the last requests, heartbeat
+ *   vfp_linger(&p, 30.0);                         // until the bridge has taken everything
  *   vfp_free(&p);
  *
  * Memory: history x VFP_SLOT_BYTES bytes, allocated by vfp_init.  One thread per publisher; it
@@ -38,6 +38,7 @@ typedef struct vfp_options {
     uint32_t history;      /* messages kept for resends (default 65536, at least 1) */
     const vfb_key *key;    /* sign every message and accept only signed requests; NULL: none */
     const char *ch_edge, *ch_gps, *ch_resend; /* VFSLAM_EDGE, VFSLAM_GPS, VFSLAM_RESEND */
+    const char *ch_status;     /* VFSLAM_STATUS: the bridge's acknowledgements (NULL: none) */
     double heartbeat_s;    /* repeat the newest message after this much silence (0.5; 0: never) */
     double drop_fraction;  /* test knob: skip the first transmission of this fraction of the
                               messages (deterministic in the source); 0 in real use */
@@ -51,6 +52,7 @@ typedef struct vfp_counters {
     int64_t resend_unavailable; /* asked for but no longer (or never) in the history */
     int64_t requests_rejected;  /* unsigned, badly signed or replayed requests (with a key) */
     int64_t heartbeats;
+    int64_t acks_rejected;      /* status messages unsigned or badly signed (with a key) */
 } vfp_counters;
 
 typedef struct vfp_publisher {
@@ -64,7 +66,10 @@ typedef struct vfp_publisher {
     int has_key;
     vfb_signer signer;
     vfb_replay_guard guard;
-    lcm_subscription_t *sub;
+    lcm_subscription_t *sub, *sub_status;
+    int64_t acked_next;    /* the bridge has taken every seq below this (-1: no word yet) */
+    vfb_replay_guard status_guard;
+    double last_handle_s;
     uint64_t rng;
     double last_send_s;    /* monotonic */
     uint32_t since_handle;
@@ -79,8 +84,11 @@ int vfp_publish_edge(vfp_publisher *p, const vfslam_edge_t *e);
 int vfp_publish_gps(vfp_publisher *p, const vfslam_gps_t *g);
 /* Handle resend requests for up to timeout_ms, and the heartbeat.  0, or -1 when LCM failed. */
 int vfp_poll(vfp_publisher *p, int timeout_ms);
-/* vfp_poll for `seconds`. */
+/* vfp_poll until the bridge acknowledges every message published (status_t's source_next_seq),
+ * at most `seconds`.  1 acknowledged, 0 not within the time, -1 LCM failed. */
 int vfp_linger(vfp_publisher *p, double seconds);
+/* Every message published is acknowledged (1) or not yet (0). */
+int vfp_all_acked(const vfp_publisher *p);
 void vfp_free(vfp_publisher *p);
 
 #endif /* VFSLAM_BRIDGE_PUBLISHER_H */

@@ -299,9 +299,13 @@ static void on_status(const lcm_recv_buf_t *rb, const char *channel, void *u)
         return;
     }
     len = be32(d + 20); /* string length, NUL included */
-    if (len < 1 || len > size || (uint64_t)size != (uint64_t)base + len ||
-        d[24 + len - 1] != '\0' || memchr(d + 24, '\0', len - 1) != NULL) {
-        malformed(l, channel, "status_t: bad string length or terminator");
+    /* base + len is the message without acknowledgements, whose count ends it; then 16 bytes
+     * each (id, next seq): a count that does not match the length is refused before the decoder
+     * would allocate for it */
+    if (len < 1 || len > size || (uint64_t)size < (uint64_t)base + len ||
+        d[24 + len - 1] != '\0' || memchr(d + 24, '\0', len - 1) != NULL ||
+        (uint64_t)size != (uint64_t)base + len + 16u * (uint64_t)be32(d + base + len - 4)) {
+        malformed(l, channel, "status_t: bad string or acknowledgement length");
         return;
     }
     memset(&m, 0, sizeof m);

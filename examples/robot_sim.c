@@ -82,8 +82,8 @@ static void usage(FILE *out)
             "delivery (bridge/README.md \"Delivery\"):\n"
             "  --source ID         this publisher's source id (default: random)\n"
             "  --history N         messages kept to answer resend requests (default 65536)\n"
-            "  --linger S          after the last message, answer resend requests for S seconds\n"
-            "                      (default 2)\n"
+            "  --linger S          after the last message, answer resend requests until the bridge\n"
+            "                      acknowledges every message, at most S seconds (default 30)\n"
             "  --key FILE          sign every message (HMAC-SHA-256) and take only signed requests\n"
             "  --drop-fraction F   test: skip the first transmission of a fraction F of the\n"
             "                      messages (the bridge must ask for them again)\n"
@@ -368,7 +368,7 @@ int main(int argc, char **argv)
     o.ch_solve = "VFSLAM_SOLVE";
     o.ch_resend = "VFSLAM_RESEND";
     o.history = 65536;
-    o.linger_s = 2.0;
+    o.linger_s = 30.0;
     if (!parse_args(argc, argv, &o)) {
         usage(stderr);
         return 2;
@@ -434,7 +434,14 @@ int main(int argc, char **argv)
             rc = vfslam_solve_request_t_publish(lcm, o.ch_solve, &req);
         }
     }
-    if (rc == 0 && pl.pub) rc = vfp_linger(pl.pub, o.linger_s);
+    if (rc == 0 && pl.pub) {
+        int acked = vfp_linger(pl.pub, o.linger_s);
+        rc = acked < 0 ? -1 : 0;
+        if (acked == 0 && o.linger_s > 0.0)
+            fprintf(stderr, "vfslam-robot-sim: the bridge acknowledged seqs below %lld of %lld "
+                            "within --linger %.1f s\n",
+                    (long long)pub.acked_next, (long long)pub.next_seq, o.linger_s);
+    }
     if (rc != 0) fprintf(stderr, "vfslam-robot-sim: lcm_publish failed\n");
     if (!o.quiet) {
         printf("{\"messages\":%llu,\"published\":%llu,\"edges\":%llu,\"gps\":%llu,\"skipped\":%llu,"
@@ -445,11 +452,12 @@ int main(int argc, char **argv)
         if (pl.pub)
             printf(",\"source\":%lld,\"dropped_on_purpose\":%lld,\"resend_requests\":%lld,"
                    "\"resent\":%lld,\"resend_unavailable\":%lld,\"requests_rejected\":%lld,"
-                   "\"heartbeats\":%lld",
+                   "\"heartbeats\":%lld,\"acked_next\":%lld,\"all_acked\":%s",
                    (long long)pub.o.source, (long long)pub.c.dropped_on_purpose,
                    (long long)pub.c.resend_requests, (long long)pub.c.resent,
                    (long long)pub.c.resend_unavailable, (long long)pub.c.requests_rejected,
-                   (long long)pub.c.heartbeats);
+                   (long long)pub.c.heartbeats, (long long)pub.acked_next,
+                   vfp_all_acked(&pub) ? "true" : "false");
         printf("}\n");
     }
     if (pl.pub) vfp_free(pl.pub);

@@ -154,6 +154,7 @@ static void test_publisher_library_fills_every_gap(void **state)
     int64_t k, n = 400;
     (void)state;
     lt_options(&o);
+    o.status_period_s = 0.02; /* the periodic status carries the acknowledgements */
     open_bridge(&b, &c, &o, NULL);
     vfp_options_default(&po);
     po.source = 77;
@@ -178,6 +179,13 @@ static void test_publisher_library_fills_every_gap(void **state)
     assert_int_equal(b.c.inputs, n); /* each once */
     assert_true(p.c.resent >= p.c.dropped_on_purpose);
     assert_int_equal(p.c.resend_unavailable, 0);
+    /* the acknowledgement: a status names source 77's seqs below n as taken */
+    for (k = 0; k < 200 && !vfp_all_acked(&p); ++k) {
+        run_for(&b, 5);
+        vfp_poll(&p, 0);
+    }
+    assert_int_equal(vfp_all_acked(&p), 1);
+    assert_int_equal(p.acked_next, n);
     vfp_free(&p);
     lt_close(&b, &c);
 }
