@@ -176,7 +176,7 @@ class Verifier:
                 "rejected_bad_mac": self.rejected_bad_mac, "rejected_replay": self.rejected_replay}
 
 
-_NEEDED_TYPES = ("sequenced_edge_t", "sequenced_gps_t", "resend_request_t")
+_NEEDED_TYPES = ("sequenced_edge_t", "sequenced_gps_t", "resend_request_t", "status_t")
 
 
 def _resolve_types(types):
@@ -211,7 +211,8 @@ class Publisher:
 
     def __init__(self, lc, source=None, history=65536, key=None, types="vfslam",
                  edge_channel="VFSLAM_EDGE", gps_channel="VFSLAM_GPS",
-                 resend_channel="VFSLAM_RESEND", heartbeat_s=0.5, drop_fraction=0.0):
+                 resend_channel="VFSLAM_RESEND", heartbeat_s=0.5, drop_fraction=0.0,
+                 status_channel="VFSLAM_STATUS"):
         if source is None:
             source = 0
             while source == 0:
@@ -251,6 +252,14 @@ class Publisher:
         self.resend_unavailable = 0
         self.resend_requests_invalid = 0
         self._subscription = lc.subscribe(resend_channel, self._on_resend_request)
+        # the bridge's acknowledgements (status_t source_id / source_next_seq): every seq below
+        # acked_next is taken; linger() waits for them.  None: no word yet.
+        self.acked_next = None
+        self.acks_rejected = 0
+        self._status_verifier = Verifier(key) if key is not None else None
+        self._status_subscription = None
+        if status_channel is not None:
+            self._status_subscription = lc.subscribe(status_channel, self._on_status)
 
     @property
     def next_seq(self):
@@ -324,6 +333,28 @@ class Publisher:
             self._transmit(*self._ring[seq % self.history])
             self.resent += 1
 
+    def _on_status(self, channel, data):
+        data = bytes(data)
+        if self._status_verifier is not None:
+            data = self._status_verifier.verify(channel, data)
+            if data is None:
+                self.acks_rejected += 1
+                return
+        elif len(data) >= TRAILER_BYTES and \
+                data[-TRAILER_BYTES:-TRAILER_BYTES + len(TRAILER_MAGIC)] == TRAILER_MAGIC:
+            data = data[:-TRAILER_BYTES]
+        try:
+            st = self.types.status_t.decode(data)
+        except (ValueError, struct.error):
+            return
+        for sid, nxt in zip(st.source_id, st.source_next_seq):
+            if sid == self.source and (self.acked_next is None or nxt > self.acked_next):
+                self.acked_next = nxt
+
+    def all_acked(self):
+        """True when the bridge has acknowledged every message published so far."""
+        return self.acked_next is not None and self.acked_next >= self._next_seq
+
     def _heartbeat_due_in(self):
         """Seconds until the next heartbeat is due (<= 0: now), or None if none will be."""
         if not self.heartbeat_s or self._next_seq == 0:
@@ -356,9 +387,17 @@ class Publisher:
                 handled += 1
 
     def linger(self, seconds):
-        """Keep answering resend requests and heartbeating for `seconds` (after the last message,
-        so that the bridge can still ask for what it missed)."""
-        return self.poll(seconds)
+        """Keep answering resend requests and heartbeating until the bridge acknowledges every
+        message published, at most `seconds` (after the last message, so that the bridge can
+        still ask for what it missed).  True when everything was acknowledged."""
+        deadline = time.monotonic() + max(0.0, seconds)
+        while True:
+            if self.all_acked():
+                return True
+            left = deadline - time.monotonic()
+            if left <= 0:
+                return self.all_acked()
+            self.poll(min(left, 0.05))
 
     def counters(self):
         out = {"source": self.source, "published": self.published,
@@ -366,7 +405,8 @@ class Publisher:
                "heartbeats": self.heartbeats, "resend_requests_seen": self.resend_requests_seen,
                "resend_other_source": self.resend_other_source,
                "resend_unavailable": self.resend_unavailable,
-               "resend_requests_invalid": self.resend_requests_invalid}
+               "resend_requests_invalid": self.resend_requests_invalid,
+               "acked_next": self.acked_next, "acks_rejected": self.acks_rejected}
         if self.verifier is not None:
             out.update(("resend_" + k, v) for k, v in self.verifier.counters().items())
         return out
@@ -376,3 +416,6 @@ class Publisher:
         if self._subscription is not None:
             self.lc.unsubscribe(self._subscription)
             self._subscription = None
+        if self._status_subscription is not None:
+            self.lc.unsubscribe(self._status_subscription)
+            self._status_subscription = None

@@ -191,7 +191,9 @@ def main():
         give_up("the bridge ended at edges_accepted %d gps_accepted %d duplicates %d "
                 "seqs_missing %d; the publisher: %s"
                 % (s.edges_accepted, s.gps_accepted, s.duplicates, s.seqs_missing, pub.counters()))
-    pub.linger(0.5)  # one more status period: nothing taken twice after all
+    pub.poll(0.5)  # one more status period: nothing taken twice after all
+    check(pub.linger(5.0) and pub.acked_next == len(msgs),
+          "the bridge acknowledged every seq (acked_next %s of %d)" % (pub.acked_next, len(msgs)))
     last = out.status[-1]
     print("bridge: edges_accepted %d gps_accepted %d duplicates %d seqs_missing %d "
           "resend_requests %d seqs_given_up %d auth_failures %d inputs %d"
