@@ -525,7 +525,7 @@ static void tick(vfb_bridge *b)
          * their way, and the timeout counts from when the answer could have arrived */
         int64_t backlog = b->queue_delay_us > 0 ? b->queue_delay_us : 0;
         vfb_delivery_tick(&b->delivery, now, (int64_t)(b->opt.gap_timeout_s * 1e6) + backlog,
-                          2 * backlog, 16, ask_resend, give_up_gap, b);
+                          2 * backlog, 256, ask_resend, give_up_gap, b);
     }
     pay_owed_update(b);
     run_waiting_solve(b, now);

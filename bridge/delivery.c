@@ -12,6 +12,7 @@
 #define WORDS (VFB_SEQ_WINDOW / 64u)
 #define ASK_FIRST_US 100000 /* the first resend request 0.1 s after a hole is seen ... */
 #define ASK_MAX_US 1000000  /* ... then doubling to 1 s */
+#define SLOW_ASK_US 5000000 /* holes reported GAP_UNFILLED: asked for again every 5 s */
 
 static int bit(const vfb_source *s, int64_t seq)
 {
@@ -307,26 +308,34 @@ void vfb_delivery_tick(vfb_delivery *d, int64_t now_us, int64_t timeout_us,
         vfb_source *s = &d->src[k];
         int64_t q;
         int asks = 0;
+        /* holes given up are still asked for, every SLOW_ASK_US: a publisher that comes back,
+         * or a history that still holds them, fills them late rather than never */
+        int slow = now_us >= s->slow_ask_at_us;
         if (s->missing == 0 || s->ask_at_us == 0 || now_us < s->ask_at_us) continue;
-        for (q = next_hole(s, s->next); q < s->end; q = next_hole(s, q)) {
-            int64_t to = next_taken(s, q) - 1;
+        for (q = next_hole(s, s->next); q < s->end && asks < max_asks; q = next_hole(s, q)) {
+            int64_t to = next_taken(s, q) - 1, from = q;
+            q = to + 1;
             if (to <= s->reported_to) {
-                q = to + 1;
+                if (slow && ask) {
+                    asks++;
+                    ask(ctx, s->id, from, to);
+                }
                 continue;
             }
-            if (q <= s->reported_to) q = s->reported_to + 1;
-            if (now_us - hole_seen(s, q) >= timeout_us) {
-                d->given_up += to - q + 1;
-                s->reported_to = to;
-                if (give_up) give_up(ctx, s->id, q, to);
-            } else if (asks < max_asks) {
-                asks++;
-                if (ask) ask(ctx, s->id, q, to);
-            } else {
-                break;
+            if (from <= s->reported_to) {
+                if (slow && ask) ask(ctx, s->id, from, s->reported_to);
+                from = s->reported_to + 1;
             }
-            q = to + 1;
+            if (now_us - hole_seen(s, from) >= timeout_us) {
+                d->given_up += to - from + 1;
+                s->reported_to = to;
+                if (give_up) give_up(ctx, s->id, from, to);
+            } else {
+                asks++;
+                if (ask) ask(ctx, s->id, from, to);
+            }
         }
+        if (slow) s->slow_ask_at_us = now_us + SLOW_ASK_US;
         s->ask_at_us = now_us + (s->backoff_us > min_interval_us ? s->backoff_us : min_interval_us);
         s->backoff_us = s->backoff_us * 2 > ASK_MAX_US ? ASK_MAX_US : s->backoff_us * 2;
     }

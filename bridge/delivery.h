@@ -37,6 +37,7 @@ typedef struct vfb_source {
     int64_t missing;      /* seqs in [next, end) not taken */
     int64_t reported_to;  /* holes up to here were reported GAP_UNFILLED: no longer asked for */
     int64_t ask_at_us;    /* the next resend request is due then */
+    int64_t slow_ask_at_us; /* and the next one for holes given up */
     int64_t backoff_us;   /* and the one after it this much later (doubling to a cap) */
     uint64_t *taken;      /* VFB_SEQ_WINDOW bits, seq s at bit s mod VFB_SEQ_WINDOW */
     vfb_hole_clock clock[VFB_HOLE_CLOCKS];
@@ -73,8 +74,8 @@ int vfb_delivery_gap_open(const vfb_delivery *d);
 /* The gap work, at most every few ms: for each source whose request is due, ask(ctx, ...) for
  * each hole (at most max_asks runs per source, lowest first) not reported, then back off (0.1 s
  * doubling to 1 s, and never sooner than min_interval_us: an answer needs the caller's backlog
- * to get through); a hole missing for timeout_us goes to give_up(ctx, ...) once and is asked for
- * no more. */
+ * to get through); a hole missing for timeout_us goes to give_up(ctx, ...) once, and from then
+ * on is asked for only every 5 s. */
 void vfb_delivery_tick(vfb_delivery *d, int64_t now_us, int64_t timeout_us,
                        int64_t min_interval_us, int max_asks, vfb_gap_fn ask, vfb_gap_fn give_up,
                        void *ctx);

@@ -155,6 +155,7 @@ static int choose_victim(vfb_bridge *b, const void *base, size_t stride, size_t 
     uint32_t k, h, distinct = 0, own = 0, most = 0;
     int64_t victim_holder = holder;
 #define HOLDER(k_) (*(const int64_t *)(const void *)(p + (size_t)(k_) * stride + offset))
+    if (n < share(b) && n < b->opt.max_pending) return -1; /* the common case, in O(1) */
     for (k = 0; k < n; ++k) own += HOLDER(k) == holder;
     if (own < share(b)) {
         if (n < b->opt.max_pending) return -1;

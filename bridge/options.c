@@ -17,7 +17,9 @@ void vfb_options_default(vfb_options *o)
     o->limits.max_nodes = 20000;
     o->limits.max_edges = 40000;
     o->limits.max_gps_fixes = 5000;
-    o->max_pending = 16384; /* ~2 MB each queue: a second of a 10 kHz stream held behind a gap */
+    /* 8 MB of held edges (4.5 MB of fixes): a burst of 16 384 messages from one source (its
+     * quarter) waits behind a lost one until the resend fills the hole */
+    o->max_pending = 65536;
     vfslam_config_default(&o->config);
     o->config.policy = VFSLAM_POLICY_LOOP_CLOSURE;
     o->ch_edge = "VFSLAM_EDGE";
@@ -63,7 +65,7 @@ void vfb_options_usage(FILE *out)
             "  --max-nodes N         keyframes (default 20000)\n"
             "  --max-edges N         edges (default 40000)\n"
             "  --max-gps N           GPS fixes (default 5000)\n"
-            "  --max-pending N       edges, and GPS fixes, held for an unknown node (default 16384)\n"
+            "  --max-pending N       edges, and GPS fixes, held for an unknown node (default 65536)\n"
             "  --pending-per-source N  of them, held for one source; its oldest is evicted beyond\n"
             "                        (default max-pending / 4)\n"
             "  --pending-horizon S   drop what was held longer than S seconds (default 60, 0 = never)\n"

@@ -134,7 +134,7 @@ static void test_gap_is_asked_for_then_reported(void **state)
     assert_int_equal(c.last_status.seqs_missing, 1);
     r.n = 0;
     run_for(&b, 300);
-    assert_int_equal(r.n, 0); /* given up: asked for no more */
+    assert_int_equal(r.n, 0); /* given up: asked for only every 5 s from now */
     send_seq_edge(&b, 5, 2, 2, 3); /* late, but taken */
     assert_int_equal(vfb_delivery_missing(&b.delivery), 0);
     assert_int_equal(vfslam_edge_count(b.slam), 4);
