@@ -346,9 +346,10 @@ def report(work, out, command, commit, machine, started, load):
              "edges/s its first 3 000 edges (`--count`-like prefix file, %s loop closures), so a "
              "run takes 30 s. Publisher: `vfslam-robot-sim --g2o FILE --rate R --final-solve 4242` "
              "(R = 0: flat out), default delivery settings (history 65536, heartbeat 0.5 s, linger "
-             "2 s). Bridge: default settings plus `--log` (policy loop-closure: a solve after "
-             "every closure; receive buffer sized by `--expected-rate 10000`, capped by the "
-             "kernel's net.core.rmem_max). All three processes in one private network namespace "
+             "until every message is acknowledged, at most 30 s). Bridge: default settings plus "
+             "`--log` (policy loop-closure: a solve after every closure, put off while more input "
+             "waits, at most 100 ms; receive buffer sized by `--expected-rate 10000`, capped by "
+             "the kernel's net.core.rmem_max). All three processes in one private network namespace "
              "(`unshare -n`, multicast on lo).\n"
              % (first["file_edges"] if first["rate"] != 100 else 12463,
                 first["file_closures"] if first["rate"] != 100 else 2464,

@@ -178,7 +178,7 @@ one_run() {
   fi
   kill -TERM "$listener" 2>/dev/null || true
   wait "$listener" 2>/dev/null || true
-  echo "{\"wall_s\":$(echo "$t1 - $t0" | bc),\"retries\":$retries,\"outcome\":\"$outcome\",\"bridge_rc\":$rc,\"clk_tck\":$(getconf CLK_TCK),\"load_end\":\"$(cut -d' ' -f1-3 /proc/loadavg)\"}" >"$d/run.json"
+  echo "{\"wall_s\":$(awk -v a="$t1" -v b="$t0" 'BEGIN { printf "%.6f", a - b }'),\"retries\":$retries,\"outcome\":\"$outcome\",\"bridge_rc\":$rc,\"clk_tck\":$(getconf CLK_TCK),\"load_end\":\"$(cut -d' ' -f1-3 /proc/loadavg)\"}" >"$d/run.json"
   python3 "$HELPER" run "$d" >"$d/result.json" || die "$name.$k: the statistics failed"
   python3 "$HELPER" line "$d/result.json" >&2
   rm -f "$d/bridge.log.gz"
