@@ -38,6 +38,24 @@ foreach(_t types validate bridge recover delivery)
   endif()
 endforeach()
 
+# Each damage case of the event log (issue #19) is also a ctest entry of its own,
+# lcm_log_<case>: test_lcm_recover with VT_TEST_ONLY naming the one cmocka test.
+if(TARGET test_lcm_recover)
+  foreach(_case
+      100_bytes_of_garbage_appended_are_cut 512_bytes_of_garbage_appended_are_cut
+      4096_bytes_of_garbage_appended_are_cut 512_zero_bytes_appended_are_cut
+      4096_zero_bytes_appended_are_cut 1_stray_byte_then_restart_twice
+      2_stray_bytes_then_restart_twice 3_stray_bytes_then_restart_twice
+      torn_last_record_is_cut changed_byte_in_the_last_edge_is_cut
+      damage_mid_file_needs_salvage changed_byte_mid_file_needs_salvage
+      many_damaged_records_are_counted existing_old_format_or_foreign_logs_are_refused
+      unwritable_log_drops_the_input disk_full_episode_then_recover)
+    add_test(NAME lcm_log_${_case} COMMAND test_lcm_recover)
+    set_tests_properties(lcm_log_${_case} PROPERTIES
+      ENVIRONMENT "VT_TEST_ONLY=test_${_case}" SKIP_RETURN_CODE 77)
+  endforeach()
+endif()
+
 add_executable(lcm_fuzz_replay lcm/fuzz_replay.c ${PROJECT_SOURCE_DIR}/fuzz/fuzz_lcm_bridge.c)
 target_link_libraries(lcm_fuzz_replay PRIVATE vfslam_bridge)
 target_include_directories(lcm_fuzz_replay PRIVATE ${PROJECT_SOURCE_DIR}/fuzz)

@@ -229,10 +229,24 @@ void vt_skip_at(const char *why, const char *file, int line)
     _skip(file, line);
 }
 
+/* VT_TEST_ONLY=name runs the one test of that name (a ctest entry per case, tests/lcm.cmake); a
+ * name that matches none is a failure, so a renamed test cannot turn its entry silently green. */
 int vt_run_tests(const char *group, const struct CMUnitTest *tests, size_t count,
                  CMFixtureFunction setup, CMFixtureFunction teardown)
 {
-    int failed = _cmocka_run_group_tests(group, tests, count, setup, teardown);
+    const char *only = getenv("VT_TEST_ONLY");
+    int failed;
+    size_t k;
+    if (only != NULL && *only != '\0') {
+        for (k = 0; k < count && strcmp(tests[k].name, only) != 0; ++k) {}
+        if (k == count) {
+            fprintf(stderr, "VT_TEST_ONLY=%s: no test of that name in %s\n", only, group);
+            return 1;
+        }
+        tests += k;
+        count = 1;
+    }
+    failed = _cmocka_run_group_tests(group, tests, count, setup, teardown);
     return failed != 0 ? 1 : g_skipped ? VT_SKIP_CODE : 0;
 }
 
