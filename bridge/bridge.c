@@ -109,7 +109,12 @@ static void update_after_input(vfb_bridge *b)
  * than never; a replay would then skip it, which costs one solve's warm start, not an input). */
 static void pay_owed_update(vfb_bridge *b)
 {
-    if (!b->update_owed || input_waiting(b)) return;
+    /* input that is never logged (duplicates, refused or malformed messages) can keep the queue
+     * busy: the bound holds here too */
+    if (!b->update_owed ||
+        (input_waiting(b) &&
+         vfb_now_us() - b->owed_since_us < (int64_t)(b->opt.defer_update_ms * 1e3)))
+        return;
     (void)log_marker(b, VFB_CHANNEL_UPDATE);
     b->update_owed = 0;
     policy_update(b);
@@ -127,9 +132,11 @@ void vfb_bridge_marker(vfb_bridge *b, const char *channel)
 {
     if (strcmp(channel, VFB_CHANNEL_SKIP_UPDATE) == 0) {
         replay_settle(b, 1);
+        b->last_marker_skip = 1;
     } else if (strcmp(channel, VFB_CHANNEL_UPDATE) == 0) {
         replay_settle(b, 0);
         policy_update(b);
+        b->last_marker_skip = 0;
     }
 }
 
@@ -153,21 +160,31 @@ static void solve_request(vfb_bridge *b, const vfslam_solve_request_t *m)
 }
 
 /* The MAC of a live input (a replayed one was checked before it was logged, and the log holds
- * the payload only).  1 and *payload_size to go on, 0 when it is refused (counted, reported). */
-static int authentic(vfb_bridge *b, const char *channel, const void *data, uint32_t size,
-                     uint32_t *payload_size)
+ * payloads only: nothing is cut from it).  1 and *payload_size to go on, 0 when it is refused
+ * (counted, reported).  A trailer is recognised only where a payload of the channel's sizes
+ * would end, so an unsigned payload whose bytes happen to read "VFA1" 44 bytes from its end
+ * (a seq, an information entry) is still a payload. */
+static int authentic(vfb_bridge *b, vfb_input kind, const char *channel, const void *data,
+                     uint32_t size, uint32_t *payload_size)
 {
     int64_t counter;
+    uint32_t n;
     vfb_verdict v;
     *payload_size = size;
-    if (!b->has_key || b->replaying) {
-        /* a signed message to a bridge without a key (or a log written by one): the payload */
-        uint32_t n;
-        if (vfb_has_trailer(data, size, &n)) *payload_size = n;
+    if (b->replaying) return 1;
+    if (!b->has_key) {
+        /* a signed message to a bridge without a key: the payload, unverified */
+        if (!vfb_is_payload_size(kind, size) && vfb_has_trailer(data, size, &n) &&
+            vfb_is_payload_size(kind, n))
+            *payload_size = n;
         return 1;
     }
     v = vfb_verify(&b->key, channel, data, size, payload_size, &counter);
-    if (v == VFB_AUTH_OK || (v == VFB_AUTH_UNSIGNED && b->opt.accept_unsigned)) return 1;
+    if (v == VFB_AUTH_OK) return 1;
+    if (b->opt.accept_unsigned && vfb_is_payload_size(kind, size) && v != VFB_AUTH_OK) {
+        *payload_size = size; /* unsigned (a "VFA1" inside it is data) */
+        return 1;
+    }
     b->c.auth_failures++;
     vfb_report(b, VFSLAM_STATUS_T_AUTH_FAILED, 0, 2, "%s: %s input dropped", channel,
                vfb_verdict_name(v));
@@ -237,9 +254,12 @@ void vfb_bridge_input(vfb_bridge *b, vfb_input kind, const char *channel, const 
     uint32_t n;
     int bad;
 
-    if (b->replaying) replay_settle(b, 0); /* this record is not a SKIP: the last one's update */
+    if (b->replaying) {
+        replay_settle(b, 0); /* this record is not a SKIP: the last one's update */
+        b->last_marker_skip = 0;
+    }
     else b->queue_delay_us = vfb_now_us() - recv_utime;
-    if (!authentic(b, channel, data, size, &n)) return;
+    if (!authentic(b, kind, channel, data, size, &n)) return;
     memset(&env, 0, sizeof env);
     switch (kind) {
     case VFB_IN_EDGE: bad = vfb_decode_edge_input(data, n, &edge, &env, &why); break;
@@ -253,6 +273,16 @@ void vfb_bridge_input(vfb_bridge *b, vfb_input kind, const char *channel, const 
     }
     if (kind == VFB_IN_SOLVE && !b->replaying) {
         want_solve(b, &req, vfb_now_us());
+        return;
+    }
+    if (b->has_key && !b->opt.accept_unsigned && !b->replaying && !env.sequenced) {
+        /* a signed plain edge_t or gps_t has no (source, seq): a recorded copy, sent again,
+         * would be taken again */
+        b->c.auth_failures++;
+        vfb_report(b, VFSLAM_STATUS_T_AUTH_FAILED, 0, 2,
+                   "%s: a plain (unsequenced) input cannot be protected against replay; with "
+                   "--key only sequenced input is taken",
+                   channel);
         return;
     }
     if (env.sequenced) {
@@ -362,7 +392,14 @@ static int open_log(vfb_bridge *b, vfb_replay_report *rep, char *err, size_t err
         else
             vfb_bridge_input(b, (vfb_input)kind, r.channel, r.data, r.size, r.utime);
     }
-    replay_settle(b, 0); /* the last input's update, as the live run made it */
+    /* the last input's update, as the live run made it; a log that ends with a skip still owes
+     * it (the UPDATE record that would have followed was not written before the stop) */
+    if (b->replay_update_due) {
+        replay_settle(b, 0);
+    } else if (b->c.inputs > 0 && b->last_marker_skip) {
+        b->update_owed = 1;
+        b->owed_since_us = vfb_now_us();
+    }
     b->replaying = 0;
     if (vfb_log_start(&b->log, err, errlen) != 0) return -1;
     rep->events = b->log.events;

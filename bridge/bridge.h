@@ -108,6 +108,9 @@ int vfb_decode_gps_input(const void *data, uint32_t size, vfslam_gps_t *m, vfb_e
 int vfb_decode_edge(const void *data, uint32_t size, vfslam_edge_t *m, vfb_reason *why);
 int vfb_decode_gps(const void *data, uint32_t size, vfslam_gps_t *m, vfb_reason *why);
 int vfb_decode_solve(const void *data, uint32_t size, vfslam_solve_request_t *m, vfb_reason *why);
+/* 1 when size is the encoded size of one of the types channel kind (vfb_input) takes: such a
+ * message is a payload, not a payload and a MAC trailer. */
+int vfb_is_payload_size(int kind, uint32_t size);
 /* The library's edge from a validated message. */
 void vfb_edge_from_msg(const vfslam_edge_t *m, vfslam_edge *e);
 
@@ -144,6 +147,7 @@ typedef struct vfb_log {
     const char *path;          /* NULL: no log (every call below does nothing) */
     int fsync_each;
     int salvage;               /* --log-salvage: replay past mid-file damage, then rewrite */
+    int locked, lock_fd;       /* lock_fd flock()ed from vfb_log_open to vfb_log_close */
     int appending;             /* fd is open, from vfb_log_start to vfb_log_close */
     int fd;
     const unsigned char *map;  /* the log as found, read-only, from vfb_log_open to vfb_log_start */
@@ -285,12 +289,15 @@ typedef struct vfb_bridge {
     int64_t queue_delay_us;    /* receive-to-handling delay of the last input (the backlog) */
     unsigned char *status_buf; /* status_t with its acknowledgement arrays, sized at start */
     size_t status_cap;
-    int64_t *ack_id, *ack_next; /* max_sources each */
+    int64_t *ack_id, *ack_next; /* max_sources each: the acknowledgements last computed */
+    int32_t ack_count;
+    int64_t ack_read_us;
 
     /* the policy's update put off while input waits (bridge.c "Deferred updates") */
     int update_owed;           /* live: an input's update was skipped and is still owed */
     int64_t owed_since_us;
     int replay_update_due;     /* replay: the last input's update, unless a SKIP record follows */
+    int last_marker_skip;      /* replay: the last record was a SKIP (the update still owed) */
 
     /* test seam: called after an input is logged and before it is applied */
     void (*after_log)(void *ctx);

@@ -14,6 +14,12 @@
 #define ASK_MAX_US 1000000  /* ... then doubling to 1 s */
 #define SLOW_ASK_US 5000000 /* holes reported GAP_UNFILLED: asked for again every 5 s */
 
+/* Counters that saturate: thousands of sources jumping 2^62 seqs would overflow a plain sum. */
+static void add_sat(int64_t *c, int64_t v)
+{
+    *c = *c > INT64_MAX - v ? INT64_MAX : *c + v;
+}
+
 static int bit(const vfb_source *s, int64_t seq)
 {
     uint64_t k = (uint64_t)seq % VFB_SEQ_WINDOW;
@@ -111,8 +117,24 @@ static void take_written_off(vfb_source *s, int64_t seq)
     }
 }
 
+/* A written-off run, to be reported by the next tick (merged into the last when the queue is
+ * full: reported as one wider range, never dropped). */
+static void queue_report(vfb_source *s, int64_t from, int64_t to)
+{
+    if (s->n_to_report == (int)(sizeof s->to_report / sizeof s->to_report[0])) {
+        vfb_seq_range *last = &s->to_report[s->n_to_report - 1];
+        if (from < last->from) last->from = from;
+        if (to > last->to) last->to = to;
+        return;
+    }
+    s->to_report[s->n_to_report].from = from;
+    s->to_report[s->n_to_report].to = to;
+    s->n_to_report++;
+}
+
 static void remember_written_off(vfb_source *s, int64_t from, int64_t to)
 {
+    queue_report(s, from, to);
     if (s->n_off > 0 && s->off[s->n_off - 1].to + 1 == from) {
         s->off[s->n_off - 1].to = to;
         return;
@@ -138,15 +160,13 @@ static void slide(vfb_delivery *d, vfb_source *s, int64_t seq)
         } else {
             if (run < 0) run = q;
             s->missing--;
-            d->written_off++;
+            add_sat(&d->written_off, 1);
         }
     }
     if (run >= 0) remember_written_off(s, run, q - 1);
     if (lo > s->end) { /* a jump past everything seen: the seqs between were never seen either */
         remember_written_off(s, s->end, lo - 1);
-        /* saturating: sources that jump 2^62 seqs each would overflow a plain sum */
-        d->written_off = d->written_off > INT64_MAX - (lo - s->end) ? INT64_MAX
-                                                                     : d->written_off + (lo - s->end);
+        add_sat(&d->written_off, lo - s->end);
         s->end = lo;
     }
     s->next = lo;
@@ -184,8 +204,10 @@ void vfb_delivery_untake(vfb_delivery *d, int64_t source, int64_t seq, int64_t n
         return;
     }
     s->missing++;
-    if (s->reported_to >= seq) s->reported_to = seq - 1;
-    /* its clock, in seq order: first seen now */
+    /* reported_to stays: a seq handed back below it is asked for at the slow pace of the given-up
+     * holes (lowering it would report again the runs already given up above it) */
+    /* its clock, in seq order: first seen now (the holes under the same clock restart with it:
+     * asked for longer before they are given up, never shorter) */
     for (k = 0; k < s->n_clock && s->clock[k].below <= seq; ++k) {}
     if (s->n_clock == VFB_HOLE_CLOCKS) {
         /* full: the newest clock goes (its holes then read as seen when the one before them
@@ -254,6 +276,16 @@ void vfb_delivery_take(vfb_delivery *d, int64_t source, int64_t seq, int64_t now
     if (s->missing == 0) s->ask_at_us = 0;
 }
 
+int64_t vfb_delivery_acked(const vfb_delivery *d, uint32_t k)
+{
+    const vfb_source *s = &d->src[k];
+    int64_t a = s->next;
+    int j;
+    for (j = 0; j < s->n_off; ++j)
+        if (s->off[j].from < a) a = s->off[j].from;
+    return a;
+}
+
 int64_t vfb_delivery_missing(const vfb_delivery *d)
 {
     int64_t n = 0;
@@ -311,6 +343,11 @@ void vfb_delivery_tick(vfb_delivery *d, int64_t now_us, int64_t timeout_us,
         /* holes given up are still asked for, every SLOW_ASK_US: a publisher that comes back,
          * or a history that still holds them, fills them late rather than never */
         int slow = now_us >= s->slow_ask_at_us;
+        while (s->n_to_report > 0) { /* what the window wrote off, reported once */
+            vfb_seq_range r = s->to_report[--s->n_to_report];
+            add_sat(&d->given_up, r.to - r.from + 1);
+            if (give_up) give_up(ctx, s->id, r.from, r.to);
+        }
         if (s->missing == 0 || s->ask_at_us == 0 || now_us < s->ask_at_us) continue;
         for (q = next_hole(s, s->next); q < s->end && asks < max_asks; q = next_hole(s, q)) {
             int64_t to = next_taken(s, q) - 1, from = q;
@@ -327,7 +364,7 @@ void vfb_delivery_tick(vfb_delivery *d, int64_t now_us, int64_t timeout_us,
                 from = s->reported_to + 1;
             }
             if (now_us - hole_seen(s, from) >= timeout_us) {
-                d->given_up += to - from + 1;
+                add_sat(&d->given_up, to - from + 1);
                 s->reported_to = to;
                 if (give_up) give_up(ctx, s->id, from, to);
             } else {

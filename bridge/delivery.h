@@ -17,7 +17,8 @@
 #define VFB_SEQ_MAX (((int64_t)1 << 62) - 1) /* a larger seq is a bad field (validate.c): every
                                                 sum and difference of seqs below fits */
 #define VFB_SEQ_WINDOW 65536u   /* seqs tracked above the lowest missing one: a hole older than
-                                   this many later seqs is written off (reported, still taken) */
+                                   this many later seqs is written off (reported GAP_UNFILLED,
+                                   never acknowledged, still taken if it comes) */
 #define VFB_HOLE_CLOCKS 256     /* when holes were seen, per source (merged beyond) */
 #define VFB_WRITTEN_OFF 64      /* ranges below `next` never taken, remembered per source */
 
@@ -44,6 +45,8 @@ typedef struct vfb_source {
     int n_clock;
     vfb_seq_range off[VFB_WRITTEN_OFF]; /* written off by the window; oldest forgotten first */
     int n_off;
+    vfb_seq_range to_report[16]; /* written-off runs not yet reported (tick gives them up) */
+    int n_to_report;
 } vfb_source;
 
 typedef struct vfb_delivery {
@@ -69,6 +72,8 @@ void vfb_delivery_take(vfb_delivery *d, int64_t source, int64_t seq, int64_t now
  * remembered as written off instead (taken if it comes, not asked for). */
 void vfb_delivery_untake(vfb_delivery *d, int64_t source, int64_t seq, int64_t now_us);
 int64_t vfb_delivery_missing(const vfb_delivery *d);       /* over all sources */
+/* Source k's acknowledgement: every seq below it was taken (not written off, not missing). */
+int64_t vfb_delivery_acked(const vfb_delivery *d, uint32_t k);
 /* 1 while a hole not yet given up is open (a solve request waits for it, up to the timeout). */
 int vfb_delivery_gap_open(const vfb_delivery *d);
 /* The gap work, at most every few ms: for each source whose request is due, ask(ctx, ...) for

@@ -39,6 +39,7 @@
 #include <fcntl.h>
 #include <string.h>
 #include <sys/mman.h>
+#include <sys/file.h>
 #include <sys/stat.h>
 #include <sys/types.h>
 #include <sys/uio.h>
@@ -252,6 +253,21 @@ int vfb_log_open(vfb_log *log, const char *path, int recover, int fsync_each, in
     log->fsync_each = fsync_each;
     log->salvage = salvage;
     if (path == NULL) return 0;
+    /* one bridge per log: a second one appending at its own idea of the end would interleave
+     * records, and the next recovery would find damage mid-file.  The lock is held until close
+     * (a crash releases it with the process). */
+    log->lock_fd = open(path, O_RDONLY | O_CREAT | O_CLOEXEC, 0600);
+    if (log->lock_fd < 0) {
+        snprintf(err, errlen, "cannot open the log %s: %s", path, strerror(errno));
+        return -1;
+    }
+    if (flock(log->lock_fd, LOCK_EX | LOCK_NB) != 0) {
+        snprintf(err, errlen, "the log %s is in use by another process (%s): one bridge per log",
+                 path, strerror(errno));
+        close(log->lock_fd);
+        return -1;
+    }
+    log->locked = 1;
     if (stat(path, &st) != 0) {
         if (errno == ENOENT) return 0; /* created by start */
         snprintf(err, errlen, "cannot stat the log %s: %s", path, strerror(errno));
@@ -454,7 +470,8 @@ static int rewrite_valid_only(vfb_log *log, char *err, size_t errlen)
         snprintf(err, errlen, "the log's path is too long to salvage: %s", log->path);
         return -1;
     }
-    fd = open(tmp, O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0600);
+    (void)unlink(tmp); /* a leftover of an interrupted salvage; never follow a planted link */
+    fd = open(tmp, O_WRONLY | O_CREAT | O_EXCL | O_NOFOLLOW | O_CLOEXEC, 0600);
     if (fd < 0) {
         snprintf(err, errlen, "cannot salvage the log %s: %s: %s", log->path, tmp, strerror(errno));
         return -1;
@@ -572,8 +589,13 @@ int vfb_log_append(vfb_log *log, const char *channel, const void *data, uint32_t
 void vfb_log_close(vfb_log *log)
 {
     unmap(log); /* open failed between open and start */
-    if (!log->appending) return;
-    (void)fsync(log->fd);
-    close(log->fd);
-    log->appending = 0;
+    if (log->appending) {
+        (void)fsync(log->fd);
+        close(log->fd);
+        log->appending = 0;
+    }
+    if (log->locked) { /* the lock last, after the final sync */
+        close(log->lock_fd);
+        log->locked = 0;
+    }
 }

@@ -81,6 +81,35 @@ int vfb_publish_poses(vfb_bridge *b, int64_t seq, const vfslam_solve_stats *st)
     return publish_raw(b, b->opt.ch_poses, b->out_buf, (uint32_t)len);
 }
 
+/* What status_t acknowledges per source: below the lowest seq not taken or written off, and
+ * below the lowest one still held in a pending queue (an eviction would hand it back to be asked
+ * for again, so it is not the publisher's to forget yet).  The held scan is O(held entries):
+ * done at most every 50 ms, the last answer reused in between (an acknowledgement that lags is
+ * safe; one that runs ahead is not, and the seqs taken since can only raise it). */
+static int32_t acknowledgements(vfb_bridge *b)
+{
+    uint32_t k, e, at = 0;
+    int64_t now = vfb_now_us();
+    if (b->n_pend_edge + b->n_pend_gps > 0 && b->ack_count == (int32_t)b->delivery.n_src &&
+        now - b->ack_read_us < 50000)
+        return b->ack_count;
+    b->ack_read_us = now;
+    for (k = 0; k < b->delivery.n_src; ++k) {
+        b->ack_id[k] = b->delivery.src[k].id;
+        b->ack_next[k] = vfb_delivery_acked(&b->delivery, k);
+    }
+    for (e = 0; e < b->n_pend_edge + b->n_pend_gps; ++e) {
+        int64_t holder = e < b->n_pend_edge ? b->pend_edge[e].holder : b->pend_gps[e - b->n_pend_edge].holder;
+        int64_t seq = e < b->n_pend_edge ? b->pend_edge[e].seq : b->pend_gps[e - b->n_pend_edge].seq;
+        if (holder == VFB_LEGACY_HOLDER) continue;
+        if (at >= b->delivery.n_src || b->ack_id[at] != holder) /* held entries come in runs */
+            for (at = 0; at < b->delivery.n_src && b->ack_id[at] != holder; ++at) {}
+        if (at < b->delivery.n_src && seq < b->ack_next[at]) b->ack_next[at] = seq;
+    }
+    b->ack_count = (int32_t)b->delivery.n_src;
+    return b->ack_count;
+}
+
 void vfb_report(vfb_bridge *b, int32_t code, int library_error, int level, const char *fmt, ...)
 {
     vfslam_status_t msg;
@@ -137,16 +166,9 @@ void vfb_report(vfb_bridge *b, int32_t code, int library_error, int level, const
     msg.log_failures = b->c.log_failures;
     msg.log_damaged = b->c.log_damaged;
     msg.queue_delay_us = b->queue_delay_us;
-    {
-        uint32_t k;
-        for (k = 0; k < b->delivery.n_src && b->ack_id != NULL; ++k) {
-            b->ack_id[k] = b->delivery.src[k].id;
-            b->ack_next[k] = b->delivery.src[k].next;
-        }
-        msg.num_sources = b->ack_id != NULL ? (int32_t)b->delivery.n_src : 0;
-        msg.source_id = b->ack_id;
-        msg.source_next_seq = b->ack_next;
-    }
+    msg.num_sources = b->ack_id != NULL ? acknowledgements(b) : 0;
+    msg.source_id = b->ack_id;
+    msg.source_next_seq = b->ack_next;
     if (buf == NULL) return; /* the buffers are allocated at start: nothing to say before */
     len = vfslam_status_t_encode(buf, 0, (int)(b->status_cap - VFB_TRAILER_BYTES), &msg);
     if (len > 0 && b->lcm != NULL) publish_raw(b, b->opt.ch_status, buf, (uint32_t)len);

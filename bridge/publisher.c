@@ -90,13 +90,18 @@ static void on_resend(const lcm_recv_buf_t *rb, const char *channel, void *u)
             p->c.requests_rejected++;
             return;
         }
+    } else if (vfslam_resend_request_t_decode(rb->data, 0, (int)size, &r) != (int)size) {
+        uint32_t n; /* not a request as it is: a signed one, read without the key */
+        if (vfb_has_trailer(rb->data, rb->data_size, &n)) size = n;
     }
-    if (vfslam_resend_request_t_decode(rb->data, 0, (int)size, &r) < 0) return;
+    if (vfslam_resend_request_t_decode(rb->data, 0, (int)size, &r) != (int)size) return;
     if (r.source != p->o.source || r.to_seq < r.from_seq) return;
     p->c.resend_requests++;
     oldest = p->next_seq - (int64_t)p->o.history;
     if (oldest < p->o.first_seq) oldest = p->o.first_seq;
-    for (s = r.from_seq; s <= r.to_seq && n < VFP_RESEND_MAX; ++s, ++n) {
+    /* counted from from_seq, not up to to_seq: a request that ends at INT64_MAX must not make
+     * the loop variable overflow */
+    for (s = r.from_seq; n < VFP_RESEND_MAX && (uint64_t)(s - r.from_seq) <= (uint64_t)r.to_seq - (uint64_t)r.from_seq; ++s, ++n) {
         if (s < oldest || s >= p->next_seq) {
             p->c.resend_unavailable++;
             continue;
@@ -105,7 +110,32 @@ static void on_resend(const lcm_recv_buf_t *rb, const char *channel, void *u)
     }
 }
 
-/* The bridge's acknowledgement of this source, from any status_t (signed, with a key). */
+static uint32_t be32(const unsigned char *p)
+{
+    return ((uint32_t)p[0] << 24) | ((uint32_t)p[1] << 16) | ((uint32_t)p[2] << 8) | p[3];
+}
+
+int vfp_status_length_ok(const void *data, uint32_t size)
+{
+    const unsigned char *d = data;
+    vfslam_status_t z;
+    unsigned char ref[1024];
+    int base;
+    uint32_t len;
+    memset(&z, 0, sizeof z);
+    z.message = (char *)"";
+    base = vfslam_status_t_encode(ref, 0, (int)sizeof ref, &z) - 1; /* without the string's NUL */
+    if (base < 0 || data == NULL || size < 24 || memcmp(d, ref, 8) != 0) return 0;
+    len = be32(d + 20); /* the string's length, NUL included */
+    if (len < 1 || len > size || (uint64_t)size < (uint64_t)base + len) return 0;
+    if (d[24 + len - 1] != '\0' || memchr(d + 24, '\0', len - 1) != NULL) return 0;
+    /* base + len ends with the acknowledgement count; 16 bytes each follow */
+    return (uint64_t)size == (uint64_t)base + len + 16u * (uint64_t)be32(d + base + len - 4);
+}
+
+/* The bridge's acknowledgement of this source, from any status_t (signed, with a key).  The
+ * lengths are checked first: the generated decoder allocates a forged count before it finds the
+ * message too short. */
 static void on_status(const lcm_recv_buf_t *rb, const char *channel, void *u)
 {
     vfp_publisher *p = u;
@@ -118,11 +148,15 @@ static void on_status(const lcm_recv_buf_t *rb, const char *channel, void *u)
             p->c.acks_rejected++;
             return;
         }
-    } else if (vfb_has_trailer(rb->data, rb->data_size, &n)) {
-        size = n;
+    } else if (!vfp_status_length_ok(rb->data, size) && vfb_has_trailer(rb->data, size, &n)) {
+        size = n; /* signed, read without the key */
     }
+    if (!vfp_status_length_ok(rb->data, size)) return;
     memset(&m, 0, sizeof m);
-    if (vfslam_status_t_decode(rb->data, 0, (int)size, &m) < 0) return;
+    if (vfslam_status_t_decode(rb->data, 0, (int)size, &m) != (int)size) {
+        vfslam_status_t_decode_cleanup(&m);
+        return;
+    }
     for (k = 0; k < m.num_sources; ++k)
         if (m.source_id[k] == p->o.source && m.source_next_seq[k] > p->acked_next)
             p->acked_next = m.source_next_seq[k];

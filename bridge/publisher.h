@@ -91,4 +91,8 @@ int vfp_linger(vfp_publisher *p, double seconds);
 int vfp_all_acked(const vfp_publisher *p);
 void vfp_free(vfp_publisher *p);
 
+/* 1 when data[0..size) is a status_t whose lengths agree (fingerprint, the message string and
+ * its NUL, the acknowledgement count): what to check before decoding one from the bus. */
+int vfp_status_length_ok(const void *data, uint32_t size);
+
 #endif /* VFSLAM_BRIDGE_PUBLISHER_H */

@@ -147,6 +147,15 @@ static int bad_seq(vfb_reason *why, const char *type, int64_t seq)
     return -1;
 }
 
+/* A source is a positive id (the plain inputs' bucket is not one of them). */
+static int bad_source(vfb_reason *why, const char *type, int64_t source)
+{
+    char t[sizeof why->text];
+    snprintf(t, sizeof t, "%s: source %lld is not positive", type, (long long)source);
+    reason(why, VFSLAM_STATUS_T_BAD_FIELD, t);
+    return -1;
+}
+
 int vfb_decode_edge_input(const void *data, uint32_t size, vfslam_edge_t *m, vfb_envelope *env,
                           vfb_reason *why)
 {
@@ -164,6 +173,7 @@ int vfb_decode_edge_input(const void *data, uint32_t size, vfslam_edge_t *m, vfb
         return -1;
     }
     if (q.seq < 0 || q.seq > VFB_SEQ_MAX) return bad_seq(why, "vfslam.sequenced_edge_t", q.seq);
+    if (q.source <= 0) return bad_source(why, "vfslam.sequenced_edge_t", q.source);
     *m = q.edge;
     env->sequenced = 1;
     env->source = q.source;
@@ -188,6 +198,7 @@ int vfb_decode_gps_input(const void *data, uint32_t size, vfslam_gps_t *m, vfb_e
         return -1;
     }
     if (q.seq < 0 || q.seq > VFB_SEQ_MAX) return bad_seq(why, "vfslam.sequenced_gps_t", q.seq);
+    if (q.source <= 0) return bad_source(why, "vfslam.sequenced_gps_t", q.source);
     *m = q.gps;
     env->sequenced = 1;
     env->source = q.source;
@@ -219,4 +230,22 @@ void vfb_edge_from_msg(const vfslam_edge_t *m, vfslam_edge *e)
     e->dtheta = m->dtheta;
     memcpy(e->information, m->information, sizeof e->information);
     e->sensor = (vfslam_sensor)m->sensor;
+}
+
+int vfb_is_payload_size(int kind, uint32_t size)
+{
+    unsigned char buf[256];
+    int a = -1, b = -1;
+    switch (kind) {
+    case VFB_IN_EDGE:
+        ENCODED(vfslam_edge_t, buf, (int)sizeof buf, &a);
+        ENCODED(vfslam_sequenced_edge_t, buf, (int)sizeof buf, &b);
+        break;
+    case VFB_IN_GPS:
+        ENCODED(vfslam_gps_t, buf, (int)sizeof buf, &a);
+        ENCODED(vfslam_sequenced_gps_t, buf, (int)sizeof buf, &b);
+        break;
+    default: ENCODED(vfslam_solve_request_t, buf, (int)sizeof buf, &a); break;
+    }
+    return (a >= 0 && size == (uint32_t)a) || (b >= 0 && size == (uint32_t)b);
 }

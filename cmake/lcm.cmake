@@ -87,5 +87,5 @@ target_link_libraries(vfslam-robot-sim PRIVATE vfslam_sim vfslam vfslam_lcm_publ
 target_compile_options(vfslam-robot-sim PRIVATE ${VFSLAM_WARNINGS})
 
 add_executable(vfslam-listener examples/listener.c)
-target_link_libraries(vfslam-listener PRIVATE vfslam_lcm_auth vfslam_lcm_types m)
+target_link_libraries(vfslam-listener PRIVATE vfslam_lcm_publisher vfslam_lcm_auth vfslam_lcm_types m)
 target_compile_options(vfslam-listener PRIVATE ${VFSLAM_WARNINGS})

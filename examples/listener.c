@@ -17,6 +17,7 @@
 
 #include "auth.h"
 #include "lcm_url.h"
+#include "publisher.h"
 #include "vfslam_edge_t.h"
 #include "vfslam_gps_t.h"
 #include "vfslam_pose_array_t.h"
@@ -181,7 +182,8 @@ static void malformed(listener *l, const char *channel, const char *why)
 
 /* The payload of a message: with --key, only one whose MAC is valid and whose counter is newer
  * than the last taken on its channel (else counted and 0); without, a trailer is cut off
- * unread. */
+ * unread, and each handler takes the whole message instead when its own length checks say the
+ * whole is a message (a payload whose bytes happen to read "VFA1" 44 bytes from its end). */
 static int payload(listener *l, const lcm_recv_buf_t *rb, const char *channel, uint32_t *size)
 {
     vfb_verdict v;
@@ -249,6 +251,9 @@ static void on_poses(const lcm_recv_buf_t *rb, const char *channel, void *u)
         return;
     }
     n = be32(d + 24);
+    if (!l->has_key && size != rb->data_size &&
+        (uint64_t)rb->data_size == (uint64_t)base + 32u * (uint64_t)n)
+        size = rb->data_size; /* the whole is a pose array: no trailer after all */
     if (n > 0x7fffffffu || (uint64_t)size != (uint64_t)base + 32u * (uint64_t)n) {
         malformed(l, channel, "pose_array_t: num_poses does not match the length");
         return;
@@ -284,28 +289,16 @@ static void on_poses(const lcm_recv_buf_t *rb, const char *channel, void *u)
 static void on_status(const lcm_recv_buf_t *rb, const char *channel, void *u)
 {
     listener *l = u;
-    vfslam_status_t z, m;
+    vfslam_status_t m;
     const unsigned char *d = rb->data;
-    unsigned char ref[1024];
-    int base;
-    uint32_t len, size;
+    uint32_t size;
     const char *name;
     if (!payload(l, rb, channel, &size)) return;
-    memset(&z, 0, sizeof z);
-    z.message = (char *)"";
-    base = vfslam_status_t_encode(ref, 0, (int)sizeof ref, &z) - 1; /* without the string bytes */
-    if (base < 0 || size < 24 || memcmp(d, ref, 8) != 0) {
-        malformed(l, channel, "not a vfslam.status_t (length or fingerprint)");
-        return;
-    }
-    len = be32(d + 20); /* string length, NUL included */
-    /* base + len is the message without acknowledgements, whose count ends it; then 16 bytes
-     * each (id, next seq): a count that does not match the length is refused before the decoder
-     * would allocate for it */
-    if (len < 1 || len > size || (uint64_t)size < (uint64_t)base + len ||
-        d[24 + len - 1] != '\0' || memchr(d + 24, '\0', len - 1) != NULL ||
-        (uint64_t)size != (uint64_t)base + len + 16u * (uint64_t)be32(d + base + len - 4)) {
-        malformed(l, channel, "status_t: bad string or acknowledgement length");
+    if (!l->has_key && size != rb->data_size && vfp_status_length_ok(d, rb->data_size))
+        size = rb->data_size; /* the whole is a status: no trailer after all */
+    if (!vfp_status_length_ok(d, size)) {
+        malformed(l, channel,
+                  "not a vfslam.status_t (fingerprint, string or acknowledgement length)");
         return;
     }
     memset(&m, 0, sizeof m);
@@ -366,6 +359,10 @@ static void on_edge(const lcm_recv_buf_t *rb, const char *channel, void *u)
     if (!payload(l, rb, channel, &size)) return;
     memset(&m, 0, sizeof m);
     memset(&q, 0, sizeof q);
+    if (!l->has_key && size != rb->data_size &&
+        (vfslam_sequenced_edge_t_decode(rb->data, 0, (int)rb->data_size, &q) == (int)rb->data_size ||
+         vfslam_edge_t_decode(rb->data, 0, (int)rb->data_size, &m) == (int)rb->data_size))
+        size = rb->data_size; /* the whole is a message: no trailer after all */
     sequenced = vfslam_sequenced_edge_t_decode(rb->data, 0, (int)size, &q) == (int)size;
     if (sequenced)
         m = q.edge;
@@ -405,6 +402,10 @@ static void on_gps(const lcm_recv_buf_t *rb, const char *channel, void *u)
     if (!payload(l, rb, channel, &size)) return;
     memset(&m, 0, sizeof m);
     memset(&q, 0, sizeof q);
+    if (!l->has_key && size != rb->data_size &&
+        (vfslam_sequenced_gps_t_decode(rb->data, 0, (int)rb->data_size, &q) == (int)rb->data_size ||
+         vfslam_gps_t_decode(rb->data, 0, (int)rb->data_size, &m) == (int)rb->data_size))
+        size = rb->data_size; /* the whole is a message: no trailer after all */
     sequenced = vfslam_sequenced_gps_t_decode(rb->data, 0, (int)size, &q) == (int)size;
     if (sequenced)
         m = q.gps;
@@ -435,6 +436,9 @@ static void on_solve(const lcm_recv_buf_t *rb, const char *channel, void *u)
     uint32_t size;
     if (!payload(l, rb, channel, &size)) return;
     memset(&m, 0, sizeof m);
+    if (!l->has_key && size != rb->data_size &&
+        vfslam_solve_request_t_decode(rb->data, 0, (int)rb->data_size, &m) == (int)rb->data_size)
+        size = rb->data_size; /* the whole is a message: no trailer after all */
     if (vfslam_solve_request_t_decode(rb->data, 0, (int)size, &m) != (int)size) {
         malformed(l, channel, "not a vfslam.solve_request_t");
         return;

@@ -318,6 +318,72 @@ static void test_solve_requests_are_coalesced_and_wait_for_gaps(void **state)
     lt_close(&b, &c);
 }
 
+/* Seqs the window writes off are reported (GAP_UNFILLED) and never acknowledged; a held input is
+ * not acknowledged while it is held (an eviction would ask for it again). */
+static void test_acknowledgements_and_written_off_seqs(void **state)
+{
+    vfb_bridge b;
+    vfb_options o;
+    lt_capture c;
+    int k;
+    (void)state;
+    lt_options(&o);
+    open_bridge(&b, &c, &o, NULL);
+    send_seq_edge(&b, 6, 0, 0, 1);
+    send_seq_edge(&b, 6, 1, 50, 51); /* held: node 50 unknown */
+    send_seq_edge(&b, 6, 2, 1, 2);
+    assert_int_equal(b.n_pend_edge, 1);
+    assert_int_equal(vfb_delivery_acked(&b.delivery, 0), 3); /* the table alone */
+    vfb_report(&b, VFSLAM_STATUS_T_OK, 0, 3, "ack");
+    lt_pump(&b);
+    assert_int_equal(b.ack_id[0], 6);
+    assert_int_equal(b.ack_next[0], 1); /* seq 1 is held: not acknowledged */
+    /* a jump of more than the window: seqs 1..10 of source 5 are written off */
+    send_seq_edge(&b, 5, 0, 2, 3);
+    send_seq_edge(&b, 5, (int64_t)VFB_SEQ_WINDOW + 10, 3, 4);
+    assert_int_equal(b.delivery.written_off, 10);
+    for (k = 0; k < 20 && lt_last_code(&c) != VFSLAM_STATUS_T_GAP_UNFILLED; ++k) run_for(&b, 10);
+    assert_int_equal(lt_last_code(&c), VFSLAM_STATUS_T_GAP_UNFILLED);
+    assert_int_equal(c.last_status.gap_source, 5);
+    assert_int_equal(c.last_status.gap_from_seq, 1);
+    assert_int_equal(c.last_status.gap_to_seq, 10);
+    assert_true(c.last_status.seqs_given_up >= 10);
+    assert_int_equal(vfb_delivery_acked(&b.delivery, 1), 1); /* written off: not acknowledged */
+    lt_close(&b, &c);
+}
+
+/* An unsigned message whose own bytes read "VFA1" where a trailer's magic would be (here the
+ * low bytes of information[0] and the top byte of information[1] of a sequenced edge) is a
+ * message, not a payload and a trailer: taken whole, by the bridge and by its replay. */
+static void test_trailer_lookalike_is_a_message(void **state)
+{
+    vfb_bridge b;
+    vfb_options o;
+    lt_capture c;
+    vfslam_sequenced_edge_t m;
+    unsigned char buf[256];
+    uint64_t bits;
+    int len;
+    (void)state;
+    lt_options(&o);
+    open_bridge(&b, &c, &o, NULL);
+    m.source = 3;
+    m.seq = 0;
+    m.edge = lt_edge(0, 1, 1.0, 0.0, 0.0);
+    memcpy(&bits, &m.edge.information[0], 8);
+    bits = (bits & ~(uint64_t)0xffffff) | 0x564641u; /* "VFA" in its last three bytes */
+    memcpy(&m.edge.information[0], &bits, 8);
+    bits = (uint64_t)0x31 << 56; /* "1": a tiny positive off-diagonal */
+    memcpy(&m.edge.information[1], &bits, 8);
+    len = vfslam_sequenced_edge_t_encode(buf, 0, sizeof buf, &m);
+    assert_int_equal(len, 121);
+    assert_memory_equal(buf + len - VFB_TRAILER_BYTES, "VFA1", 4);
+    lt_send_raw(&b, "VFSLAM_EDGE", buf, (unsigned)len);
+    assert_int_equal(b.c.messages_malformed, 0);
+    assert_int_equal(vfslam_edge_count(b.slam), 1);
+    lt_close(&b, &c);
+}
+
 /* A 0600 key file with these bytes. */
 static void write_key(const char *path, const void *bytes, size_t n, mode_t mode)
 {
@@ -427,6 +493,16 @@ static void test_authentication(void **state)
     lt_send_raw(&b, "VFSLAM_EDGE", buf, n); /* replayed: a duplicate, harmless */
     assert_int_equal(vfslam_edge_count(b.slam), 1);
     assert_int_equal(b.delivery.duplicates, 1);
+    {
+        /* a signed plain edge_t: no seq to tell its replay from a new measurement, refused */
+        vfslam_edge_t plain = lt_edge(1, 2, 1.0, 0.0, 0.0);
+        int pl = vfslam_edge_t_encode(buf, 0, 256, &plain);
+        n = vfb_sign(&s, "VFSLAM_EDGE", buf, (uint32_t)pl, 10);
+        lt_send_raw(&b, "VFSLAM_EDGE", buf, n);
+        assert_int_equal(lt_last_code(&c), VFSLAM_STATUS_T_AUTH_FAILED);
+        assert_int_equal(b.c.auth_failures, 5);
+        assert_int_equal(vfslam_edge_count(b.slam), 1);
+    }
     /* every status the bridge sent verified, and the capture (no key) still decoded them */
     assert_true(v.ok >= 4);
     assert_int_equal(v.bad, 0);
@@ -515,6 +591,8 @@ int main(void)
         cmocka_unit_test(test_authentication),
         cmocka_unit_test(test_delivery_window),
         cmocka_unit_test(test_untake_with_every_hole_clock_used),
+        cmocka_unit_test(test_acknowledgements_and_written_off_seqs),
+        cmocka_unit_test(test_trailer_lookalike_is_a_message),
     };
     return vt_run_group_tests(tests, NULL, NULL);
 }

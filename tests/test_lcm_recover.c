@@ -1251,6 +1251,31 @@ static void test_log_salvage_flag(void **state)
     fclose(devnull);
 }
 
+/* One bridge per log: a second one on the same file is refused while the first holds it, and
+ * starts once it is gone. */
+static void test_a_log_takes_one_bridge(void **state)
+{
+    const char *log = path_in_tmp("one-bridge.log");
+    vfb_bridge a, b;
+    vfb_options o;
+    lt_capture c;
+    char err[512];
+    vfslam_edge_t e = lt_edge(0, 1, 1.0, 0.0, 0.0);
+    (void)state;
+    remove(log);
+    options_with_log(&o, log, 1);
+    lt_open(&a, &o, &c);
+    lt_send_edge(&a, &e);
+    o.lcm_url = "memq://";
+    assert_int_equal(vfb_bridge_open(&b, &o, err, sizeof err), -1);
+    assert_non_null(strstr(err, "in use by another process"));
+    lt_close(&a, &c);
+    assert_int_equal(vfb_bridge_open(&b, &o, err, sizeof err), 0);
+    assert_int_equal(b.c.inputs, 1);
+    vfb_bridge_close(&b);
+    remove(log);
+}
+
 /* Deferred updates (bridge.c): a live run that met its input in bursts put the policy's update
  * off while input waited, and wrote each skip and each late update to the log; a replay makes
  * the same solves at the same points, so its handle ends bit for bit where the live one did
@@ -1331,6 +1356,7 @@ int main(void)
         cmocka_unit_test(test_log_reads_with_lcm_file_provider),
         cmocka_unit_test(test_log_salvage_flag),
         cmocka_unit_test(test_deferred_updates_replay_to_the_same_state),
+        cmocka_unit_test(test_a_log_takes_one_bridge),
     };
     return vt_run_group_tests(tests, NULL, NULL);
 }

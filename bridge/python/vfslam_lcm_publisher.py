@@ -35,6 +35,7 @@ __all__ = ["KEY_BYTES", "TRAILER_BYTES", "TRAILER_MAGIC", "load_key", "sign", "S
 
 KEY_BYTES = 32
 TRAILER_MAGIC = b"VFA1"
+RESEND_MAX = 2048  # messages sent again per resend request (bridge/publisher.h VFP_RESEND_MAX)
 TRAILER_BYTES = len(TRAILER_MAGIC) + 8 + 32  # magic, counter, MAC: 44
 _COUNTER = struct.Struct(">q")
 _INT64_MAX = 2**63 - 1
@@ -326,9 +327,11 @@ class Publisher:
             return
         held = self.held_range()
         lo, hi = (held if held is not None else (0, -1))
+        # at most RESEND_MAX a request, as the C library: one datagram must not make the
+        # publisher flood the bus with its whole history (the bridge asks again for the rest)
         first, last = max(req.from_seq, lo), min(req.to_seq, hi)
-        answered = max(0, last - first + 1)
-        self.resend_unavailable += (req.to_seq - req.from_seq + 1) - answered
+        self.resend_unavailable += (req.to_seq - req.from_seq + 1) - max(0, last - first + 1)
+        last = min(last, first + RESEND_MAX - 1)
         for seq in range(first, last + 1):
             self._transmit(*self._ring[seq % self.history])
             self.resent += 1
