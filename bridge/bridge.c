@@ -333,19 +333,10 @@ static void on_solve(const lcm_recv_buf_t *rb, const char *channel, void *u)
     on_message(rb, channel, u, VFB_IN_SOLVE);
 }
 
-/* lcm_subscribe takes a regular expression: quote the name so it matches itself only. */
 static lcm_subscription_t *subscribe(vfb_bridge *b, const char *channel, lcm_msg_handler_t fn)
 {
     char re[2 * 256 + 1];
-    size_t w = 0;
-    const char *p;
-    lcm_subscription_t *s;
-    for (p = channel; *p && w + 2 < sizeof re; ++p) {
-        if (strchr(".^$*+?()[]{}|\\", *p) != NULL) re[w++] = '\\';
-        re[w++] = *p;
-    }
-    re[w] = '\0';
-    s = lcm_subscribe(b->lcm, re, fn, b);
+    lcm_subscription_t *s = lcm_subscribe(b->lcm, vfb_channel_pattern(channel, re, sizeof re), fn, b);
     if (s != NULL) lcm_subscription_set_queue_capacity(s, b->opt.queue_capacity);
     return s;
 }
@@ -403,7 +394,6 @@ static int open_log(vfb_bridge *b, vfb_replay_report *rep, char *err, size_t err
     b->replaying = 0;
     if (vfb_log_start(&b->log, err, errlen) != 0) return -1;
     rep->events = b->log.events;
-    rep->good_bytes = b->log.bytes;
     b->c.log_damaged = b->log.damaged_spans;
     return 0;
 }
@@ -418,11 +408,12 @@ static void report_recovery(vfb_bridge *b, const vfb_replay_report *rep, int64_t
     /* the counts first: a long path is what the status's one line cuts short */
     vfb_report(b, VFSLAM_STATUS_T_RECOVERED, 0, 1,
                "replayed %lld records (%lld inputs) in %.0f ms; damaged tail cut: %lld bytes; "
-               "damaged records skipped: %lld spans, %lld bytes; log %s%s%s%s",
+               "damaged records skipped: %lld spans, %lld bytes; log %s%s%s%s%s",
                (long long)rep->events, (long long)b->c.inputs, (double)(vfb_now_us() - t0) * 1e-3,
                log->tail_bytes, (long long)spans_skipped, skipped_bytes, b->opt.log_path,
                log->rewritten ? " (rewritten; as found: " : "",
-               log->rewritten ? log->original_kept : "", log->rewritten ? ")" : "");
+               log->rewritten ? log->original_kept : "", log->rewritten ? ")" : "",
+               rep->skipped > 0 ? "; records of channels the bridge does not take: left aside" : "");
     for (k = 0; k < log->damaged_spans && k < VFB_LOG_SPANS; ++k) {
         const vfb_log_span *s = &log->spans[k];
         vfb_report(b, VFSLAM_STATUS_T_LOG_DAMAGED, 0, 1,

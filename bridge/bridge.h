@@ -318,7 +318,6 @@ void vfb_bridge_marker(vfb_bridge *b, const char *channel);
  * spans are in b->log). */
 typedef struct vfb_replay_report {
     int64_t events;            /* valid records replayed */
-    long long good_bytes;      /* the log's length after recovery */
     int64_t skipped;           /* records on channels the bridge does not take */
 } vfb_replay_report;
 

@@ -19,3 +19,15 @@ const char *vfb_url_with_receive_buffer(const char *base, double bytes, char *ou
         return base;
     return out;
 }
+
+const char *vfb_channel_pattern(const char *channel, char *out, size_t len)
+{
+    size_t w = 0;
+    const char *p;
+    for (p = channel; *p && w + 3 <= len; ++p) {
+        if (strchr(".^$*+?()[]{}|\\", *p) != NULL) out[w++] = '\\';
+        out[w++] = *p;
+    }
+    out[w] = '\0';
+    return out;
+}

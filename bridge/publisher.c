@@ -6,6 +6,7 @@
 #define _POSIX_C_SOURCE 200809L /* clock_gettime */
 
 #include "publisher.h"
+#include "lcm_url.h"
 
 #include <stdio.h>
 #include <stdlib.h>
@@ -165,6 +166,7 @@ static void on_status(const lcm_recv_buf_t *rb, const char *channel, void *u)
 
 int vfp_init(vfp_publisher *p, lcm_t *lcm, const vfp_options *o, char *err, size_t errlen)
 {
+    char re[2 * 256 + 1];
     memset(p, 0, sizeof *p);
     p->lcm = lcm;
     p->o = *o;
@@ -190,14 +192,15 @@ int vfp_init(vfp_publisher *p, lcm_t *lcm, const vfp_options *o, char *err, size
         vfb_signer_init(&p->signer, o->key);
         p->o.key = &p->signer.key; /* our own copy: the caller's may go */
     }
-    p->sub = lcm_subscribe(lcm, p->o.ch_resend, on_resend, p);
+    p->sub = lcm_subscribe(lcm, vfb_channel_pattern(p->o.ch_resend, re, sizeof re), on_resend, p);
     if (p->sub == NULL) {
         snprintf(err, errlen, "lcm_subscribe(%s) failed", p->o.ch_resend);
         vfp_free(p);
         return -1;
     }
     if (p->o.ch_status != NULL) {
-        p->sub_status = lcm_subscribe(lcm, p->o.ch_status, on_status, p);
+        p->sub_status =
+            lcm_subscribe(lcm, vfb_channel_pattern(p->o.ch_status, re, sizeof re), on_status, p);
         if (p->sub_status == NULL) {
             snprintf(err, errlen, "lcm_subscribe(%s) failed", p->o.ch_status);
             vfp_free(p);

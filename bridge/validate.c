@@ -138,22 +138,26 @@ int vfb_decode_gps(const void *data, uint32_t size, vfslam_gps_t *m, vfb_reason 
     return gps_fields(m, why);
 }
 
-/* A sequence number is a count from 0, below 2^62 (delivery.h): anything else is a bad field. */
-static int bad_seq(vfb_reason *why, const char *type, int64_t seq)
+/* The envelope of a sequenced message: seq a count from 0 below 2^62 (delivery.h), source a
+ * positive id (the plain inputs' bucket is not one of them); else a bad field. */
+static int envelope(vfb_reason *why, const char *type, int64_t source, int64_t seq,
+                    vfb_envelope *env)
 {
     char t[sizeof why->text];
-    snprintf(t, sizeof t, "%s: seq %lld is outside 0..2^62-1", type, (long long)seq);
-    reason(why, VFSLAM_STATUS_T_BAD_FIELD, t);
-    return -1;
-}
-
-/* A source is a positive id (the plain inputs' bucket is not one of them). */
-static int bad_source(vfb_reason *why, const char *type, int64_t source)
-{
-    char t[sizeof why->text];
-    snprintf(t, sizeof t, "%s: source %lld is not positive", type, (long long)source);
-    reason(why, VFSLAM_STATUS_T_BAD_FIELD, t);
-    return -1;
+    if (seq < 0 || seq > VFB_SEQ_MAX) {
+        snprintf(t, sizeof t, "%s: seq %lld is outside 0..2^62-1", type, (long long)seq);
+        reason(why, VFSLAM_STATUS_T_BAD_FIELD, t);
+        return -1;
+    }
+    if (source <= 0) {
+        snprintf(t, sizeof t, "%s: source %lld is not positive", type, (long long)source);
+        reason(why, VFSLAM_STATUS_T_BAD_FIELD, t);
+        return -1;
+    }
+    env->sequenced = 1;
+    env->source = source;
+    env->seq = seq;
+    return 0;
 }
 
 int vfb_decode_edge_input(const void *data, uint32_t size, vfslam_edge_t *m, vfb_envelope *env,
@@ -172,12 +176,8 @@ int vfb_decode_edge_input(const void *data, uint32_t size, vfslam_edge_t *m, vfb
         reason(why, VFSLAM_STATUS_T_DECODE_FAILED, "vfslam.sequenced_edge_t: decoder refused it");
         return -1;
     }
-    if (q.seq < 0 || q.seq > VFB_SEQ_MAX) return bad_seq(why, "vfslam.sequenced_edge_t", q.seq);
-    if (q.source <= 0) return bad_source(why, "vfslam.sequenced_edge_t", q.source);
+    if (envelope(why, "vfslam.sequenced_edge_t", q.source, q.seq, env) < 0) return -1;
     *m = q.edge;
-    env->sequenced = 1;
-    env->source = q.source;
-    env->seq = q.seq;
     return edge_fields(m, why);
 }
 
@@ -197,12 +197,8 @@ int vfb_decode_gps_input(const void *data, uint32_t size, vfslam_gps_t *m, vfb_e
         reason(why, VFSLAM_STATUS_T_DECODE_FAILED, "vfslam.sequenced_gps_t: decoder refused it");
         return -1;
     }
-    if (q.seq < 0 || q.seq > VFB_SEQ_MAX) return bad_seq(why, "vfslam.sequenced_gps_t", q.seq);
-    if (q.source <= 0) return bad_source(why, "vfslam.sequenced_gps_t", q.source);
+    if (envelope(why, "vfslam.sequenced_gps_t", q.source, q.seq, env) < 0) return -1;
     *m = q.gps;
-    env->sequenced = 1;
-    env->source = q.source;
-    env->seq = q.seq;
     return gps_fields(m, why);
 }
 

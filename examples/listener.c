@@ -200,6 +200,17 @@ static int payload(listener *l, const lcm_recv_buf_t *rb, const char *channel, u
     return 0;
 }
 
+/* Without a key, payload() cut off anything shaped like a trailer; a message of a fixed-size
+ * type whose whole length is one of its type's sizes (a and b) had none: its last bytes only
+ * looked like one. */
+static uint32_t whole_if_sized(const listener *l, const lcm_recv_buf_t *rb, uint32_t size, int a,
+                               int b)
+{
+    if (!l->has_key && size != rb->data_size && ((int)rb->data_size == a || (int)rb->data_size == b))
+        return rb->data_size;
+    return size;
+}
+
 /* FNV-1a over the encoded poses and chi2: two runs that print the same digest hold the same
  * poses bit for bit. */
 static unsigned long long digest(const unsigned char *p, size_t n)
@@ -359,10 +370,8 @@ static void on_edge(const lcm_recv_buf_t *rb, const char *channel, void *u)
     if (!payload(l, rb, channel, &size)) return;
     memset(&m, 0, sizeof m);
     memset(&q, 0, sizeof q);
-    if (!l->has_key && size != rb->data_size &&
-        (vfslam_sequenced_edge_t_decode(rb->data, 0, (int)rb->data_size, &q) == (int)rb->data_size ||
-         vfslam_edge_t_decode(rb->data, 0, (int)rb->data_size, &m) == (int)rb->data_size))
-        size = rb->data_size; /* the whole is a message: no trailer after all */
+    size = whole_if_sized(l, rb, size, vfslam_edge_t_encoded_size(&m),
+                          vfslam_sequenced_edge_t_encoded_size(&q));
     sequenced = vfslam_sequenced_edge_t_decode(rb->data, 0, (int)size, &q) == (int)size;
     if (sequenced)
         m = q.edge;
@@ -402,10 +411,8 @@ static void on_gps(const lcm_recv_buf_t *rb, const char *channel, void *u)
     if (!payload(l, rb, channel, &size)) return;
     memset(&m, 0, sizeof m);
     memset(&q, 0, sizeof q);
-    if (!l->has_key && size != rb->data_size &&
-        (vfslam_sequenced_gps_t_decode(rb->data, 0, (int)rb->data_size, &q) == (int)rb->data_size ||
-         vfslam_gps_t_decode(rb->data, 0, (int)rb->data_size, &m) == (int)rb->data_size))
-        size = rb->data_size; /* the whole is a message: no trailer after all */
+    size = whole_if_sized(l, rb, size, vfslam_gps_t_encoded_size(&m),
+                          vfslam_sequenced_gps_t_encoded_size(&q));
     sequenced = vfslam_sequenced_gps_t_decode(rb->data, 0, (int)size, &q) == (int)size;
     if (sequenced)
         m = q.gps;
@@ -436,9 +443,7 @@ static void on_solve(const lcm_recv_buf_t *rb, const char *channel, void *u)
     uint32_t size;
     if (!payload(l, rb, channel, &size)) return;
     memset(&m, 0, sizeof m);
-    if (!l->has_key && size != rb->data_size &&
-        vfslam_solve_request_t_decode(rb->data, 0, (int)rb->data_size, &m) == (int)rb->data_size)
-        size = rb->data_size; /* the whole is a message: no trailer after all */
+    size = whole_if_sized(l, rb, size, vfslam_solve_request_t_encoded_size(&m), -1);
     if (vfslam_solve_request_t_decode(rb->data, 0, (int)size, &m) != (int)size) {
         malformed(l, channel, "not a vfslam.solve_request_t");
         return;
@@ -451,6 +456,14 @@ static void on_solve(const lcm_recv_buf_t *rb, const char *channel, void *u)
         printf("solve  seq=%lld\n", (long long)m.seq);
     }
     fflush(stdout);
+}
+
+/* Subscribe to exactly this channel (a pattern that matches itself only), queueing at most cap. */
+static void listen_to(lcm_t *lcm, const char *channel, lcm_msg_handler_t fn, listener *l, int cap)
+{
+    char re[2 * 256 + 1];
+    lcm_subscription_set_queue_capacity(
+        lcm_subscribe(lcm, vfb_channel_pattern(channel, re, sizeof re), fn, l), cap);
 }
 
 static double mono_s(void)
@@ -506,13 +519,13 @@ int main(int argc, char **argv)
         fprintf(stderr, "vfslam-listener: lcm_create(%s) failed\n", l.o.lcm_url ? l.o.lcm_url : "default");
         return 1;
     }
-    /* channel names here are plain names: no regular-expression characters expected */
-    lcm_subscription_set_queue_capacity(lcm_subscribe(lcm, l.o.ch_poses, on_poses, &l), 1000);
-    lcm_subscription_set_queue_capacity(lcm_subscribe(lcm, l.o.ch_status, on_status, &l), 1000);
+    /* channel names as patterns that match themselves only (vfb_channel_pattern) */
+    listen_to(lcm, l.o.ch_poses, on_poses, &l, 1000);
+    listen_to(lcm, l.o.ch_status, on_status, &l, 1000);
     if (l.o.dump) {
-        lcm_subscription_set_queue_capacity(lcm_subscribe(lcm, l.o.ch_edge, on_edge, &l), 100000);
-        lcm_subscription_set_queue_capacity(lcm_subscribe(lcm, l.o.ch_gps, on_gps, &l), 100000);
-        lcm_subscription_set_queue_capacity(lcm_subscribe(lcm, l.o.ch_solve, on_solve, &l), 1000);
+        listen_to(lcm, l.o.ch_edge, on_edge, &l, 100000);
+        listen_to(lcm, l.o.ch_gps, on_gps, &l, 100000);
+        listen_to(lcm, l.o.ch_solve, on_solve, &l, 1000);
     }
     fd = lcm_get_fileno(lcm);
     t0 = mono_s();

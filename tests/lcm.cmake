@@ -65,9 +65,19 @@ add_test(NAME lcm_bridge_corpus
   COMMAND lcm_fuzz_replay ${PROJECT_SOURCE_DIR}/fuzz/corpus/fuzz_lcm_bridge)
 
 set(_lcm_work ${CMAKE_BINARY_DIR}/tests/lcm-work)
-foreach(_t e2e_namespace kill_recover python_client python_publisher_unit python_publisher)
-  add_test(NAME lcm_${_t}
-    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/lcm/${_t}.sh ${CMAKE_BINARY_DIR}/bin ${_lcm_work}/${_t})
+# shell tests run as lcm/NAME.sh; Python ones as lcm/python_run.sh NAME netns|memq (NAME.py)
+foreach(_t e2e_namespace kill_recover python_client:netns python_publisher_unit:memq
+           python_publisher:netns)
+  string(REPLACE ":" ";" _parts "${_t}")
+  list(GET _parts 0 _t)
+  list(LENGTH _parts _n)
+  if(_n EQUAL 2)
+    list(GET _parts 1 _where)
+    set(_command bash ${CMAKE_CURRENT_SOURCE_DIR}/lcm/python_run.sh ${_t} ${_where})
+  else()
+    set(_command bash ${CMAKE_CURRENT_SOURCE_DIR}/lcm/${_t}.sh)
+  endif()
+  add_test(NAME lcm_${_t} COMMAND ${_command} ${CMAKE_BINARY_DIR}/bin ${_lcm_work}/${_t})
   set_tests_properties(lcm_${_t} PROPERTIES
     SKIP_RETURN_CODE 77
     TIMEOUT 600

@@ -1,6 +1,6 @@
 """The Python publisher library (bridge/python/vfslam_lcm_publisher.py) against the real bridge.
 
-Run by python_publisher.sh inside a private network namespace (udpm:// never leaves it), with the
+Run by python_run.sh inside a private network namespace (udpm:// never leaves it), with the
 types lcm-gen generated into WORK/py; python_client.py's helpers read the city.  The bridge runs
 with --key; one key file is shared by the bridge, the Publisher and a Verifier.  Asserts:
 

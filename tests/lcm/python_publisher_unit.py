@@ -1,6 +1,6 @@
 """bridge/python/vfslam_lcm_publisher.py on its own: no bridge, memq:// in this one process.
 
-Run by python_publisher_unit.sh with the Python types lcm-gen generated into WORK/py.  Asserts:
+Run by python_run.sh (memq) with the Python types lcm-gen generated into WORK/py.  Asserts:
 
   1. sequencing: seqs 0..n-1 contiguous over edges and GPS fixes together, one source, the
      messages decode to what was given;
@@ -26,7 +26,8 @@ import sys
 import tempfile
 import time
 
-SRC, WORK = sys.argv[1], sys.argv[2]
+WORK = sys.argv[2]  # argv[1], the binaries, is not needed: nothing but Python runs here
+SRC = os.path.abspath(os.path.join(os.path.dirname(__file__), "..", ".."))
 sys.path.insert(0, os.path.join(WORK, "py"))      # the generated types (package vfslam)
 sys.path.insert(0, os.path.join(SRC, "bridge", "python"))
 
