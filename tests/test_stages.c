@@ -144,8 +144,8 @@ static void a_stage_fails_into_its_own_message(void **state)
     (void)state;
     memset(&st, 0, sizeof st);
     vfs_scratch_reset(&w->scratch);
-    assert_code(vfs_solve_decoupled(&w->stage, pose, &st), VFSLAM_ERR_CAPACITY);
-    assert_true(strncmp(w->message, "arena capacity reached: ", 24) == 0);
+    assert_code(vfs_solve_decoupled(&w->stage, pose, &st), VFSLAM_ERR_SCRATCH);
+    assert_true(strncmp(w->message, "solve scratch exhausted: ", 25) == 0);
     world_free(w);
 }
 

@@ -46,13 +46,15 @@ typedef enum vfslam_error {
     VFSLAM_ERR_SELF_LOOP = -4,         /**< an edge from a node to itself */
     VFSLAM_ERR_UNKNOWN_NODE = -5,      /**< an id that was never added as a keyframe */
     VFSLAM_ERR_DUPLICATE_NODE = -6,    /**< a keyframe id added twice */
-    VFSLAM_ERR_CAPACITY = -7,          /**< the arena is full: max_nodes / max_edges / max_gps reached */
+    VFSLAM_ERR_CAPACITY = -7,          /**< the arena is full: max_nodes / max_edges / max_gps reached
+                                            (ingestion only; a solve's limits have their own codes) */
     VFSLAM_ERR_BUFFER_TOO_SMALL = -8,  /**< vfslam_init: fewer bytes than vfslam_required_bytes() */
     VFSLAM_ERR_BAD_LIMITS = -9,        /**< limits of zero, or so large that sizes overflow */
     VFSLAM_ERR_DISCONNECTED = -10,     /**< the graph has more than one connected component */
     VFSLAM_ERR_RANK_DEFICIENT = -11,   /**< the linear system does not determine every unknown */
     VFSLAM_ERR_NUMERICAL = -12,        /**< a non-finite intermediate or a failed factorisation */
-    VFSLAM_ERR_OUT_OF_MEMORY = -13,    /**< CSparse could not allocate during a solve */
+    VFSLAM_ERR_OUT_OF_MEMORY = -13,    /**< an allocation of a solve failed (the caller's allocator,
+                                            libc's, or CSparse's) */
     VFSLAM_ERR_NO_SOLUTION = -14,      /**< a pose asked for before one exists */
     VFSLAM_ERR_EMPTY = -15,            /**< solve with no keyframe, or two or more and no edge */
     VFSLAM_ERR_PARSE = -16,            /**< malformed input file (see the message: file:line: reason) */
@@ -61,7 +63,13 @@ typedef enum vfslam_error {
     VFSLAM_ERR_GPS_DEGENERATE = -19,   /**< no two GPS fixes on different keyframes more than gps_eps_m
                                             apart, or their solved positions coincide: no frame to fit */
     VFSLAM_ERR_NOT_AVAILABLE = -20,    /**< a feature not built into this library (e.g. GeographicLib) */
-    VFSLAM_ERR_BAD_ALIGNMENT = -21     /**< vfslam_init: buffer not aligned to 8 bytes */
+    VFSLAM_ERR_BAD_ALIGNMENT = -21,    /**< vfslam_init: buffer not aligned to 8 bytes */
+    VFSLAM_ERR_SCRATCH = -22,          /**< a solve outgrew the arena's solve scratch (raise the
+                                            limits the arena was sized for) */
+    VFSLAM_ERR_SOLVE_MEMORY_LIMIT = -23, /**< a solve's heap would exceed config.max_solve_bytes
+                                              (the message names the bytes it needs) */
+    VFSLAM_ERR_LIVE_HANDLE = -24       /**< vfslam_init on a buffer that holds a live handle:
+                                            vfslam_deinit it first */
 } vfslam_error;
 
 /** Where a relative pose came from; the values match the LCM edge_t constants. */
@@ -183,6 +191,22 @@ typedef struct vfslam_config {
      *  certificate can have (default 1e-10; the eta proven is usually far smaller) */
     double certify_eta;
     uint32_t certify_escapes;         /**< escape steps when the check refuses, default 1 */
+
+    /* the caller's memory and time (DESIGN.md "Memory and time") */
+    /** every heap block the library itself takes during a solve comes from here (NULL, the
+     *  default: malloc); set with `release`, or leave both NULL.  CSparse's own blocks come from
+     *  libc's malloc in Debian's build, and are counted in vfslam_solve_bytes()'s bound */
+    void *(*alloc)(void *user, size_t bytes);
+    void (*release)(void *user, void *block); /**< frees what `alloc` gave (NULL: free) */
+    void *alloc_user;                 /**< passed to alloc and release */
+    /** a monotonic clock in milliseconds (any origin) for the stats' times and the time budget;
+     *  NULL (the default): CLOCK_MONOTONIC on POSIX, none on bare metal (times read 0, and a
+     *  time budget needs a clock here) */
+    double (*clock_ms)(void *user);
+    void *clock_user;                 /**< passed to clock_ms */
+    /** the most heap a solve may hold at once, in bytes (0, the default: no limit): a solve
+     *  predicted to need more fails with SOLVE_MEMORY_LIMIT before it allocates */
+    size_t max_solve_bytes;
 } vfslam_config;
 
 /** One relative-pose measurement: the pose of `to_id` in the frame of `from_id` (g2o EDGE_SE2). */

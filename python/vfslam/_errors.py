@@ -73,13 +73,17 @@ GpsDegenerate = _make("GpsDegenerate", SolveError, "VFSLAM_ERR_GPS_DEGENERATE (-
 NotAvailable = type("NotAvailable", (Error, NotImplementedError),
                     {"__doc__": "VFSLAM_ERR_NOT_AVAILABLE (-20)"})
 BadAlignment = _make("BadAlignment", Error, "VFSLAM_ERR_BAD_ALIGNMENT (-21): never raised by Graph")
+ScratchExhausted = _make("ScratchExhausted", SolveError, "VFSLAM_ERR_SCRATCH (-22)")
+SolveMemoryLimit = type("SolveMemoryLimit", (SolveError, MemoryError),
+                        {"__doc__": "VFSLAM_ERR_SOLVE_MEMORY_LIMIT (-23)"})
+LiveHandle = _make("LiveHandle", Error, "VFSLAM_ERR_LIVE_HANDLE (-24): never raised by Graph")
 
 BY_CODE = {
     -1: InvalidArgument, -2: NotFinite, -3: NotPositiveDefinite, -4: SelfLoop, -5: UnknownNode,
     -6: DuplicateNode, -7: CapacityError, -8: CapacityError, -9: BadLimits, -10: Disconnected,
     -11: RankDeficient, -12: NumericalError, -13: OutOfMemory, -14: NoSolution, -15: EmptyGraph,
     -16: ParseError, -17: IOError_, -18: BadGps, -19: GpsDegenerate, -20: NotAvailable,
-    -21: BadAlignment,
+    -21: BadAlignment, -22: ScratchExhausted, -23: SolveMemoryLimit, -24: LiveHandle,
 }
 
 __all__ = ["Error", "InputError", "SolveError", "BY_CODE"] + sorted(

@@ -29,6 +29,9 @@ const char *vfslam_strerror(int code)
     case VFSLAM_ERR_GPS_DEGENERATE: return "GPS fixes are coincident or collinear";
     case VFSLAM_ERR_NOT_AVAILABLE: return "feature not built into this library";
     case VFSLAM_ERR_BAD_ALIGNMENT: return "buffer is not 8-byte aligned";
+    case VFSLAM_ERR_SCRATCH: return "solve scratch exhausted";
+    case VFSLAM_ERR_SOLVE_MEMORY_LIMIT: return "solve needs more memory than config.max_solve_bytes";
+    case VFSLAM_ERR_LIVE_HANDLE: return "buffer holds a live handle";
     default: return "unknown error code";
     }
 }

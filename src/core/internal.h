@@ -197,11 +197,11 @@ static inline int vfs_graph_edge_used(const vfs_graph *G, uint32_t k)
 
 /* error.c: set the handle's message and return `code` (printf-style). */
 int vfs_fail(struct vfslam *slam, int code, const char *fmt, ...);
-/* OUT_OF_MEMORY or CAPACITY: a stage that fails so fails the solve, even where a stage's other
+/* OUT_OF_MEMORY, SCRATCH or SOLVE_MEMORY_LIMIT: a stage that fails so fails the solve, even where a stage's other
  * failures have a fallback, so that no answer depends on whether memory was there */
 static inline int vfs_resource_error(int rc)
 {
-    return rc == VFSLAM_ERR_OUT_OF_MEMORY || rc == VFSLAM_ERR_CAPACITY;
+    return rc == VFSLAM_ERR_OUT_OF_MEMORY || rc == VFSLAM_ERR_SCRATCH || rc == VFSLAM_ERR_SOLVE_MEMORY_LIMIT;
 }
 int vfs_vfail(struct vfslam *slam, int code, const char *fmt, va_list ap);
 void vfs_clear_error(struct vfslam *slam);

@@ -142,6 +142,9 @@ static int check_config(struct vfslam *slam, const vfslam_config *c)
     if (!(c->certify_eta > 0.0 && c->certify_eta < 1e-3) || c->certify_escapes > 100)
         return vfs_fail(slam, VFSLAM_ERR_INVALID_ARGUMENT,
                         "config.certify_eta must be in (0, 1e-3), certify_escapes in [0, 100]");
+    if ((c->alloc == NULL) != (c->release == NULL))
+        return vfs_fail(slam, VFSLAM_ERR_INVALID_ARGUMENT,
+                        "config.alloc and config.release: set both or neither");
     return VFSLAM_OK;
 }
 

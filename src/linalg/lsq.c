@@ -42,13 +42,13 @@ int vfs_lsq_analyze(vfs_lsq *L, int use_cholesky, const cs_di *A, vfs_scratch *s
     if (rc != VFSLAM_OK) return rc;
     /* the factor's record first and zeroed, so vfs_lsq_free is safe on every failure below */
     L->F = vfs_scratch_alloc(scratch, sizeof(vfs_chol));
-    if (!L->F) return VFSLAM_ERR_CAPACITY;
+    if (!L->F) return VFSLAM_ERR_SCRATCH;
     memset(L->F, 0, sizeof *L->F);
     L->S = cs_di_schol(1, L->AtA); /* AMD on A'A */
     L->work = vfs_scratch_alloc(scratch, sizeof(double) * (size_t)(A->n > 0 ? A->n : 1));
     L->ywork = vfs_scratch_alloc(scratch, sizeof(double) * (size_t)(A->n > 0 ? A->n : 1));
     if (!L->S) return VFSLAM_ERR_OUT_OF_MEMORY;
-    if (!L->work || !L->ywork) return VFSLAM_ERR_CAPACITY;
+    if (!L->work || !L->ywork) return VFSLAM_ERR_SCRATCH;
     return vfs_chol_alloc(L->F, L->S, A->n);
 }
 

@@ -19,7 +19,7 @@ int vfs_qr_analyze(vfs_qr *qr, const cs_di *A, vfs_scratch *scratch)
     qr->work = vfs_scratch_alloc(scratch, sizeof(double) * (size_t)(qr->S->m2 > 0 ? qr->S->m2 : 1));
     if (!qr->work) {
         vfs_qr_free(qr);
-        return VFSLAM_ERR_CAPACITY;
+        return VFSLAM_ERR_SCRATCH;
     }
     return VFSLAM_OK;
 }

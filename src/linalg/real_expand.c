@@ -22,7 +22,7 @@ int vfs_rsys_init(vfs_rsys *sys, vfs_scratch *scratch, int rows_cap, int cols, i
     sys->next = vfs_scratch_alloc(scratch, sizeof(int) * (size_t)(cols + 1));
     if (!sys->ti || !sys->tj || !sys->tx || !sys->rhs || !sys->A.p || !sys->A.i || !sys->A.x ||
         !sys->next)
-        return VFSLAM_ERR_CAPACITY;
+        return VFSLAM_ERR_SCRATCH;
     return VFSLAM_OK;
 }
 

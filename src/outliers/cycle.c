@@ -237,7 +237,7 @@ static int cycle_alloc(vfs_cycle *Cy, const vfs_stage *S)
         !Cy->log_off || !Cy->log_len ||
         !Cy->own_bits || !Cy->own_paths || !Cy->own_dis || !Cy->est || !Cy->v || !Cy->nd || !Cy->agree ||
         !Cy->out || !Cy->fence || !Cy->covered || !Cy->list_off || !Cy->list_len || !Cy->blamed)
-        return VFSLAM_ERR_CAPACITY;
+        return VFSLAM_ERR_SCRATCH;
     memset(Cy->count, 0, sizeof(uint32_t) * m);
     memset(Cy->vote_for, 0, sizeof(float) * m);
     memset(Cy->vote_against, 0, sizeof(float) * m);
@@ -558,7 +558,7 @@ int vfs_outliers_cycle(const vfs_stage *S, uint8_t *active, vfs_check *checks)
     key = vfs_scratch_alloc(S->scratch, sizeof(double) * (m + 1));
     if (!order || !key) {
         S->scratch->used = mark;
-        return VFSLAM_ERR_CAPACITY;
+        return VFSLAM_ERR_SCRATCH;
     }
     for (k = 0; k < m; ++k) {
         vfs_check *ck = &checks[k];

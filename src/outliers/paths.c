@@ -135,7 +135,7 @@ static double prior_p(const vfs_stage *S, const vfs_edge_rec *E)
 #define ALLOC(ptr, count)                                                                  \
     do {                                                                                   \
         (ptr) = vfs_scratch_alloc(S->scratch, sizeof *(ptr) * ((size_t)(count) + 1));  \
-        if (!(ptr)) return VFSLAM_ERR_CAPACITY;                                            \
+        if (!(ptr)) return VFSLAM_ERR_SCRATCH;                                            \
     } while (0)
 
 int vfs_paths_build(vfs_paths *G, const vfs_stage *S)

@@ -287,8 +287,8 @@ int vfs_certify(const vfs_stage *S, const vfslam_pose *pose, vfslam_pose *chorda
     free(direction);
     /* a resource failure fails the solve (with the stage's message when it gave one); a
      * numerical one inside the check or the escape only leaves the verdict as it is */
-    if (rc == VFSLAM_ERR_OUT_OF_MEMORY || rc == VFSLAM_ERR_CAPACITY)
+    if (rc == VFSLAM_ERR_OUT_OF_MEMORY || rc == VFSLAM_ERR_SCRATCH)
         return S->message[0] ? rc : vfs_stage_fail(S, rc, "certificate: %s",
-                                                   rc == VFSLAM_ERR_CAPACITY ? "scratch exhausted" : "no memory");
+                                                   rc == VFSLAM_ERR_SCRATCH ? "scratch exhausted" : "no memory");
     return VFSLAM_OK;
 }

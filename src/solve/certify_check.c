@@ -494,6 +494,6 @@ int vfs_certificate_check(const vfs_stage *S, const vfslam_pose *pose, vfslam_ce
         c->verdict = eta <= cap ? VFSLAM_CERTIFICATE_CERTIFIED : VFSLAM_CERTIFICATE_UNDECIDED;
     }
     form_free(&f);
-    if (rc == VFSLAM_ERR_CAPACITY || rc == VFSLAM_ERR_OUT_OF_MEMORY) return rc;
+    if (rc == VFSLAM_ERR_SCRATCH || rc == VFSLAM_ERR_OUT_OF_MEMORY) return rc;
     return rc == VFSLAM_OK || rc == VFSLAM_ERR_RANK_DEFICIENT || rc == VFSLAM_ERR_NUMERICAL ? VFSLAM_OK : rc;
 }

@@ -31,7 +31,7 @@ static int solve_axes(const vfs_stage *S, double *theta, vfslam_solve_stats *st)
     double *x;
     rc = vfs_rsys_init(&sys, S->scratch, 2 * (int)m, cols, 8 * (int)m, 1);
     x = vfs_scratch_alloc(S->scratch, sizeof(double) * (size_t)(cols > 0 ? cols : 1));
-    if (rc != VFSLAM_OK || !x) return vfs_stage_fail(S, VFSLAM_ERR_CAPACITY, "axes: scratch exhausted");
+    if (rc != VFSLAM_OK || !x) return vfs_stage_fail(S, VFSLAM_ERR_SCRATCH, "axes: scratch exhausted");
     for (k = 0; k < m; ++k) {
         const vfs_edge_rec *E = &S->graph->edges[k];
         double c = cos(E->dtheta), s = sin(E->dtheta);
@@ -80,7 +80,7 @@ static int refine_headings(const vfs_stage *S, double *theta, vfslam_solve_stats
     size_t mark = S->scratch->used;
     rc = vfs_rsys_init(&sys, S->scratch, (int)m, cols, 2 * (int)m, 1);
     x = vfs_scratch_alloc(S->scratch, sizeof(double) * (size_t)(cols > 0 ? cols : 1));
-    if (rc != VFSLAM_OK || !x) return vfs_stage_fail(S, VFSLAM_ERR_CAPACITY, "headings: scratch exhausted");
+    if (rc != VFSLAM_OK || !x) return vfs_stage_fail(S, VFSLAM_ERR_SCRATCH, "headings: scratch exhausted");
     for (k = 0; k < m; ++k) {
         const vfs_edge_rec *E = &S->graph->edges[k];
         double w = S->config->weighting == VFSLAM_WEIGHTS_COVARIANCE ? 1.0 / sqrt(E->cov[5])
@@ -156,7 +156,7 @@ static int solve_positions(const vfs_stage *S, const double *theta, vfslam_pose 
     size_t mark = S->scratch->used;
     rc = vfs_rsys_init(&sys, S->scratch, 2 * (int)(m + g), cols, 8 * (int)m + 2 * (int)g, 1);
     x = vfs_scratch_alloc(S->scratch, sizeof(double) * (size_t)(cols > 0 ? cols : 1));
-    if (rc != VFSLAM_OK || !x) return vfs_stage_fail(S, VFSLAM_ERR_CAPACITY, "positions: scratch exhausted");
+    if (rc != VFSLAM_OK || !x) return vfs_stage_fail(S, VFSLAM_ERR_SCRATCH, "positions: scratch exhausted");
     for (k = 0; k < m; ++k) {
         const vfs_edge_rec *E = &S->graph->edges[k];
         double ti = theta[E->from], c = cos(ti), s = sin(ti);
@@ -254,7 +254,7 @@ static int solve_joint(const vfs_stage *S, const double *theta, vfslam_pose *pos
     double *dx = vfs_scratch_alloc(S->scratch, sizeof(double) * 3 * (size_t)n);
     vfs_normal H;
     int rc;
-    if (!base || !dx) return vfs_stage_fail(S, VFSLAM_ERR_CAPACITY, "joint poses: scratch exhausted");
+    if (!base || !dx) return vfs_stage_fail(S, VFSLAM_ERR_SCRATCH, "joint poses: scratch exhausted");
     for (k = 0; k < n; ++k) {
         base[k].x = base[k].y = 0.0;
         base[k].theta = theta[k];
@@ -304,7 +304,7 @@ static int solve_poses(const vfs_stage *S, const double *theta, vfslam_pose *pos
     int rc = solve_positions(S, theta, pose, st, gauge);
     if (rc != VFSLAM_OK || S->config->method != VFSLAM_METHOD_DECOUPLED) return rc;
     joint = vfs_scratch_alloc(S->scratch, sizeof(vfslam_pose) * n);
-    if (!joint) return vfs_stage_fail(S, VFSLAM_ERR_CAPACITY, "joint poses: scratch exhausted");
+    if (!joint) return vfs_stage_fail(S, VFSLAM_ERR_SCRATCH, "joint poses: scratch exhausted");
     rc = solve_joint(S, theta, joint, gauge);
     if (rc == VFSLAM_OK &&
         vfs_polish_objective(S->graph, joint, gauge) < vfs_polish_objective(S->graph, pose, gauge))
@@ -321,7 +321,7 @@ int vfs_solve_decoupled(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stat
 {
     double *theta = vfs_scratch_alloc(S->scratch, sizeof(double) * S->graph->node_count);
     int rc;
-    if (!theta) return vfs_stage_fail(S, VFSLAM_ERR_CAPACITY, "decoupled: scratch exhausted");
+    if (!theta) return vfs_stage_fail(S, VFSLAM_ERR_SCRATCH, "decoupled: scratch exhausted");
     uint32_t k;
     rc = solve_axes(S, theta, st);
     if (rc == VFSLAM_OK) rc = refine_headings(S, theta, st);

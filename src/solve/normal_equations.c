@@ -77,7 +77,7 @@ int vfs_normal_analyze_blocks(vfs_normal *N, const vfs_stage *S, int gauge, int 
     N->diag_slot = vfs_scratch_alloc(sc, sizeof(int) * (size_t)N->blocks);
     N->g = vfs_scratch_alloc(sc, sizeof(double) * (size_t)N->n);
     N->w = vfs_scratch_alloc(sc, sizeof(double) * (size_t)N->n);
-    if (!N->block_of || !N->edge_slot || !N->diag_slot || !N->g || !N->w) return VFSLAM_ERR_CAPACITY;
+    if (!N->block_of || !N->edge_slot || !N->diag_slot || !N->g || !N->w) return VFSLAM_ERR_SCRATCH;
     rc = order_nodes(N, S, gauge);
     if (rc != VFSLAM_OK) return rc;
 
@@ -244,7 +244,7 @@ double vfs_normal_resolve(vfs_normal *N, double *dx)
 
 int vfs_normal_error(const vfs_stage *S, int rc, const vfs_normal *N, const char *stage)
 {
-    if (rc == VFSLAM_ERR_CAPACITY) return vfs_stage_fail(S, rc, "%s: scratch exhausted", stage);
+    if (rc == VFSLAM_ERR_SCRATCH) return vfs_stage_fail(S, rc, "%s: scratch exhausted", stage);
     if (rc == VFSLAM_ERR_OUT_OF_MEMORY) return vfs_stage_fail(S, rc, "%s: CSparse could not allocate", stage);
     if (rc == VFSLAM_ERR_RANK_DEFICIENT)
         return vfs_stage_fail(S, rc, "%s: the pose of node %lld is not determined by the edges "

@@ -179,7 +179,7 @@ int vfs_polish(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stats *st, do
     trial = vfs_scratch_alloc(sc, sizeof(vfslam_pose) * n);
     if (rc != VFSLAM_OK || !dx || !colnorm || !damp || !trial) {
         vfs_normal_free(&H); /* the analysis above may hold CSparse's heap */
-        return vfs_stage_fail(S, VFSLAM_ERR_CAPACITY, "polish: scratch exhausted");
+        return vfs_stage_fail(S, VFSLAM_ERR_SCRATCH, "polish: scratch exhausted");
     }
 
     chi2 = vfs_polish_objective(S->graph, pose, gauge);

@@ -78,7 +78,7 @@ int vfs_solve_seed(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stats *st
     theta = vfs_scratch_alloc(sc, sizeof(double) * n);
     if (!x_const || !x_rho || !p || !px || !py || !bx || !by || !acc || !theta) {
         vfs_lsq_free(&qr);
-        return vfs_stage_fail(S, VFSLAM_ERR_CAPACITY, "seed: solve scratch exhausted");
+        return vfs_stage_fail(S, VFSLAM_ERR_SCRATCH, "seed: solve scratch exhausted");
     }
     /* the constant column is zero without GPS; solving it anyway keeps the general affine form */
     vfs_lsq_solve(&qr, vfs_rsys_rhs(&sys, 0), x_const);

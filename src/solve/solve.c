@@ -20,7 +20,7 @@ static int check_connected(const vfs_stage *S)
     uint32_t *queue = vfs_scratch_alloc(S->scratch, sizeof(uint32_t) * n);
     uint8_t *seen = vfs_scratch_alloc(S->scratch, n);
     size_t mark = S->scratch->used;
-    if (!start || !adj || !queue || !seen) return vfs_stage_fail(S, VFSLAM_ERR_CAPACITY, "scratch exhausted");
+    if (!start || !adj || !queue || !seen) return vfs_stage_fail(S, VFSLAM_ERR_SCRATCH, "scratch exhausted");
     memset(start, 0, sizeof(uint32_t) * (n + 1));
     for (k = 0; k < m; ++k)
         if (vfs_graph_edge_used(G, k)) { start[G->edges[k].from + 1]++; start[G->edges[k].to + 1]++; }
@@ -183,7 +183,7 @@ static int second_start(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stat
     dof = 3.0 * m + (gauge ? 0.0 : 2.0 * S->graph->gps_count) - 3.0 * (double)(gauge ? n - 1 : n);
     if (!(f > 3.0 * fmax(dof, 1.0) + 100.0)) return VFSLAM_OK;
     alt = vfs_scratch_alloc(S->scratch, sizeof(vfslam_pose) * n);
-    if (!alt) return vfs_stage_fail(S, VFSLAM_ERR_CAPACITY, "second start: solve scratch exhausted");
+    if (!alt) return vfs_stage_fail(S, VFSLAM_ERR_SCRATCH, "second start: solve scratch exhausted");
     alt_mark = S->scratch->used;
     alt_st = *st;
     rc = vfs_solve_seed(S, alt, &alt_st);
@@ -245,7 +245,7 @@ static int solve_internal(struct vfslam *slam, vfslam_solve_stats *stats, int ma
     pose = vfs_scratch_alloc(&slam->scratch, sizeof(vfslam_pose) * n);
     active = vfs_scratch_alloc(&slam->scratch, m ? m : 1);
     checks = vfs_scratch_alloc(&slam->scratch, sizeof(vfs_check) * (m ? m : 1));
-    if (!pose || !active || !checks) return vfs_fail(slam, VFSLAM_ERR_CAPACITY, "scratch exhausted");
+    if (!pose || !active || !checks) return vfs_fail(slam, VFSLAM_ERR_SCRATCH, "scratch exhausted");
     for (k = 0; k < m; ++k) {
         active[k] = 1;
         memset(&checks[k], 0, sizeof checks[k]);

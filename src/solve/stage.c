@@ -57,7 +57,7 @@ int vfs_lsq_error(const vfs_stage *S, int rc, const vfs_lsq *L, int unknowns_per
     }
     if (rc == VFSLAM_ERR_OUT_OF_MEMORY)
         return vfs_stage_fail(S, rc, "%s: CSparse could not allocate the factorisation", stage);
-    if (rc == VFSLAM_ERR_CAPACITY)
+    if (rc == VFSLAM_ERR_SCRATCH)
         return vfs_stage_fail(S, rc, "%s: solve scratch exhausted", stage);
     return vfs_stage_fail(S, rc, "%s: QR factorisation failed", stage);
 }
