@@ -49,6 +49,14 @@ set(VFSLAM_SOURCES
   src/ingest/arena.c src/ingest/graph.c
   src/io/g2o_read.c src/io/g2o_write.c src/io/tum.c)
 
+# --- the platform under the core (src/platform/platform.h): posix on hosts, none on bare metal --
+set(VFSLAM_PLATFORM posix CACHE STRING "the core's platform: posix (CLOCK_MONOTONIC) or none (bare metal)")
+set_property(CACHE VFSLAM_PLATFORM PROPERTY STRINGS posix none)
+if(NOT VFSLAM_PLATFORM MATCHES "^(posix|none)$")
+  message(FATAL_ERROR "VFSLAM_PLATFORM must be posix or none, not ${VFSLAM_PLATFORM}")
+endif()
+list(APPEND VFSLAM_SOURCES src/platform/clock_${VFSLAM_PLATFORM}.c)
+
 # --- GeographicLib adapter (C++ behind a C interface), or its stand-in ------------------------
 if(VFSLAM_WITH_GEOGRAPHICLIB)
   list(APPEND CMAKE_MODULE_PATH /usr/share/cmake/geographiclib)

@@ -6,8 +6,8 @@
 #
 # Lowest first; folders on one line are siblings and must not include each other:
 #   0  include/vfslam                       the public contract
-#   1  src/core src/geo                     handle layout, scratch allocator, errors, SE(2), chi2;
-#                                           WGS84 conversion
+#   1  src/core src/geo src/platform        handle layout, scratch allocator, errors, SE(2), chi2;
+#                                           WGS84 conversion; the clock (posix or bare metal)
 #   2  src/linalg                           real expansion, QR, Cholesky, least squares
 #   3  src/equations src/post src/outliers  §2/§3/§5 equations; §4/§7 post-steps; §6
 #   4  src/solve                            the methods, the scratch plan, vfslam_solve
@@ -21,7 +21,7 @@ cd "$(dirname "$0")/.."
 rank() {
   case $1 in
     include/vfslam) echo 0 ;;
-    src/core | src/geo) echo 1 ;;
+    src/core | src/geo | src/platform) echo 1 ;;
     src/linalg) echo 2 ;;
     src/equations | src/post | src/outliers) echo 3 ;;
     src/solve) echo 4 ;;

@@ -14,6 +14,7 @@
 
 #include "core/internal.h"
 #include "equations/equations.h"
+#include "platform/platform.h"
 
 #include "solve/plan.h"
 
@@ -145,6 +146,9 @@ static int check_config(struct vfslam *slam, const vfslam_config *c)
     if ((c->alloc == NULL) != (c->release == NULL))
         return vfs_fail(slam, VFSLAM_ERR_INVALID_ARGUMENT,
                         "config.alloc and config.release: set both or neither");
+    if (c->policy == VFSLAM_POLICY_TIME_BUDGET && !c->clock_ms && !vfs_platform_has_clock())
+        return vfs_fail(slam, VFSLAM_ERR_INVALID_ARGUMENT,
+                        "config.policy TIME_BUDGET needs config.clock_ms: this platform has no clock");
     return VFSLAM_OK;
 }
 

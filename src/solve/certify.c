@@ -234,14 +234,14 @@ int vfs_certify(const vfs_stage *S, const vfslam_pose *pose, vfslam_pose *chorda
                 vfslam_certificate *c)
 {
     uint32_t n = S->graph->node_count, escape;
-    double t0 = vfs_now_ms(), t1, *direction = NULL;
+    double t0 = vfs_now_ms(S->config), t1, *direction = NULL;
     int rc;
     vfs_certificate_not_run(c);
     vfs_stage_clear_error(S); /* so that a failure below can tell whether a stage said why */
     memcpy(chordal, pose, sizeof(vfslam_pose) * n);
     if (n < 2) return VFSLAM_OK;
     rc = vfs_chordal_refine(S, chordal, &c->refine_iterations, &c->gradient_norm);
-    t1 = vfs_now_ms();
+    t1 = vfs_now_ms(S->config);
     c->ms_refine = t1 - t0;
     if (vfs_resource_error(rc)) return rc;
     if (rc != VFSLAM_OK) {
@@ -254,9 +254,9 @@ int vfs_certify(const vfs_stage *S, const vfslam_pose *pose, vfslam_pose *chorda
     direction = calloc((size_t)vfs_cert_dim(n), sizeof(double)); /* zero: no escape direction yet */
     if (!direction) return vfs_stage_fail(S, VFSLAM_ERR_OUT_OF_MEMORY, "certificate: no memory");
     rc = vfs_certificate_check(S, chordal, c, direction);
-    c->ms_check = vfs_now_ms() - t1;
+    c->ms_check = vfs_now_ms(S->config) - t1;
     c->objective_first = c->objective;
-    t1 = vfs_now_ms();
+    t1 = vfs_now_ms(S->config);
     for (escape = 0; rc == VFSLAM_OK && c->verdict == VFSLAM_CERTIFICATE_REFUSED &&
                      escape < S->config->certify_escapes; ++escape) {
         int lowered = 0, iterations = 0;
@@ -283,7 +283,7 @@ int vfs_certify(const vfs_stage *S, const vfslam_pose *pose, vfslam_pose *chorda
         free(before);
         if (rc == VFSLAM_OK && !lowered) break;
     }
-    c->ms_escape = c->escapes ? vfs_now_ms() - t1 : 0.0;
+    c->ms_escape = c->escapes ? vfs_now_ms(S->config) - t1 : 0.0;
     free(direction);
     /* a resource failure fails the solve (with the stage's message when it gave one); a
      * numerical one inside the check or the escape only leaves the verdict as it is */

@@ -216,7 +216,7 @@ int vfs_polish(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stats *st, do
             /* keep some damping while it is helping; plain Gauss-Newton once it is negligible */
             lambda = lambda > VFS_LAMBDA_LAST ? lambda / 10.0 : 0.0;
             if (decrease <= S->config->gn_relative_tolerance * chi2) break;
-            if (deadline_ms > 0.0 && vfs_now_ms() > deadline_ms) break; /* streaming budget */
+            if (deadline_ms > 0.0 && vfs_now_ms(S->config) > deadline_ms) break; /* streaming budget */
             if (normal && lambda_used == 0.0 && lambda == 0.0 &&
                 converged_on_last_factor(S, &H, pose, trial, dx, &chi2, gauge)) break;
             assembled = normal && lambda == 0.0 && lambda_used == 0.0;

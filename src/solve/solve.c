@@ -136,7 +136,7 @@ static int georeference(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stat
 static int certify_solution(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stats *st)
 {
     uint32_t n = S->graph->node_count;
-    double t0 = vfs_now_ms();
+    double t0 = vfs_now_ms(S->config);
     vfslam_pose *chordal = malloc(sizeof(vfslam_pose) * n);
     int rc;
     if (!chordal) return vfs_stage_fail(S, VFSLAM_ERR_OUT_OF_MEMORY, "certificate: no memory");
@@ -159,7 +159,7 @@ static int certify_solution(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_
         }
     }
     free(chordal);
-    st->ms_certify = vfs_now_ms() - t0;
+    st->ms_certify = vfs_now_ms(S->config) - t0;
     return rc;
 }
 
@@ -237,7 +237,7 @@ static int solve_internal(struct vfslam *slam, vfslam_solve_stats *stats, int ma
     st.gps_fixes = slam->gps_count;
     st.scale = 1.0;
     vfs_certificate_not_run(&st.certificate);
-    t0 = vfs_now_ms();
+    t0 = vfs_now_ms(&slam->config);
     if (n == 0) return vfs_fail(slam, VFSLAM_ERR_EMPTY, "no keyframes");
     if (n > 1 && m == 0) return vfs_fail(slam, VFSLAM_ERR_EMPTY, "%u keyframes, no edges", n);
     warm = may_warm && warm_start_allowed(slam);
@@ -255,7 +255,7 @@ static int solve_internal(struct vfslam *slam, vfslam_solve_stats *stats, int ma
     if (n == 1) {
         /* one keyframe is its own gauge */
         pose[0].x = pose[0].y = pose[0].theta = 0.0;
-        t1 = vfs_now_ms();
+        t1 = vfs_now_ms(&slam->config);
         goto commit;
     }
     if (carry_verdicts && verdicts_carry_over(slam)) {
@@ -274,7 +274,7 @@ static int solve_internal(struct vfslam *slam, vfslam_solve_stats *stats, int ma
         if (rc != VFSLAM_OK) return vfs_fail(slam, rc, "outliers: solve scratch exhausted");
         cycle_tested_now = 1;
     }
-    st.ms_outliers = vfs_now_ms() - t0;
+    st.ms_outliers = vfs_now_ms(&slam->config) - t0;
     G.active = active; /* from here on the stages use the accepted edges only */
     rc = check_connected(&S);
     if (rc != VFSLAM_OK) goto fail;
@@ -282,7 +282,7 @@ static int solve_internal(struct vfslam *slam, vfslam_solve_stats *stats, int ma
     if (rc != VFSLAM_OK) goto fail;
     /* the linear stage's systems are dead: give their scratch to the polish */
     slam->scratch.used = pose_mark;
-    t1 = vfs_now_ms();
+    t1 = vfs_now_ms(&slam->config);
     st.ms_linear = t1 - t0 - st.ms_outliers;
     st.chi2_linear = vfs_chi2_of(&G, pose);
     st.warm_start = warm;
@@ -310,7 +310,7 @@ static int solve_internal(struct vfslam *slam, vfslam_solve_stats *stats, int ma
         slam->scratch.used = pose_mark;
         if (rc != VFSLAM_OK) goto fail;
     }
-    st.ms_polish = vfs_now_ms() - t1;
+    st.ms_polish = vfs_now_ms(&slam->config) - t1;
     rc = georeference(&S, pose, &st, &georef);
     if (rc != VFSLAM_OK) goto fail;
     if (slam->config.certify != VFSLAM_CERTIFY_OFF) {
@@ -352,7 +352,7 @@ commit:
     slam->solved_gps = slam->gps_count;
     slam->cycle_tested = slam->config.outliers == VFSLAM_OUTLIERS_REJECT;
     if (cycle_tested_now) slam->cycle_test_edges = m;
-    st.ms_total = vfs_now_ms() - t0;
+    st.ms_total = vfs_now_ms(&slam->config) - t0;
     slam->last_stats = st;
     if (stats) *stats = st;
     vfs_clear_error(slam);

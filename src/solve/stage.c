@@ -1,16 +1,12 @@
 /* What every stage of a solve shares (stage.h): the clock, the bookkeeping of factorisations, and
  * one least-squares solve with its errors named.  A leaf of src/solve: it calls no stage and not
- * the dispatcher (solve.c). */
-#define _POSIX_C_SOURCE 199309L /* clock_gettime */
-#include <time.h>
-
+ * the dispatcher (solve.c).  No POSIX call: the clock is the caller's or the platform's. */
+#include "platform/platform.h"
 #include "solve/stage.h"
 
-double vfs_now_ms(void)
+double vfs_now_ms(const vfslam_config *config)
 {
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec * 1e3 + (double)ts.tv_nsec * 1e-6;
+    return config->clock_ms ? config->clock_ms(config->clock_user) : vfs_platform_clock_ms();
 }
 
 void vfs_note_lsq(vfslam_solve_stats *st, const vfs_lsq *L)

@@ -6,8 +6,9 @@
 #include "core/internal.h"
 #include "linalg/linalg.h"
 
-/* Milliseconds of a monotonic clock: the time budget's and the stats' one source. */
-double vfs_now_ms(void);
+/* Milliseconds of a monotonic clock: the time budget's and the stats' one source.  The caller's
+ * config.clock_ms when set, else the platform's (src/platform/). */
+double vfs_now_ms(const vfslam_config *config);
 
 /* Keep the largest factorisation's size in the stats. */
 void vfs_note_lsq(vfslam_solve_stats *st, const vfs_lsq *L);
