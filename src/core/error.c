@@ -1,7 +1,7 @@
 /* Error codes, their names, and the per-handle detailed message. */
-#include <stdio.h>
 #include <string.h>
 
+#include "core/format.h"
 #include "core/internal.h"
 
 const char *vfslam_strerror(int code)
@@ -67,17 +67,20 @@ static void drop_repeat(char *detail, const char *text)
 }
 
 /* One text a message: vfslam_strerror(code), then ": detail" where the detail adds something
- * (ids, the line, the value), never the code's text twice. */
+ * (ids, the line, the value), never the code's text twice.  The project's own formatter
+ * (core/format.h), not the printf family: no heap and a small stack, for bare metal.  `detail` is
+ * its own buffer, not the message, because an argument may be the handle's previous message. */
 static void format_message(char message[VFS_ERROR_MESSAGE_BYTES], int code, const char *fmt,
                            va_list ap)
 {
     const char *text = vfslam_strerror(code);
     char detail[VFS_ERROR_MESSAGE_BYTES];
     size_t used, room, k;
-    vsnprintf(detail, sizeof detail, fmt, ap);
+    vfs_vformat(detail, sizeof detail, fmt, ap);
     drop_repeat(detail, text);
-    snprintf(message, VFS_ERROR_MESSAGE_BYTES, "%s", text);
-    used = strlen(message);
+    used = strlen(text) < VFS_ERROR_MESSAGE_BYTES - 1 ? strlen(text) : VFS_ERROR_MESSAGE_BYTES - 1;
+    memcpy(message, text, used);
+    message[used] = '\0';
     room = VFS_ERROR_MESSAGE_BYTES - 1 - used;
     if (detail[0] != '\0' && room > 2) {
         /* ": detail", cut to what is left of the 256 bytes */

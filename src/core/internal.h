@@ -10,6 +10,7 @@
 #include <stdint.h>
 
 #include "vfslam/vfslam.h"
+#include "core/format.h"
 
 #ifdef __cplusplus
 extern "C" {
@@ -195,8 +196,9 @@ static inline int vfs_graph_edge_used(const vfs_graph *G, uint32_t k)
     return !G->active || G->active[k];
 }
 
-/* error.c: set the handle's message and return `code` (printf-style). */
-int vfs_fail(struct vfslam *slam, int code, const char *fmt, ...);
+/* error.c: set the handle's message and return `code`.  The format is core/format.h's printf
+ * subset (%d %u %s %g with l, ll and z), checked by the compiler as printf's. */
+int vfs_fail(struct vfslam *slam, int code, const char *fmt, ...) VFS_FORMAT_CHECK(3, 4);
 /* OUT_OF_MEMORY, SCRATCH or SOLVE_MEMORY_LIMIT: a stage that fails so fails the solve, even where a stage's other
  * failures have a fallback, so that no answer depends on whether memory was there */
 static inline int vfs_resource_error(int rc)
@@ -206,7 +208,7 @@ static inline int vfs_resource_error(int rc)
 int vfs_vfail(struct vfslam *slam, int code, const char *fmt, va_list ap);
 void vfs_clear_error(struct vfslam *slam);
 /* the same for a stage: its message is the handle's */
-int vfs_stage_fail(const vfs_stage *S, int code, const char *fmt, ...);
+int vfs_stage_fail(const vfs_stage *S, int code, const char *fmt, ...) VFS_FORMAT_CHECK(3, 4);
 void vfs_stage_clear_error(const vfs_stage *S);
 
 

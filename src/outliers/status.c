@@ -1,7 +1,6 @@
 /* vfslam_get_edge_status: the committed verdict, expanded for callers and logs. */
 #include <math.h>
-#include <stdio.h>
-
+#include "core/format.h"
 #include "outliers/cycle_internal.h"
 
 int vfslam_get_edge_status(const vfslam_t *slam, uint32_t index, vfslam_edge_status *status)
@@ -16,42 +15,42 @@ int vfslam_get_edge_status(const vfslam_t *slam, uint32_t index, vfslam_edge_sta
     status->paths_disagreeing = c->disagreeing;
     switch (c->verdict) {
     case VFSLAM_VERDICT_UNCHECKED:
-        snprintf(status->reason, sizeof status->reason, "not solved yet");
+        vfs_format(status->reason, sizeof status->reason, "not solved yet");
         break;
     case VFSLAM_VERDICT_ACCEPTED:
         if (c->components & VFS_CHECK_BACKBONE)
-            snprintf(status->reason, sizeof status->reason,
+            vfs_format(status->reason, sizeof status->reason,
                      "accepted: chi2 %.3g (odometry backbone, trusted)", (double)c->chi2);
         else if (c->components & VFS_CHECK_KEPT)
-            snprintf(status->reason, sizeof status->reason,
+            vfs_format(status->reason, sizeof status->reason,
                      "accepted: chi2 %.3g, kept to keep the graph connected (%u of %u paths disagree)",
                      (double)c->chi2, c->disagreeing, c->paths);
         else if (c->paths == 0)
-            snprintf(status->reason, sizeof status->reason,
+            vfs_format(status->reason, sizeof status->reason,
                      "accepted: chi2 %.3g (no alternative path to compare)", (double)c->chi2);
         else
-            snprintf(status->reason, sizeof status->reason,
+            vfs_format(status->reason, sizeof status->reason,
                      "accepted: chi2 %.3g, %u of %u alternative paths disagree%s", (double)c->chi2,
                      c->disagreeing, c->paths,
                      c->components & VFS_CHECK_UNVERIFIED ? " (inconclusive)" : "");
         break;
     case VFSLAM_VERDICT_REJECTED_CYCLE:
         if (c->components & VFS_CHECK_BLAMED)
-            snprintf(status->reason, sizeof status->reason,
+            vfs_format(status->reason, sizeof status->reason,
                      "cycle: shared by other edges' disagreeing paths (own: %u of %u disagree)",
                      c->disagreeing, c->paths);
         else
-            snprintf(status->reason, sizeof status->reason,
+            vfs_format(status->reason, sizeof status->reason,
                      "cycle: %u of %u alternative paths disagree (%s%s%s)", c->disagreeing, c->paths,
                      c->components & VFS_CHECK_X ? "x " : "", c->components & VFS_CHECK_Y ? "y " : "",
                      c->components & VFS_CHECK_THETA ? "theta" : "");
         break;
     case VFSLAM_VERDICT_REJECTED_CHI2:
-        snprintf(status->reason, sizeof status->reason, "chi2 %.3g against the solution exceeds %.3g",
+        vfs_format(status->reason, sizeof status->reason, "chi2 %.3g against the solution exceeds %.3g",
                  (double)c->chi2, slam->config.outlier_chi2_reject);
         break;
     default:
-        snprintf(status->reason, sizeof status->reason,
+        vfs_format(status->reason, sizeof status->reason,
                  "re-admitted: chi2 %.3g against the solution (cycle test had %u of %u disagreeing)",
                  (double)c->chi2, c->disagreeing, c->paths);
         break;
