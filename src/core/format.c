@@ -11,6 +11,9 @@
 
 #define VFS_FORMAT_MAX_DIGITS 15
 
+/* %u reads an unsigned int, and the callers pass uint32_t to it (format.h) */
+typedef char vfs_format_uint32_is_unsigned_sized[sizeof(uint32_t) == sizeof(unsigned) ? 1 : -1];
+
 typedef struct {
     char *dst;
     size_t cap, len;

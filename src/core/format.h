@@ -27,7 +27,11 @@
 #include <stdarg.h>
 #include <stddef.h>
 
-#if defined(__GNUC__)
+/* The callers' formats are checked as printf's on the host builds.  The firmware build
+ * (firmware/CMakeLists.txt) defines VFS_FORMAT_UNCHECKED: there uint32_t is unsigned long, which
+ * the project passes to %u (same size and passing convention on every target it builds for;
+ * format.c asserts the size), and printf's check would refuse it. */
+#if defined(__GNUC__) && !defined(VFS_FORMAT_UNCHECKED)
 #define VFS_FORMAT_CHECK(f, a) __attribute__((format(printf, f, a)))
 #else
 #define VFS_FORMAT_CHECK(f, a)
