@@ -36,6 +36,9 @@ packages=(
   python3-dev
   # the API reference (package_docs: Doxygen with no warning allowed)
   doxygen
+  # the firmware build and its test (firmware_qemu: scripts/firmware.sh): the Cortex-M
+  # cross compiler, newlib for it, and QEMU's mps2-an386 board
+  gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm
 )
 
 case "${1:-}" in
