@@ -100,7 +100,7 @@ add_library(vfslam_cxsparse_di STATIC ${_cs_sources})
 target_include_directories(vfslam_cxsparse_di SYSTEM PUBLIC ${_ss}/CXSparse/Include ${_ss}/SuiteSparse_config)
 # the core needs no complex type from cs.h; CXSparse's own code is not held to the project's warnings
 target_compile_definitions(vfslam_cxsparse_di PUBLIC NCOMPLEX)
-target_compile_options(vfslam_cxsparse_di PRIVATE -O2 -ffunction-sections -fdata-sections -w)
+target_compile_options(vfslam_cxsparse_di PRIVATE -ffunction-sections -fdata-sections -w)
 
 # --- the core ----------------------------------------------------------------------------------
 add_library(vfslam_core STATIC ${VFSLAM_CORE_SOURCES})
