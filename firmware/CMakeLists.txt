@@ -124,8 +124,10 @@ target_compile_options(vfslam-fw-test PRIVATE -Wall -Wextra -Wpedantic -Werror -
                        -fdata-sections -fstack-usage)
 target_compile_definitions(vfslam-fw-test PRIVATE VFS_FORMAT_UNCHECKED) # as the core's, above
 target_link_libraries(vfslam-fw-test PRIVATE vfslam_core)
-# newlib-nano (its malloc over our _sbrk); no crt0: board.c has the vectors and the reset handler
+# newlib-nano (its malloc over our _sbrk, every call counted by board.c's --wrap functions); no
+# crt0: board.c has the vectors and the reset handler
 target_link_options(vfslam-fw-test PRIVATE --specs=nano.specs -nostartfiles
+                    -Wl,--wrap=malloc,--wrap=calloc,--wrap=realloc,--wrap=free
                     -T${CMAKE_CURRENT_SOURCE_DIR}/mps2_an386.ld -Wl,--gc-sections
                     -Wl,-Map=${CMAKE_BINARY_DIR}/vfslam-fw-test.map)
 set_target_properties(vfslam-fw-test PROPERTIES LINK_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/mps2_an386.ld)

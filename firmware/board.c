@@ -141,6 +141,49 @@ void *_sbrk(ptrdiff_t increment)
     return old;
 }
 
+static long g_live;
+
+void *__real_malloc(size_t bytes);
+void *__real_calloc(size_t count, size_t bytes);
+void *__real_realloc(void *block, size_t bytes);
+void __real_free(void *block);
+void *__wrap_malloc(size_t bytes);
+void *__wrap_calloc(size_t count, size_t bytes);
+void *__wrap_realloc(void *block, size_t bytes);
+void __wrap_free(void *block);
+
+void *__wrap_malloc(size_t bytes)
+{
+    void *p = __real_malloc(bytes);
+    if (p) g_live++;
+    return p;
+}
+
+void *__wrap_calloc(size_t count, size_t bytes)
+{
+    void *p = __real_calloc(count, bytes);
+    if (p) g_live++;
+    return p;
+}
+
+void *__wrap_realloc(void *block, size_t bytes)
+{
+    void *p = __real_realloc(block, bytes);
+    if (p && !block) g_live++;
+    return p;
+}
+
+void __wrap_free(void *block)
+{
+    if (block) g_live--;
+    __real_free(block);
+}
+
+long fw_live_blocks(void)
+{
+    return g_live;
+}
+
 void fw_heap_limit(size_t bytes)
 {
     g_limit = bytes;

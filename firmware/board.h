@@ -24,6 +24,9 @@ int fw_dwt_counts(void);
 void fw_heap_limit(size_t bytes);
 size_t fw_heap_used(void); /* the break, in bytes above __heap_start */
 size_t fw_heap_size(void);
+/* blocks malloc, calloc and realloc gave out and free did not take back yet (the image links
+ * with --wrap for the four, so every caller's blocks are counted: the core's and CSparse's) */
+long fw_live_blocks(void);
 
 /* the deepest main-stack use of fn(arg), in bytes below the caller's stack pointer: paints the
  * free stack, runs fn with interrupts masked, finds the lowest word it changed */

@@ -347,6 +347,37 @@ int main(void)
         check(rc == VFSLAM_OK && max_pose_error(slam) <= 1e-9, "heap back: the next solve succeeds");
     }
 
+    /* 3c. the heap cut at every size up to what a solve needs: each solve succeeds or returns
+     * OUT_OF_MEMORY with the poses unchanged and every block it took given back */
+    {
+        size_t room, need = 0;
+        int all_clean = 1, codes_ok = 1;
+        unsigned failed = 0;
+        for (room = 0; room <= 128u * 1024u && need == 0; room += room < 8192u ? 1024u : 4096u) {
+            void *hog;
+            long before;
+            fw_heap_limit(fw_heap_used());
+            hog = hog_heap(); /* nothing left but the `room` bytes the break may still grow */
+            fw_heap_limit(fw_heap_used() + room);
+            before = fw_live_blocks();
+            rc = vfslam_solve(slam, &st);
+            if (fw_live_blocks() != before) all_clean = 0;
+            free_hog(hog);
+            fw_heap_limit(SIZE_MAX);
+            if (rc == VFSLAM_OK) {
+                need = room;
+            } else {
+                failed++;
+                if (rc != VFSLAM_ERR_OUT_OF_MEMORY || !poses_equal(slam, saved, FW_NODES)) codes_ok = 0;
+            }
+        }
+        SAY("  heap cut: %u solves failed with the heap cut short; the first to succeed had %zu bytes\n",
+            failed, need);
+        check(codes_ok, "heap cut: every short solve returned OUT_OF_MEMORY and kept the poses");
+        check(all_clean, "heap cut: every solve gave back every block it took");
+        check(need > 0 && max_pose_error(slam) <= 1e-9, "heap cut: with enough heap the solve succeeds");
+    }
+
     /* 4. the error path's stack: vfs_fail with every conversion, and a refusal through the API */
     stack_direct = fw_stack_use(fail_with_every_conversion, slam);
     SAY("  message: \"%s\"\n", vfslam_last_error(slam));
