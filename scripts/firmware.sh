@@ -53,7 +53,7 @@ fi
 # --- build --------------------------------------------------------------------------------------
 mkdir -p "$build"
 if ! cmake -S firmware -B "$build" -DCMAKE_TOOLCHAIN_FILE="$PWD/cmake/toolchain-cortex-m4f.cmake" \
-     -DCMAKE_BUILD_TYPE=Release >"$build/configure.log" 2>&1; then
+     -DCMAKE_BUILD_TYPE=Release -DVFSLAM_PLATFORM=none >"$build/configure.log" 2>&1; then
   echo "firmware: configuring failed:" >&2
   cat "$build/configure.log" >&2
   exit 1
