@@ -260,6 +260,10 @@ int main(void)
     SAY("  vfslam_update solved %u times; %u keyframes brought a loop closure\n", solves,
         g_closure_keyframes);
     check(solves == g_closure_keyframes, "stream: the loop-closure policy solved at every closure");
+    worst = max_pose_error(slam);
+    SAY("  after the stream (keyframes past the last closure composed by odometry): largest pose error %g\n",
+        worst);
+    check(worst <= 1e-9, "stream: every pose equals the truth to 1e-9 before the final solve");
     heap_peak = fw_heap_used();
 
     t0 = fw_ticks();
