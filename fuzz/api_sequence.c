@@ -621,11 +621,12 @@ static int check_accepted_add(run *r, const state *before)
     return 0;
 }
 
-/* After a successful solve: every node SOLVED and finite, the gauge at the origin, chi2 finite,
- * every edge judged. */
+/* After a successful solve: every node SOLVED and finite, or (no edge connects it to the gauge
+ * node, issue 17) without a pose; the gauge at the origin, chi2 finite, every edge between solved
+ * nodes judged and the others unchecked. */
 static int check_solved(run *r)
 {
-    uint32_t k, rejected = 0;
+    uint32_t k, rejected = 0, unconnected = 0;
     double chi2 = NAN;
     r->stats->solves_ok++;
     CHECK(r, vfslam_last_error(r->slam)[0] == '\0', "solved but the message is \"%s\"",
@@ -634,6 +635,10 @@ static int check_solved(run *r)
         vfslam_pose p;
         vfslam_pose_source src = VFSLAM_POSE_NONE;
         int rc = vfslam_get_pose(r->slam, r->node_id[k], &p, &src);
+        if (k > 0 && rc == VFSLAM_ERR_NO_SOLUTION && src == VFSLAM_POSE_NONE) {
+            ++unconnected;
+            continue;
+        }
         CHECK(r, rc == VFSLAM_OK && src == VFSLAM_POSE_SOLVED,
               "after a solve node %lld: rc %d source %d", (long long)r->node_id[k], rc, (int)src);
         CHECK(r, pose_finite(&p), "after a solve node %lld has pose (%g, %g, %g)",
@@ -644,14 +649,29 @@ static int check_solved(run *r)
     }
     for (k = 0; k < r->ne; ++k) {
         vfslam_edge_status st;
+        vfslam_edge e;
+        vfslam_pose_source a = VFSLAM_POSE_NONE;
+        vfslam_pose p;
         CHECK(r, vfslam_get_edge_status(r->slam, k, &st) == VFSLAM_OK,
               "edge status %u unreadable", k);
+        CHECK(r, vfslam_get_edge(r->slam, k, &e) == VFSLAM_OK, "edge %u unreadable", k);
+        (void)vfslam_get_pose(r->slam, e.from_id, &p, &a);
+        if (a == VFSLAM_POSE_NONE) {
+            CHECK(r, st.verdict == VFSLAM_VERDICT_UNCHECKED,
+                  "after a solve edge %u from an unconnected keyframe has verdict %d", k, (int)st.verdict);
+            continue;
+        }
         CHECK(r, st.verdict >= VFSLAM_VERDICT_ACCEPTED && st.verdict <= VFSLAM_VERDICT_READMITTED,
               "after a solve edge %u has verdict %d", k, (int)st.verdict);
         if (st.verdict == VFSLAM_VERDICT_ACCEPTED || st.verdict == VFSLAM_VERDICT_READMITTED)
             CHECK(r, !isnan(st.chi2), "after a solve accepted edge %u has chi2 NaN", k);
         else
             rejected++;
+    }
+    if (unconnected > 0) {
+        CHECK(r, vfslam_chi2(r->slam, &chi2) == VFSLAM_ERR_NO_SOLUTION,
+              "vfslam_chi2 with %u keyframes without a pose did not say NO_SOLUTION", unconnected);
+        return 0;
     }
     /* vfslam_chi2 sums every edge, the rejected ones too, which may be far off (even infinite);
      * the solve guarantees a finite objective over the edges it used */
@@ -1525,12 +1545,19 @@ int vfz_g2o_reader(const uint8_t *data, size_t size, const char *tmp_path, char 
                     int64_t id;
                     vfslam_pose p;
                     vfslam_pose_source src;
-                    if (vfslam_node_id(slam, k, &id) != VFSLAM_OK ||
-                        vfslam_get_pose(slam, id, &p, &src) != VFSLAM_OK ||
-                        src != VFSLAM_POSE_SOLVED || !pose_finite(&p))
+                    int prc;
+                    if (vfslam_node_id(slam, k, &id) != VFSLAM_OK) {
+                        fail = loader_bad(why, why_len, "node %u has no id", k);
+                        break;
+                    }
+                    prc = vfslam_get_pose(slam, id, &p, &src);
+                    /* a keyframe no edge connects to the first one has no pose (issue 17) */
+                    if (k > 0 && prc == VFSLAM_ERR_NO_SOLUTION && src == VFSLAM_POSE_NONE) continue;
+                    if (prc != VFSLAM_OK || src != VFSLAM_POSE_SOLVED || !pose_finite(&p))
                         fail = loader_bad(why, why_len, "after a solve node %u has no finite pose", k);
                 }
-                if (!fail && (vfslam_chi2(slam, &chi2) != VFSLAM_OK || !isfinite(chi2)))
+                if (!fail && st.nodes_unconnected == 0 &&
+                    (vfslam_chi2(slam, &chi2) != VFSLAM_OK || !isfinite(chi2)))
                     fail = loader_bad(why, why_len, "after a solve chi2 is %g", chi2);
             } else {
                 stats->solves_failed++;

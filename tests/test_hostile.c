@@ -1415,9 +1415,10 @@ static void regression_update_marks_unconnected_keyframes_solved(void **state)
     assert_code(vfslam_add_keyframe(slam, 2, 0.0), VFSLAM_OK); /* no edge reaches it */
     assert_int_equal(vfslam_solve_due(slam), 1);
     rc = vfslam_update(slam, &solved, NULL);
-    /* what vfslam_solve says of this graph, and keyframe 2 has no pose of any kind */
-    assert_code(rc, VFSLAM_ERR_DISCONNECTED);
-    assert_int_equal(solved, 0);
+    /* what vfslam_solve says of this graph (solved without keyframe 2, issue 17), and keyframe
+     * 2 has no pose of any kind */
+    assert_code(rc, VFSLAM_OK);
+    assert_int_equal(solved, 1);
     rc = vfslam_get_pose(slam, 2, &p, &src);
     if (rc == VFSLAM_OK && src == VFSLAM_POSE_SOLVED)
         fail_msg("keyframe 2 (no edge) is SOLVED at (%g, %g)", p.x, p.y);

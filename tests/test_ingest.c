@@ -1501,21 +1501,17 @@ static void test_solve_without_edges_is_empty(void **state)
     vt_release(slam);
 }
 
-static int names_node(const char *msg, const int64_t *ids, size_t n)
-{
-    size_t k;
-    for (k = 0; k < n; ++k) {
-        char digits[32];
-        snprintf(digits, sizeof digits, "%lld", (long long)ids[k]);
-        if (strstr(msg, digits)) return 1;
-    }
-    return 0;
-}
-
-static void test_solve_two_components_is_disconnected_and_names_a_node(void **state)
+/* issue 17: keyframes no edge connects to the gauge node do not stop the solve; they are
+ * counted and keep no pose */
+static void test_solve_covers_the_gauge_component_and_counts_the_rest(void **state)
 {
     const int64_t far[] = {777001, 777002, 777003};
     vfslam_t *slam = make(8, 8, 0);
+    vfslam_solve_stats st;
+    vfslam_edge_status status;
+    vfslam_pose p;
+    vfslam_pose_source src;
+    uint32_t k;
     vfslam_edge e;
     (void)state;
     EXPECT_OK(slam, vfslam_add_keyframe(slam, 1, 0.0));
@@ -1532,12 +1528,27 @@ static void test_solve_two_components_is_disconnected_and_names_a_node(void **st
     EXPECT_OK(slam, vfslam_add_edge(slam, &e));
     e = vt_edge(far[2], far[1], 1.0, 0.0, 0.1);
     EXPECT_OK(slam, vfslam_add_edge(slam, &e));
-    EXPECT_REJECT(slam, vfslam_solve(slam, NULL), VFSLAM_ERR_DISCONNECTED);
-    if (!names_node(vfslam_last_error(slam), far, 3)) {
-        print_error("message names no node of the unreached component: \"%s\"\n",
-                    vfslam_last_error(slam));
-        fail();
+    EXPECT_OK(slam, vfslam_solve(slam, &st));
+    assert_int_equal(st.nodes, 6);
+    assert_int_equal(st.nodes_unconnected, 3);
+    for (k = 0; k < 3; ++k) {
+        assert_code(vfslam_get_pose(slam, far[k], &p, &src), VFSLAM_ERR_NO_SOLUTION);
+        assert_int_equal(src, VFSLAM_POSE_NONE);
+        assert_code(vfslam_get_pose(slam, (int64_t)k + 1, &p, &src), VFSLAM_OK);
+        assert_int_equal(src, VFSLAM_POSE_SOLVED);
+        assert_true(isfinite(p.x) && isfinite(p.y));
     }
+    assert_code(vfslam_get_edge_status(slam, 2, &status), VFSLAM_OK);
+    assert_int_equal(status.verdict, VFSLAM_VERDICT_UNCHECKED);
+    assert_code(vfslam_get_edge_status(slam, 1, &status), VFSLAM_OK);
+    assert_int_equal(status.verdict, VFSLAM_VERDICT_ACCEPTED);
+    /* an edge to the far component joins it at the next solve */
+    e = vt_edge(3, far[0], 1.0, 0.0, 0.0);
+    EXPECT_OK(slam, vfslam_add_edge(slam, &e));
+    EXPECT_OK(slam, vfslam_solve(slam, &st));
+    assert_int_equal(st.nodes_unconnected, 0);
+    assert_code(vfslam_get_pose(slam, far[2], &p, &src), VFSLAM_OK);
+    assert_int_equal(src, VFSLAM_POSE_SOLVED);
     vt_release(slam);
 }
 
@@ -1573,8 +1584,8 @@ static void test_failed_solve_keeps_previous_poses_bit_exact(void **state)
     EXPECT_OK(slam, vfslam_add_keyframe(slam, far[1], 10.0));
     e = vt_edge(far[0], far[1], 1.0, 0.0, 0.0);
     EXPECT_OK(slam, vfslam_add_edge(slam, &e));
-    EXPECT_REJECT(slam, vfslam_solve(slam, NULL), VFSLAM_ERR_DISCONNECTED);
-    assert_true(names_node(vfslam_last_error(slam), far, 2));
+    /* a second component: left out, and the first one's poses come out the same to the bit */
+    EXPECT_OK(slam, vfslam_solve(slam, NULL));
     for (k = 0; k < 4; ++k) {
         assert_code(vfslam_get_pose(slam, (int64_t)k, &p, &src), VFSLAM_OK);
         assert_int_equal(src, VFSLAM_POSE_SOLVED);
@@ -1765,7 +1776,7 @@ int main(void)
         T(test_strerror_names_every_code_distinctly),
         T(test_solve_without_keyframes_is_empty),
         T(test_solve_without_edges_is_empty),
-        T(test_solve_two_components_is_disconnected_and_names_a_node),
+        T(test_solve_covers_the_gauge_component_and_counts_the_rest),
         T(test_failed_solve_keeps_previous_poses_bit_exact),
         T(test_solve_single_keyframe_is_origin),
         T(test_chi2_with_a_node_lacking_a_pose_is_no_solution),

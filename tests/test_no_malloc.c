@@ -446,14 +446,13 @@ static void test_failed_solves_free_everything(void **state)
         vt_free(slam);
     }
 
-    /* DISCONNECTED: the city plus an island */
+    /* the city plus an island: solved without it (its copy of the city freed too) */
     slam = make_city_arena();
     assert_int_equal(feed_city_local(slam), 0);
     assert_int_equal(vfslam_add_keyframe(slam, -999999, 0.0), VFSLAM_OK);
     rc = measured_solve(slam, &calls, &before, &after, &peak);
-    assert_int_equal(rc, VFSLAM_ERR_DISCONNECTED);
+    assert_int_equal(rc, VFSLAM_OK);
     assert_int_equal(after, before);
-    check_no_calls(calls, "a solve refused as disconnected");
     vt_free(slam);
 
     /* EMPTY */

@@ -357,8 +357,10 @@ static void disconnected_graph_keeps_the_last_solution(void **state)
     assert_int_equal(vfslam_add_keyframe(slam, 78, 0), VFSLAM_OK);
     e = g.edges[0]; e.from_id = 77; e.to_id = 78;
     assert_int_equal(vfslam_add_edge(slam, &e), VFSLAM_OK);
-    assert_int_equal(vfslam_solve(slam, NULL), VFSLAM_ERR_DISCONNECTED);
-    assert_non_null(strstr(vfslam_last_error(slam), "77"));
+    /* left out of the solve (no pose), and the first component's poses are the same to the bit */
+    assert_int_equal(vfslam_solve(slam, NULL), VFSLAM_OK);
+    assert_int_equal(vfslam_get_pose(slam, 77, &after, NULL), VFSLAM_ERR_NO_SOLUTION);
+    assert_int_equal(vfslam_get_pose(slam, 78, &after, NULL), VFSLAM_ERR_NO_SOLUTION);
     for (k = 0; k < g.n; ++k) {
         vfslam_pose_source src;
         assert_int_equal(vfslam_get_pose(slam, g.ids[k], &after, &src), VFSLAM_OK);

@@ -720,19 +720,18 @@ static void test_disconnected_keeps_last_poses(void **state)
     e.sensor = VFSLAM_SENSOR_LOOP_CLOSURE;
     assert_code(vfslam_add_edge(slam, &e), VFSLAM_OK);
     assert_int_equal(vfslam_solve_due(slam), 1);
-    assert_code(vfslam_update(slam, &solved, &st), VFSLAM_ERR_DISCONNECTED);
-    assert_int_equal(solved, 0);
-    assert_non_null(strstr(vfslam_last_error(slam), "e.g. node 1"));
-    /* the last good poses are still there, still SOLVED; the lone keyframe has none */
+    /* issue 17: the lone keyframe does not stop the stream: the update solves the rest */
+    assert_code(vfslam_update(slam, &solved, &st), VFSLAM_OK);
+    assert_int_equal(solved, 1);
+    assert_int_equal(st.nodes_unconnected, 1);
     for (k = 0; k < n; ++k) {
         assert_code(vfslam_get_pose(slam, g_city.ids[k], &p, &src), VFSLAM_OK);
         assert_int_equal(src, VFSLAM_POSE_SOLVED);
-        assert_memory_equal(&p, &before.pose[k], sizeof p);
     }
     assert_code(vfslam_get_pose(slam, 1, &p, &src), VFSLAM_ERR_NO_SOLUTION);
-    /* still due: the closure has not been solved */
-    assert_int_equal(vfslam_solve_due(slam), 1);
-    assert_code(vfslam_solve(slam, NULL), VFSLAM_ERR_DISCONNECTED);
+    assert_int_equal(src, VFSLAM_POSE_NONE);
+    assert_int_equal(vfslam_solve_due(slam), 0);
+    assert_code(vfslam_solve(slam, NULL), VFSLAM_OK);
     /* connect it: the next update solves everything */
     e.from_id = g_city.ids[n - 1];
     e.to_id = 1;
@@ -742,11 +741,74 @@ static void test_disconnected_keeps_last_poses(void **state)
     assert_code(vfslam_add_edge(slam, &e), VFSLAM_OK);
     assert_code(vfslam_get_pose(slam, 1, &p, &src), VFSLAM_OK);
     assert_int_equal(src, VFSLAM_POSE_PROPAGATED);
-    assert_code(vfslam_update(slam, &solved, &st), VFSLAM_OK);
-    assert_int_equal(solved, 1);
+    assert_code(vfslam_solve(slam, &st), VFSLAM_OK);
+    assert_int_equal(st.nodes_unconnected, 0);
     assert_int_equal(st.nodes, n + 1);
     assert_code(vfslam_get_pose(slam, 1, &p, &src), VFSLAM_OK);
     assert_int_equal(src, VFSLAM_POSE_SOLVED);
+    vt_release(slam);
+}
+
+/*
+ * Issue 17: one rejected edge must not brick the stream.  The odometry edge of keyframe 150 (its
+ * only edge to the past) comes with a NaN and is refused; keyframe 150 stays unconnected.  Every
+ * later update still solves (everything but keyframe 150: the next keyframe's odometry goes
+ * from 150, so the edge after it is refused too until the chain is tied back by a closure), and
+ * the final solve equals a batch solve of the same accepted edges to 1e-9.
+ */
+static void test_rejected_edge_does_not_stop_the_stream(void **state)
+{
+    const vfslam_sim_graph *g = &g_city;
+    vfslam_t *slam = stream_handle(g, VFSLAM_POLICY_LOOP_CLOSURE, 10, 20.0);
+    vfslam_limits lim = vfslam_sim_limits(g);
+    vfslam_t *batch = vt_track(vt_make(&lim, NULL));
+    const uint32_t lost = 150;
+    uint32_t k, e = 0, solves = 0, failures = 0, i;
+    vfslam_solve_stats st, bt;
+    (void)state;
+    for (k = 0; k < g->node_count; ++k) {
+        int solved = 0, rc;
+        assert_code(vfslam_add_keyframe(slam, g->ids[k], 0.1 * k), VFSLAM_OK);
+        assert_code(vfslam_add_keyframe(batch, g->ids[k], 0.1 * k), VFSLAM_OK);
+        for (; e < g->edge_count && newer_of(g, &g->edges[e]) == k; ++e) {
+            vfslam_edge edge = g->edges[e];
+            if (k == lost && !is_closure(g, &edge)) {
+                edge.dx = NAN;
+                assert_code(vfslam_add_edge(slam, &edge), VFSLAM_ERR_NOT_FINITE);
+                continue;
+            }
+            assert_code(vfslam_add_edge(slam, &edge), VFSLAM_OK);
+            assert_code(vfslam_add_edge(batch, &edge), VFSLAM_OK);
+        }
+        rc = vfslam_update(slam, &solved, &st);
+        if (rc != VFSLAM_OK) ++failures;
+        if (!solved) continue;
+        ++solves;
+        /* every keyframe an edge ties to the first has its solved pose; the rest none */
+        for (i = 0; i <= k; ++i) {
+            vfslam_pose p;
+            vfslam_pose_source src;
+            int prc = vfslam_get_pose(slam, g->ids[i], &p, &src);
+            if (prc == VFSLAM_OK) assert_int_equal(src, VFSLAM_POSE_SOLVED);
+            else assert_int_equal(src, VFSLAM_POSE_NONE);
+        }
+    }
+    assert_int_equal(failures, 0);
+    assert_true(solves > 20);
+    assert_code(vfslam_solve(slam, &st), VFSLAM_OK);
+    assert_code(vfslam_solve(batch, &bt), VFSLAM_OK);
+    assert_int_equal(st.nodes_unconnected, bt.nodes_unconnected);
+    assert_rel(st.chi2_final, bt.chi2_final, 1e-9, "chi2 after a rejected edge vs batch");
+    for (i = 0; i < g->node_count; ++i) {
+        vfslam_pose a, b;
+        vfslam_pose_source sa, sb;
+        int ra = vfslam_get_pose(slam, g->ids[i], &a, &sa), rb = vfslam_get_pose(batch, g->ids[i], &b, &sb);
+        assert_int_equal(ra, rb);
+        assert_int_equal(sa, sb);
+        if (ra == VFSLAM_OK)
+            assert_true(fabs(a.x - b.x) < 1e-9 && fabs(a.y - b.y) < 1e-9 && fabs(wrap(a.theta - b.theta)) < 1e-9);
+    }
+    vt_release(batch);
     vt_release(slam);
 }
 
@@ -815,6 +877,7 @@ int main(void)
         cmocka_unit_test_teardown(test_early_closure_held_and_retried, teardown),
         cmocka_unit_test_teardown(test_gps_interleaved, teardown),
         cmocka_unit_test_teardown(test_disconnected_keeps_last_poses, teardown),
+        cmocka_unit_test_teardown(test_rejected_edge_does_not_stop_the_stream, teardown),
         cmocka_unit_test_teardown(test_out_of_memory_keeps_last_poses, teardown),
     };
     return vt_run_group_tests(tests, group_setup, group_teardown);

@@ -413,6 +413,14 @@ int main(int argc, char **argv)
         free(arena);
         return 1;
     }
+    if (st.nodes_unconnected > 0) {
+        /* a file is the whole graph: a part no edge reaches is an error in it (the library, for a
+         * stream, solves the rest and waits for the edge) */
+        fprintf(stderr, "vfslam-solve: %s: graph is disconnected: %u of %u keyframes are not "
+                "connected to the first one, and have no pose\n", o.input, st.nodes_unconnected, st.nodes);
+        free(arena);
+        return 1;
+    }
     if (o.output != NULL && (rc = vfslam_write_poses_g2o(slam, o.output)) < 0) {
         fprintf(stderr, "vfslam-solve: %s: cannot write: %s\n", o.output, vfslam_strerror(rc));
         free(arena);

@@ -50,7 +50,9 @@ typedef enum vfslam_error {
                                             (ingestion only; a solve's limits have their own codes) */
     VFSLAM_ERR_BUFFER_TOO_SMALL = -8,  /**< vfslam_init: fewer bytes than vfslam_required_bytes() */
     VFSLAM_ERR_BAD_LIMITS = -9,        /**< limits of zero, or so large that sizes overflow */
-    VFSLAM_ERR_DISCONNECTED = -10,     /**< the graph has more than one connected component */
+    VFSLAM_ERR_DISCONNECTED = -10,     /**< the graph has more than one connected component (the
+                                            solve leaves unconnected keyframes out instead; kept
+                                            for tools that need the whole graph) */
     VFSLAM_ERR_RANK_DEFICIENT = -11,   /**< the linear system does not determine every unknown */
     VFSLAM_ERR_NUMERICAL = -12,        /**< a non-finite intermediate or a failed factorisation */
     VFSLAM_ERR_OUT_OF_MEMORY = -13,    /**< an allocation of a solve failed (the caller's allocator,
@@ -299,6 +301,10 @@ typedef struct vfslam_solve_stats {
     /** what the solve saw: keyframes, edges, GPS fixes */
     uint32_t nodes, edges, gps_fixes;
     /**@}*/
+    /** keyframes no edge connects to the gauge node (the first keyframe): the solve left them
+     *  out, they keep VFSLAM_POSE_NONE and their edges VFSLAM_VERDICT_UNCHECKED until an edge
+     *  connects them */
+    uint32_t nodes_unconnected;
     double chi2_linear;      /**< after the linear stage (seed or decoupled) */
     double chi2_final;       /**< after the whole method */
     double scale;            /**< seed: the quartic's rho (1 for exact data); others: 1 */
@@ -320,7 +326,8 @@ typedef struct vfslam_solve_stats {
 
 /** §6: what the last solve made of an edge. */
 typedef enum vfslam_verdict {
-    VFSLAM_VERDICT_UNCHECKED = 0,      /**< not part of a solve yet */
+    VFSLAM_VERDICT_UNCHECKED = 0,      /**< not part of a solve yet: added since the last one, or
+                                            between keyframes no edge connects to the first one */
     VFSLAM_VERDICT_ACCEPTED = 1,       /**< used by the last solve */
     VFSLAM_VERDICT_REJECTED_CYCLE = 2, /**< alternative paths disagree with it (§6) */
     VFSLAM_VERDICT_REJECTED_CHI2 = 3,  /**< its chi2 against the solution failed the test */
@@ -418,11 +425,14 @@ int vfslam_add_gps_local(vfslam_t *slam, int64_t node_id, double east_m, double 
 /* --- solving ---------------------------------------------------------------------------- */
 
 /**
- * Solve the whole graph with config.method.  On success every node's pose is SOLVED.  On failure
- * (DISCONNECTED, RANK_DEFICIENT, NUMERICAL, OUT_OF_MEMORY, EMPTY) the previous poses stay
- * readable and vfslam_last_error() names the component or node.  `stats` may be NULL.
- * Errors: INVALID_ARGUMENT (not a handle), EMPTY, DISCONNECTED, RANK_DEFICIENT, NUMERICAL,
- * OUT_OF_MEMORY, CAPACITY (the solve scratch exhausted).
+ * Solve the graph with config.method: the keyframes edges connect to the first one (the gauge).
+ * On success each of them is SOLVED; a keyframe no edge connects to it (its only edge refused, or
+ * not sent yet) does not stop the solve: it keeps VFSLAM_POSE_NONE, its edges stay UNCHECKED,
+ * stats.nodes_unconnected counts it, and it joins the solve an edge connects it at.  On failure
+ * (RANK_DEFICIENT, NUMERICAL, OUT_OF_MEMORY, SCRATCH, SOLVE_MEMORY_LIMIT, EMPTY) the previous
+ * poses stay readable and vfslam_last_error() names the node or the bytes.  `stats` may be NULL.
+ * Errors: INVALID_ARGUMENT (not a handle), EMPTY, RANK_DEFICIENT, NUMERICAL, OUT_OF_MEMORY,
+ * SCRATCH (the arena's solve scratch exhausted), SOLVE_MEMORY_LIMIT (config.max_solve_bytes).
  * Memory: every array the solvers build comes from the arena's solve scratch; on the heap go
  * CSparse's symbolic analyses and products (A', A'A, the permuted pattern) and the numeric
  * factors (CSparse's QR, or the project's Cholesky), the largest's size in

@@ -7,6 +7,7 @@
 #include "outliers/outliers.h"
 #include "post/post.h"
 #include "solve/certify.h"
+#include "solve/component.h"
 #include "solve/solve.h"
 #include "solve/stage.h"
 
@@ -85,23 +86,24 @@ static int verdicts_carry_over(const struct vfslam *slam)
            slam->edge_count - slam->cycle_test_edges <= cycle_test_interval(slam->cycle_test_edges);
 }
 
-static int warm_start_allowed(const struct vfslam *slam)
+/* on the component C the solve covers: its poses from the handle are the start */
+static int warm_start_allowed(const struct vfslam *slam, const vfs_component *C)
 {
-    vfs_graph G = vfs_graph_of(slam);
+    const vfs_graph *G = &C->graph;
     uint32_t k;
     double chi2_now, allowance;
     if (!slam->has_solution || slam->config.method != VFSLAM_METHOD_FULL) return 0;
     /* with usable GPS the polish runs in east/north: start afresh */
-    if (vfs_gps_usable(&G, slam->config.gps_eps_m)) return 0;
-    for (k = 0; k < slam->node_count; ++k)
-        if (slam->pose_source[k] == VFSLAM_POSE_NONE) return 0;
-    chi2_now = vfs_chi2_of(&G, slam->pose);
+    if (vfs_gps_usable(G, slam->config.gps_eps_m)) return 0;
+    for (k = 0; k < G->node_count; ++k)
+        if (C->last_source[k] == VFSLAM_POSE_NONE) return 0;
+    chi2_now = vfs_chi2_of(G, C->last);
     /* 10 per new edge above the last optimum, or plainly within what noise explains
      * (3x the degrees of freedom + 100: the second-start test's bound) */
     allowance = 10.0 * (double)(slam->edge_count - slam->solved_edges);
     return isfinite(chi2_now) &&
            (chi2_now <= slam->last_stats.chi2_final + allowance ||
-            chi2_now <= 3.0 * fmax(3.0 * slam->edge_count - 3.0 * (slam->node_count - 1.0), 1.0) + 100.0);
+            chi2_now <= 3.0 * fmax(3.0 * G->edge_count - 3.0 * (G->node_count - 1.0), 1.0) + 100.0);
 }
 
 /*
@@ -213,12 +215,14 @@ static int second_start(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stat
 }
 
 /* may_warm: a vfslam_update() solve (warm start, streaming shortcuts); carry_verdicts: it may also
- * keep the last solve's §6 verdicts instead of running the cycle test */
-static int solve_internal(struct vfslam *slam, vfslam_solve_stats *stats, int may_warm,
-                          int carry_verdicts)
+ * keep the last solve's §6 verdicts instead of running the cycle test.  The stages run on C, the
+ * gauge node's component (the whole graph, or a renumbered copy when some keyframes are not
+ * connected); only the commit maps back to the handle's indices. */
+static int solve_component(struct vfslam *slam, const vfs_component *C, vfslam_solve_stats *stats,
+                           int may_warm, int carry_verdicts)
 {
     /* what the stages are given: the graph read-only, the settings, the scratch, the message */
-    vfs_graph G = vfs_graph_of(slam);
+    vfs_graph G = C->graph;
     vfs_stage S = vfs_stage_of(slam, &G);
     vfslam_solve_stats st;
     vfslam_pose *pose;
@@ -226,26 +230,24 @@ static int solve_internal(struct vfslam *slam, vfslam_solve_stats *stats, int ma
     vfs_check *checks;
     vfs_georef georef = {1.0, 0.0, 0.0, 0.0};
     double t0, t1, deadline = 0.0;
-    uint32_t n = slam->node_count, m = slam->edge_count, k;
+    uint32_t n = G.node_count, m = G.edge_count, k;
     size_t pose_mark;
     int rc = VFSLAM_OK, warm, round, cycle_tested_now = 0;
 
     memset(&st, 0, sizeof st);
     st.method = slam->config.method;
-    st.nodes = n;
-    st.edges = m;
+    st.nodes = slam->node_count;
+    st.edges = slam->edge_count;
     st.gps_fixes = slam->gps_count;
+    st.nodes_unconnected = C->unconnected;
     st.scale = 1.0;
     vfs_certificate_not_run(&st.certificate);
     t0 = vfs_now_ms(&slam->config);
-    if (n == 0) return vfs_fail(slam, VFSLAM_ERR_EMPTY, "no keyframes");
-    if (n > 1 && m == 0) return vfs_fail(slam, VFSLAM_ERR_EMPTY, "%u keyframes, no edges", n);
-    warm = may_warm && warm_start_allowed(slam);
-    vfs_scratch_reset(&slam->scratch);
+    warm = may_warm && warm_start_allowed(slam, C);
     pose = vfs_scratch_alloc(&slam->scratch, sizeof(vfslam_pose) * n);
     active = vfs_scratch_alloc(&slam->scratch, m ? m : 1);
     checks = vfs_scratch_alloc(&slam->scratch, sizeof(vfs_check) * (m ? m : 1));
-    if (!pose || !active || !checks) return vfs_fail(slam, VFSLAM_ERR_SCRATCH, "scratch exhausted");
+    if (!pose || !active || !checks) return vfs_fail(slam, VFSLAM_ERR_SCRATCH, "solve scratch exhausted");
     for (k = 0; k < m; ++k) {
         active[k] = 1;
         memset(&checks[k], 0, sizeof checks[k]);
@@ -260,11 +262,14 @@ static int solve_internal(struct vfslam *slam, vfslam_solve_stats *stats, int ma
     }
     if (carry_verdicts && verdicts_carry_over(slam)) {
         /* streaming: the edges the last solve judged keep their verdicts; the ones added since
-         * are judged by the chi2 test against this solution (the cycle test is a whole-graph
-         * pass, too slow to repeat at every closure: it runs again once the graph has grown by
-         * a quarter, and vfslam_solve() always repeats it) */
-        for (k = 0; k < slam->solved_edges; ++k) {
-            checks[k] = slam->checks[k];
+         * (and any the last solve did not cover) are judged by the chi2 test against this
+         * solution (the cycle test is a whole-graph pass, too slow to repeat at every closure:
+         * it runs again once the graph has grown by a quarter, and vfslam_solve() always
+         * repeats it) */
+        for (k = 0; k < m; ++k) {
+            uint32_t e = vfs_component_edge(C, k);
+            if (e >= slam->solved_edges || slam->checks[e].verdict == VFSLAM_VERDICT_UNCHECKED) continue;
+            checks[k] = slam->checks[e];
             active[k] = checks[k].verdict == VFSLAM_VERDICT_ACCEPTED ||
                         checks[k].verdict == VFSLAM_VERDICT_READMITTED;
         }
@@ -278,7 +283,7 @@ static int solve_internal(struct vfslam *slam, vfslam_solve_stats *stats, int ma
     G.active = active; /* from here on the stages use the accepted edges only */
     rc = check_connected(&S);
     if (rc != VFSLAM_OK) goto fail;
-    rc = initial_estimate(&S, slam->pose, pose, &st, warm);
+    rc = initial_estimate(&S, C->last, pose, &st, warm);
     if (rc != VFSLAM_OK) goto fail;
     /* the linear stage's systems are dead: give their scratch to the polish */
     slam->scratch.used = pose_mark;
@@ -306,7 +311,7 @@ static int solve_internal(struct vfslam *slam, vfslam_solve_stats *stats, int ma
         if (rc != VFSLAM_OK) goto fail;
         /* the accepted set changed: start again from the linear stage, not from a map the
          * rejected edges had bent (a polish from there can stall in its basin) */
-        rc = initial_estimate(&S, slam->pose, pose, &st, 0);
+        rc = initial_estimate(&S, C->last, pose, &st, 0);
         slam->scratch.used = pose_mark;
         if (rc != VFSLAM_OK) goto fail;
     }
@@ -323,11 +328,24 @@ static int solve_internal(struct vfslam *slam, vfslam_solve_stats *stats, int ma
         goto fail;
     }
 commit:
-    /* only now does the handle's state change */
+    /* only now does the handle's state change; keyframes outside the component have no pose
+     * and their edges no verdict until an edge connects them */
+    if (C->node_of) {
+        for (k = 0; k < slam->node_count; ++k) {
+            slam->pose_source[k] = VFSLAM_POSE_NONE;
+            slam->pose_edge[k] = VFS_NO_INDEX;
+        }
+        for (k = 0; k < slam->edge_count; ++k) {
+            memset(&slam->checks[k], 0, sizeof slam->checks[k]);
+            slam->checks[k].verdict = VFSLAM_VERDICT_UNCHECKED;
+            slam->checks[k].chi2 = (float)NAN;
+        }
+    }
     for (k = 0; k < n; ++k) {
-        slam->pose[k] = pose[k];
-        slam->pose_source[k] = VFSLAM_POSE_SOLVED;
-        slam->pose_edge[k] = VFS_NO_INDEX;
+        uint32_t node = vfs_component_node(C, k);
+        slam->pose[node] = pose[k];
+        slam->pose_source[node] = VFSLAM_POSE_SOLVED;
+        slam->pose_edge[node] = VFS_NO_INDEX;
     }
     for (k = 0; k < m; ++k) {
         vfs_check *c = &checks[k];
@@ -337,21 +355,21 @@ commit:
         if (c->verdict == VFSLAM_VERDICT_ACCEPTED || c->verdict == VFSLAM_VERDICT_READMITTED ||
             n == 1) {
             double e[3];
-            vfs_edge_error(&slam->edges[k], pose, e);
-            c->chi2 = (float)vfs_quadratic_form3(slam->edges[k].info, e);
+            vfs_edge_error(&G.edges[k], pose, e);
+            c->chi2 = (float)vfs_quadratic_form3(G.edges[k].info, e);
         }
-        slam->checks[k] = *c;
+        slam->checks[vfs_component_edge(C, k)] = *c;
     }
     slam->georef = georef;
     slam->georef_valid = st.georeferenced;
     slam->has_solution = 1;
-    slam->solved_nodes = n;
-    slam->solved_edges = m;
+    slam->solved_nodes = slam->node_count;
+    slam->solved_edges = slam->edge_count;
     slam->closures_since_solve = 0;
     slam->cycle_edges_since_solve = 0;
     slam->solved_gps = slam->gps_count;
     slam->cycle_tested = slam->config.outliers == VFSLAM_OUTLIERS_REJECT;
-    if (cycle_tested_now) slam->cycle_test_edges = m;
+    if (cycle_tested_now) slam->cycle_test_edges = slam->edge_count;
     st.ms_total = vfs_now_ms(&slam->config) - t0;
     slam->last_stats = st;
     if (stats) *stats = st;
@@ -359,6 +377,24 @@ commit:
     return VFSLAM_OK;
 
 fail:
+    return rc;
+}
+
+static int solve_internal(struct vfslam *slam, vfslam_solve_stats *stats, int may_warm,
+                          int carry_verdicts)
+{
+    vfs_graph G = vfs_graph_of(slam);
+    vfs_stage S = vfs_stage_of(slam, &G);
+    vfs_component C;
+    uint32_t n = slam->node_count, m = slam->edge_count;
+    int rc;
+    if (n == 0) return vfs_fail(slam, VFSLAM_ERR_EMPTY, "no keyframes");
+    if (n > 1 && m == 0) return vfs_fail(slam, VFSLAM_ERR_EMPTY, "%u keyframes, no edges", n);
+    vfs_scratch_reset(&slam->scratch);
+    rc = vfs_component_of_gauge(&S, slam->pose, slam->pose_source, &C);
+    if (rc != VFSLAM_OK) return rc;
+    rc = solve_component(slam, &C, stats, may_warm, carry_verdicts);
+    vfs_component_free(&slam->config, &C);
     return rc;
 }
 

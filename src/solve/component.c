@@ -1,0 +1,162 @@
+/*
+ * The part of the graph a solve covers (component.h): the keyframes that edges connect to the
+ * gauge node.  A keyframe no edge reaches (its only edge refused at ingestion, or not yet sent)
+ * must not stop the stream, so the solve runs on this component and the rest keep no pose.
+ */
+#include <string.h>
+
+#include "solve/component.h"
+#include "core/heap.h"
+
+/* Breadth-first search from the gauge node over every edge; `seen` gets 1 for each node reached.
+ * Returns the count reached, or 0 when the scratch is short. */
+static uint32_t reach_from_gauge(const vfs_stage *S, uint8_t *seen)
+{
+    const vfs_graph *G = S->graph;
+    uint32_t n = G->node_count, m = G->edge_count, k, head = 0, tail = 0, reached = 1;
+    size_t mark = S->scratch->used;
+    uint32_t *start = vfs_scratch_alloc(S->scratch, sizeof(uint32_t) * (n + 1));
+    uint32_t *adj = vfs_scratch_alloc(S->scratch, sizeof(uint32_t) * 2 * (size_t)(m ? m : 1));
+    uint32_t *queue = vfs_scratch_alloc(S->scratch, sizeof(uint32_t) * n);
+    if (!start || !adj || !queue) {
+        S->scratch->used = mark;
+        return 0;
+    }
+    memset(start, 0, sizeof(uint32_t) * (n + 1));
+    for (k = 0; k < m; ++k) { start[G->edges[k].from + 1]++; start[G->edges[k].to + 1]++; }
+    for (k = 0; k < n; ++k) start[k + 1] += start[k];
+    memcpy(queue, start, sizeof(uint32_t) * n); /* fill cursors */
+    for (k = 0; k < m; ++k) {
+        adj[queue[G->edges[k].from]++] = G->edges[k].to;
+        adj[queue[G->edges[k].to]++] = G->edges[k].from;
+    }
+    memset(seen, 0, n);
+    seen[0] = 1;
+    queue[tail++] = 0;
+    while (head < tail) {
+        uint32_t u = queue[head++], p;
+        for (p = start[u]; p < start[u + 1]; ++p)
+            if (!seen[adj[p]]) { seen[adj[p]] = 1; queue[tail++] = adj[p]; ++reached; }
+    }
+    S->scratch->used = mark;
+    return reached;
+}
+
+size_t vfs_component_bytes(uint32_t nodes, uint32_t edges, uint32_t gps)
+{
+    size_t b = 0;
+    b = vfs_size_add(b, vfs_size_mul(nodes, sizeof(uint32_t) + sizeof(int64_t) + sizeof(vfslam_pose) + 1));
+    b = vfs_size_add(b, vfs_size_mul(edges, sizeof(uint32_t) + sizeof(vfs_edge_rec) +
+                                                VFS_TRIPLETS_PER_EDGE * sizeof(vfs_ctriplet)));
+    b = vfs_size_add(b, vfs_size_mul(gps, sizeof(vfs_gps_rec)));
+    return vfs_size_add(b, 8 * 16); /* alignment of the eight arrays */
+}
+
+/* the next 16-byte aligned piece of the block */
+static void *take(unsigned char **cursor, size_t bytes)
+{
+    void *p = *cursor;
+    *cursor += vfs_align16(bytes ? bytes : 1);
+    return p;
+}
+
+int vfs_component_of_gauge(const vfs_stage *S, const vfslam_pose *pose, const uint8_t *source,
+                           vfs_component *C)
+{
+    const vfs_graph *G = S->graph;
+    uint32_t n = G->node_count, m = G->edge_count, reached, k, nr = 0, mr = 0, gr = 0;
+    size_t mark = S->scratch->used;
+    uint8_t *seen;
+    uint32_t *new_of = NULL, *node_of, *edge_of;
+    unsigned char *cursor;
+    vfs_edge_rec *edges;
+    vfs_ctriplet *triplets;
+    vfs_gps_rec *gps;
+    int64_t *ids;
+
+    memset(C, 0, sizeof *C);
+    C->graph = *G;
+    C->last = pose;
+    C->last_source = source;
+    seen = vfs_scratch_alloc(S->scratch, n);
+    if (!seen || (reached = reach_from_gauge(S, seen)) == 0) {
+        S->scratch->used = mark;
+        return vfs_stage_fail(S, VFSLAM_ERR_SCRATCH, "connectivity: solve scratch exhausted");
+    }
+    if (reached == n) {
+        S->scratch->used = mark;
+        return VFSLAM_OK; /* the whole graph: the view as it is */
+    }
+    /* an edge with one end reached has both: the component's edges are those from its nodes */
+    for (k = 0; k < m; ++k) mr += seen[G->edges[k].from];
+    for (k = 0; k < G->gps_count; ++k) gr += seen[G->gps[k].node];
+    nr = reached;
+    C->unconnected = n - nr;
+    C->bytes = vfs_size_add(vfs_component_bytes(nr, mr, gr), vfs_align16(sizeof(uint32_t) * (size_t)n));
+    C->block = vfs_heap_alloc(S->config, C->bytes);
+    if (!C->block) {
+        S->scratch->used = mark;
+        return vfs_stage_fail(S, VFSLAM_ERR_OUT_OF_MEMORY,
+                              "connectivity: no memory for the gauge node's component");
+    }
+    cursor = C->block;
+    new_of = take(&cursor, sizeof(uint32_t) * (size_t)n);
+    C->node_of = node_of = take(&cursor, sizeof(uint32_t) * (size_t)nr);
+    ids = take(&cursor, sizeof(int64_t) * (size_t)nr);
+    C->last_compact = take(&cursor, sizeof(vfslam_pose) * (size_t)nr);
+    C->last_source_compact = take(&cursor, nr);
+    C->edge_of = edge_of = take(&cursor, sizeof(uint32_t) * (size_t)mr);
+    edges = take(&cursor, sizeof(vfs_edge_rec) * (size_t)mr);
+    triplets = take(&cursor, sizeof(vfs_ctriplet) * VFS_TRIPLETS_PER_EDGE * (size_t)mr);
+    gps = take(&cursor, sizeof(vfs_gps_rec) * (size_t)gr);
+    for (k = 0, nr = 0; k < n; ++k) {
+        new_of[k] = VFS_NO_INDEX;
+        if (!seen[k]) continue;
+        new_of[k] = nr;
+        node_of[nr] = k;
+        ids[nr] = G->node_ids[k];
+        C->last_compact[nr] = pose[k];
+        C->last_source_compact[nr] = source[k];
+        ++nr;
+    }
+    for (k = 0, mr = 0; k < m; ++k) {
+        uint32_t t;
+        if (!seen[G->edges[k].from]) continue;
+        edge_of[mr] = k;
+        edges[mr] = G->edges[k];
+        edges[mr].from = new_of[G->edges[k].from];
+        edges[mr].to = new_of[G->edges[k].to];
+        /* §2's equations: row 2 edge + v, column 2 node + v (triangles.c) */
+        for (t = 0; t < VFS_TRIPLETS_PER_EDGE; ++t) {
+            vfs_ctriplet c = G->triplets[(size_t)k * VFS_TRIPLETS_PER_EDGE + t];
+            c.row = 2 * mr + (c.row & 1u);
+            if (c.col != VFS_NO_INDEX) c.col = 2 * new_of[c.col / 2] + (c.col & 1u);
+            triplets[(size_t)mr * VFS_TRIPLETS_PER_EDGE + t] = c;
+        }
+        ++mr;
+    }
+    for (k = 0, gr = 0; k < G->gps_count; ++k) {
+        if (!seen[G->gps[k].node]) continue;
+        gps[gr] = G->gps[k];
+        gps[gr].node = new_of[G->gps[k].node];
+        ++gr;
+    }
+    S->scratch->used = mark;
+    C->graph.node_count = nr;
+    C->graph.edge_count = mr;
+    C->graph.gps_count = gr;
+    C->graph.node_ids = ids;
+    C->graph.edges = edges;
+    C->graph.triplets = triplets;
+    C->graph.gps = gps;
+    C->graph.active = NULL;
+    C->last = C->last_compact;
+    C->last_source = C->last_source_compact;
+    return VFSLAM_OK;
+}
+
+void vfs_component_free(const vfslam_config *config, vfs_component *C)
+{
+    if (C->block) vfs_heap_free(config, C->block);
+    C->block = NULL;
+}
