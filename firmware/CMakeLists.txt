@@ -32,6 +32,7 @@ add_link_options(${_cpu_flags})
 # kept in one place), less the file I/O (src/io/: stdio), with the bare-metal platform and
 # GeographicLib's stand-in ---------------------------------------------------------------------
 file(READ ${VFSLAM_ROOT}/CMakeLists.txt _root)
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${VFSLAM_ROOT}/CMakeLists.txt)
 if(NOT _root MATCHES "set\\(VFSLAM_SOURCES([^)]*)\\)")
   message(FATAL_ERROR "firmware/: no set(VFSLAM_SOURCES ...) in ${VFSLAM_ROOT}/CMakeLists.txt")
 endif()
