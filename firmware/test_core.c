@@ -1,7 +1,8 @@
 /* The core on a Cortex-M4F under QEMU (mps2-an386): a 64-keyframe noise-free graph streamed in
  * under the loop-closure policy and solved, every pose checked against the truth; an arena-full
- * refusal; a solve whose allocations fail; the error path's stack.  PASS/FAIL lines and the
- * figures go to the host through semihosting; the exit status is the number of failures.
+ * refusal; solves whose allocations fail (the caller's allocator, newlib's malloc); the error
+ * path's stack.  PASS/FAIL lines and the figures go to the host through semihosting; the exit
+ * status is the number of failures.
  *
  * The graph is made here by a small deterministic generator (the project's simulator writes
  * files with stdio, which this image leaves out). */
@@ -333,6 +334,43 @@ int main(void)
             check(poses_equal(slam, saved, FW_NODES), "caller's allocator fails: the earlier poses stay readable");
         }
         check(vfslam_set_config(slam, &cfg) == VFSLAM_OK, "config restored");
+    }
+
+    /* 3a'. the caller's allocator where the core uses it today: a keyframe no edge reaches makes
+     * the solve copy the gauge node's component onto the heap (config.alloc) */
+    {
+        vfslam_limits lim = {4, 4, 0};
+        vfslam_t *part = NULL;
+        vfslam_config c4 = cfg;
+        vfslam_edge e01 = measured(0, 1, VFSLAM_SENSOR_ODOMETRY);
+        vfslam_pose before[2], after;
+        vfslam_pose_source src;
+        int ok;
+        c4.policy = VFSLAM_POLICY_ON_DEMAND;
+        rc = vfslam_init(g_small_arena, sizeof g_small_arena, &lim, &c4, &part);
+        if (rc == VFSLAM_OK) rc = vfslam_add_keyframe(part, 0, 0.0);
+        if (rc == VFSLAM_OK) rc = vfslam_add_keyframe(part, 1, 0.1);
+        if (rc == VFSLAM_OK) rc = vfslam_add_keyframe(part, 2, 0.2);
+        if (rc == VFSLAM_OK) rc = vfslam_add_edge(part, &e01);
+        if (rc == VFSLAM_OK) rc = vfslam_add_keyframe(part, 3, 0.3); /* no edge reaches it */
+        if (rc == VFSLAM_OK) rc = vfslam_solve(part, &st);
+        ok = rc == VFSLAM_OK && vfslam_get_pose(part, 0, &before[0], NULL) == VFSLAM_OK &&
+             vfslam_get_pose(part, 1, &before[1], NULL) == VFSLAM_OK;
+        SAY("  partial graph (keyframes 2 and 3 unreached): solve %d \"%s\"\n", rc, vfslam_last_error(part));
+        check(ok, "partial graph: the gauge node's component solves");
+        c4.alloc = pool_alloc;
+        c4.release = pool_release;
+        g_pool_calls = 0;
+        rc = vfslam_set_config(part, &c4);
+        if (rc == VFSLAM_OK) rc = vfslam_solve(part, &st);
+        SAY("  partial graph, caller's allocator refusing: %u blocks asked, solve %d \"%s\"\n", g_pool_calls,
+            rc, vfslam_last_error(part));
+        check(g_pool_calls > 0 && rc == VFSLAM_ERR_OUT_OF_MEMORY,
+              "caller's allocator fails: vfslam_solve returns OUT_OF_MEMORY");
+        ok = vfslam_get_pose(part, 0, &after, &src) == VFSLAM_OK && memcmp(&after, &before[0], sizeof after) == 0 &&
+             src == VFSLAM_POSE_SOLVED && vfslam_get_pose(part, 1, &after, &src) == VFSLAM_OK &&
+             memcmp(&after, &before[1], sizeof after) == 0 && src == VFSLAM_POSE_SOLVED;
+        check(ok, "caller's allocator fails: the earlier poses stay readable");
     }
 
     /* 3b. newlib's malloc fails: the break may not grow, and its free list is taken */
