@@ -606,6 +606,7 @@ void vfb_bridge_close(vfb_bridge *b)
     free(b->status_buf);
     free(b->ack_id);
     free(b->ack_next);
+    if (b->slam) (void)vfslam_deinit(b->slam);
     free(b->arena);
     memset(b, 0, sizeof *b); /* the key with it */
 }

@@ -123,6 +123,7 @@ static int probe_edge(vfb_bridge *b, const vfslam_edge *e, char *msg, size_t len
     if (rc == VFSLAM_OK && e->to_id != e->from_id) rc = vfslam_add_keyframe(p, e->to_id, 0.0);
     if (rc == VFSLAM_OK) rc = vfslam_add_edge(p, e);
     if (rc != VFSLAM_OK) probe_message(p, rc, msg, len);
+    (void)vfslam_deinit(p);
     return rc;
 }
 
@@ -134,6 +135,7 @@ static int probe_gps(vfb_bridge *b, const vfb_pending_gps *g, char *msg, size_t 
     rc = vfslam_add_keyframe(p, g->node_id, 0.0);
     if (rc == VFSLAM_OK) rc = vfslam_add_gps(p, g->node_id, g->latitude_deg, g->longitude_deg, g->std_m);
     if (rc != VFSLAM_OK) probe_message(p, rc, msg, len);
+    (void)vfslam_deinit(p);
     return rc;
 }
 

@@ -225,7 +225,7 @@ static int load_g2o(const options *o, stream *s, void **arena)
         return -1;
     }
     bytes = vfslam_required_bytes(&lim);
-    *arena = bytes ? malloc(bytes) : NULL;
+    *arena = bytes ? calloc(1, bytes) : NULL;
     if (*arena == NULL || vfslam_init(*arena, bytes, &lim, NULL, &slam) < 0) {
         fprintf(stderr, "vfslam-robot-sim: %s: graph too large\n", o->g2o);
         return -1;

@@ -498,7 +498,8 @@ static int make_handle(const vfslam_limits *lim, const vfslam_config *cfg, void 
     int rc;
     *bytes = vfslam_required_bytes(lim);
     if (*bytes == 0) return VFSLAM_ERR_BAD_LIMITS;
-    *arena = malloc(*bytes); /* malloc's alignment covers vfslam_init's 8 bytes */
+    *arena = calloc(1, *bytes); /* calloc's alignment covers vfslam_init's 8 bytes; zeroed, so a
+                                 * freed earlier arena handed back is not taken for a live one */
     if (*arena == NULL) return VFSLAM_ERR_OUT_OF_MEMORY;
     rc = vfslam_init(*arena, *bytes, lim, cfg, slam);
     if (rc != VFSLAM_OK) {

@@ -668,11 +668,6 @@ static int check_solved(run *r)
         else
             rejected++;
     }
-    if (unconnected > 0) {
-        CHECK(r, vfslam_chi2(r->slam, &chi2) == VFSLAM_ERR_NO_SOLUTION,
-              "vfslam_chi2 with %u keyframes without a pose did not say NO_SOLUTION", unconnected);
-        return 0;
-    }
     /* vfslam_chi2 sums every edge, the rejected ones too, which may be far off (even infinite);
      * the solve guarantees a finite objective over the edges it used */
     CHECK(r, vfslam_chi2(r->slam, &chi2) == VFSLAM_OK && (rejected > 0 || isfinite(chi2)),
@@ -1091,7 +1086,7 @@ static vfslam_t *fresh(const vfslam_limits *lim, const vfslam_config *cfg, void 
     vfslam_t *slam = NULL;
     *arena = NULL;
     if (bytes == 0) return NULL;
-    *arena = malloc(bytes);
+    *arena = calloc(1, bytes); /* zeroed: a freed arena of an earlier run is no live handle */
     if (*arena == NULL) return NULL;
     if (vfslam_init(*arena, bytes, lim, cfg, &slam) != VFSLAM_OK) {
         free(*arena);
@@ -1259,6 +1254,10 @@ static int op_init_probe(run *r)
                      vfslam_node_index(h, INT64_MIN, &index) == VFSLAM_OK && index == 0 &&
                      vfslam_node_index(h, INT64_MAX, &index) == VFSLAM_ERR_UNKNOWN_NODE,
               "a fresh probe handle does not take keyframe INT64_MIN");
+        /* the buffer is reused by the next probe: a live handle there would be refused */
+        CHECK(r, vfslam_init(base, bytes, &lim, &cfg, &h) == VFSLAM_ERR_LIVE_HANDLE,
+              "a second init on the live probe handle was not refused");
+        CHECK(r, vfslam_deinit(h) == VFSLAM_OK, "the probe handle does not deinit");
     }
     return 0;
 }
@@ -1556,8 +1555,7 @@ int vfz_g2o_reader(const uint8_t *data, size_t size, const char *tmp_path, char 
                     if (prc != VFSLAM_OK || src != VFSLAM_POSE_SOLVED || !pose_finite(&p))
                         fail = loader_bad(why, why_len, "after a solve node %u has no finite pose", k);
                 }
-                if (!fail && st.nodes_unconnected == 0 &&
-                    (vfslam_chi2(slam, &chi2) != VFSLAM_OK || !isfinite(chi2)))
+                if (!fail && (vfslam_chi2(slam, &chi2) != VFSLAM_OK || !isfinite(chi2)))
                     fail = loader_bad(why, why_len, "after a solve chi2 is %g", chi2);
             } else {
                 stats->solves_failed++;

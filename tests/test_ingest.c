@@ -1245,9 +1245,9 @@ static void test_unconnected_keyframe_has_no_pose(void **state)
     assert_code(vfslam_get_pose(slam, 12, &pose, NULL), VFSLAM_ERR_NO_SOLUTION);
     assert_code(vfslam_get_pose(slam, 11, &pose, &src), VFSLAM_OK);
     assert_int_equal(src, VFSLAM_POSE_PROPAGATED);
-    /* and the objective needs every pose */
-    assert_code(vfslam_chi2(slam, &chi2), VFSLAM_ERR_NO_SOLUTION);
-    assert_true(chi2 == 42.0);
+    /* the objective covers the keyframes with a pose (the unconnected one has no edge to them) */
+    assert_code(vfslam_chi2(slam, &chi2), VFSLAM_OK);
+    assert_true(isfinite(chi2) && chi2 != 42.0);
     vt_release(slam);
 }
 
@@ -1501,6 +1501,61 @@ static void test_solve_without_edges_is_empty(void **state)
     vt_release(slam);
 }
 
+/* issue 17, the header's contract: a failing read-back says why; counts tell an invalid handle
+ * from an empty one; a live arena is not re-initialised by mistake */
+static void test_contract_read_back_errors_counts_and_live_arena(void **state)
+{
+    vfslam_limits lim = limits_of(4, 4, 1);
+    size_t bytes = vfslam_required_bytes(&lim);
+    void *buffer = NULL;
+    vfslam_t *slam = NULL, *again = NULL;
+    vfslam_counts counts;
+    vfslam_pose p;
+    vfslam_edge e;
+    double chi2;
+    (void)state;
+    buffer = malloc(bytes); /* 16-byte aligned on every host libc */
+    assert_non_null(buffer);
+    memset(buffer, 0, bytes);
+    assert_code(vfslam_init(buffer, bytes, &lim, NULL, &slam), VFSLAM_OK);
+    /* read-backs that fail name the id or the index */
+    assert_code(vfslam_get_pose(slam, 42, &p, NULL), VFSLAM_ERR_UNKNOWN_NODE);
+    assert_non_null(strstr(vfslam_last_error(slam), "42"));
+    assert_code(vfslam_add_keyframe(slam, 7, 1.5), VFSLAM_OK);
+    assert_code(vfslam_add_keyframe(slam, 8, 2.5), VFSLAM_OK);
+    /* "no pose yet" is an answer: the message stays the last failure's */
+    assert_code(vfslam_get_pose(slam, 8, &p, NULL), VFSLAM_ERR_NO_SOLUTION);
+    assert_string_equal(vfslam_last_error(slam), ""); /* the add before it succeeded */
+    assert_code(vfslam_get_edge(slam, 3, &e), VFSLAM_ERR_INVALID_ARGUMENT);
+    assert_non_null(strstr(vfslam_last_error(slam), "edge index 3"));
+    /* a success leaves the message as it was */
+    assert_code(vfslam_get_pose(slam, 7, &p, NULL), VFSLAM_OK);
+    assert_non_null(strstr(vfslam_last_error(slam), "edge index 3"));
+    /* chi2 over the keyframes with a pose: keyframe 8 has none and no edge */
+    assert_code(vfslam_chi2(slam, &chi2), VFSLAM_OK);
+    assert_true(chi2 == 0.0);
+    /* counts */
+    assert_code(vfslam_get_counts(NULL, &counts), VFSLAM_ERR_INVALID_ARGUMENT);
+    assert_code(vfslam_get_counts(slam, &counts), VFSLAM_OK);
+    assert_int_equal(counts.nodes, 2);
+    assert_int_equal(counts.edges, 0);
+    assert_int_equal(counts.max_nodes, 4);
+    assert_int_equal(counts.max_gps_fixes, 1);
+    /* a live arena is refused, and the handle in it untouched */
+    assert_code(vfslam_init(buffer, bytes, &lim, NULL, &again), VFSLAM_ERR_LIVE_HANDLE);
+    assert_null(again);
+    assert_int_equal(vfslam_node_count(slam), 2);
+    /* deinit ends it: calls on it are refused, the buffer takes a new handle */
+    assert_code(vfslam_deinit(slam), VFSLAM_OK);
+    assert_code(vfslam_deinit(slam), VFSLAM_ERR_INVALID_ARGUMENT);
+    assert_code(vfslam_get_counts(slam, &counts), VFSLAM_ERR_INVALID_ARGUMENT);
+    assert_code(vfslam_add_keyframe(slam, 9, 0.0), VFSLAM_ERR_INVALID_ARGUMENT);
+    assert_code(vfslam_init(buffer, bytes, &lim, NULL, &again), VFSLAM_OK);
+    assert_int_equal(vfslam_node_count(again), 0);
+    assert_code(vfslam_deinit(again), VFSLAM_OK);
+    free(buffer);
+}
+
 /* issue 17: keyframes no edge connects to the gauge node do not stop the solve; they are
  * counted and keep no pose */
 static void test_solve_covers_the_gauge_component_and_counts_the_rest(void **state)
@@ -1619,7 +1674,7 @@ static void test_solve_single_keyframe_is_origin(void **state)
     vt_release(slam);
 }
 
-static void test_chi2_with_a_node_lacking_a_pose_is_no_solution(void **state)
+static void test_chi2_covers_the_keyframes_with_a_pose(void **state)
 {
     vfslam_t *slam = make(4, 4, 0);
     vfslam_edge e = vt_edge(1, 2, 1.0, 0.0, 0.0);
@@ -1631,10 +1686,11 @@ static void test_chi2_with_a_node_lacking_a_pose_is_no_solution(void **state)
     EXPECT_OK(slam, vfslam_solve(slam, NULL));
     assert_code(vfslam_chi2(slam, &chi2), VFSLAM_OK);
     assert_true(isfinite(chi2) && chi2 >= 0.0 && chi2 < 1e-12);
+    /* a keyframe without a pose (and so without edges to the rest) adds nothing (issue 17) */
     EXPECT_OK(slam, vfslam_add_keyframe(slam, 3, 0.0));
     chi2 = 5.0;
-    assert_code(vfslam_chi2(slam, &chi2), VFSLAM_ERR_NO_SOLUTION);
-    assert_true(chi2 == 5.0);
+    assert_code(vfslam_chi2(slam, &chi2), VFSLAM_OK);
+    assert_true(isfinite(chi2) && chi2 >= 0.0 && chi2 < 1e-12);
     assert_code(vfslam_chi2(slam, NULL), VFSLAM_ERR_INVALID_ARGUMENT);
     vt_release(slam);
 }
@@ -1777,9 +1833,10 @@ int main(void)
         T(test_solve_without_keyframes_is_empty),
         T(test_solve_without_edges_is_empty),
         T(test_solve_covers_the_gauge_component_and_counts_the_rest),
+        T(test_contract_read_back_errors_counts_and_live_arena),
         T(test_failed_solve_keeps_previous_poses_bit_exact),
         T(test_solve_single_keyframe_is_origin),
-        T(test_chi2_with_a_node_lacking_a_pose_is_no_solution),
+        T(test_chi2_covers_the_keyframes_with_a_pose),
         T(test_null_handle_rejected_everywhere),
         T(test_uninitialised_handle_rejected_everywhere),
         T(test_null_outputs_rejected),

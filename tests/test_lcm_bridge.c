@@ -11,10 +11,13 @@ static int have_geodetic(void)
     static uint64_t buf[8 * 1024];
     vfslam_limits lim = {2, 1, 1};
     vfslam_t *s;
+    int ok;
     size_t n = vfslam_required_bytes(&lim);
     if (n > sizeof buf || vfslam_init(buf, sizeof buf, &lim, NULL, &s) != VFSLAM_OK) return 0;
     vfslam_add_keyframe(s, 1, 0.0);
-    return vfslam_add_gps(s, 1, 48.0, 2.0, 1.0) == VFSLAM_OK;
+    ok = vfslam_add_gps(s, 1, 48.0, 2.0, 1.0) == VFSLAM_OK;
+    vfslam_deinit(s); /* the buffer is static: the next call initialises it again */
+    return ok;
 }
 
 static uint32_t nodes(const vfb_bridge *b) { return vfslam_node_count(b->slam); }

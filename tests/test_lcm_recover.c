@@ -29,10 +29,13 @@ static int have_geodetic(void)
     static uint64_t buf[8 * 1024];
     vfslam_limits lim = {2, 1, 1};
     vfslam_t *s;
+    int ok;
     if (vfslam_required_bytes(&lim) > sizeof buf) return 0;
     if (vfslam_init(buf, sizeof buf, &lim, NULL, &s) != VFSLAM_OK) return 0;
     vfslam_add_keyframe(s, 1, 0.0);
-    return vfslam_add_gps(s, 1, 48.0, 2.0, 1.0) == VFSLAM_OK;
+    ok = vfslam_add_gps(s, 1, 48.0, 2.0, 1.0) == VFSLAM_OK;
+    vfslam_deinit(s); /* the buffer is static: the next call initialises it again */
+    return ok;
 }
 
 /* The test stream: a city with GPS (when geodetic fixes work) and solve requests, plus a held

@@ -341,7 +341,7 @@ static int load(const options *o, void **arena, size_t *bytes, vfslam_t **slam,
         fprintf(stderr, "vfslam-solve: %s: graph too large for one arena\n", o->input);
         return VFSLAM_ERR_BAD_LIMITS;
     }
-    *arena = malloc(*bytes); /* malloc's alignment covers vfslam_init's 8 bytes */
+    *arena = calloc(1, *bytes); /* calloc's alignment covers vfslam_init's 8 bytes */
     if (*arena == NULL) {
         fprintf(stderr, "vfslam-solve: cannot allocate an arena of %lu bytes\n",
                 (unsigned long)*bytes);

@@ -16,6 +16,12 @@
  * Errors: every function that can fail returns a negative vfslam_error; vfslam_strerror() names the
  * code and vfslam_last_error() gives the detailed message of the last failure on a handle (which
  * node, which field).  A rejected call changes nothing.
+ *
+ * Threads: one handle is used by one thread at a time (no call on a handle may overlap another
+ * call on it, read-backs included: a failing read-back writes the handle's message).  Distinct
+ * handles in distinct arenas are independent and may be used from different threads at once: the
+ * library has no writable globals (the caller's config.alloc and config.clock_ms are then called
+ * from those threads, and must allow it).
  */
 #ifndef VFSLAM_VFSLAM_H
 #define VFSLAM_VFSLAM_H
@@ -372,11 +378,18 @@ size_t vfslam_required_bytes(const vfslam_limits *limits);
 /**
  * Lay the handle out in `buffer` (8-byte aligned, `bytes` >= vfslam_required_bytes(limits)).
  * `config` may be NULL for the defaults.  Nothing is allocated; the buffer must outlive the handle.
- * Errors: INVALID_ARGUMENT, BAD_LIMITS, BUFFER_TOO_SMALL, BAD_ALIGNMENT.
+ * A buffer that holds a live handle is refused (LIVE_HANDLE), so that a second init cannot wipe a
+ * map by mistake: vfslam_deinit it first.
+ * Errors: INVALID_ARGUMENT, BAD_LIMITS, BUFFER_TOO_SMALL, BAD_ALIGNMENT, LIVE_HANDLE.
  * Memory: the handle and every region of the arena (DESIGN.md) lie in `buffer`; no heap.
  */
 int vfslam_init(void *buffer, size_t bytes, const vfslam_limits *limits,
                 const vfslam_config *config, vfslam_t **out);
+
+/** End a handle: its buffer may then be freed or given to vfslam_init again.  The handle holds
+ *  no heap between calls, so nothing else is released; any later call on it returns
+ *  INVALID_ARGUMENT.  Errors: INVALID_ARGUMENT (NULL, not a live handle).  Memory: none. */
+int vfslam_deinit(vfslam_t *slam);
 
 /** Replace the solver settings between solves (a new eps_thres re-derives every edge's equations,
  *  O(edges)); a rejected config changes nothing.  Errors: INVALID_ARGUMENT (NULL, a field out of
@@ -389,7 +402,9 @@ int vfslam_get_config(const vfslam_t *slam, vfslam_config *config);
 /* --- ingestion: O(1), allocation-free ---------------------------------------------------- */
 
 /**
- * Add a keyframe.  The first keyframe fixes the map frame (the gauge, §4).
+ * Add a keyframe.  The first keyframe fixes the map frame (the gauge, §4).  `timestamp` is in
+ * seconds, from any epoch the caller keeps (the bridge gives LCM's utime / 1e6, the TUM export
+ * writes it as given); the library only stores it and gives it back.
  * Errors: INVALID_ARGUMENT, NOT_FINITE (timestamp), DUPLICATE_NODE, CAPACITY.
  * Memory: O(1) in the arena; no heap.
  */
@@ -445,8 +460,10 @@ int vfslam_solve(vfslam_t *slam, vfslam_solve_stats *stats);
  *  config.certify is off.  Errors: INVALID_ARGUMENT (NULL, not a handle).  Memory: none. */
 int vfslam_get_certificate(const vfslam_t *slam, vfslam_certificate *certificate);
 
-/** chi2 = sum e' Omega e over all edges at the current poses (g2o convention, angle wrapped).
- *  Errors: INVALID_ARGUMENT, NO_SOLUTION (a node without a pose).  Memory: none; O(edges). */
+/** chi2 = sum e' Omega e over the edges at the current poses (g2o convention, angle wrapped):
+ *  every edge between keyframes that have a pose (a keyframe without one has edges only to
+ *  others without one).  Errors: INVALID_ARGUMENT, NO_SOLUTION (no keyframe).  Memory: none;
+ *  O(edges). */
 int vfslam_chi2(const vfslam_t *slam, double *chi2);
 
 /**
@@ -468,11 +485,24 @@ int vfslam_update(vfslam_t *slam, int *solved, vfslam_solve_stats *stats);
 
 /* --- read-back -------------------------------------------------------------------------- */
 
-/** Keyframes added.  Errors: none (0 for an invalid handle).  Memory: none. */
+/** What a handle holds, and what its arena was sized for (vfslam_get_counts). */
+typedef struct vfslam_counts {
+    /**@{*/
+    uint32_t nodes, edges, gps_fixes;             /**< added so far */
+    uint32_t max_nodes, max_edges, max_gps_fixes; /**< the arena's limits */
+    /**@}*/
+} vfslam_counts;
+
+/** The counts and limits of a handle; unlike the three functions below it tells an invalid
+ *  handle from an empty one.  Errors: INVALID_ARGUMENT (NULL, not a handle).  Memory: none. */
+int vfslam_get_counts(const vfslam_t *slam, vfslam_counts *counts);
+
+/** Keyframes added.  Errors: none: 0 for an invalid handle too (vfslam_get_counts tells them
+ *  apart).  Memory: none. */
 uint32_t vfslam_node_count(const vfslam_t *slam);
-/** Edges added.  Errors: none (0 for an invalid handle).  Memory: none. */
+/** Edges added.  Errors: none (0 for an invalid handle, as vfslam_node_count).  Memory: none. */
 uint32_t vfslam_edge_count(const vfslam_t *slam);
-/** GPS fixes added.  Errors: none (0 for an invalid handle).  Memory: none. */
+/** GPS fixes added.  Errors: none (0 for an invalid handle, as vfslam_node_count).  Memory: none. */
 uint32_t vfslam_gps_count(const vfslam_t *slam);
 
 /** The caller's id of the node at dense index `index` (0 .. node_count-1, in order added).
@@ -552,7 +582,10 @@ const char *vfslam_strerror(int code);
  *  after vfslam_strerror().
  *  Errors: none ("invalid handle" for a pointer that is not one).  Memory: the text lives in the
  *  handle (256 bytes) and is overwritten by the next vfslam_add_*, vfslam_set_config,
- *  vfslam_solve, vfslam_update or file load; read-back functions only return a code. */
+ *  vfslam_solve, vfslam_update or file load, and by a read-back call that refuses its arguments
+ *  (an unknown id, a NULL output, an index out of range).  A read-back that succeeds, or answers
+ *  "not yet" (NO_SOLUTION, GPS_DEGENERATE, NOT_AVAILABLE), leaves it as it was, so the message
+ *  of a failed solve survives reading the poses it kept. */
 const char *vfslam_last_error(const vfslam_t *slam);
 
 #ifdef __cplusplus

@@ -57,6 +57,7 @@ static PyObject *fail_at(handle *h, int rc, Py_ssize_t index)
 
 static void handle_dealloc(handle *h)
 {
+    if (h->slam) (void)vfslam_deinit(h->slam);
     free(h->arena);
     Py_TYPE(h)->tp_free((PyObject *)h);
 }
@@ -107,7 +108,7 @@ static int handle_init(handle *h, PyObject *args, PyObject *kwargs)
                   lim.max_nodes, lim.max_edges, lim.max_gps_fixes);
         return -1;
     }
-    h->arena = malloc(h->bytes); /* malloc's alignment covers vfslam_init's 8 bytes */
+    h->arena = calloc(1, h->bytes); /* calloc's alignment covers vfslam_init's 8 bytes */
     if (h->arena == NULL) {
         pv_raisef(VFSLAM_ERR_OUT_OF_MEMORY, "%s: an arena of %zu bytes",
                   vfslam_strerror(VFSLAM_ERR_OUT_OF_MEMORY), h->bytes);
@@ -120,6 +121,7 @@ static int handle_init(handle *h, PyObject *args, PyObject *kwargs)
     if (rc != VFSLAM_OK) {
         if (h->slam != NULL) fail(h, rc);
         else pv_raise(rc, vfslam_strerror(rc));
+        if (h->slam != NULL) (void)vfslam_deinit(h->slam);
         free(h->arena);
         h->arena = NULL;
         h->slam = NULL;

@@ -139,15 +139,14 @@ def test_solve_failures_keep_the_graph_usable():
     raises(vfslam.EmptyGraph, -15, vfslam.Graph().solve)
     ij = np.array([[0, 1], [2, 3]])
     g = vfslam.Graph(None, ij, np.array([[1.0, 0, 0]] * 2), np.array([INFO] * 2), max_edges=3)
-    e = raises(vfslam.Disconnected, -10, g.solve)
-    assert "disconnected" in e.message
-    assert g.last_error() == e.message
+    # keyframes 2 and 3 are not connected to the gauge: solved without them, no pose (issue 17)
+    assert g.solve()["nodes_unconnected"] == 2 and g.last_error() == ""
     raises(vfslam.NoSolution, -14, g.pose, 2)  # not reachable from the gauge
     raises(vfslam.NoSolution, -14, g.poses, frame="enu")
     raises(vfslam.UnknownNode, -5, g.pose, 99)
     raises(vfslam.InvalidArgument, -1, g.poses, frame="utm")
-    assert np.isnan(g.poses()[2:]).all() and g.sources().tolist() == [1, 1, 0, 0]
-    raises(vfslam.NoSolution, -14, g.chi2)
+    assert np.isnan(g.poses()[2:]).all() and g.sources().tolist() == [2, 2, 0, 0]
+    assert g.chi2() < 1e-12  # over the keyframes with a pose
     g.add_edge(1, 2, [1, 0, 0], INFO)  # connected now: the same graph solves
     assert g.solve()["chi2_final"] < 1e-12 and g.last_error() == ""
     assert np.allclose(g.poses()[:, 0], [0, 1, 2, 3])

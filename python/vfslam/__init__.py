@@ -260,7 +260,7 @@ class Graph:
         """Solve the whole graph (vfslam_solve) without the GIL; keywords first change the
         configuration as :meth:`configure` does (and stay in force).  Returns the stats as a dict
         (vfslam_solve_stats: chi2_final, iterations, ms_total [ms], ... and a nested
-        ``certificate`` dict).  On failure (:class:`SolveError` subclasses, e.g. Disconnected) the
+        ``certificate`` dict).  On failure (:class:`SolveError` subclasses, e.g. RankDeficient) the
         previous poses stay readable."""
         if config:
             self._h.configure(config)

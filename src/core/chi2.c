@@ -57,13 +57,19 @@ double vfs_polish_objective(const vfs_graph *G, const vfslam_pose *pose, int gau
 int vfslam_chi2(const vfslam_t *slam, double *chi2)
 {
     uint32_t k;
-    if (!slam || slam->magic != VFS_MAGIC || !chi2) return VFSLAM_ERR_INVALID_ARGUMENT;
-    for (k = 0; k < slam->node_count; ++k)
-        if (slam->pose_source[k] == VFSLAM_POSE_NONE)
-            return VFSLAM_ERR_NO_SOLUTION;
-    {
-        vfs_graph G = vfs_graph_of(slam);
-        *chi2 = vfs_chi2_of(&G, slam->pose);
+    double sum = 0.0;
+    if (!slam || slam->magic != VFS_MAGIC) return VFSLAM_ERR_INVALID_ARGUMENT;
+    if (!chi2) return vfs_fail_read(slam, VFSLAM_ERR_INVALID_ARGUMENT, "chi2 is NULL");
+    if (slam->node_count == 0) return VFSLAM_ERR_NO_SOLUTION;
+    /* a keyframe without a pose has edges only to others without one (an edge from a keyframe
+     * with a pose gives it one): its part of the graph has no objective yet */
+    for (k = 0; k < slam->edge_count; ++k) {
+        const vfs_edge_rec *E = &slam->edges[k];
+        double e[3];
+        if (slam->pose_source[E->from] == VFSLAM_POSE_NONE) continue;
+        vfs_edge_error(E, slam->pose, e);
+        sum += vfs_quadratic_form3(E->info, e);
     }
+    *chi2 = sum;
     return VFSLAM_OK;
 }

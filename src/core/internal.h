@@ -205,6 +205,9 @@ static inline int vfs_resource_error(int rc)
 }
 int vfs_vfail(struct vfslam *slam, int code, const char *fmt, va_list ap);
 void vfs_clear_error(struct vfslam *slam);
+/* error_read.c: the same for a read-back call, on its const handle (a success leaves the message
+ * as it was, so that the message of a failed solve survives reading the poses it kept) */
+int vfs_fail_read(const struct vfslam *slam, int code, const char *fmt, ...);
 /* the same for a stage: its message is the handle's */
 int vfs_stage_fail(const vfs_stage *S, int code, const char *fmt, ...);
 void vfs_stage_clear_error(const vfs_stage *S);

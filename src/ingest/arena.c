@@ -152,6 +152,17 @@ static int check_config(struct vfslam *slam, const vfslam_config *c)
     return VFSLAM_OK;
 }
 
+/* Does the buffer hold a live handle?  Its magic, and its first region where vfslam_init put it
+ * (so that stale bytes which only happen to match the magic are not taken for one). */
+static int holds_live_handle(const unsigned char *base, size_t bytes)
+{
+    const struct vfslam *old = (const struct vfslam *)(const void *)base;
+    uintptr_t ids, first = (uintptr_t)base + vfs_align16(sizeof(struct vfslam));
+    if (bytes < sizeof *old || old->magic != VFS_MAGIC) return 0;
+    ids = (uintptr_t)(const void *)old->node_ids;
+    return ids == first;
+}
+
 int vfslam_init(void *buffer, size_t bytes, const vfslam_limits *limits,
                 const vfslam_config *config, vfslam_t **out)
 {
@@ -167,6 +178,7 @@ int vfslam_init(void *buffer, size_t bytes, const vfslam_limits *limits,
     rc = compute_layout(limits, &L);
     if (rc != VFSLAM_OK) return rc;
     if (bytes < L.total) return VFSLAM_ERR_BUFFER_TOO_SMALL;
+    if (holds_live_handle(base, bytes)) return VFSLAM_ERR_LIVE_HANDLE;
     if (config) cfg = *config;
     else vfslam_config_default(&cfg);
     rc = check_config(NULL, &cfg);
@@ -194,6 +206,14 @@ int vfslam_init(void *buffer, size_t bytes, const vfslam_limits *limits,
     slam->scratch.size = L.scratch_bytes;
     for (k = 0; k < L.id_capacity; ++k) slam->id_slots[k] = VFS_NO_INDEX;
     *out = slam;
+    return VFSLAM_OK;
+}
+
+int vfslam_deinit(vfslam_t *slam)
+{
+    if (!slam || slam->magic != VFS_MAGIC) return VFSLAM_ERR_INVALID_ARGUMENT;
+    /* the handle holds no heap between calls: ending it is forgetting it */
+    slam->magic = 0;
     return VFSLAM_OK;
 }
 
@@ -227,7 +247,8 @@ int vfslam_set_config(vfslam_t *slam, const vfslam_config *config)
 
 int vfslam_get_config(const vfslam_t *slam, vfslam_config *config)
 {
-    if (!slam || slam->magic != VFS_MAGIC || !config) return VFSLAM_ERR_INVALID_ARGUMENT;
+    if (!slam || slam->magic != VFS_MAGIC) return VFSLAM_ERR_INVALID_ARGUMENT;
+    if (!config) return vfs_fail_read(slam, VFSLAM_ERR_INVALID_ARGUMENT, "config is NULL");
     *config = slam->config;
     return VFSLAM_OK;
 }

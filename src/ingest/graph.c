@@ -297,6 +297,19 @@ void vfs_checkpoint_restore(struct vfslam *slam, const vfs_checkpoint *cp)
 
 /* --- read-back ---------------------------------------------------------------------------- */
 
+int vfslam_get_counts(const vfslam_t *slam, vfslam_counts *counts)
+{
+    CHECK_HANDLE(slam);
+    if (!counts) return vfs_fail_read(slam, VFSLAM_ERR_INVALID_ARGUMENT, "counts is NULL");
+    counts->nodes = slam->node_count;
+    counts->edges = slam->edge_count;
+    counts->gps_fixes = slam->gps_count;
+    counts->max_nodes = slam->limits.max_nodes;
+    counts->max_edges = slam->limits.max_edges;
+    counts->max_gps_fixes = slam->limits.max_gps_fixes;
+    return VFSLAM_OK;
+}
+
 uint32_t vfslam_node_count(const vfslam_t *slam)
 {
     return (slam && slam->magic == VFS_MAGIC) ? slam->node_count : 0;
@@ -315,7 +328,10 @@ uint32_t vfslam_gps_count(const vfslam_t *slam)
 int vfslam_node_id(const vfslam_t *slam, uint32_t index, int64_t *id)
 {
     CHECK_HANDLE(slam);
-    if (!id || index >= slam->node_count) return VFSLAM_ERR_INVALID_ARGUMENT;
+    if (!id) return vfs_fail_read(slam, VFSLAM_ERR_INVALID_ARGUMENT, "id is NULL");
+    if (index >= slam->node_count)
+        return vfs_fail_read(slam, VFSLAM_ERR_INVALID_ARGUMENT, "keyframe index %u: the handle has %u",
+                             index, slam->node_count);
     *id = slam->node_ids[index];
     return VFSLAM_OK;
 }
@@ -325,9 +341,11 @@ int vfslam_node_id(const vfslam_t *slam, uint32_t index, int64_t *id)
 static int find_for_read(const vfslam_t *slam, int64_t id, const void *out, uint32_t *k)
 {
     CHECK_HANDLE(slam);
-    if (!out) return VFSLAM_ERR_INVALID_ARGUMENT;
+    if (!out) return vfs_fail_read(slam, VFSLAM_ERR_INVALID_ARGUMENT, "output pointer is NULL");
     *k = vfs_find_node(slam, id);
-    return *k == VFS_NO_INDEX ? VFSLAM_ERR_UNKNOWN_NODE : VFSLAM_OK;
+    if (*k == VFS_NO_INDEX)
+        return vfs_fail_read(slam, VFSLAM_ERR_UNKNOWN_NODE, "keyframe %lld not added", (long long)id);
+    return VFSLAM_OK;
 }
 
 int vfslam_node_index(const vfslam_t *slam, int64_t id, uint32_t *index)
@@ -352,6 +370,7 @@ int vfslam_get_pose(const vfslam_t *slam, int64_t id, vfslam_pose *pose, vfslam_
     int rc = find_for_read(slam, id, pose, &k);
     if (rc != VFSLAM_OK) return rc;
     if (source) *source = (vfslam_pose_source)slam->pose_source[k];
+    /* "not yet" is an answer, not a refusal: the message stays the last failure's */
     if (slam->pose_source[k] == VFSLAM_POSE_NONE) return VFSLAM_ERR_NO_SOLUTION;
     *pose = slam->pose[k];
     return VFSLAM_OK;
@@ -361,7 +380,10 @@ int vfslam_get_edge(const vfslam_t *slam, uint32_t index, vfslam_edge *edge)
 {
     const vfs_edge_rec *E;
     CHECK_HANDLE(slam);
-    if (!edge || index >= slam->edge_count) return VFSLAM_ERR_INVALID_ARGUMENT;
+    if (!edge) return vfs_fail_read(slam, VFSLAM_ERR_INVALID_ARGUMENT, "edge is NULL");
+    if (index >= slam->edge_count)
+        return vfs_fail_read(slam, VFSLAM_ERR_INVALID_ARGUMENT, "edge index %u: the handle has %u",
+                             index, slam->edge_count);
     E = &slam->edges[index];
     edge->from_id = slam->node_ids[E->from];
     edge->to_id = slam->node_ids[E->to];
@@ -377,7 +399,10 @@ int vfslam_get_gps(const vfslam_t *slam, uint32_t index, vfslam_gps_fix *fix)
 {
     const vfs_gps_rec *G;
     CHECK_HANDLE(slam);
-    if (!fix || index >= slam->gps_count) return VFSLAM_ERR_INVALID_ARGUMENT;
+    if (!fix) return vfs_fail_read(slam, VFSLAM_ERR_INVALID_ARGUMENT, "fix is NULL");
+    if (index >= slam->gps_count)
+        return vfs_fail_read(slam, VFSLAM_ERR_INVALID_ARGUMENT, "GPS fix index %u: the handle has %u",
+                             index, slam->gps_count);
     G = &slam->gps[index];
     fix->node_id = slam->node_ids[G->node];
     fix->is_local = G->is_local;

@@ -7,8 +7,11 @@
 int vfslam_get_edge_status(const vfslam_t *slam, uint32_t index, vfslam_edge_status *status)
 {
     const vfs_check *c;
-    if (!slam || slam->magic != VFS_MAGIC || !status || index >= slam->edge_count)
-        return VFSLAM_ERR_INVALID_ARGUMENT;
+    if (!slam || slam->magic != VFS_MAGIC) return VFSLAM_ERR_INVALID_ARGUMENT;
+    if (!status) return vfs_fail_read(slam, VFSLAM_ERR_INVALID_ARGUMENT, "status is NULL");
+    if (index >= slam->edge_count)
+        return vfs_fail_read(slam, VFSLAM_ERR_INVALID_ARGUMENT, "edge index %u: the handle has %u",
+                             index, slam->edge_count);
     c = &slam->checks[index];
     status->verdict = (vfslam_verdict)c->verdict;
     status->chi2 = c->verdict == VFSLAM_VERDICT_UNCHECKED ? NAN : (double)c->chi2;

@@ -72,11 +72,18 @@ vfslam_pose vfs_georef_apply(const vfs_georef *T, vfslam_pose p)
     return r;
 }
 
+/* why there is no georeference: the last solve found no usable fixes, or there was none (an
+ * answer, not a refusal: the message stays the last failure's) */
+static int no_georef(const vfslam_t *slam)
+{
+    return slam->has_solution && slam->gps_count > 0 ? VFSLAM_ERR_GPS_DEGENERATE : VFSLAM_ERR_NO_SOLUTION;
+}
+
 int vfslam_get_georef(const vfslam_t *slam, vfslam_georef *georef)
 {
-    if (!slam || slam->magic != VFS_MAGIC || !georef) return VFSLAM_ERR_INVALID_ARGUMENT;
-    if (!slam->georef_valid)
-        return slam->has_solution && slam->gps_count > 0 ? VFSLAM_ERR_GPS_DEGENERATE : VFSLAM_ERR_NO_SOLUTION;
+    if (!slam || slam->magic != VFS_MAGIC) return VFSLAM_ERR_INVALID_ARGUMENT;
+    if (!georef) return vfs_fail_read(slam, VFSLAM_ERR_INVALID_ARGUMENT, "georef is NULL");
+    if (!slam->georef_valid) return no_georef(slam);
     georef->scale = slam->georef.scale;
     georef->rotation = slam->georef.rotation;
     georef->east = slam->georef.east;
@@ -90,11 +97,11 @@ int vfslam_get_pose_enu(const vfslam_t *slam, int64_t id, vfslam_pose *pose)
 {
     vfslam_pose local;
     int rc;
-    if (!slam || slam->magic != VFS_MAGIC || !pose) return VFSLAM_ERR_INVALID_ARGUMENT;
+    if (!slam || slam->magic != VFS_MAGIC) return VFSLAM_ERR_INVALID_ARGUMENT;
+    if (!pose) return vfs_fail_read(slam, VFSLAM_ERR_INVALID_ARGUMENT, "pose is NULL");
     rc = vfslam_get_pose(slam, id, &local, NULL);
     if (rc != VFSLAM_OK) return rc;
-    if (!slam->georef_valid)
-        return slam->has_solution && slam->gps_count > 0 ? VFSLAM_ERR_GPS_DEGENERATE : VFSLAM_ERR_NO_SOLUTION;
+    if (!slam->georef_valid) return no_georef(slam);
     *pose = vfs_georef_apply(&slam->georef, local);
     return VFSLAM_OK;
 }
@@ -104,11 +111,13 @@ int vfslam_get_pose_geodetic(const vfslam_t *slam, int64_t id, double *latitude_
 {
     vfslam_pose enu;
     int rc;
-    if (!latitude_deg || !longitude_deg) return VFSLAM_ERR_INVALID_ARGUMENT;
+    if (!slam || slam->magic != VFS_MAGIC) return VFSLAM_ERR_INVALID_ARGUMENT;
+    if (!latitude_deg || !longitude_deg)
+        return vfs_fail_read(slam, VFSLAM_ERR_INVALID_ARGUMENT, "latitude or longitude pointer is NULL");
     rc = vfslam_get_pose_enu(slam, id, &enu);
     if (rc != VFSLAM_OK) return rc;
-    if (slam->gps_mode != 1)
-        return VFSLAM_ERR_NOT_AVAILABLE; /* local east/north fixes carry no geodetic origin */
+    if (slam->gps_mode != 1) /* local east/north fixes carry no geodetic origin */
+        return VFSLAM_ERR_NOT_AVAILABLE;
     rc = vfs_geo_reverse(slam->gps_origin_lat, slam->gps_origin_lon, enu.x, enu.y, latitude_deg,
                          longitude_deg);
     if (rc != VFSLAM_OK) return rc;

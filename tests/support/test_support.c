@@ -27,6 +27,7 @@ vfslam_t *vt_make(const vfslam_limits *limits, const vfslam_config *config)
 
 void vt_free(vfslam_t *slam)
 {
+    if (slam) assert_int_equal(vfslam_deinit(slam), VFSLAM_OK);
     free(slam); /* the handle sits at the start of its arena */
 }
 
