@@ -36,7 +36,7 @@
 
 static vfslam_limits probe_limits(void)
 {
-    vfslam_limits lim;
+    vfslam_limits lim = {0, 0, 0, 0, 0};
     lim.max_nodes = 2;
     lim.max_edges = 1;
     lim.max_gps_fixes = 1;

@@ -214,7 +214,7 @@ static int load_city(const options *o, stream *s, vfslam_sim_graph *g)
 
 static int load_g2o(const options *o, stream *s, void **arena)
 {
-    vfslam_limits lim;
+    vfslam_limits lim = {0, 0, 0, 0, 0};
     vfslam_file_report rep;
     vfslam_t *slam;
     size_t bytes;

@@ -544,7 +544,7 @@ static int batch_reference(vfslam_t *src, double *chi2, double *ms)
 int main(int argc, char **argv)
 {
     options o;
-    vfslam_limits lim;
+    vfslam_limits lim = {0, 0, 0, 0, 0};
     vfslam_config cfg;
     vfslam_file_report rep;
     vfslam_solve_stats fin;

@@ -1088,7 +1088,7 @@ static vfslam_t *fresh(const vfslam_limits *lim, const vfslam_config *cfg, void 
  */
 static int round_trip(const vfslam_t *slam, const char *path, char *why, size_t why_len)
 {
-    vfslam_limits lim;
+    vfslam_limits lim = {0, 0, 0, 0, 0};
     vfslam_file_report rep;
     vfslam_t *copy;
     void *arena;
@@ -1179,7 +1179,7 @@ static int op_init_probe(run *r)
                                        UINT32_MAX / 2, 3};
     enum { PROBE_BYTES = 1 << 18 };
     static uint64_t buf[PROBE_BYTES / 8 + 1];
-    vfslam_limits lim;
+    vfslam_limits lim = {0, 0, 0, 0, 0};
     vfslam_config cfg;
     vfslam_t *h = NULL;
     uint8_t b0 = u8(&r->in), b1 = u8(&r->in), b2 = u8(&r->in), mode = u8(&r->in);
@@ -1386,7 +1386,7 @@ static int loader_bad(char *why, size_t len, const char *fmt, ...)
 int vfz_g2o_reader(const uint8_t *data, size_t size, const char *tmp_path, char *why,
                    size_t why_len, vfz_stats *stats)
 {
-    vfslam_limits lim;
+    vfslam_limits lim = {0, 0, 0, 0, 0};
     vfslam_file_report scan, load;
     vfslam_config cfg;
     vfslam_t *slam;

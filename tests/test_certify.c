@@ -21,7 +21,7 @@ static vfslam_t *solved_city(const vfslam_sim_config *sc, const vfslam_config *c
                              vfslam_solve_stats *st)
 {
     vfslam_sim_graph g;
-    vfslam_limits lim;
+    vfslam_limits lim = {0, 0, 0, 0, 0};
     vfslam_t *slam;
     assert_code(vfslam_sim_generate(sc, &g), VFSLAM_OK);
     lim = vfslam_sim_limits(&g);
@@ -192,7 +192,7 @@ static void test_wound_ring_escapes(void **state)
 static void test_public_ring_wound(void **state)
 {
     const char *path = vt_require_dataset("ring.g2o");
-    vfslam_limits lim;
+    vfslam_limits lim = {0, 0, 0, 0, 0};
     vfslam_file_report rep;
     vfslam_config cfg;
     vfslam_solve_stats st;
@@ -358,7 +358,7 @@ static void test_streaming_carries_the_verdict(void **state)
 {
     vfslam_sim_config sc;
     vfslam_sim_graph g;
-    vfslam_limits lim;
+    vfslam_limits lim = {0, 0, 0, 0, 0};
     vfslam_config cfg;
     vfslam_solve_stats st;
     vfslam_certificate c;

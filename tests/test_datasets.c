@@ -25,7 +25,7 @@ static const dataset sets[] = {
 static vfslam_t *load(const dataset *d, vfslam_method method)
 {
     const char *path = vt_require_dataset(d->file);
-    vfslam_limits lim;
+    vfslam_limits lim = {0, 0, 0, 0, 0};
     vfslam_file_report rep;
     vfslam_config cfg;
     vfslam_t *slam;

@@ -41,7 +41,7 @@ static double angle_diff(double a, double b)
 static vfslam_t *solved_city(vfslam_sim_graph *g, uint32_t keyframes)
 {
     vfslam_sim_config sc;
-    vfslam_limits lim;
+    vfslam_limits lim = {0, 0, 0, 0, 0};
     vfslam_t *slam;
     int rc;
     vfslam_sim_config_default(&sc);
@@ -132,7 +132,7 @@ static void test_heading_quadrants(void **state)
     const double special[SPECIAL] = {0.0, -0.0, VT_PI / 2, -VT_PI / 2, VT_PI / 4, -VT_PI / 4,
                                      3 * VT_PI / 4, -3 * VT_PI / 4, -VT_PI, 3.141592653589793,
                                      3.1415926535897927, -3.1415926535897927, 1e-300, -1e-12};
-    vfslam_limits lim = {1 + STEPS + SPECIAL, STEPS + SPECIAL, 0};
+    vfslam_limits lim = {1 + STEPS + SPECIAL, STEPS + SPECIAL, 0, 0, 0};
     vfslam_t *slam = vt_make(&lim, NULL);
     vfslam_tum_pose *tum;
     int quadrant[4] = {0, 0, 0, 0};
@@ -292,7 +292,7 @@ static void test_tum_errors(void **state)
     assert_non_null(strstr(rep.message, "missing.tum"));
     assert_int_equal(vfslam_write_poses_tum(NULL, path), VFSLAM_ERR_INVALID_ARGUMENT);
     {
-        vfslam_limits lim = {1, 1, 0};
+        vfslam_limits lim = {1, 1, 0, 0, 0};
         vfslam_t *slam = vt_make(&lim, NULL);
         assert_int_equal(vfslam_write_poses_tum(slam, NULL), VFSLAM_ERR_INVALID_ARGUMENT);
         assert_int_equal(vfslam_write_poses_tum(slam, "/nonexistent-dir/x.tum"), VFSLAM_ERR_IO);
@@ -306,7 +306,7 @@ static void test_g2o_vertices_round_trip(void **state)
 {
     vfslam_sim_graph g;
     vfslam_t *slam, *back;
-    vfslam_limits lim;
+    vfslam_limits lim = {0, 0, 0, 0, 0};
     vfslam_file_report rep;
     const char *path = vt_tmp_path("graph.g2o");
     char line[512];

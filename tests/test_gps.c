@@ -264,7 +264,7 @@ static void collinear_fixes_are_enough(void **state)
     vt_graph gr;
     vt_rng r = {1};
     vfslam_config cfg;
-    vfslam_limits lim = {40, 39, 40};
+    vfslam_limits lim = {40, 39, 40, 0, 0};
     vfslam_t *slam;
     vfslam_georef T;
     uint32_t k;

@@ -88,7 +88,7 @@ static void setting_name(unsigned k, char *out, size_t len)
 
 static vfslam_limits limits_of(uint32_t nodes, uint32_t edges, uint32_t gps)
 {
-    vfslam_limits l;
+    vfslam_limits l = {0, 0, 0, 0, 0};
     l.max_nodes = nodes;
     l.max_edges = edges;
     l.max_gps_fixes = gps;
@@ -109,6 +109,10 @@ static int teardown(void **state)
 static vfslam_t *make(uint32_t nodes, uint32_t edges, uint32_t gps, const vfslam_config *cfg)
 {
     vfslam_limits l = limits_of(nodes, edges, gps);
+    if (cfg) { /* sized for exactly the §6 search the config asks for */
+        l.max_outlier_paths = cfg->outlier_max_paths;
+        l.max_outlier_path_edges = cfg->outlier_max_path_edges;
+    }
     return track(vt_make(&l, cfg));
 }
 
@@ -1346,7 +1350,7 @@ static void regression_write_graph_gps_on_node_without_pose(void **state)
 {
     vfslam_t *slam = make(3, 2, 2, NULL), *copy;
     vfslam_edge e = vt_edge(1, 2, 1.0, 0.0, 0.0);
-    vfslam_limits lim;
+    vfslam_limits lim = {0, 0, 0, 0, 0};
     vfslam_file_report rep;
     char path[512];
     int rc;

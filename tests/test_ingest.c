@@ -37,7 +37,7 @@ static double wrap(double a)
 
 static vfslam_limits limits_of(uint32_t nodes, uint32_t edges, uint32_t gps)
 {
-    vfslam_limits l;
+    vfslam_limits l = {0, 0, 0, 0, 0};
     l.max_nodes = nodes;
     l.max_edges = edges;
     l.max_gps_fixes = gps;
@@ -274,7 +274,7 @@ static int geo_available(void)
 
 static void test_required_bytes_zero_for_null_and_zero_limits(void **state)
 {
-    vfslam_limits l;
+    vfslam_limits l = {0, 0, 0, 0, 0};
     (void)state;
     assert_int_equal(vfslam_required_bytes(NULL), 0);
     l = limits_of(0, 10, 10);

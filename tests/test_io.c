@@ -20,7 +20,7 @@
 
 static vfslam_t *make_handle(uint32_t nodes, uint32_t edges, uint32_t gps)
 {
-    vfslam_limits limits;
+    vfslam_limits limits = {0, 0, 0, 0, 0};
     limits.max_nodes = nodes;
     limits.max_edges = edges;
     limits.max_gps_fixes = gps;
@@ -79,7 +79,7 @@ static void generate(vfslam_sim_graph *g, uint32_t keyframes, uint32_t gps_every
 static void test_sim_round_trip(void **state)
 {
     vfslam_sim_graph g;
-    vfslam_limits limits;
+    vfslam_limits limits = {0, 0, 0, 0, 0};
     vfslam_file_report rep;
     vfslam_t *a, *b;
     const char *sim_path = vt_tmp_path("rt_sim.g2o"), *out1 = vt_tmp_path("rt_1.g2o"),
@@ -203,7 +203,7 @@ static void test_vertices_any_order(void **state)
                                     "EDGE_SE2 2 5 1 0 0 1 0 0 1 0 1\n");
     const int64_t want[4] = {2, 5, 7, 9};
     vfslam_file_report rep;
-    vfslam_limits limits;
+    vfslam_limits limits = {0, 0, 0, 0, 0};
     vfslam_t *slam = make_handle(10, 10, 0);
     uint32_t k;
     int64_t id;
@@ -395,7 +395,7 @@ static void expect_rejected(vfslam_t *slam, const char *path, long line, int cod
                             const char *reason)
 {
     vfslam_file_report rep;
-    vfslam_limits limits;
+    vfslam_limits limits = {0, 0, 0, 0, 0};
     char where[600];
     snprintf(where, sizeof where, "%s:%ld: ", path, line);
     assert_int_equal(vfslam_file_load(slam, path, &rep), code);
@@ -478,7 +478,7 @@ static void test_io_errors(void **state)
 {
     vfslam_t *slam = preloaded_handle(100, 100, 10);
     vfslam_file_report rep;
-    vfslam_limits limits;
+    vfslam_limits limits = {0, 0, 0, 0, 0};
     const char *missing = vt_tmp_path("does-not-exist.g2o");
     (void)state;
     assert_int_equal(vfslam_file_scan(missing, &limits, &rep), VFSLAM_ERR_IO);

@@ -9,7 +9,7 @@
 static int have_geodetic(void)
 {
     static uint64_t buf[8 * 1024];
-    vfslam_limits lim = {2, 1, 1};
+    vfslam_limits lim = {2, 1, 1, 0, 0};
     vfslam_t *s;
     size_t n = vfslam_required_bytes(&lim);
     if (n > sizeof buf || vfslam_init(buf, sizeof buf, &lim, NULL, &s) != VFSLAM_OK) return 0;
@@ -425,7 +425,7 @@ static void test_streamed_city_equals_batch_solve(void **state)
     lt_msg *msgs;
     uint32_t n, k;
     vfslam_t *batch;
-    vfslam_limits lim;
+    vfslam_limits lim = {0, 0, 0, 0, 0};
     (void)state;
     memset(&g, 0, sizeof g);
     msgs = lt_city_stream(600, 11, 0, 0, &n, &g);

@@ -27,7 +27,7 @@
 static int have_geodetic(void)
 {
     static uint64_t buf[8 * 1024];
-    vfslam_limits lim = {2, 1, 1};
+    vfslam_limits lim = {2, 1, 1, 0, 0};
     vfslam_t *s;
     if (vfslam_required_bytes(&lim) > sizeof buf) return 0;
     if (vfslam_init(buf, sizeof buf, &lim, NULL, &s) != VFSLAM_OK) return 0;

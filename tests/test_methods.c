@@ -9,7 +9,7 @@ static vfslam_t *solve_city(uint32_t n, uint64_t seed, int noise_free, const vfs
                             vfslam_sim_graph *g, vfslam_solve_stats *st)
 {
     vfslam_sim_config sc;
-    vfslam_limits lim;
+    vfslam_limits lim = {0, 0, 0, 0, 0};
     vfslam_t *slam;
     int rc;
     vfslam_sim_config_default(&sc);

@@ -412,7 +412,7 @@ static void test_failed_solves_free_everything(void **state)
     int rc;
     (void)state;
     for (k = 0; k < sizeof scales / sizeof scales[0]; ++k) {
-        vfslam_limits l;
+        vfslam_limits l = {0, 0, 0, 0, 0};
         vfslam_config cfg;
         l.max_nodes = 3;
         l.max_edges = 2;

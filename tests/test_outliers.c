@@ -12,6 +12,7 @@
 #include "test_support.h"
 #include "core/internal.h"
 #include "outliers/cycle_internal.h"
+#include "solve/plan.h"
 #include "vfslam/io.h"
 
 /* Position RMSE of the solved poses against `truth` after the best rigid 2-D motion (Kabsch). */
@@ -368,7 +369,7 @@ static void verdicts_have_reasons(void **state)
     vfslam_sim_graph g;
     vfslam_solve_stats st;
     vfslam_config cfg;
-    vfslam_limits lim;
+    vfslam_limits lim = {0, 0, 0, 0, 0};
     vfslam_sensor *sensors;
     vfslam_t *slam;
     verdict_count n;
@@ -544,7 +545,7 @@ static void recheck_changes_trigger_a_final_solve(void **state)
 {
     vfslam_sim_config sc;
     vfslam_sim_graph g;
-    vfslam_limits lim;
+    vfslam_limits lim = {0, 0, 0, 0, 0};
     vfslam_config cfg;
     vfslam_solve_stats st;
     vfslam_t *slam;
@@ -649,7 +650,7 @@ static void config_limits_and_determinism(void **state)
 {
     vfslam_sim_config sc;
     vfslam_sim_graph g;
-    vfslam_limits lim;
+    vfslam_limits lim = {0, 0, 0, 0, 0};
     int variant;
     (void)state;
     vfslam_sim_config_default(&sc);
@@ -668,6 +669,8 @@ static void config_limits_and_determinism(void **state)
         if (variant == 0) { cfg.outlier_max_paths = 2; cfg.outlier_max_path_edges = 2; }
         if (variant == 1) { cfg.outlier_max_paths = 1000; cfg.outlier_max_path_edges = 100000; }
         if (variant == 2) { cfg.outlier_sigma2_low = 1e-9; cfg.outlier_sigma2_high = 1e-9; cfg.outlier_iqr_k = 100.0; }
+        lim.max_outlier_paths = cfg.outlier_max_paths; /* the arena sized for the search */
+        lim.max_outlier_path_edges = cfg.outlier_max_path_edges;
         slam = vt_make(&lim, &cfg);
         assert_int_equal(vfslam_sim_feed(&g, slam, 0), VFSLAM_OK);
         assert_int_equal(vfslam_solve(slam, &st1), VFSLAM_OK);
@@ -695,6 +698,287 @@ static void config_limits_and_determinism(void **state)
     vfslam_sim_free(&g);
 }
 
+/* --- the arena floor: the §6 scratch sized by the limits' path settings ------------------- */
+
+/* The §6 stage alone on a handle's graph, in a scratch of `bytes` (the handle's config): its code. */
+static int cycle_in(vfslam_t *slam, size_t bytes)
+{
+    vfs_graph G = vfs_graph_of(slam);
+    vfs_stage S = vfs_stage_of(slam, &G);
+    vfs_scratch sc;
+    uint8_t *active = malloc(G.edge_count + 1);
+    vfs_check *checks = malloc(sizeof *checks * (G.edge_count + 1));
+    int rc;
+    assert_non_null(active);
+    assert_non_null(checks);
+    sc.base = malloc(bytes ? bytes : 1);
+    assert_non_null(sc.base);
+    sc.size = bytes;
+    sc.used = sc.peak = 0;
+    S.scratch = &sc;
+    rc = vfs_outliers_cycle(&S, active, checks);
+    free(sc.base);
+    free(active);
+    free(checks);
+    return rc;
+}
+
+/* The smallest scratch the §6 stage succeeds in on this graph (it only grows with the size: the
+ * vote log takes what is left, and none is needed) */
+static size_t cycle_need(vfslam_t *slam, size_t hi)
+{
+    size_t lo = 0;
+    while (lo + 1 < hi) {
+        size_t mid = lo + (hi - lo) / 2;
+        if (cycle_in(slam, mid) == VFSLAM_OK) hi = mid;
+        else lo = mid;
+    }
+    return hi;
+}
+
+/* A small robot's graph: 64 keyframes four times round a 4 m square, 63 odometry steps, 61 true
+ * closures to the same corner of an earlier lap, and 4 gross false ones: 128 edges. */
+static void small_robot_graph(vt_graph *g, uint32_t *false_edge)
+{
+    vt_rng r = {64128};
+    uint32_t k, f = 0;
+    static const uint32_t pairs[4][2] = {{5, 40}, {2, 27}, {13, 58}, {30, 51}};
+    graph_init(g, 64, 128);
+    for (k = 0; k < 64; ++k) {
+        uint32_t side = (k % 16) / 4, at = k % 4;
+        static const double cx[4] = {0, 4, 4, 0}, cy[4] = {0, 0, 4, 4};
+        static const double dx[4] = {1, 0, -1, 0}, dy[4] = {0, 1, 0, -1};
+        static const double th[4] = {0, VT_PI / 2, VT_PI, -VT_PI / 2};
+        g->truth[k].x = cx[side] + dx[side] * at + 0.01 * (double)(k / 16);
+        g->truth[k].y = cy[side] + dy[side] * at;
+        g->truth[k].theta = th[side];
+    }
+    for (k = 0; k + 1 < 64; ++k) vt_graph_edge(g, k, k + 1, 0.05, 0.01, 1.0, &r);
+    for (k = 16; k < 64; ++k) vt_graph_edge(g, k - 16, k, 0.05, 0.01, 1.0, &r);
+    for (k = 32; k < 45; ++k) vt_graph_edge(g, k - 32, k, 0.05, 0.01, 1.0, &r);
+    for (f = 0; f < 4; ++f) {
+        vt_graph_edge(g, pairs[f][0], pairs[f][1], 0.05, 0.01, 1.0, &r);
+        false_edge[f] = g->m - 1;
+        g->edges[g->m - 1].dx += 3.0 + f;  /* metres off, and a wrong heading */
+        g->edges[g->m - 1].dy -= 2.0;
+        g->edges[g->m - 1].dtheta = g->edges[g->m - 1].dtheta > 0 ? g->edges[g->m - 1].dtheta - 1.5
+                                                                  : g->edges[g->m - 1].dtheta + 1.5;
+    }
+    assert_int_equal(g->m, 128);
+}
+
+/* What an arena for 64 keyframes / 128 edges costs, term by term (DESIGN.md "Arena layout"):
+ * the §6 reservation scales with the limits' path settings, and at the defaults it no longer
+ * decides the plan (the seed system does). */
+static void arena_floor_small_robot(void **state)
+{
+    vfslam_limits lim = {64, 128, 0, 0, 0}, wide = lim, narrow = lim;
+    size_t req = vfslam_required_bytes(&lim), top = 64 * sizeof(vfslam_pose) + 128 + 128 * sizeof(vfs_check);
+    size_t six = vfs_outlier_scratch_bytes(64, 128, 12, 64);
+    (void)state;
+    wide.max_outlier_paths = 1000;
+    wide.max_outlier_path_edges = 100000;
+    narrow.max_outlier_paths = 2;
+    narrow.max_outlier_path_edges = 2;
+    fprintf(stderr, "{64, 128, 0}: %zu bytes (scratch %zu, §6 %zu + %zu); widest §6 search: %zu; "
+            "narrowest: %zu\n", req, vfs_scratch_bytes(&lim), top, six, vfslam_required_bytes(&wide),
+            vfslam_required_bytes(&narrow));
+    /* the defaults (0) are 12 / 64, explicitly or not */
+    lim.max_outlier_paths = 12;
+    lim.max_outlier_path_edges = 64;
+    assert_int_equal(vfslam_required_bytes(&lim), req);
+    /* the §6 term is below the rest of the plan at the defaults, and grows with the settings */
+    assert_true(top + six < vfs_scratch_bytes(&lim));
+    assert_true(vfslam_required_bytes(&wide) > req);
+    assert_true(vfslam_required_bytes(&narrow) == req);
+    assert_true(vfs_outlier_scratch_bytes(64, 128, 2, 2) < six);
+    assert_true(vfs_outlier_scratch_bytes(64, 128, 1000, 100000) > six);
+    /* was 296 784 bytes, 232 383 of them §6 (its widest search whatever the config) */
+    assert_true(req <= 224u * 1024u);
+    /* out-of-range path settings are bad limits */
+    lim.max_outlier_paths = 1;
+    assert_int_equal(vfslam_required_bytes(&lim), 0);
+    lim.max_outlier_paths = 1001;
+    assert_int_equal(vfslam_required_bytes(&lim), 0);
+    lim.max_outlier_paths = 0;
+    lim.max_outlier_path_edges = 100001;
+    assert_int_equal(vfslam_required_bytes(&lim), 0);
+}
+
+/* That graph at exactly its limits, in arenas of exactly vfslam_required_bytes, every method: the
+ * solve succeeds, rejects the four false closures, and the §6 stage fits its own bound. */
+static void small_robot_solves_in_its_floor(void **state)
+{
+    vt_graph g;
+    uint32_t false_edge[4], k, f, method, solver;
+    vfslam_limits lim = {64, 128, 0, 0, 0};
+    (void)state;
+    small_robot_graph(&g, false_edge);
+    for (method = 0; method < 3; ++method)
+        for (solver = 0; solver < 2; ++solver) {
+            vfslam_config cfg;
+            vfslam_solve_stats st;
+            vfslam_t *slam;
+            uint32_t true_rejected = 0;
+            int rc;
+            vfslam_config_default(&cfg);
+            cfg.method = (vfslam_method)method;
+            cfg.linear_solver = (vfslam_linear_solver)solver;
+            cfg.certify = method == VFSLAM_METHOD_FULL ? VFSLAM_CERTIFY_CHECK : VFSLAM_CERTIFY_OFF;
+            slam = vt_track(vt_make(&lim, &cfg));
+            for (k = 0; k < g.n; ++k) assert_code(vfslam_add_keyframe(slam, g.ids[k], k), VFSLAM_OK);
+            for (k = 0; k < g.m; ++k) assert_code(vfslam_add_edge(slam, &g.edges[k]), VFSLAM_OK);
+            rc = vfslam_solve(slam, &st);
+            if (rc != VFSLAM_OK) fail_msg("method %u solver %u: %s", method, solver, vfslam_last_error(slam));
+            for (k = 0; k < g.m; ++k) {
+                vfslam_edge_status es;
+                int is_false = 0;
+                assert_code(vfslam_get_edge_status(slam, k, &es), VFSLAM_OK);
+                for (f = 0; f < 4; ++f) is_false |= k == false_edge[f];
+                if (is_false) assert_true(is_rejected(es.verdict));
+                else true_rejected += (uint32_t)is_rejected(es.verdict);
+            }
+            assert_true(true_rejected <= 1);
+            assert_true(slam->scratch.peak <= slam->scratch.size);
+            assert_int_equal(slam->scratch.size, vfs_scratch_bytes(&lim));
+            if (method == 0 && solver == 0) {
+                size_t bound = vfs_outlier_scratch_bytes(64, 128, 12, 64);
+                size_t need = cycle_need(slam, bound);
+                fprintf(stderr, "small robot: %u rejected (%u true), solve scratch peak %zu of %zu; "
+                        "§6 needs %zu of its bound %zu\n", st.edges_rejected, true_rejected,
+                        slam->scratch.peak, slam->scratch.size, need, bound);
+                assert_code(cycle_in(slam, bound), VFSLAM_OK);
+            }
+            vt_release(slam);
+        }
+    vt_graph_free(&g);
+}
+
+/* Many random small graphs dense in closures (the worst case for §6), at their limits exactly,
+ * with random path settings: no solve runs out of scratch, and the §6 stage fits its bound. */
+static void random_dense_graphs_never_run_out_of_scratch(void **state)
+{
+    vt_rng r = {2026};
+    unsigned round;
+    double worst = 0.0;
+    (void)state;
+    for (round = 0; round < 160; ++round) {
+        uint32_t n = 3 + (uint32_t)(vt_uniform(&r) * 22), m, k;
+        uint32_t K = 2 + (uint32_t)(vt_uniform(&r) * (round % 4 == 0 ? 998 : 70));
+        uint32_t H = 2 + (uint32_t)(vt_uniform(&r) * (round % 5 == 0 ? 5000 : 100));
+        vfslam_limits lim = {0, 0, 0, 0, 0};
+        vfslam_config cfg;
+        vt_graph g;
+        vfslam_t *slam;
+        size_t bound, need;
+        int rc;
+        m = (n - 1) + n * (1 + (uint32_t)(vt_uniform(&r) * 3)); /* chain + 1..3 closures a node */
+        graph_init(&g, n, m);
+        for (k = 0; k < n; ++k) {
+            double a = 2 * VT_PI * (double)k / (double)n;
+            g.truth[k].x = 5 * cos(a);
+            g.truth[k].y = 5 * sin(a);
+            g.truth[k].theta = vfs_wrap_angle(a + VT_PI / 2);
+        }
+        for (k = 0; k + 1 < n; ++k) vt_graph_edge(&g, k, k + 1, 0.05, 0.01, 1.0, &r);
+        while (g.m < m) {
+            uint32_t i = (uint32_t)(vt_uniform(&r) * n), j = (uint32_t)(vt_uniform(&r) * n);
+            if (i == j) continue;
+            vt_graph_edge(&g, i, j, 0.05, 0.01, 1.0, &r);
+            g.edges[g.m - 1].sensor = VFSLAM_SENSOR_LOOP_CLOSURE;
+            if (vt_uniform(&r) < 0.2) g.edges[g.m - 1].dx += 4.0; /* false */
+        }
+        lim.max_nodes = n;
+        lim.max_edges = m;
+        lim.max_outlier_paths = K;
+        lim.max_outlier_path_edges = H;
+        vfslam_config_default(&cfg);
+        /* the settings the arena is sized for, or narrower */
+        cfg.outlier_max_paths = round % 3 == 0 ? 2 + (K - 2) / 2 : K;
+        cfg.outlier_max_path_edges = round % 3 == 1 ? 2 + (H - 2) / 3 : H;
+        cfg.method = (vfslam_method)(round % 3);
+        slam = vt_track(vt_make(&lim, &cfg));
+        for (k = 0; k < n; ++k) assert_code(vfslam_add_keyframe(slam, g.ids[k], k), VFSLAM_OK);
+        for (k = 0; k < m; ++k) assert_code(vfslam_add_edge(slam, &g.edges[k]), VFSLAM_OK);
+        rc = vfslam_solve(slam, NULL);
+        if (rc == VFSLAM_ERR_SCRATCH)
+            fail_msg("round %u: %u nodes, %u edges, paths %u/%u: %s", round, n, m, K, H,
+                     vfslam_last_error(slam));
+        assert_code(rc, VFSLAM_OK);
+        /* sized for K and H, the stage at the widest config the arena takes fits its bound */
+        cfg.outlier_max_paths = K;
+        cfg.outlier_max_path_edges = H;
+        assert_code(vfslam_set_config(slam, &cfg), VFSLAM_OK);
+        bound = vfs_outlier_scratch_bytes(n, m, K, H);
+        assert_code(cycle_in(slam, bound), VFSLAM_OK);
+        if (round % 8 == 0) {
+            need = cycle_need(slam, bound);
+            if ((double)bound / (double)need > worst) worst = (double)bound / (double)need;
+        }
+        vt_release(slam);
+        vt_graph_free(&g);
+    }
+    fprintf(stderr, "random dense graphs: §6 bound at most %.2f x what the stage needed\n", worst);
+}
+
+/* A config wider than the §6 search an arena was sized for is refused, and changes nothing. */
+static void configs_beyond_the_sized_search_are_refused(void **state)
+{
+    vfslam_limits lim = {8, 12, 0, 0, 0};
+    vfslam_config cfg, before, after;
+    vfslam_t *slam;
+    size_t bytes;
+    void *buf;
+    (void)state;
+    lim.max_outlier_paths = 6;
+    lim.max_outlier_path_edges = 20;
+    /* NULL config: the defaults, lowered to what the arena was sized for */
+    slam = vt_track(vt_make(&lim, NULL));
+    assert_code(vfslam_get_config(slam, &before), VFSLAM_OK);
+    assert_int_equal(before.outlier_max_paths, 6);
+    assert_int_equal(before.outlier_max_path_edges, 20);
+    cfg = before;
+    cfg.outlier_max_paths = 7;
+    cfg.method = VFSLAM_METHOD_SEED; /* would change if the config were taken */
+    assert_code(vfslam_set_config(slam, &cfg), VFSLAM_ERR_INVALID_ARGUMENT);
+    assert_non_null(strstr(vfslam_last_error(slam), "max_outlier_paths"));
+    assert_code(vfslam_get_config(slam, &after), VFSLAM_OK);
+    assert_true(vt_same_config(&before, &after));
+    cfg = before;
+    cfg.outlier_max_path_edges = 21;
+    assert_code(vfslam_set_config(slam, &cfg), VFSLAM_ERR_INVALID_ARGUMENT);
+    assert_non_null(strstr(vfslam_last_error(slam), "max_outlier_path_edges"));
+    assert_code(vfslam_get_config(slam, &after), VFSLAM_OK);
+    assert_true(vt_same_config(&before, &after));
+    /* at the limit: taken */
+    cfg = before;
+    cfg.outlier_max_paths = 6;
+    cfg.outlier_max_path_edges = 20;
+    cfg.method = VFSLAM_METHOD_SEED;
+    assert_code(vfslam_set_config(slam, &cfg), VFSLAM_OK);
+    assert_code(vfslam_get_config(slam, &after), VFSLAM_OK);
+    assert_true(vt_same_config(&cfg, &after));
+    vt_release(slam);
+    /* vfslam_init refuses such a config too; zeroed limits take the defaults (12 / 64) */
+    bytes = vfslam_required_bytes(&lim);
+    buf = malloc(bytes);
+    assert_non_null(buf);
+    vfslam_config_default(&cfg);
+    assert_code(vfslam_init(buf, bytes, &lim, &cfg, &slam), VFSLAM_ERR_INVALID_ARGUMENT);
+    free(buf);
+    lim.max_outlier_paths = lim.max_outlier_path_edges = 0;
+    bytes = vfslam_required_bytes(&lim);
+    buf = malloc(bytes);
+    assert_non_null(buf);
+    assert_code(vfslam_init(buf, bytes, &lim, &cfg, &slam), VFSLAM_OK);
+    cfg.outlier_max_paths = 13;
+    assert_code(vfslam_set_config(slam, &cfg), VFSLAM_ERR_INVALID_ARGUMENT);
+    cfg.outlier_max_paths = 12;
+    cfg.outlier_max_path_edges = 65;
+    assert_code(vfslam_set_config(slam, &cfg), VFSLAM_ERR_INVALID_ARGUMENT);
+    free(buf);
+}
+
 /* The public data sets are clean: the default (reject) keeps every chi2 target over ALL edges. */
 static void public_data_sets_keep_their_chi2_targets(void **state)
 {
@@ -704,7 +988,7 @@ static void public_data_sets_keep_their_chi2_targets(void **state)
     (void)state;
     for (i = 0; i < sizeof sets / sizeof sets[0]; ++i) {
         const char *path = vt_require_dataset(sets[i].file);
-        vfslam_limits lim;
+        vfslam_limits lim = {0, 0, 0, 0, 0};
         vfslam_file_report rep;
         vfslam_solve_stats st;
         vfslam_t *slam;
@@ -736,6 +1020,10 @@ int main(void)
         cmocka_unit_test(recheck_changes_trigger_a_final_solve),
         cmocka_unit_test(tiny_and_broken_chain_graphs),
         cmocka_unit_test(config_limits_and_determinism),
+        cmocka_unit_test(arena_floor_small_robot),
+        cmocka_unit_test_teardown(small_robot_solves_in_its_floor, vt_release_tracked),
+        cmocka_unit_test_teardown(random_dense_graphs_never_run_out_of_scratch, vt_release_tracked),
+        cmocka_unit_test_teardown(configs_beyond_the_sized_search_are_refused, vt_release_tracked),
         cmocka_unit_test_teardown(public_data_sets_keep_their_chi2_targets, vt_release_tracked),
     };
     return vt_run_group_tests(tests, NULL, NULL);

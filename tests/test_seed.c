@@ -300,7 +300,7 @@ static void registration_matches_svd_with_reflection_fix(void **state)
     (void)state;
     for (trial = 0; trial < 200; ++trial) {
         /* a centre node with 3 neighbours; positions slightly inconsistent with the edges */
-        vfslam_limits lim = {4, 3, 0};
+        vfslam_limits lim = {4, 3, 0, 0, 0};
         vfslam_t *slam = vt_make(&lim, NULL);
         double complex p[4], px[4], py[4], acc[4], P[5], Q[5];
         double theta[4], heading = 6 * vt_uniform(&r) - 3;
@@ -338,7 +338,7 @@ static void disconnected_graph_keeps_the_last_solution(void **state)
     vt_rng r = {4};
     vt_graph g;
     vfslam_config cfg = seed_config(VFSLAM_WEIGHTS_COVARIANCE);
-    vfslam_limits lim = {12, 12, 0};
+    vfslam_limits lim = {12, 12, 0, 0, 0};
     vfslam_t *slam;
     vfslam_pose before[10], after;
     vfslam_edge e;

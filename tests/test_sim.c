@@ -437,7 +437,7 @@ static void test_limits_and_tiny_graphs(void **state)
 {
     vfslam_sim_config c;
     vfslam_sim_graph g;
-    vfslam_limits l;
+    vfslam_limits l = {0, 0, 0, 0, 0};
     uint32_t k;
     (void)state;
     vfslam_sim_config_default(&c);

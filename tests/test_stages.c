@@ -56,7 +56,7 @@ static void edge(world *w, uint32_t k, uint32_t i, uint32_t j)
 static world *world_new(size_t scratch_bytes)
 {
     static const uint32_t pairs[M][2] = {{0, 1}, {1, 2}, {2, 3}, {3, 4}, {4, 0}, {1, 3}};
-    vfslam_limits lim = {N, M, 0};
+    vfslam_limits lim = {N, M, 0, 0, 0};
     world *w = calloc(1, sizeof *w);
     uint32_t k;
     assert_non_null(w);

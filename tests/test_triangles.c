@@ -11,7 +11,7 @@ static const vfslam_method methods[3] = {VFSLAM_METHOD_SEED, VFSLAM_METHOD_DECOU
 /* A one-edge handle holding the measurement (dx, dy, dtheta). */
 static vfslam_t *one_edge(double dx, double dy, double dth, const double info[6], double eps)
 {
-    vfslam_limits lim = {2, 1, 0};
+    vfslam_limits lim = {2, 1, 0, 0, 0};
     vfslam_config cfg;
     vfslam_edge e;
     vfslam_t *slam;

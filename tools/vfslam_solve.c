@@ -329,7 +329,7 @@ static int write_svg(const options *o, const vfslam_t *slam, const vfslam_solve_
 static int load(const options *o, void **arena, size_t *bytes, vfslam_t **slam,
                 vfslam_file_report *rep)
 {
-    vfslam_limits limits;
+    vfslam_limits limits = {0, 0, 0, 0, 0};
     vfslam_config config;
     int rc = vfslam_file_scan(o->input, &limits, rep);
     if (rc < 0) {

@@ -58,7 +58,8 @@ typedef struct vfslam_file_report {
 
 /**
  * Read a file once and count what it holds, so the caller can size an arena: `limits` gets
- * max_nodes = nodes, max_edges = edges, max_gps_fixes = gps_fixes (each at least 1 except GPS).
+ * max_nodes = nodes, max_edges = edges, max_gps_fixes = gps_fixes (each at least 1 except GPS), and
+ * the §6 path settings 0 (the defaults).
  * It checks the syntax of every line; errors only a handle can find (self loops, information
  * matrices, GPS ranges) wait for the load.  `report` may be NULL.
  * Errors: INVALID_ARGUMENT, IO, PARSE (report->message says where), OUT_OF_MEMORY.

@@ -142,11 +142,18 @@ typedef enum vfslam_certify_mode {
     VFSLAM_CERTIFY_RESTART = 2
 } vfslam_certify_mode;
 
-/** Capacities of one arena. */
+/** Capacities of one arena.  Zero-initialise it (`= {0}`, memset, or all five fields given) before
+ *  setting fields one by one: the last two are optional, and 0 there means the config default. */
 typedef struct vfslam_limits {
     uint32_t max_nodes;     /**< keyframes, >= 1 */
     uint32_t max_edges;     /**< relative-pose edges, >= 1 */
     uint32_t max_gps_fixes; /**< GPS fixes, may be 0 */
+    /** §6: the largest config.outlier_max_paths the arena's solve scratch is sized for, in [2, 1000];
+     *  0 = the default, 12.  vfslam_init and vfslam_set_config refuse a config above it. */
+    uint32_t max_outlier_paths;
+    /** §6: the largest config.outlier_max_path_edges the scratch is sized for, in [2, 100000];
+     *  0 = the default, 64.  A config above it is refused likewise. */
+    uint32_t max_outlier_path_edges;
 } vfslam_limits;
 
 /** Solver settings; start from vfslam_config_default() and change what you need. */
@@ -358,14 +365,18 @@ typedef struct vfslam vfslam_t;
 void vfslam_config_default(vfslam_config *config);
 
 /** Bytes an arena for these limits needs; 0 if max_nodes or max_edges is 0, a limit exceeds
- *  INT32_MAX / 8, or the size overflows size_t.
+ *  INT32_MAX / 8, max_outlier_paths or max_outlier_path_edges is non-zero and outside its range, or
+ *  the size overflows size_t.
  *  Errors: none (0, also for a NULL `limits`).  Memory: none: a computation. */
 size_t vfslam_required_bytes(const vfslam_limits *limits);
 
 /**
  * Lay the handle out in `buffer` (8-byte aligned, `bytes` >= vfslam_required_bytes(limits)).
- * `config` may be NULL for the defaults.  Nothing is allocated; the buffer must outlive the handle.
- * Errors: INVALID_ARGUMENT, BAD_LIMITS, BUFFER_TOO_SMALL, BAD_ALIGNMENT.
+ * `config` may be NULL for the defaults (outlier_max_paths and outlier_max_path_edges lowered to
+ * the limits' max_outlier_paths / max_outlier_path_edges when those are smaller).  Nothing is
+ * allocated; the buffer must outlive the handle.
+ * Errors: INVALID_ARGUMENT (also a config's outlier_max_paths or outlier_max_path_edges above the
+ * limits' max_outlier_paths / max_outlier_path_edges), BAD_LIMITS, BUFFER_TOO_SMALL, BAD_ALIGNMENT.
  * Memory: the handle and every region of the arena (DESIGN.md) lie in `buffer`; no heap.
  */
 int vfslam_init(void *buffer, size_t bytes, const vfslam_limits *limits,
@@ -373,7 +384,8 @@ int vfslam_init(void *buffer, size_t bytes, const vfslam_limits *limits,
 
 /** Replace the solver settings between solves (a new eps_thres re-derives every edge's equations,
  *  O(edges)); a rejected config changes nothing.  Errors: INVALID_ARGUMENT (NULL, a field out of
- *  range).  Memory: in the arena; no heap. */
+ *  range, outlier_max_paths or outlier_max_path_edges above what the arena was sized for:
+ *  vfslam_limits.max_outlier_paths / max_outlier_path_edges).  Memory: in the arena; no heap. */
 int vfslam_set_config(vfslam_t *slam, const vfslam_config *config);
 
 /** Copy the settings in force into `*config`.  Errors: INVALID_ARGUMENT (NULL).  Memory: none. */

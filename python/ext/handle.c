@@ -66,7 +66,7 @@ static int handle_init(handle *h, PyObject *args, PyObject *kwargs)
 {
     static char *names[] = {"max_nodes", "max_edges", "max_gps_fixes", "config", NULL};
     PyObject *config = NULL;
-    vfslam_limits lim;
+    vfslam_limits lim = {0, 0, 0, 0, 0};
     vfslam_config cfg;
     unsigned long long v[3];
     PyObject *o[3];

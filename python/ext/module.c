@@ -123,7 +123,7 @@ static PyObject *config_default(PyObject *self, PyObject *unused)
 
 static PyObject *required_bytes(PyObject *self, PyObject *args)
 {
-    vfslam_limits lim;
+    vfslam_limits lim = {0, 0, 0, 0, 0};
     (void)self;
     if (!PyArg_ParseTuple(args, "III", &lim.max_nodes, &lim.max_edges, &lim.max_gps_fixes))
         return NULL;
@@ -141,7 +141,7 @@ static PyObject *field_names(PyObject *self, PyObject *arg)
 static PyObject *scan_file(PyObject *self, PyObject *args)
 {
     PyObject *path_o;
-    vfslam_limits lim;
+    vfslam_limits lim = {0, 0, 0, 0, 0};
     vfslam_file_report rep;
     int rc;
     (void)self;

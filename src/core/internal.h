@@ -35,6 +35,25 @@ static inline size_t vfs_align16(size_t x)
 #define VFS_MAX_TRANSLATION 1e9
 #define VFS_ERROR_MESSAGE_BYTES 256
 
+/* §6 path settings: the config's defaults and ranges (vfslam_config_default, check_config), which
+ * are also what vfslam_limits.max_outlier_paths / max_outlier_path_edges mean by 0 and allow */
+#define VFS_DEFAULT_OUTLIER_PATHS 12u
+#define VFS_DEFAULT_OUTLIER_PATH_EDGES 64u
+#define VFS_MIN_OUTLIER_PATHS 2u
+#define VFS_MAX_OUTLIER_PATHS 1000u
+#define VFS_MIN_OUTLIER_PATH_EDGES 2u
+#define VFS_MAX_OUTLIER_PATH_EDGES 100000u
+
+/* the path settings an arena is sized for: the limits' fields, 0 read as the default */
+static inline uint32_t vfs_limit_outlier_paths(const vfslam_limits *l)
+{
+    return l->max_outlier_paths ? l->max_outlier_paths : VFS_DEFAULT_OUTLIER_PATHS;
+}
+static inline uint32_t vfs_limit_outlier_path_edges(const vfslam_limits *l)
+{
+    return l->max_outlier_path_edges ? l->max_outlier_path_edges : VFS_DEFAULT_OUTLIER_PATH_EDGES;
+}
+
 /* One complex coefficient of one equation: row `row`, unknown `col` (a virtual node). */
 typedef struct vfs_ctriplet {
     uint32_t row;
@@ -99,7 +118,7 @@ typedef struct vfs_scratch {
 
 struct vfslam {
     uint32_t magic;
-    vfslam_limits limits;
+    vfslam_limits limits;       /* as given, the §6 path settings resolved (never 0) */
     vfslam_config config;
 
     uint32_t node_count, edge_count, gps_count;

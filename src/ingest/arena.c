@@ -44,6 +44,13 @@ static int compute_layout(const vfslam_limits *lim, layout *L)
     if (lim->max_nodes > (uint32_t)(INT32_MAX / 8) || lim->max_edges > (uint32_t)(INT32_MAX / 8) ||
         lim->max_gps_fixes > (uint32_t)(INT32_MAX / 8))
         return VFSLAM_ERR_BAD_LIMITS;
+    /* the §6 path settings the scratch is sized for: 0 (the default) or within the config's range */
+    if (lim->max_outlier_paths != 0 &&
+        (lim->max_outlier_paths < VFS_MIN_OUTLIER_PATHS || lim->max_outlier_paths > VFS_MAX_OUTLIER_PATHS))
+        return VFSLAM_ERR_BAD_LIMITS;
+    if (lim->max_outlier_path_edges != 0 && (lim->max_outlier_path_edges < VFS_MIN_OUTLIER_PATH_EDGES ||
+                                             lim->max_outlier_path_edges > VFS_MAX_OUTLIER_PATH_EDGES))
+        return VFSLAM_ERR_BAD_LIMITS;
     L->id_capacity = id_table_capacity(lim->max_nodes);
     if (L->id_capacity == 0) return VFSLAM_ERR_BAD_LIMITS;
 #define PLACE(field, bytes)                    \
@@ -90,8 +97,8 @@ void vfslam_config_default(vfslam_config *config)
     config->outlier_sigma2_high = 0.1;
     config->outlier_iqr_k = 1.5;
     config->outlier_chi2_reject = 16.27;
-    config->outlier_max_paths = 12;
-    config->outlier_max_path_edges = 64;
+    config->outlier_max_paths = VFS_DEFAULT_OUTLIER_PATHS;
+    config->outlier_max_path_edges = VFS_DEFAULT_OUTLIER_PATH_EDGES;
     config->gps_eps_m = 1.0;
     config->gps_ratio_max = 8.0;
     config->gps_seed = 1;
@@ -103,7 +110,8 @@ void vfslam_config_default(vfslam_config *config)
     config->certify_escapes = 1;
 }
 
-static int check_config(struct vfslam *slam, const vfslam_config *c)
+/* `lim`: the arena's limits, the §6 path settings resolved */
+static int check_config(struct vfslam *slam, const vfslam_config *c, const vfslam_limits *lim)
 {
     if (c->method < VFSLAM_METHOD_SEED || c->method > VFSLAM_METHOD_FULL)
         return vfs_fail(slam, VFSLAM_ERR_INVALID_ARGUMENT, "config.method %d unknown", (int)c->method);
@@ -128,10 +136,20 @@ static int check_config(struct vfslam *slam, const vfslam_config *c)
         !(c->outlier_chi2_reject > 0.0 && isfinite(c->outlier_chi2_reject)))
         return vfs_fail(slam, VFSLAM_ERR_INVALID_ARGUMENT,
                         "config.outlier_iqr_k and outlier_chi2_reject must be positive and finite");
-    if (c->outlier_max_paths < 2 || c->outlier_max_paths > 1000 || c->outlier_max_path_edges < 2 ||
-        c->outlier_max_path_edges > 100000)
+    if (c->outlier_max_paths < VFS_MIN_OUTLIER_PATHS || c->outlier_max_paths > VFS_MAX_OUTLIER_PATHS ||
+        c->outlier_max_path_edges < VFS_MIN_OUTLIER_PATH_EDGES ||
+        c->outlier_max_path_edges > VFS_MAX_OUTLIER_PATH_EDGES)
         return vfs_fail(slam, VFSLAM_ERR_INVALID_ARGUMENT,
                         "config.outlier_max_paths in [2, 1000], outlier_max_path_edges in [2, 100000]");
+    /* the §6 scratch was sized for these (vfslam_limits): a wider search would not fit */
+    if (c->outlier_max_paths > lim->max_outlier_paths)
+        return vfs_fail(slam, VFSLAM_ERR_INVALID_ARGUMENT,
+                        "config.outlier_max_paths %u exceeds limits.max_outlier_paths %u the arena was "
+                        "sized for", c->outlier_max_paths, lim->max_outlier_paths);
+    if (c->outlier_max_path_edges > lim->max_outlier_path_edges)
+        return vfs_fail(slam, VFSLAM_ERR_INVALID_ARGUMENT,
+                        "config.outlier_max_path_edges %u exceeds limits.max_outlier_path_edges %u the "
+                        "arena was sized for", c->outlier_max_path_edges, lim->max_outlier_path_edges);
     if (!(c->gps_eps_m >= 0.0 && isfinite(c->gps_eps_m)) || !(c->gps_ratio_max >= 1.0 && isfinite(c->gps_ratio_max)))
         return vfs_fail(slam, VFSLAM_ERR_INVALID_ARGUMENT, "config.gps_eps_m >= 0 and gps_ratio_max >= 1");
     if (c->policy < VFSLAM_POLICY_ON_DEMAND || c->policy > VFSLAM_POLICY_TIME_BUDGET || c->policy_every_n == 0 ||
@@ -159,6 +177,7 @@ int vfslam_init(void *buffer, size_t bytes, const vfslam_limits *limits,
     unsigned char *base = buffer;
     struct vfslam *slam;
     vfslam_config cfg;
+    vfslam_limits lim;
     int rc;
     uint32_t k;
 
@@ -167,9 +186,18 @@ int vfslam_init(void *buffer, size_t bytes, const vfslam_limits *limits,
     rc = compute_layout(limits, &L);
     if (rc != VFSLAM_OK) return rc;
     if (bytes < L.total) return VFSLAM_ERR_BUFFER_TOO_SMALL;
-    if (config) cfg = *config;
-    else vfslam_config_default(&cfg);
-    rc = check_config(NULL, &cfg);
+    lim = *limits;
+    lim.max_outlier_paths = vfs_limit_outlier_paths(limits);
+    lim.max_outlier_path_edges = vfs_limit_outlier_path_edges(limits);
+    if (config) {
+        cfg = *config;
+    } else { /* the defaults, within what the arena was sized for */
+        vfslam_config_default(&cfg);
+        if (cfg.outlier_max_paths > lim.max_outlier_paths) cfg.outlier_max_paths = lim.max_outlier_paths;
+        if (cfg.outlier_max_path_edges > lim.max_outlier_path_edges)
+            cfg.outlier_max_path_edges = lim.max_outlier_path_edges;
+    }
+    rc = check_config(NULL, &cfg, &lim);
     if (rc != VFSLAM_OK) return rc;
 
     /* The first region is 8-byte aligned by contract; the others are offsets from it, so the
@@ -177,7 +205,7 @@ int vfslam_init(void *buffer, size_t bytes, const vfslam_limits *limits,
     slam = (struct vfslam *)(void *)base;
     memset(slam, 0, sizeof *slam);
     slam->magic = VFS_MAGIC;
-    slam->limits = *limits;
+    slam->limits = lim;
     slam->config = cfg;
     slam->node_ids = (int64_t *)(void *)(base + L.ids);
     slam->node_time = (double *)(void *)(base + L.times);
@@ -202,7 +230,7 @@ int vfslam_set_config(vfslam_t *slam, const vfslam_config *config)
     int rc;
     if (!slam || slam->magic != VFS_MAGIC) return VFSLAM_ERR_INVALID_ARGUMENT;
     if (!config) return vfs_fail(slam, VFSLAM_ERR_INVALID_ARGUMENT, "config is NULL");
-    rc = check_config(slam, config);
+    rc = check_config(slam, config, &slam->limits);
     if (rc != VFSLAM_OK) return rc;
     if (config->eps_thres != slam->config.eps_thres) {
         /* §2's degenerate cases depend on eps: re-derive every edge's equations, O(m).  A dry

@@ -514,6 +514,8 @@ int vfslam_file_scan(const char *path, vfslam_limits *limits, vfslam_file_report
     limits->max_nodes = report->nodes > 0 ? report->nodes : 1;
     limits->max_edges = report->edges > 0 ? report->edges : 1;
     limits->max_gps_fixes = report->gps_fixes;
+    limits->max_outlier_paths = 0;      /* the §6 defaults: the file does not say */
+    limits->max_outlier_path_edges = 0;
     return VFSLAM_OK;
 }
 

@@ -159,33 +159,84 @@ typedef struct vfs_cycle {
 } vfs_cycle;
 
 /*
- * An upper bound on the scratch vfs_outliers_cycle() takes on a graph of `nodes` and `edges`,
- * whatever the config (at most 63 walks a comparison, up to 128 candidate edges a walk), for
- * vfs_scratch_bytes(): it mirrors vfs_paths_build() and cycle_alloc() with every key node and
- * every edge a candidate, each array padded for its alignment.  The vote log takes what is left
- * (none needed), so it is not counted.
+ * An upper bound on the scratch vfs_outliers_cycle() takes on a graph of at most `nodes` and
+ * `edges`, for any config with outlier_max_paths <= max_paths and outlier_max_path_edges <=
+ * max_path_edges (the arena's vfslam_limits), for vfs_scratch_bytes().  It mirrors
+ * vfs_paths_build(), cycle_alloc(), the final order/key arrays and vfs_keep_connected() with
+ * every quantity at the largest the graph allows, every size being monotone in them:
+ *   candidates <= m (every edge may be one), key nodes nk <= min(n, 2m),
+ *   adjacency <= 2m candidate entries + 2 (nk - 1) chain segments,
+ *   walk_cap = min(K, 63, candidates + 1), settle_cap = min(64 K, nk),
+ *   heap_cap = min(adjacency, 512 K) + 2, pool_cap = walk_cap min(H, 128, m) + 128.
+ * Each array costs its elements (paths.c's ALLOC adds one) and 16 bytes for its alignment (or the
+ * one byte an empty one takes).  The vote log takes what is left (none needed: without it pass 2
+ * repeats every comparison), so it is not counted.
  */
-size_t vfs_outlier_scratch_bytes(size_t nodes, size_t edges)
+size_t vfs_outlier_scratch_bytes(size_t nodes, size_t edges, size_t max_paths, size_t max_path_edges)
 {
-    /* walk_cap + 1: at most 64, and at most one more than the candidates (paths.c) */
-    const size_t walks = edges < 62 ? edges + 2 : 64, pad = 16; /* pad: one alignment per array */
-    size_t n1 = vfs_size_add(nodes, 1), m1 = vfs_size_add(edges, 1), n2 = vfs_size_mul(2, n1);
-    size_t adj = vfs_size_add(vfs_size_mul(2, edges), vfs_size_mul(2, nodes)) + 3;
-    size_t per_walk = edges < 128 ? edges : 128;
-    size_t pool = vfs_size_add(vfs_size_mul(walks - 1, per_walk), 129);
-    size_t per_node = 4 + 4 + sizeof(vfs_rt) + sizeof(vfs_cov3) + sizeof(double) + 4 /* bb..key_of */
-                      + 4 + 4 + 4 + 4 + 4;                    /* key_node, adj_start, fill, climb, parent */
-    size_t per_edge = 2 * sizeof(double) + 1 + sizeof(vfs_est) /* paths: w, p, excluded, Z */
-                      + 2 * sizeof(float) + 2 * 4 + 2 + 2 * 2 + 2 * 4 /* cycle: votes .. log_len */
-                      + 4 + sizeof(double);                  /* the final order and key */
-    size_t per_walk_slot = sizeof(vfs_est) + 3 * sizeof(double) + 4 + 8 + 3 + 2 * 4 + sizeof(vfs_walk);
-    size_t bytes = vfs_size_mul(n1, per_node);
-    bytes = vfs_size_add(bytes, vfs_size_mul(m1, per_edge));
-    bytes = vfs_size_add(bytes, vfs_size_mul(n2, sizeof(vfs_reach) + sizeof(vfs_est)));
-    bytes = vfs_size_add(bytes, vfs_size_mul(adj, sizeof(vfs_adj) + 2 * sizeof(vfs_heap_item)));
-    bytes = vfs_size_add(bytes, vfs_size_mul(pool, 4 + 4 + sizeof(vfs_vote))); /* pool, blamed, touch */
-    bytes = vfs_size_add(bytes, vfs_size_mul(walks, per_walk_slot));
-    return vfs_size_add(bytes, 64 * pad);
+#define ARR(count, size) (bytes = vfs_size_add(bytes, vfs_size_add(vfs_size_mul((count), (size)), 16)))
+    size_t n = nodes, m = edges, K = max_paths, H = max_path_edges, bytes = 0;
+    size_t nk = n < 2 * m ? n : 2 * m;
+    size_t adj = vfs_size_add(vfs_size_mul(2, m), nk > 0 ? vfs_size_mul(2, nk - 1) : 0);
+    size_t walk_cap = K < 63 ? K : 63;
+    size_t settle = vfs_size_mul(64, K), relax = vfs_size_mul(512, K), heap, per_walk, pool;
+    if (walk_cap > m + 1) walk_cap = m + 1;
+    if (settle > nk) settle = nk;
+    heap = (adj < relax ? adj : relax) + 2;
+    per_walk = H < 128 ? H : 128;
+    if (per_walk > m) per_walk = m;
+    pool = vfs_size_add(vfs_size_mul(walk_cap, per_walk), 128);
+    /* vfs_paths_build: per node, per edge, the compressed graph, the searches */
+    ARR(n + 1, 4);                      /* bb */
+    ARR(n + 1, 4);                      /* run */
+    ARR(n + 1, sizeof(vfs_rt));         /* P */
+    ARR(n + 1, sizeof(vfs_cov3));       /* S */
+    ARR(n + 1, sizeof(double));         /* W */
+    ARR(m + 1, sizeof(double));         /* w */
+    ARR(m + 1, sizeof(double));         /* p */
+    ARR(m + 1, 1);                      /* excluded */
+    ARR(m + 1, sizeof(vfs_est));        /* Z */
+    ARR(n + 1, 4);                      /* key_of */
+    ARR(nk + 1, 4);                     /* key_node */
+    ARR(nk + 2, 4);                     /* adj_start */
+    ARR(adj + 1, sizeof(vfs_adj));      /* adj */
+    ARR(nk + 1, 4);                     /* fill */
+    ARR(pool + 1, 4);                   /* pool */
+    ARR(2 * nk + 1, sizeof(vfs_reach)); /* reach */
+    ARR(nk + 1, sizeof(vfs_est));       /* est[0] */
+    ARR(nk + 1, sizeof(vfs_est));       /* est[1] */
+    ARR(heap + 1, sizeof(vfs_heap_item)); /* heap[0] */
+    ARR(heap + 1, sizeof(vfs_heap_item)); /* heap[1] */
+    ARR(walk_cap + 1, sizeof(vfs_walk)); /* walks */
+    ARR(settle + 3, 4);                 /* climb */
+    /* cycle_alloc: per edge (vote_for .. own_dis, log_off, log_len), per estimate, per pool entry */
+    ARR(m, sizeof(float));
+    ARR(m, sizeof(float));
+    ARR(m, 4);
+    ARR(m, 4);
+    ARR(m, 1);
+    ARR(m, 1);
+    ARR(m, sizeof(uint16_t));
+    ARR(m, sizeof(uint16_t));
+    ARR(walk_cap + 1, sizeof(vfs_est));
+    ARR(walk_cap + 1, sizeof(double[3]));
+    ARR(walk_cap + 1, 4);               /* nd */
+    ARR(walk_cap + 1, sizeof(uint64_t)); /* agree */
+    ARR(walk_cap + 1, 1);               /* out */
+    ARR(walk_cap + 1, 1);               /* fence */
+    ARR(walk_cap + 1, 1);               /* covered */
+    ARR(walk_cap + 1, 4);               /* list_off */
+    ARR(walk_cap + 1, 4);               /* list_len */
+    ARR(pool, 4);                       /* blamed */
+    ARR(pool + 1, sizeof(vfs_vote));    /* touch */
+    ARR(m, 4);                          /* log_off */
+    ARR(m, 4);                          /* log_len */
+    /* vfs_outliers_cycle's order and key, then vfs_keep_connected's parent, under everything */
+    ARR(m + 1, 4);
+    ARR(m + 1, sizeof(double));
+    ARR(n, 4);
+#undef ARR
+    return bytes;
 }
 
 /* Everything beyond the paths (built first, in Cy->G). */

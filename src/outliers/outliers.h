@@ -26,8 +26,9 @@ int vfs_outliers_cycle(const vfs_stage *S, uint8_t *active, vfs_check *checks);
 int vfs_outliers_recheck(const vfs_stage *S, const vfslam_pose *pose, uint8_t *active,
                          vfs_check *checks);
 
-/* An upper bound on the §6 stage's scratch for any valid config (cycle.c; solve/plan.c adds it
- * to the solve's plan). */
-size_t vfs_outlier_scratch_bytes(size_t nodes, size_t edges);
+/* An upper bound on the §6 stage's scratch on a graph of at most `nodes` and `edges`, for any
+ * config whose outlier_max_paths and outlier_max_path_edges are at most max_paths and
+ * max_path_edges (cycle.c; solve/plan.c adds it to the solve's plan). */
+size_t vfs_outlier_scratch_bytes(size_t nodes, size_t edges, size_t max_paths, size_t max_path_edges);
 
 #endif /* VFSLAM_OUTLIERS_H */

@@ -666,7 +666,7 @@ void vfslam_sim_free(vfslam_sim_graph *graph)
 
 vfslam_limits vfslam_sim_limits(const vfslam_sim_graph *graph)
 {
-    vfslam_limits l = {1, 1, 0};
+    vfslam_limits l = {1, 1, 0, 0, 0};
     if (graph != NULL) {
         l.max_nodes = graph->node_count > 0 ? graph->node_count : 1;
         l.max_edges = graph->edge_count > 0 ? graph->edge_count : 1;

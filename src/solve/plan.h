@@ -6,8 +6,9 @@
 
 #include "core/internal.h"
 
-/* Bytes of solve scratch for a graph within `limits`, for any valid config; SIZE_MAX when that
- * overflows. */
+/* Bytes of solve scratch for a graph within `limits`, for any valid config within them (the §6
+ * path settings at most limits->max_outlier_paths / max_outlier_path_edges, 0 read as the
+ * defaults); SIZE_MAX when that overflows. */
 size_t vfs_scratch_bytes(const vfslam_limits *limits);
 
 #endif /* VFSLAM_SOLVE_PLAN_H */

@@ -144,7 +144,7 @@ void vt_pose_errors(const vfslam_t *slam, const int64_t *ids, const vfslam_pose 
 vfslam_t *vt_sim_solve(const vfslam_sim_config *sc, vfslam_method method, vfslam_weighting weighting,
                        vfslam_sim_graph *graph, vfslam_solve_stats *stats)
 {
-    vfslam_limits lim;
+    vfslam_limits lim = {0, 0, 0, 0, 0};
     vfslam_config cfg;
     vfslam_t *slam;
     int rc;
@@ -307,7 +307,7 @@ void vt_graph_edge(vt_graph *g, uint32_t i, uint32_t j, double sxy, double sth, 
 
 vfslam_t *vt_graph_load(const vt_graph *g, const vfslam_config *cfg)
 {
-    vfslam_limits lim;
+    vfslam_limits lim = {0, 0, 0, 0, 0};
     vfslam_t *slam;
     uint32_t k;
     lim.max_nodes = g->n;

@@ -28,7 +28,7 @@ static int fail(const char *what, int rc, const vfslam_t *slam)
 static int gps_probe(void)
 {
     static uint64_t small[(16u << 10) / 8];
-    static const vfslam_limits limits = {1, 1, 1};
+    static const vfslam_limits limits = {1, 1, 1, 0, 0};
     vfslam_t *h = NULL;
     int rc;
     if ((rc = vfslam_init(small, sizeof small, &limits, NULL, &h)) < 0)
@@ -48,7 +48,7 @@ static int gps_probe(void)
 
 int main(void)
 {
-    static const vfslam_limits limits = {3, 3, 1};
+    static const vfslam_limits limits = {3, 3, 1, 0, 0};
     const double pi = 3.14159265358979323846, third = 2.0 * pi / 3.0;
     const double want[3][3] = {{0.0, 0.0, 0.0}, {1.0, 0.0, third}, {0.5, 0.86602540378443865, -third}};
     vfslam_t *slam = NULL;
