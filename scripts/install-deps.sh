@@ -13,7 +13,8 @@
 set -euo pipefail
 
 packages=(
-  # toolchain
+  # toolchain (build-essential's gcc-12 brings libgcc-12-dev, whose libtsan is the ThreadSanitizer
+  # runtime of tests/threads.cmake: nothing more to install for threads_tsan)
   build-essential cmake pkg-config
   # the core's only dependency: CXSparse (cs.h, -lcxsparse)
   libsuitesparse-dev

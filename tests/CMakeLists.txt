@@ -31,13 +31,15 @@ vfslam_test(test_stages test_stages.c)
 vfslam_test(test_certify test_certify.c)
 
 # Tests of areas with their own fragment (outliers, LCM bridge, streaming, hostile input, package,
-# the Python package).
+# the Python package, threads).
 include(${CMAKE_CURRENT_SOURCE_DIR}/outliers.cmake)
 include(${CMAKE_CURRENT_SOURCE_DIR}/lcm.cmake)
 include(${CMAKE_CURRENT_SOURCE_DIR}/streaming.cmake)
 include(${CMAKE_CURRENT_SOURCE_DIR}/hostile.cmake)
 include(${CMAKE_CURRENT_SOURCE_DIR}/package.cmake)
 include(${CMAKE_CURRENT_SOURCE_DIR}/python.cmake)
+# Thread safety under ThreadSanitizer (not in the VFSLAM_SANITIZE build: ASan and TSan cannot mix).
+include(${CMAKE_CURRENT_SOURCE_DIR}/threads.cmake)
 
 # The layers (DESIGN.md "Layers"): no file includes from a layer above its own.
 add_test(NAME layers COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/layers.sh)

@@ -16,6 +16,13 @@
  * Errors: every function that can fail returns a negative vfslam_error; vfslam_strerror() names the
  * code and vfslam_last_error() gives the detailed message of the last failure on a handle (which
  * node, which field).  A rejected call changes nothing.
+ *
+ * Threads: one handle, one thread at a time: no call on a handle may overlap another call on the
+ * same handle, read-backs (vfslam_get_*, vfslam_last_error, ...) included; the caller serialises.
+ * Distinct handles in distinct arenas are independent and may be used from different threads at
+ * once: the library has no writable globals.  The caller's hooks (config.alloc / release,
+ * config.clock_ms) are then called from those threads, so they must be thread-safe themselves or
+ * per handle.  (tests/test_threads.c checks this under ThreadSanitizer.)
  */
 #ifndef VFSLAM_VFSLAM_H
 #define VFSLAM_VFSLAM_H
