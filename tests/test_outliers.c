@@ -839,14 +839,23 @@ static void small_robot_solves_in_its_floor(void **state)
                 else true_rejected += (uint32_t)is_rejected(es.verdict);
             }
             assert_true(true_rejected <= 1);
+            {
+                /* the same without §6 (whose vote log takes what the scratch has left): the systems' peak */
+                size_t with_six = slam->scratch.peak;
+                cfg.outliers = VFSLAM_OUTLIERS_KEEP;
+                assert_code(vfslam_set_config(slam, &cfg), VFSLAM_OK);
+                slam->scratch.peak = 0;
+                assert_code(vfslam_solve(slam, NULL), VFSLAM_OK);
+                fprintf(stderr, "small robot, method %u, solver %u: scratch peak %zu (without §6 %zu) of %zu\n",
+                        method, solver, with_six, slam->scratch.peak, slam->scratch.size);
+            }
             assert_true(slam->scratch.peak <= slam->scratch.size);
             assert_int_equal(slam->scratch.size, vfs_scratch_bytes(&lim));
             if (method == 0 && solver == 0) {
                 size_t bound = vfs_outlier_scratch_bytes(64, 128, 12, 64);
                 size_t need = cycle_need(slam, bound);
-                fprintf(stderr, "small robot: %u rejected (%u true), solve scratch peak %zu of %zu; "
-                        "§6 needs %zu of its bound %zu\n", st.edges_rejected, true_rejected,
-                        slam->scratch.peak, slam->scratch.size, need, bound);
+                fprintf(stderr, "small robot: %u rejected (%u true); §6 needs %zu of its bound %zu\n",
+                        st.edges_rejected, true_rejected, need, bound);
                 assert_code(cycle_in(slam, bound), VFSLAM_OK);
             }
             vt_release(slam);
