@@ -99,6 +99,11 @@ static int handle_init(handle *h, PyObject *args, PyObject *kwargs)
         }
         if (pv_apply_fields(PV_CONFIG, &cfg, config) != 0) return -1;
     }
+    /* the arena's §6 scratch sized for the constructor's path settings when they are wider than
+     * the defaults (out-of-range values are left to vfslam_set_config's refusal below) */
+    if (cfg.outlier_max_paths > 12 && cfg.outlier_max_paths <= 1000) lim.max_outlier_paths = cfg.outlier_max_paths;
+    if (cfg.outlier_max_path_edges > 64 && cfg.outlier_max_path_edges <= 100000)
+        lim.max_outlier_path_edges = cfg.outlier_max_path_edges;
     h->bytes = vfslam_required_bytes(&lim);
     if (h->bytes == 0) {
         pv_raisef(VFSLAM_ERR_BAD_LIMITS,

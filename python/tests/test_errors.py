@@ -116,6 +116,14 @@ def test_bad_config_values():
     raises(vfslam.InvalidArgument, -1, triangle, eps_thres=0.7)
     assert g.config == vfslam.config_default()  # every refusal changed nothing
     assert g.solve()["chi2_final"] < 1e-12
+    # the §6 search the arena was sized for: the defaults, or the constructor's wider one
+    e = raises(vfslam.InvalidArgument, -1, g.solve, outlier_max_paths=13)
+    assert "max_outlier_paths" in e.message
+    raises(vfslam.InvalidArgument, -1, g.configure, outlier_max_path_edges=65)
+    assert g.config == vfslam.config_default()
+    wide = triangle(outlier_max_paths=40, outlier_max_path_edges=200)
+    assert wide.solve(outlier_max_paths=30)["chi2_final"] < 1e-12
+    raises(vfslam.InvalidArgument, -1, wide.configure, outlier_max_paths=41)
 
 
 def test_arena_limits():

@@ -242,7 +242,9 @@ class Graph:
     # --- configuration -------------------------------------------------------------------
     def configure(self, **config):
         """Change vfslam_config fields (vfslam_set_config); the others keep their values.  A
-        refused value raises :class:`InvalidArgument` and changes nothing."""
+        refused value raises :class:`InvalidArgument` and changes nothing; so does an
+        outlier_max_paths or outlier_max_path_edges above what the arena was sized for (the
+        defaults 12 and 64, or the constructor's wider ones)."""
         self._h.configure(config)
 
     @property
