@@ -9,7 +9,7 @@
 static int have_geodetic(void)
 {
     static uint64_t buf[8 * 1024];
-    vfslam_limits lim = {2, 1, 1};
+    vfslam_limits lim = {2, 1, 1, 0, 0};
     vfslam_t *s;
     int ok;
     size_t n = vfslam_required_bytes(&lim);
@@ -428,7 +428,7 @@ static void test_streamed_city_equals_batch_solve(void **state)
     lt_msg *msgs;
     uint32_t n, k;
     vfslam_t *batch;
-    vfslam_limits lim;
+    vfslam_limits lim = {0, 0, 0, 0, 0};
     (void)state;
     memset(&g, 0, sizeof g);
     msgs = lt_city_stream(600, 11, 0, 0, &n, &g);

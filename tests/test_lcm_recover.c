@@ -27,7 +27,7 @@
 static int have_geodetic(void)
 {
     static uint64_t buf[8 * 1024];
-    vfslam_limits lim = {2, 1, 1};
+    vfslam_limits lim = {2, 1, 1, 0, 0};
     vfslam_t *s;
     int ok;
     if (vfslam_required_bytes(&lim) > sizeof buf) return 0;

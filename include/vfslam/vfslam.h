@@ -17,11 +17,13 @@
  * code and vfslam_last_error() gives the detailed message of the last failure on a handle (which
  * node, which field).  A rejected call changes nothing.
  *
- * Threads: one handle is used by one thread at a time (no call on a handle may overlap another
- * call on it, read-backs included: a failing read-back writes the handle's message).  Distinct
- * handles in distinct arenas are independent and may be used from different threads at once: the
- * library has no writable globals (the caller's config.alloc and config.clock_ms are then called
- * from those threads, and must allow it).
+ * Threads: one handle, one thread at a time: no call on a handle may overlap another call on the
+ * same handle, read-backs (vfslam_get_*, vfslam_last_error, ...) included (a read-back that
+ * refuses its arguments writes the handle's message); the caller serialises.
+ * Distinct handles in distinct arenas are independent and may be used from different threads at
+ * once: the library has no writable globals.  The caller's hooks (config.alloc / release,
+ * config.clock_ms) are then called from those threads, so they must be thread-safe themselves or
+ * per handle.  (tests/test_threads.c checks this under ThreadSanitizer.)
  */
 #ifndef VFSLAM_VFSLAM_H
 #define VFSLAM_VFSLAM_H
@@ -150,11 +152,18 @@ typedef enum vfslam_certify_mode {
     VFSLAM_CERTIFY_RESTART = 2
 } vfslam_certify_mode;
 
-/** Capacities of one arena. */
+/** Capacities of one arena.  Zero-initialise it (`= {0}`, memset, or all five fields given) before
+ *  setting fields one by one: the last two are optional, and 0 there means the config default. */
 typedef struct vfslam_limits {
     uint32_t max_nodes;     /**< keyframes, >= 1 */
     uint32_t max_edges;     /**< relative-pose edges, >= 1 */
     uint32_t max_gps_fixes; /**< GPS fixes, may be 0 */
+    /** §6: the largest config.outlier_max_paths the arena's solve scratch is sized for, in [2, 1000];
+     *  0 = the default, 12.  vfslam_init and vfslam_set_config refuse a config above it. */
+    uint32_t max_outlier_paths;
+    /** §6: the largest config.outlier_max_path_edges the scratch is sized for, in [2, 100000];
+     *  0 = the default, 64.  A config above it is refused likewise. */
+    uint32_t max_outlier_path_edges;
 } vfslam_limits;
 
 /** Solver settings; start from vfslam_config_default() and change what you need. */
@@ -371,16 +380,20 @@ typedef struct vfslam vfslam_t;
 void vfslam_config_default(vfslam_config *config);
 
 /** Bytes an arena for these limits needs; 0 if max_nodes or max_edges is 0, a limit exceeds
- *  INT32_MAX / 8, or the size overflows size_t.
+ *  INT32_MAX / 8, max_outlier_paths or max_outlier_path_edges is non-zero and outside its range, or
+ *  the size overflows size_t.
  *  Errors: none (0, also for a NULL `limits`).  Memory: none: a computation. */
 size_t vfslam_required_bytes(const vfslam_limits *limits);
 
 /**
  * Lay the handle out in `buffer` (8-byte aligned, `bytes` >= vfslam_required_bytes(limits)).
- * `config` may be NULL for the defaults.  Nothing is allocated; the buffer must outlive the handle.
- * A buffer that holds a live handle is refused (LIVE_HANDLE), so that a second init cannot wipe a
- * map by mistake: vfslam_deinit it first.
- * Errors: INVALID_ARGUMENT, BAD_LIMITS, BUFFER_TOO_SMALL, BAD_ALIGNMENT, LIVE_HANDLE.
+ * `config` may be NULL for the defaults (outlier_max_paths and outlier_max_path_edges lowered to
+ * the limits' max_outlier_paths / max_outlier_path_edges when those are smaller).  Nothing is
+ * allocated; the buffer must outlive the handle.  A buffer that holds a live handle is refused
+ * (LIVE_HANDLE), so that a second init cannot wipe a map by mistake: vfslam_deinit it first.
+ * Errors: INVALID_ARGUMENT (also a config's outlier_max_paths or outlier_max_path_edges above the
+ * limits' max_outlier_paths / max_outlier_path_edges), BAD_LIMITS, BUFFER_TOO_SMALL, BAD_ALIGNMENT,
+ * LIVE_HANDLE.
  * Memory: the handle and every region of the arena (DESIGN.md) lie in `buffer`; no heap.
  */
 int vfslam_init(void *buffer, size_t bytes, const vfslam_limits *limits,
@@ -393,7 +406,8 @@ int vfslam_deinit(vfslam_t *slam);
 
 /** Replace the solver settings between solves (a new eps_thres re-derives every edge's equations,
  *  O(edges)); a rejected config changes nothing.  Errors: INVALID_ARGUMENT (NULL, a field out of
- *  range).  Memory: in the arena; no heap. */
+ *  range, outlier_max_paths or outlier_max_path_edges above what the arena was sized for:
+ *  vfslam_limits.max_outlier_paths / max_outlier_path_edges).  Memory: in the arena; no heap. */
 int vfslam_set_config(vfslam_t *slam, const vfslam_config *config);
 
 /** Copy the settings in force into `*config`.  Errors: INVALID_ARGUMENT (NULL).  Memory: none. */
