@@ -214,7 +214,7 @@ static int load_city(const options *o, stream *s, vfslam_sim_graph *g)
 
 static int load_g2o(const options *o, stream *s, void **arena)
 {
-    vfslam_limits lim;
+    vfslam_limits lim = {0, 0, 0, 0, 0};
     vfslam_file_report rep;
     vfslam_t *slam;
     size_t bytes;
@@ -225,7 +225,7 @@ static int load_g2o(const options *o, stream *s, void **arena)
         return -1;
     }
     bytes = vfslam_required_bytes(&lim);
-    *arena = bytes ? malloc(bytes) : NULL;
+    *arena = bytes ? calloc(1, bytes) : NULL;
     if (*arena == NULL || vfslam_init(*arena, bytes, &lim, NULL, &slam) < 0) {
         fprintf(stderr, "vfslam-robot-sim: %s: graph too large\n", o->g2o);
         return -1;

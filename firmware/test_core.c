@@ -231,6 +231,7 @@ int main(void)
     }
 
     make_graph();
+    memset(&limits, 0, sizeof limits); /* the section 6 path settings: 0, the defaults */
     limits.max_nodes = FW_NODES;
     limits.max_edges = g_edge_count;
     limits.max_gps_fixes = 0;
@@ -339,13 +340,16 @@ int main(void)
     /* 3a'. the caller's allocator where the core uses it today: a keyframe no edge reaches makes
      * the solve copy the gauge node's component onto the heap (config.alloc) */
     {
-        vfslam_limits lim = {4, 4, 0};
+        vfslam_limits lim;
         vfslam_t *part = NULL;
         vfslam_config c4 = cfg;
         vfslam_edge e01 = measured(0, 1, VFSLAM_SENSOR_ODOMETRY);
         vfslam_pose before[2], after;
         vfslam_pose_source src;
         int ok;
+        memset(&lim, 0, sizeof lim);
+        lim.max_nodes = 4;
+        lim.max_edges = 4;
         c4.policy = VFSLAM_POLICY_ON_DEMAND;
         rc = vfslam_init(g_small_arena, sizeof g_small_arena, &lim, &c4, &part);
         if (rc == VFSLAM_OK) rc = vfslam_add_keyframe(part, 0, 0.0);
@@ -371,6 +375,7 @@ int main(void)
              src == VFSLAM_POSE_SOLVED && vfslam_get_pose(part, 1, &after, &src) == VFSLAM_OK &&
              memcmp(&after, &before[1], sizeof after) == 0 && src == VFSLAM_POSE_SOLVED;
         check(ok, "caller's allocator fails: the earlier poses stay readable");
+        check(vfslam_deinit(part) == VFSLAM_OK, "vfslam_deinit ends the small handle (its arena is reused)");
     }
 
     /* 3b. newlib's malloc fails: the break may not grow, and its free list is taken */
@@ -429,8 +434,11 @@ int main(void)
           "error message formatted by the core's formatter");
     {
         /* a refusal with a %g detail, on a handle with room (the big one is full) */
-        vfslam_limits small = {2, 2, 0};
+        vfslam_limits small;
         vfslam_t *two = NULL;
+        memset(&small, 0, sizeof small);
+        small.max_nodes = 2;
+        small.max_edges = 2;
         rc = vfslam_init(g_small_arena, sizeof g_small_arena, &small, NULL, &two);
         if (rc == VFSLAM_OK) rc = vfslam_add_keyframe(two, 0, 0.0);
         if (rc == VFSLAM_OK) rc = vfslam_add_keyframe(two, 1, 0.1);
@@ -439,6 +447,7 @@ int main(void)
         SAY("  message: \"%s\"\n", rc == VFSLAM_OK ? vfslam_last_error(two) : "");
         check(rc == VFSLAM_OK && starts_with(vfslam_last_error(two), "information matrix is not symmetric positive definite: edge 0->1"),
               "vfslam_add_edge refuses a non-positive-definite information");
+        if (two) (void)vfslam_deinit(two);
     }
     SAY("stack: error path (vfs_fail -> format -> message) %zu bytes; vfslam_add_edge refusal %zu bytes "
         "(main stack %zu)\n", stack_direct, stack_api, fw_stack_size());

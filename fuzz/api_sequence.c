@@ -668,11 +668,6 @@ static int check_solved(run *r)
         else
             rejected++;
     }
-    if (unconnected > 0) {
-        CHECK(r, vfslam_chi2(r->slam, &chi2) == VFSLAM_ERR_NO_SOLUTION,
-              "vfslam_chi2 with %u keyframes without a pose did not say NO_SOLUTION", unconnected);
-        return 0;
-    }
     /* vfslam_chi2 sums every edge, the rejected ones too, which may be far off (even infinite);
      * the solve guarantees a finite objective over the edges it used */
     CHECK(r, vfslam_chi2(r->slam, &chi2) == VFSLAM_OK && (rejected > 0 || isfinite(chi2)),
@@ -1091,7 +1086,7 @@ static vfslam_t *fresh(const vfslam_limits *lim, const vfslam_config *cfg, void 
     vfslam_t *slam = NULL;
     *arena = NULL;
     if (bytes == 0) return NULL;
-    *arena = malloc(bytes);
+    *arena = calloc(1, bytes); /* zeroed: a freed arena of an earlier run is no live handle */
     if (*arena == NULL) return NULL;
     if (vfslam_init(*arena, bytes, lim, cfg, &slam) != VFSLAM_OK) {
         free(*arena);
@@ -1108,7 +1103,7 @@ static vfslam_t *fresh(const vfslam_limits *lim, const vfslam_config *cfg, void 
  */
 static int round_trip(const vfslam_t *slam, const char *path, char *why, size_t why_len)
 {
-    vfslam_limits lim;
+    vfslam_limits lim = {0, 0, 0, 0, 0};
     vfslam_file_report rep;
     vfslam_t *copy;
     void *arena;
@@ -1199,7 +1194,7 @@ static int op_init_probe(run *r)
                                        UINT32_MAX / 2, 3};
     enum { PROBE_BYTES = 1 << 18 };
     static uint64_t buf[PROBE_BYTES / 8 + 1];
-    vfslam_limits lim;
+    vfslam_limits lim = {0, 0, 0, 0, 0};
     vfslam_config cfg;
     vfslam_t *h = NULL;
     uint8_t b0 = u8(&r->in), b1 = u8(&r->in), b2 = u8(&r->in), mode = u8(&r->in);
@@ -1259,6 +1254,10 @@ static int op_init_probe(run *r)
                      vfslam_node_index(h, INT64_MIN, &index) == VFSLAM_OK && index == 0 &&
                      vfslam_node_index(h, INT64_MAX, &index) == VFSLAM_ERR_UNKNOWN_NODE,
               "a fresh probe handle does not take keyframe INT64_MIN");
+        /* the buffer is reused by the next probe: a live handle there would be refused */
+        CHECK(r, vfslam_init(base, bytes, &lim, &cfg, &h) == VFSLAM_ERR_LIVE_HANDLE,
+              "a second init on the live probe handle was not refused");
+        CHECK(r, vfslam_deinit(h) == VFSLAM_OK, "the probe handle does not deinit");
     }
     return 0;
 }
@@ -1406,7 +1405,7 @@ static int loader_bad(char *why, size_t len, const char *fmt, ...)
 int vfz_g2o_reader(const uint8_t *data, size_t size, const char *tmp_path, char *why,
                    size_t why_len, vfz_stats *stats)
 {
-    vfslam_limits lim;
+    vfslam_limits lim = {0, 0, 0, 0, 0};
     vfslam_file_report scan, load;
     vfslam_config cfg;
     vfslam_t *slam;
@@ -1556,8 +1555,7 @@ int vfz_g2o_reader(const uint8_t *data, size_t size, const char *tmp_path, char 
                     if (prc != VFSLAM_OK || src != VFSLAM_POSE_SOLVED || !pose_finite(&p))
                         fail = loader_bad(why, why_len, "after a solve node %u has no finite pose", k);
                 }
-                if (!fail && st.nodes_unconnected == 0 &&
-                    (vfslam_chi2(slam, &chi2) != VFSLAM_OK || !isfinite(chi2)))
+                if (!fail && (vfslam_chi2(slam, &chi2) != VFSLAM_OK || !isfinite(chi2)))
                     fail = loader_bad(why, why_len, "after a solve chi2 is %g", chi2);
             } else {
                 stats->solves_failed++;

@@ -57,6 +57,7 @@ static PyObject *fail_at(handle *h, int rc, Py_ssize_t index)
 
 static void handle_dealloc(handle *h)
 {
+    if (h->slam) (void)vfslam_deinit(h->slam);
     free(h->arena);
     Py_TYPE(h)->tp_free((PyObject *)h);
 }
@@ -66,7 +67,7 @@ static int handle_init(handle *h, PyObject *args, PyObject *kwargs)
 {
     static char *names[] = {"max_nodes", "max_edges", "max_gps_fixes", "config", NULL};
     PyObject *config = NULL;
-    vfslam_limits lim;
+    vfslam_limits lim = {0, 0, 0, 0, 0};
     vfslam_config cfg;
     unsigned long long v[3];
     PyObject *o[3];
@@ -99,6 +100,11 @@ static int handle_init(handle *h, PyObject *args, PyObject *kwargs)
         }
         if (pv_apply_fields(PV_CONFIG, &cfg, config) != 0) return -1;
     }
+    /* the arena's §6 scratch sized for the constructor's path settings when they are wider than
+     * the defaults (out-of-range values are left to vfslam_set_config's refusal below) */
+    if (cfg.outlier_max_paths > 12 && cfg.outlier_max_paths <= 1000) lim.max_outlier_paths = cfg.outlier_max_paths;
+    if (cfg.outlier_max_path_edges > 64 && cfg.outlier_max_path_edges <= 100000)
+        lim.max_outlier_path_edges = cfg.outlier_max_path_edges;
     h->bytes = vfslam_required_bytes(&lim);
     if (h->bytes == 0) {
         pv_raisef(VFSLAM_ERR_BAD_LIMITS,
@@ -107,7 +113,7 @@ static int handle_init(handle *h, PyObject *args, PyObject *kwargs)
                   lim.max_nodes, lim.max_edges, lim.max_gps_fixes);
         return -1;
     }
-    h->arena = malloc(h->bytes); /* malloc's alignment covers vfslam_init's 8 bytes */
+    h->arena = calloc(1, h->bytes); /* calloc's alignment covers vfslam_init's 8 bytes */
     if (h->arena == NULL) {
         pv_raisef(VFSLAM_ERR_OUT_OF_MEMORY, "%s: an arena of %zu bytes",
                   vfslam_strerror(VFSLAM_ERR_OUT_OF_MEMORY), h->bytes);
@@ -120,6 +126,7 @@ static int handle_init(handle *h, PyObject *args, PyObject *kwargs)
     if (rc != VFSLAM_OK) {
         if (h->slam != NULL) fail(h, rc);
         else pv_raise(rc, vfslam_strerror(rc));
+        if (h->slam != NULL) (void)vfslam_deinit(h->slam);
         free(h->arena);
         h->arena = NULL;
         h->slam = NULL;

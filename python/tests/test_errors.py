@@ -116,6 +116,14 @@ def test_bad_config_values():
     raises(vfslam.InvalidArgument, -1, triangle, eps_thres=0.7)
     assert g.config == vfslam.config_default()  # every refusal changed nothing
     assert g.solve()["chi2_final"] < 1e-12
+    # the §6 search the arena was sized for: the defaults, or the constructor's wider one
+    e = raises(vfslam.InvalidArgument, -1, g.solve, outlier_max_paths=13)
+    assert "max_outlier_paths" in e.message
+    raises(vfslam.InvalidArgument, -1, g.configure, outlier_max_path_edges=65)
+    assert g.config == vfslam.config_default()
+    wide = triangle(outlier_max_paths=40, outlier_max_path_edges=200)
+    assert wide.solve(outlier_max_paths=30)["chi2_final"] < 1e-12
+    raises(vfslam.InvalidArgument, -1, wide.configure, outlier_max_paths=41)
 
 
 def test_arena_limits():
@@ -139,15 +147,14 @@ def test_solve_failures_keep_the_graph_usable():
     raises(vfslam.EmptyGraph, -15, vfslam.Graph().solve)
     ij = np.array([[0, 1], [2, 3]])
     g = vfslam.Graph(None, ij, np.array([[1.0, 0, 0]] * 2), np.array([INFO] * 2), max_edges=3)
-    e = raises(vfslam.Disconnected, -10, g.solve)
-    assert "disconnected" in e.message
-    assert g.last_error() == e.message
+    # keyframes 2 and 3 are not connected to the gauge: solved without them, no pose (issue 17)
+    assert g.solve()["nodes_unconnected"] == 2 and g.last_error() == ""
     raises(vfslam.NoSolution, -14, g.pose, 2)  # not reachable from the gauge
     raises(vfslam.NoSolution, -14, g.poses, frame="enu")
     raises(vfslam.UnknownNode, -5, g.pose, 99)
     raises(vfslam.InvalidArgument, -1, g.poses, frame="utm")
-    assert np.isnan(g.poses()[2:]).all() and g.sources().tolist() == [1, 1, 0, 0]
-    raises(vfslam.NoSolution, -14, g.chi2)
+    assert np.isnan(g.poses()[2:]).all() and g.sources().tolist() == [2, 2, 0, 0]
+    assert g.chi2() < 1e-12  # over the keyframes with a pose
     g.add_edge(1, 2, [1, 0, 0], INFO)  # connected now: the same graph solves
     assert g.solve()["chi2_final"] < 1e-12 and g.last_error() == ""
     assert np.allclose(g.poses()[:, 0], [0, 1, 2, 3])

@@ -242,7 +242,9 @@ class Graph:
     # --- configuration -------------------------------------------------------------------
     def configure(self, **config):
         """Change vfslam_config fields (vfslam_set_config); the others keep their values.  A
-        refused value raises :class:`InvalidArgument` and changes nothing."""
+        refused value raises :class:`InvalidArgument` and changes nothing; so does an
+        outlier_max_paths or outlier_max_path_edges above what the arena was sized for (the
+        defaults 12 and 64, or the constructor's wider ones)."""
         self._h.configure(config)
 
     @property
@@ -260,7 +262,7 @@ class Graph:
         """Solve the whole graph (vfslam_solve) without the GIL; keywords first change the
         configuration as :meth:`configure` does (and stay in force).  Returns the stats as a dict
         (vfslam_solve_stats: chi2_final, iterations, ms_total [ms], ... and a nested
-        ``certificate`` dict).  On failure (:class:`SolveError` subclasses, e.g. Disconnected) the
+        ``certificate`` dict).  On failure (:class:`SolveError` subclasses, e.g. RankDeficient) the
         previous poses stay readable."""
         if config:
             self._h.configure(config)

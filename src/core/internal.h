@@ -36,6 +36,25 @@ static inline size_t vfs_align16(size_t x)
 #define VFS_MAX_TRANSLATION 1e9
 #define VFS_ERROR_MESSAGE_BYTES 256
 
+/* §6 path settings: the config's defaults and ranges (vfslam_config_default, check_config), which
+ * are also what vfslam_limits.max_outlier_paths / max_outlier_path_edges mean by 0 and allow */
+#define VFS_DEFAULT_OUTLIER_PATHS 12u
+#define VFS_DEFAULT_OUTLIER_PATH_EDGES 64u
+#define VFS_MIN_OUTLIER_PATHS 2u
+#define VFS_MAX_OUTLIER_PATHS 1000u
+#define VFS_MIN_OUTLIER_PATH_EDGES 2u
+#define VFS_MAX_OUTLIER_PATH_EDGES 100000u
+
+/* the path settings an arena is sized for: the limits' fields, 0 read as the default */
+static inline uint32_t vfs_limit_outlier_paths(const vfslam_limits *l)
+{
+    return l->max_outlier_paths ? l->max_outlier_paths : VFS_DEFAULT_OUTLIER_PATHS;
+}
+static inline uint32_t vfs_limit_outlier_path_edges(const vfslam_limits *l)
+{
+    return l->max_outlier_path_edges ? l->max_outlier_path_edges : VFS_DEFAULT_OUTLIER_PATH_EDGES;
+}
+
 /* One complex coefficient of one equation: row `row`, unknown `col` (a virtual node). */
 typedef struct vfs_ctriplet {
     uint32_t row;
@@ -100,7 +119,7 @@ typedef struct vfs_scratch {
 
 struct vfslam {
     uint32_t magic;
-    vfslam_limits limits;
+    vfslam_limits limits;       /* as given, the §6 path settings resolved (never 0) */
     vfslam_config config;
 
     uint32_t node_count, edge_count, gps_count;
@@ -207,6 +226,9 @@ static inline int vfs_resource_error(int rc)
 }
 int vfs_vfail(struct vfslam *slam, int code, const char *fmt, va_list ap);
 void vfs_clear_error(struct vfslam *slam);
+/* error_read.c: the same for a read-back call, on its const handle (a success leaves the message
+ * as it was, so that the message of a failed solve survives reading the poses it kept) */
+int vfs_fail_read(const struct vfslam *slam, int code, const char *fmt, ...) VFS_FORMAT_CHECK(3, 4);
 /* the same for a stage: its message is the handle's */
 int vfs_stage_fail(const vfs_stage *S, int code, const char *fmt, ...) VFS_FORMAT_CHECK(3, 4);
 void vfs_stage_clear_error(const vfs_stage *S);
