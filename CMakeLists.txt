@@ -36,14 +36,14 @@ target_link_libraries(vfslam_cxsparse INTERFACE ${CXSPARSE_LIBRARY})
 # build this one list.  By layer, lowest first (DESIGN.md "Layers"; scripts/layers.sh checks that
 # no file includes from a layer above its own).
 set(VFSLAM_SOURCES
-  src/core/error.c src/core/scratch.c src/core/se2.c src/core/chi2.c
+  src/core/error.c src/core/heap.c src/core/scratch.c src/core/se2.c src/core/chi2.c
   src/linalg/real_expand.c src/linalg/qr.c src/linalg/lsq.c src/linalg/cholesky.c
-  src/linalg/block_cholesky.c
+  src/linalg/block_cholesky.c src/linalg/predict.c
   src/equations/triangles.c src/equations/weights.c src/equations/gps.c
   src/post/scale.c src/post/frames.c src/post/georef.c
   src/outliers/cycle.c src/outliers/paths.c src/outliers/connect.c src/outliers/recheck.c
   src/outliers/status.c
-  src/solve/stage.c src/solve/plan.c src/solve/normal_equations.c src/solve/seed.c
+  src/solve/stage.c src/solve/memory.c src/solve/plan.c src/solve/normal_equations.c src/solve/seed.c
   src/solve/decoupled.c src/solve/polish.c src/solve/certify.c src/solve/certify_check.c
   src/solve/certify_escape.c src/solve/solve.c
   src/ingest/arena.c src/ingest/graph.c

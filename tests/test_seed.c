@@ -165,7 +165,7 @@ static void sparse_solvers_match_dense_least_squares(void **state)
         dense_lsq(A, b, m, n, xd);
         vfs_rsys_compress(&sys);
         for (backend = 0; backend < 2; ++backend) {
-            assert_int_equal(vfs_lsq_analyze(&L, backend, &sys.A, &sc), VFSLAM_OK);
+            assert_int_equal(vfs_lsq_analyze(&L, backend, &sys.A, &sc, NULL), VFSLAM_OK);
             assert_int_equal(vfs_lsq_factor(&L, &sys.A), VFSLAM_OK);
             vfs_lsq_solve(&L, vfs_rsys_rhs(&sys, 0), x);
             for (j = 0; j < n; ++j) assert_true(fabs(x[j] - xd[j]) < 1e-9 * fmax(1.0, fabs(xd[j])));

@@ -309,6 +309,11 @@ typedef struct vfslam_solve_stats {
     size_t qr_nnz_r;         /**< nonzeros in the largest factor of this solve: R (QR) or L (Cholesky) */
     size_t qr_nnz_v;         /**< nonzeros in its Householder vectors (0 for Cholesky) */
     size_t qr_bytes;         /**< bytes of that factorisation and the matrices it was formed from */
+    /** the heap this solve was predicted to hold at its peak: the largest of its factorisations'
+     *  predictions (each made from its symbolic analysis before its numeric phase, with what
+     *  the solve held beside it), glibc's block rounding included; a bound on the measured peak
+     *  (DESIGN.md "Solve memory") */
+    size_t solve_bytes_predicted;
     uint32_t edges_rejected; /**< §6: edges the solve left out */
     uint32_t edges_readmitted; /**< rejected by the cycle test, re-admitted by the chi2 test */
     int warm_start;          /**< 1: the polish started from the previous solution (streaming) */
@@ -429,6 +434,25 @@ int vfslam_add_gps_local(vfslam_t *slam, int64_t node_id, double east_m, double 
  * vfslam_solve_stats.qr_bytes; all of it is freed before returning, on success or failure.
  */
 int vfslam_solve(vfslam_t *slam, vfslam_solve_stats *stats);
+
+/**
+ * The heap bound of the next vfslam_solve(), in bytes, known before it runs: the symbolic analyses
+ * (no numeric factorisation) of every factorisation that solve runs on every graph, with
+ * config.method, linear_solver and certify as set, each predicted as vfslam_solve_stats.
+ * solve_bytes_predicted is: the factor, the matrices it is formed from, CSparse's workspaces, what
+ * the solve holds beside it, glibc's rounding of each block (DESIGN.md "Solve memory").  Every
+ * edge counts as used: §6 rejection can only leave edges out.  Not included: what runs only on
+ * some graphs, the full method's second start (the seed's QR, when the polished objective stays
+ * above 3x its degrees of freedom + 100) and the certificate's escape (after a refusal); those are
+ * predicted and checked against config.max_solve_bytes when they run.  So the solve's own
+ * solve_bytes_predicted equals this when §6 rejects nothing and neither ran, and is at most this
+ * in practice otherwise (fewer edges: a smaller pattern, though AMD orders it afresh).  The query
+ * only reports: it does not check config.max_solve_bytes.
+ * Errors: INVALID_ARGUMENT (NULL, not a handle), EMPTY (as vfslam_solve), OUT_OF_MEMORY (CSparse's
+ * analyses), SCRATCH.  Memory: the systems are built in the arena's solve scratch; the analyses'
+ * own heap (CSparse's, libc) is freed before returning; poses and verdicts are untouched.
+ */
+int vfslam_solve_bytes(vfslam_t *slam, size_t *bytes);
 
 /** The certificate of the last successful solve (vfslam_solve or vfslam_update): what a robot logs
  *  as "map certified globally optimal at keyframe k".  NOT_RUN before a solve or when

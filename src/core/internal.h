@@ -97,6 +97,13 @@ typedef struct vfs_scratch {
     size_t peak;
 } vfs_scratch;
 
+/* The solve's heap account (core/heap.h): the largest live heap any of its factorisations was
+ * predicted to hold (vfs_heap_admit), reported as vfslam_solve_stats.solve_bytes_predicted. */
+typedef struct vfs_heap {
+    size_t predicted;
+    size_t held;        /* the stages' own blocks alive now (vfs_stage_alloc), at glibc's footprint */
+} vfs_heap;
+
 struct vfslam {
     uint32_t magic;
     vfslam_limits limits;
@@ -134,6 +141,7 @@ struct vfslam {
     vfs_georef georef;                   /* §5: committed with the last solve that had GPS */
     int georef_valid;
     vfslam_solve_stats last_stats;
+    vfs_heap heap;                       /* the current solve's heap account (vfs_stage_of) */
 
     char message[VFS_ERROR_MESSAGE_BYTES];
 };
@@ -157,9 +165,10 @@ typedef struct vfs_graph {
 
 typedef struct vfs_stage {
     const vfs_graph *graph;
-    const vfslam_config *config;
+    const vfslam_config *config;  /* also the allocator: config->alloc / release (core/heap.h) */
     vfs_scratch *scratch;
     char *message;                /* VFS_ERROR_MESSAGE_BYTES: the handle's vfslam_last_error() */
+    vfs_heap *heap;               /* the solve's heap account; NULL: none kept */
 } vfs_stage;
 
 /* the view of a handle's committed graph, every edge in use */
@@ -178,7 +187,7 @@ static inline vfs_graph vfs_graph_of(const struct vfslam *slam)
 }
 
 /* the stage a handle's solve gives: `G` (a view of the handle's graph), its config, scratch and
- * message */
+ * message, and the handle's heap account, started afresh (one vfs_stage_of a solve) */
 static inline vfs_stage vfs_stage_of(struct vfslam *slam, const vfs_graph *G)
 {
     vfs_stage S;
@@ -186,6 +195,8 @@ static inline vfs_stage vfs_stage_of(struct vfslam *slam, const vfs_graph *G)
     S.config = &slam->config;
     S.scratch = &slam->scratch;
     S.message = slam->message;
+    slam->heap.predicted = slam->heap.held = 0;
+    S.heap = &slam->heap;
     return S;
 }
 

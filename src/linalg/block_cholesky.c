@@ -8,7 +8,6 @@
  * scalar factor's.
  */
 #include <math.h>
-#include <stdlib.h>
 #include <string.h>
 
 #include "linalg/linalg.h"
@@ -25,8 +24,16 @@
 #undef VFS_BCHOL
 #undef VFS_B
 
+size_t vfs_bchol_request(const cs_dis *S, int nb, int hnz, int bs)
+{
+    size_t lnz = (size_t)S->cp[nb], bb = (size_t)(bs * bs);
+    /* one allocation: L's values, H's values, the dense block work vector, then the int arrays */
+    return sizeof(double) * bb * (lnz + (size_t)hnz + (size_t)nb) +
+           sizeof(int) * ((size_t)nb + 1 + lnz + 3 * (size_t)nb);
+}
+
 void vfs_bchol_free(vfs_bchol *F)
 {
-    free(F->Lx); /* the start of the one block */
+    vfs_heap_free(F->config, F->Lx); /* the start of the one block */
     memset(F, 0, sizeof *F);
 }

@@ -6,17 +6,16 @@
  */
 #define VFS_BB (VFS_B * VFS_B)
 
-int VFS_BCHOL(alloc)(vfs_bchol *F, const cs_dis *S, int nb, int hnz)
+int VFS_BCHOL(alloc)(vfs_bchol *F, const cs_dis *S, int nb, int hnz, const vfslam_config *config)
 {
     size_t lnz = (size_t)S->cp[nb], bytes;
     unsigned char *block;
     memset(F, 0, sizeof *F);
     F->nb = nb;
     F->failed_block = -1;
-    /* one allocation: L's values, H's values, the dense block work vector, then the int arrays */
-    bytes = sizeof(double) * VFS_BB * (lnz + (size_t)hnz + (size_t)nb) +
-            sizeof(int) * ((size_t)nb + 1 + lnz + 3 * (size_t)nb);
-    block = malloc(bytes ? bytes : 1);
+    F->config = config;
+    bytes = vfs_bchol_request(S, nb, hnz, VFS_B); /* L, H, the work vector, the int arrays */
+    block = vfs_heap_alloc(config, bytes);
     if (!block) return VFSLAM_ERR_OUT_OF_MEMORY;
     F->Lx = (double *)(void *)block;
     F->Hx = F->Lx + VFS_BB * lnz;

@@ -4,21 +4,27 @@
  * sparse triangular solve against the rows above, and the diagonal from what is left.
  */
 #include <math.h>
-#include <stdlib.h>
 #include <string.h>
 
 #include "linalg/linalg.h"
 
-int vfs_chol_alloc(vfs_chol *F, const cs_dis *S, int n)
+size_t vfs_chol_request(const cs_dis *S, int n)
+{
+    size_t lnz = (size_t)S->cp[n];
+    /* one allocation: L's arrays and the workspaces */
+    return sizeof(int) * ((size_t)n + 1 + lnz + 3 * (size_t)n) + sizeof(double) * (lnz + (size_t)n);
+}
+
+int vfs_chol_alloc(vfs_chol *F, const cs_dis *S, int n, const vfslam_config *config)
 {
     size_t lnz = (size_t)S->cp[n], bytes;
     unsigned char *block;
     memset(F, 0, sizeof *F);
     F->n = n;
     F->failed_column = -1;
-    /* one allocation: L's arrays and the workspaces */
-    bytes = sizeof(int) * ((size_t)n + 1 + lnz + 3 * (size_t)n) + sizeof(double) * (lnz + (size_t)n);
-    block = malloc(bytes ? bytes : 1);
+    F->config = config;
+    bytes = vfs_chol_request(S, n);
+    block = vfs_heap_alloc(config, bytes);
     if (!block) return VFSLAM_ERR_OUT_OF_MEMORY;
     F->Lx = (double *)(void *)block;
     F->x = F->Lx + lnz;
@@ -103,6 +109,6 @@ void vfs_chol_solve(const vfs_chol *F, double *b)
 
 void vfs_chol_free(vfs_chol *F)
 {
-    free(F->Lx); /* the start of the one block */
+    vfs_heap_free(F->config, F->Lx); /* the start of the one block */
     memset(F, 0, sizeof *F);
 }

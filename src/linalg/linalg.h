@@ -8,6 +8,7 @@
 
 #include <cs.h>
 
+#include "core/heap.h"
 #include "core/internal.h"
 
 /* A sparse system being assembled: entries in row order, then compressed to CSC. */
@@ -54,6 +55,23 @@ typedef struct vfs_qr {
     int rank_column;     /* on RANK_DEFICIENT: the original column of the first tiny pivot */
 } vfs_qr;
 
+/* The heap CSparse's blocks take (glibc's footprint, core/heap.h), from CSparse's own sizes: a
+ * cs_di of `cols` columns and room for `nzmax` entries (values: doubles too; triplet: column
+ * indices instead of pointers), and the analysis' and factorisation's arrays (linalg/predict.c). */
+size_t vfs_cs_matrix_bytes(int cols, int nzmax, int values, int triplet);
+/* what CSparse's cs_di_multiply(A, B) holds at its peak besides its operands (C = A B has the
+ * column pointers Cp, known after one product: the growth of C by doubling is replayed) */
+size_t vfs_cs_multiply_bytes(const cs_di *A, const cs_di *B, const int *Cp);
+/* cs_di_amd(order 1, C) on a symmetric n x n pattern of nz entries, at its peak (a bound) */
+size_t vfs_cs_amd_bytes(int n, int nz);
+/* the symbolic analysis a cs_di_schol(order, .) of an n x n matrix leaves */
+size_t vfs_cs_schol_bytes(int n, int order);
+/* QR: the analysis cs_di_sqr(3, A(m x n)) leaves (S), and cs_di_qr's numeric result */
+size_t vfs_qr_symbolic_bytes(const vfs_qr *qr);
+size_t vfs_qr_numeric_bytes(const vfs_qr *qr);
+/* cs_di_qr's own workspace while it runs (freed before it returns) */
+size_t vfs_qr_workspace_bytes(const vfs_qr *qr);
+
 /* cs_sqr (COLAMD-style ordering of A'A): errors OUT_OF_MEMORY */
 int vfs_qr_analyze(vfs_qr *qr, const cs_di *A, vfs_scratch *scratch);
 
@@ -82,13 +100,16 @@ typedef struct vfs_chol {
     double *x;           /* dense work vector, n */
     int failed_column;   /* on RANK_DEFICIENT */
     size_t bytes;        /* heap of this factor */
+    const vfslam_config *config; /* whose allocator holds it (core/heap.h) */
 } vfs_chol;
 
 /* The pattern of row k of L, in stack[top..n-1] (topological order; returns top), from column k
  * of the upper triangle C and the elimination tree `parent`; mark[] must hold no k yet. */
 int vfs_row_reach(const cs_di *C, int k, const int *parent, int *stack, int *mark);
 
-int vfs_chol_alloc(vfs_chol *F, const cs_dis *S, int n);
+/* the bytes vfs_chol_alloc asks for */
+size_t vfs_chol_request(const cs_dis *S, int n);
+int vfs_chol_alloc(vfs_chol *F, const cs_dis *S, int n, const vfslam_config *config);
 int vfs_chol_factor(vfs_chol *F, const cs_di *C, const cs_dis *S);
 void vfs_chol_solve(const vfs_chol *F, double *b); /* b := C^-1 b */
 void vfs_chol_free(vfs_chol *F);
@@ -108,15 +129,18 @@ typedef struct vfs_bchol {
     int *cursor, *stack, *mark;
     int failed_block;    /* on RANK_DEFICIENT */
     size_t bytes;        /* heap of this factor (H's values included) */
+    const vfslam_config *config; /* whose allocator holds it (core/heap.h) */
 } vfs_bchol;
 
-int vfs_bchol_alloc(vfs_bchol *F, const cs_dis *S, int nb, int hnz);
+/* the bytes vfs_bchol_alloc / vfs_bchol4_alloc ask for (bs = 3 or 4) */
+size_t vfs_bchol_request(const cs_dis *S, int nb, int hnz, int bs);
+int vfs_bchol_alloc(vfs_bchol *F, const cs_dis *S, int nb, int hnz, const vfslam_config *config);
 int vfs_bchol_factor(vfs_bchol *F, const cs_di *H, const cs_dis *S);
 void vfs_bchol_solve(const vfs_bchol *F, double *b); /* b := H^-1 b, 3 nb values */
 void vfs_bchol_free(vfs_bchol *F);                    /* either block size */
 
 /* The same in 4x4 blocks (16 values a block entry, 4 nb values a vector), for the certificate. */
-int vfs_bchol4_alloc(vfs_bchol *F, const cs_dis *S, int nb, int hnz);
+int vfs_bchol4_alloc(vfs_bchol *F, const cs_dis *S, int nb, int hnz, const vfslam_config *config);
 int vfs_bchol4_factor(vfs_bchol *F, const cs_di *H, const cs_dis *S);
 void vfs_bchol4_solve(const vfs_bchol *F, double *b);
 
@@ -136,9 +160,18 @@ typedef struct vfs_lsq {
     double *ywork;       /* length n */
     size_t bytes;        /* the factor's bytes */
     int failed_column;   /* on RANK_DEFICIENT: an original column of A, or -1 */
+    const vfslam_config *config; /* the allocator of the Cholesky factor */
 } vfs_lsq;
 
-int vfs_lsq_analyze(vfs_lsq *L, int use_cholesky, const cs_di *A, vfs_scratch *scratch);
+/* The symbolic analysis (QR: cs_sqr; Cholesky: A', A'A and cs_schol); no numeric factor yet. */
+int vfs_lsq_analyze(vfs_lsq *L, int use_cholesky, const cs_di *A, vfs_scratch *scratch,
+                    const vfslam_config *config);
+/* The heap the analysis and every vfs_lsq_factor of it hold at their peak, from the analysis
+ * alone (linalg/predict.c): what a stage gives vfs_heap_admit before the first factor. */
+size_t vfs_lsq_predict(const vfs_lsq *L, const cs_di *A);
+/* what an analysed and factorised L holds between factorisations */
+size_t vfs_lsq_held(const vfs_lsq *L);
+/* the numeric factorisation (the Cholesky factor is allocated at the first) */
 int vfs_lsq_factor(vfs_lsq *L, const cs_di *A);
 void vfs_lsq_solve(vfs_lsq *L, const double *b, double *x);
 void vfs_lsq_free(vfs_lsq *L);

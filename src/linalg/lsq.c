@@ -28,11 +28,13 @@ static int form_normal(vfs_lsq *L, const cs_di *A)
     return VFSLAM_OK;
 }
 
-int vfs_lsq_analyze(vfs_lsq *L, int use_cholesky, const cs_di *A, vfs_scratch *scratch)
+int vfs_lsq_analyze(vfs_lsq *L, int use_cholesky, const cs_di *A, vfs_scratch *scratch,
+                    const vfslam_config *config)
 {
     int rc;
     memset(L, 0, sizeof *L);
     L->use_cholesky = use_cholesky;
+    L->config = config;
     L->failed_column = -1;
     if (!use_cholesky) {
         rc = vfs_qr_analyze(&L->qr, A, scratch);
@@ -49,7 +51,7 @@ int vfs_lsq_analyze(vfs_lsq *L, int use_cholesky, const cs_di *A, vfs_scratch *s
     L->ywork = vfs_scratch_alloc(scratch, sizeof(double) * (size_t)(A->n > 0 ? A->n : 1));
     if (!L->S) return VFSLAM_ERR_OUT_OF_MEMORY;
     if (!L->work || !L->ywork) return VFSLAM_ERR_SCRATCH;
-    return vfs_chol_alloc(L->F, L->S, A->n);
+    return VFSLAM_OK; /* the factor is allocated by the first vfs_lsq_factor */
 }
 
 int vfs_lsq_factor(vfs_lsq *L, const cs_di *A)
@@ -60,6 +62,10 @@ int vfs_lsq_factor(vfs_lsq *L, const cs_di *A)
         L->bytes = L->qr.bytes;
         L->failed_column = L->qr.rank_column;
         return rc;
+    }
+    if (!L->F->Lx) {
+        rc = vfs_chol_alloc(L->F, L->S, A->n, L->config);
+        if (rc != VFSLAM_OK) return rc;
     }
     rc = form_normal(L, A);
     if (rc != VFSLAM_OK) return rc;

@@ -16,6 +16,7 @@
 
 #include "core/se2.h"
 #include "solve/certify.h"
+#include "core/heap.h"
 #include "solve/normal_equations.h"
 #include "solve/stage.h"
 
@@ -136,8 +137,8 @@ int vfs_chordal_refine(const vfs_stage *S, vfslam_pose *pose, int *iterations, d
 {
     uint32_t n = S->graph->node_count, k;
     size_t mark = S->scratch->used;
-    vfslam_pose *trial = malloc(sizeof(vfslam_pose) * n), *best = malloc(sizeof(vfslam_pose) * n);
-    double *dx = malloc(sizeof(double) * 3 * (size_t)n);
+    vfslam_pose *trial = vfs_stage_alloc(S, sizeof(vfslam_pose) * n), *best = vfs_stage_alloc(S, sizeof(vfslam_pose) * n);
+    double *dx = vfs_stage_alloc(S, sizeof(double) * 3 * (size_t)n);
     double F = vfs_chordal_objective(S->graph, pose), lambda = 0.0, best_gradient = INFINITY;
     double last_gradient = INFINITY, tolerance = VFS_REFINE_TOLERANCE;
     vfs_normal H;
@@ -145,11 +146,13 @@ int vfs_chordal_refine(const vfs_stage *S, vfslam_pose *pose, int *iterations, d
     *iterations = 0;
     *gradient_norm = NAN;
     if (!trial || !best || !dx) {
-        free(trial); free(best); free(dx);
+        vfs_stage_free(S, trial, sizeof(vfslam_pose) * n);
+        vfs_stage_free(S, best, sizeof(vfslam_pose) * n);
+        vfs_stage_free(S, dx, sizeof(double) * 3 * (size_t)n);
         return vfs_stage_fail(S, VFSLAM_ERR_OUT_OF_MEMORY, "certificate: refinement: no memory");
     }
     for (k = 0; k < S->graph->edge_count; ++k) tolerance += DBL_EPSILON; /* m u, u = eps / 2, twice */
-    rc = vfs_normal_analyze(&H, S, 1);
+    rc = vfs_normal_analyze(&H, S, 1, "certificate: refinement");
     for (it = 0; rc == VFSLAM_OK && it < VFS_REFINE_MAX_ITERATIONS; ++it) {
         double promised = 0.0, Ft = NAN, g2 = 0.0, gnorm;
         int c;
@@ -224,9 +227,9 @@ int vfs_chordal_refine(const vfs_stage *S, vfslam_pose *pose, int *iterations, d
     if (rc != VFSLAM_OK) rc = vfs_normal_error(S, rc, &H, "certificate: refinement");
     vfs_normal_free(&H);
     S->scratch->used = mark;
-    free(trial);
-    free(best);
-    free(dx);
+    vfs_stage_free(S, trial, sizeof(vfslam_pose) * n);
+    vfs_stage_free(S, best, sizeof(vfslam_pose) * n);
+    vfs_stage_free(S, dx, sizeof(double) * 3 * (size_t)n);
     return rc;
 }
 
@@ -251,7 +254,7 @@ int vfs_certify(const vfs_stage *S, const vfslam_pose *pose, vfslam_pose *chorda
         memcpy(chordal, pose, sizeof(vfslam_pose) * n);
         return VFSLAM_OK;
     }
-    direction = calloc((size_t)vfs_cert_dim(n), sizeof(double)); /* zero: no escape direction yet */
+    direction = vfs_stage_calloc(S, (size_t)vfs_cert_dim(n), sizeof(double)); /* zero: no escape direction yet */
     if (!direction) return vfs_stage_fail(S, VFSLAM_ERR_OUT_OF_MEMORY, "certificate: no memory");
     rc = vfs_certificate_check(S, chordal, c, direction);
     c->ms_check = vfs_now_ms(S->config) - t1;
@@ -260,7 +263,7 @@ int vfs_certify(const vfs_stage *S, const vfslam_pose *pose, vfslam_pose *chorda
     for (escape = 0; rc == VFSLAM_OK && c->verdict == VFSLAM_CERTIFICATE_REFUSED &&
                      escape < S->config->certify_escapes; ++escape) {
         int lowered = 0, iterations = 0;
-        vfslam_pose *before = malloc(sizeof(vfslam_pose) * n);
+        vfslam_pose *before = vfs_stage_alloc(S, sizeof(vfslam_pose) * n);
         vfslam_certificate again;
         vfs_certificate_not_run(&again);
         if (!before) { rc = VFSLAM_ERR_OUT_OF_MEMORY; break; }
@@ -280,15 +283,44 @@ int vfs_certify(const vfs_stage *S, const vfslam_pose *pose, vfslam_pose *chorda
         } else {
             memcpy(chordal, before, sizeof(vfslam_pose) * n); /* the escape found nothing lower */
         }
-        free(before);
+        vfs_stage_free(S, before, sizeof(vfslam_pose) * n);
         if (rc == VFSLAM_OK && !lowered) break;
     }
     c->ms_escape = c->escapes ? vfs_now_ms(S->config) - t1 : 0.0;
-    free(direction);
+    vfs_stage_free(S, direction, sizeof(double) * (size_t)vfs_cert_dim(n));
     /* a resource failure fails the solve (with the stage's message when it gave one); a
      * numerical one inside the check or the escape only leaves the verdict as it is */
+    if (rc == VFSLAM_ERR_SOLVE_MEMORY_LIMIT) return rc; /* vfs_heap_admit said why */
     if (rc == VFSLAM_ERR_OUT_OF_MEMORY || rc == VFSLAM_ERR_SCRATCH)
         return S->message[0] ? rc : vfs_stage_fail(S, rc, "certificate: %s",
                                                    rc == VFSLAM_ERR_SCRATCH ? "scratch exhausted" : "no memory");
     return VFSLAM_OK;
+}
+
+int vfs_certify_bytes(const vfs_stage *S, size_t *bytes)
+{
+    uint32_t n = S->graph->node_count;
+    size_t pose = vfs_heap_block(sizeof(vfslam_pose) * n), mark = S->scratch->used, b;
+    vfs_normal N;
+    int rc;
+    if (n < 2) return VFSLAM_OK;
+    /* the refinement: its three pose-sized arrays beside the 3x3-block factor */
+    rc = vfs_normal_symbolic(&N, S, 1, 3);
+    if (rc == VFSLAM_OK) {
+        b = vfs_size_add(vfs_normal_predict(&N), 2 * pose + vfs_heap_block(sizeof(double) * 3 * (size_t)n));
+        if (b > *bytes) *bytes = b;
+    }
+    vfs_normal_free(&N);
+    S->scratch->used = mark;
+    /* the check: the escape direction beside S' in 4x4 blocks and its arrays */
+    if (rc == VFSLAM_OK) rc = vfs_normal_symbolic(&N, S, 1, 4);
+    if (rc == VFSLAM_OK) {
+        b = vfs_size_add(vfs_normal_predict(&N),
+                         vfs_size_add(vfs_heap_array((size_t)vfs_cert_dim(n), sizeof(double)),
+                                      vfs_certificate_check_extra(n, N.C->p[N.blocks], N.blocks)));
+        if (b > *bytes) *bytes = b;
+    }
+    vfs_normal_free(&N);
+    S->scratch->used = mark;
+    return rc;
 }

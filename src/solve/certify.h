@@ -61,4 +61,13 @@ int vfs_certificate_check(const vfs_stage *S, const vfslam_pose *pose, vfslam_ce
 int vfs_certificate_escape(const vfs_stage *S, vfslam_pose *pose, const double *direction,
                            int *lowered);
 
+/* The heap the check holds beside S''s 4x4-block factor (its values, Lambda, and the largest of
+ * its temporary arrays), for `blocks` unknown nodes and `nnz_blocks` block entries. */
+size_t vfs_certificate_check_extra(uint32_t n, int nnz_blocks, int blocks);
+
+/* vfslam_solve_bytes: the refinement's and the check's factorisations predicted from their
+ * analyses alone (into *bytes, the larger); the escape, which runs only on a refusal, is not
+ * included.  The chordal copy the solve holds beside them is the caller's to add. */
+int vfs_certify_bytes(const vfs_stage *S, size_t *bytes);
+
 #endif /* VFSLAM_CERTIFY_H */

@@ -20,9 +20,9 @@
  */
 #include <float.h>
 #include <math.h>
-#include <stdlib.h>
 #include <string.h>
 
+#include "core/heap.h"
 #include "linalg/linalg.h"
 #include "solve/certify.h"
 #include "solve/normal_equations.h"
@@ -41,6 +41,8 @@ static double gamma_of(double terms)
 /* What the decision needs of one estimate: S' unshifted in N's block pattern, Lambda, and bounds. */
 typedef struct cert_form {
     uint32_t n;
+    const vfs_stage *S;    /* whose allocator and account hold the arrays below */
+    size_t base_count;
     vfs_normal N;          /* node pattern without node 0, AMD order, cs_schol, the 4x4 factor */
     double *base;          /* S' values, VFS_BLOCK a block entry of N.C */
     double *lambda;        /* Lambda_k, n */
@@ -81,6 +83,35 @@ static void add_abs(double *absrow, uint32_t k, int p, uint32_t l, int q, double
  * q = z^' S z^ = F(z^) - sum Lambda |r|^2, each with a bound on its rounding (residual component
  * errors gamma_5 of the magnitudes summed).
  */
+static void form_temps_free(const vfs_stage *S, uint32_t n, double *mz, double *mz_err, double *mz_abs,
+                            double *zr, double *zt, double *absrow, double *rot_diag, int *degree)
+{
+    vfs_stage_free(S, mz, sizeof(double) * 4 * (size_t)n);
+    vfs_stage_free(S, mz_err, sizeof(double) * 2 * (size_t)n);
+    vfs_stage_free(S, mz_abs, sizeof(double) * 2 * (size_t)n);
+    vfs_stage_free(S, zr, sizeof(double) * 2 * (size_t)n);
+    vfs_stage_free(S, zt, sizeof(double) * 2 * (size_t)n);
+    vfs_stage_free(S, absrow, sizeof(double) * 4 * (size_t)n);
+    vfs_stage_free(S, rot_diag, sizeof(double) * (size_t)n);
+    vfs_stage_free(S, degree, sizeof(int) * (size_t)n);
+}
+
+size_t vfs_certificate_check_extra(uint32_t n, int nnz_blocks, int blocks)
+{
+    size_t nn = n, dim = 4 * (size_t)blocks, held, temps, rounding, eigen;
+    /* S' values and Lambda for the whole check; beside them, one at a time, form()'s sums, the
+     * factor's rounding sums, the inverse iteration's two vectors */
+    held = vfs_size_add(vfs_heap_array((size_t)VFS_BLOCK * (size_t)(nnz_blocks > 0 ? nnz_blocks : 1), sizeof(double)),
+                        vfs_heap_array(nn, sizeof(double)));
+    temps = 2 * vfs_heap_array(4 * nn, sizeof(double)) + 4 * vfs_heap_array(2 * nn, sizeof(double)) +
+            vfs_heap_array(nn, sizeof(double)) + vfs_heap_array(nn, sizeof(int));
+    rounding = 2 * vfs_heap_array(dim, sizeof(double)) + vfs_heap_array(dim, sizeof(int));
+    eigen = 2 * vfs_heap_array(dim, sizeof(double));
+    if (rounding > temps) temps = rounding;
+    if (eigen > temps) temps = eigen;
+    return vfs_size_add(held, temps);
+}
+
 static int form(const vfs_stage *S, const vfslam_pose *pose, cert_form *f, double *objective)
 {
     const vfs_graph *G = S->graph;
@@ -91,21 +122,31 @@ static int form(const vfs_stage *S, const vfslam_pose *pose, cert_form *f, doubl
     double s2_tra = 0.0, s_err2_tra = 0.0;
     int *degree, maxdeg = 0, rc, nnz_blocks;
     f->n = n;
-    rc = vfs_normal_analyze_blocks(N, S, 1, 4);
+    f->S = S;
+    rc = vfs_normal_symbolic(N, S, 1, 4);
+    if (rc == VFSLAM_OK) {
+        nnz_blocks = N->C->p[N->blocks];
+        rc = vfs_heap_admit(S, vfs_size_add(vfs_normal_predict(N),
+                                            vfs_certificate_check_extra(n, nnz_blocks, N->blocks)),
+                            "certificate");
+        if (rc != VFSLAM_OK) return rc;
+        rc = vfs_normal_alloc(N, S);
+    }
     if (rc != VFSLAM_OK) return vfs_normal_error(S, rc, N, "certificate");
     nnz_blocks = N->C->p[N->blocks];
-    f->base = calloc((size_t)VFS_BLOCK * (size_t)(nnz_blocks > 0 ? nnz_blocks : 1), sizeof(double));
-    f->lambda = calloc(n, sizeof(double));
-    mz = calloc(4 * (size_t)n, sizeof(double));     /* (M z)_{r_k}, (M z)_{t_k}: complex each */
-    mz_err = calloc(2 * (size_t)n, sizeof(double)); /* their rounding bounds (per node, r and t) */
-    mz_abs = calloc(2 * (size_t)n, sizeof(double)); /* sums of |terms| (per node, r and t) */
-    zr = malloc(2 * sizeof(double) * (size_t)n);
-    zt = malloc(2 * sizeof(double) * (size_t)n);
-    absrow = calloc(4 * (size_t)n, sizeof(double));
-    rot_diag = calloc(n, sizeof(double));
-    degree = calloc(n, sizeof(int));
+    f->base_count = (size_t)VFS_BLOCK * (size_t)(nnz_blocks > 0 ? nnz_blocks : 1);
+    f->base = vfs_stage_calloc(S, f->base_count, sizeof(double));
+    f->lambda = vfs_stage_calloc(S, n, sizeof(double));
+    mz = vfs_stage_calloc(S, 4 * (size_t)n, sizeof(double));     /* (M z)_{r_k}, (M z)_{t_k}: complex each */
+    mz_err = vfs_stage_calloc(S, 2 * (size_t)n, sizeof(double)); /* their rounding bounds (per node, r and t) */
+    mz_abs = vfs_stage_calloc(S, 2 * (size_t)n, sizeof(double)); /* sums of |terms| (per node, r and t) */
+    zr = vfs_stage_alloc(S, 2 * sizeof(double) * (size_t)n);
+    zt = vfs_stage_alloc(S, 2 * sizeof(double) * (size_t)n);
+    absrow = vfs_stage_calloc(S, 4 * (size_t)n, sizeof(double));
+    rot_diag = vfs_stage_calloc(S, n, sizeof(double));
+    degree = vfs_stage_calloc(S, n, sizeof(int));
     if (!f->base || !f->lambda || !mz || !mz_err || !mz_abs || !zr || !zt || !absrow || !rot_diag || !degree) {
-        free(mz); free(mz_err); free(mz_abs); free(zr); free(zt); free(absrow); free(rot_diag); free(degree);
+        form_temps_free(S, n, mz, mz_err, mz_abs, zr, zt, absrow, rot_diag, degree);
         return VFSLAM_ERR_OUT_OF_MEMORY;
     }
     for (k = 0; k < n; ++k) {
@@ -247,7 +288,7 @@ static int form(const vfs_stage *S, const vfslam_pose *pose, cert_form *f, doubl
     /* each entry sums at most 2 terms an incident edge, each a product of at most 3 rounded
      * operations; the diagonal updates (- Lambda_k, - sigma) round twice more */
     f->form_error = gamma_of(2.0 * maxdeg + 8.0) * f->norm_inf + 4.0 * VFS_UNIT_ROUNDOFF * max_abs_diag;
-    free(mz); free(mz_err); free(mz_abs); free(zr); free(zt); free(absrow); free(rot_diag); free(degree);
+    form_temps_free(S, n, mz, mz_err, mz_abs, zr, zt, absrow, rot_diag, degree);
     *objective = F;
     return VFSLAM_OK;
 }
@@ -255,8 +296,10 @@ static int form(const vfs_stage *S, const vfslam_pose *pose, cert_form *f, doubl
 static void form_free(cert_form *f)
 {
     vfs_normal_free(&f->N);
-    free(f->base);
-    free(f->lambda);
+    if (f->S) {
+        vfs_stage_free(f->S, f->base, sizeof(double) * f->base_count);
+        vfs_stage_free(f->S, f->lambda, sizeof(double) * f->n);
+    }
     f->base = f->lambda = NULL;
 }
 
@@ -275,15 +318,23 @@ static int factor_shifted(cert_form *f, double sigma_rot, double sigma_tra)
 }
 
 /* gamma_{k+1} || |L| |L'| ||_inf of the block factor: its backward error, a bound on ||dA||_2 */
+static void rounding_free(const vfs_stage *S, int dim, double *colsum, double *rowsum, int *rowcount)
+{
+    vfs_stage_free(S, colsum, sizeof(double) * (size_t)dim);
+    vfs_stage_free(S, rowsum, sizeof(double) * (size_t)dim);
+    vfs_stage_free(S, rowcount, sizeof(int) * (size_t)dim);
+}
+
 static double factor_rounding(const cert_form *f)
 {
     const vfs_bchol *F = &f->N.F;
     int nb = F->nb, dim = 4 * nb, J, p, a, b, most = 0;
-    double *colsum = calloc((size_t)dim, sizeof(double)), *rowsum = calloc((size_t)dim, sizeof(double));
-    int *rowcount = calloc((size_t)dim, sizeof(int));
+    double *colsum = vfs_stage_calloc(f->S, (size_t)dim, sizeof(double));
+    double *rowsum = vfs_stage_calloc(f->S, (size_t)dim, sizeof(double));
+    int *rowcount = vfs_stage_calloc(f->S, (size_t)dim, sizeof(int));
     double worst = 0.0;
     if (!colsum || !rowsum || !rowcount) {
-        free(colsum); free(rowsum); free(rowcount);
+        rounding_free(f->S, dim, colsum, rowsum, rowcount);
         return -1.0; /* no memory: the caller fails the solve */
     }
     for (J = 0; J < nb; ++J)
@@ -302,7 +353,7 @@ static double factor_rounding(const cert_form *f)
         if (rowsum[a] > worst) worst = rowsum[a];
         if (rowcount[a] > most) most = rowcount[a];
     }
-    free(colsum); free(rowsum); free(rowcount);
+    rounding_free(f->S, dim, colsum, rowsum, rowcount);
     return gamma_of((double)most + 1.0) * worst;
 }
 
@@ -347,14 +398,15 @@ static int smallest_eigenpair(cert_form *f, double mu, int have_factor, int iter
     int dim = 4 * N->blocks, it, k, rc = have_factor ? VFSLAM_OK : VFSLAM_ERR_RANK_DEFICIENT, tries;
     uint32_t node;
     double last = INFINITY;
-    double *x = malloc(sizeof(double) * (size_t)(dim > 0 ? dim : 1));
-    double *Sx = malloc(sizeof(double) * (size_t)(dim > 0 ? dim : 1));
-    if (!x || !Sx) { free(x); free(Sx); return VFSLAM_ERR_OUT_OF_MEMORY; }
+    size_t vec = sizeof(double) * (size_t)(dim > 0 ? dim : 1);
+    double *x = vfs_stage_alloc(f->S, vec);
+    double *Sx = vfs_stage_alloc(f->S, vec);
+    if (!x || !Sx) { vfs_stage_free(f->S, x, vec); vfs_stage_free(f->S, Sx, vec); return VFSLAM_ERR_OUT_OF_MEMORY; }
     for (tries = 0; tries < VFS_SHIFT_TRIES && rc == VFSLAM_ERR_RANK_DEFICIENT; ++tries) {
         rc = factor_shifted(f, -mu, -mu);
         if (rc == VFSLAM_ERR_RANK_DEFICIENT) mu *= 4.0;
     }
-    if (rc != VFSLAM_OK) { free(x); free(Sx); return VFSLAM_ERR_NUMERICAL; }
+    if (rc != VFSLAM_OK) { vfs_stage_free(f->S, x, vec); vfs_stage_free(f->S, Sx, vec); return VFSLAM_ERR_NUMERICAL; }
     /* a start with a component along every direction (deterministic) */
     for (k = 0; k < dim; ++k) x[k] = 1.0 + 0.5 * sin(1.0 + 0.37 * k);
     *rho = NAN;
@@ -379,8 +431,8 @@ static int smallest_eigenpair(cert_form *f, double mu, int have_factor, int iter
             v[r + 1] = xb[3] / norm;
         }
     }
-    free(x);
-    free(Sx);
+    vfs_stage_free(f->S, x, vec);
+    vfs_stage_free(f->S, Sx, vec);
     return VFSLAM_OK;
 }
 

@@ -11,10 +11,10 @@
  * result is rounded to rank 1 by its leading singular vector.  The caller refines and re-checks.
  */
 #include <math.h>
-#include <stdlib.h>
 #include <string.h>
 
 #include "core/se2.h"
+#include "core/heap.h"
 #include "linalg/linalg.h"
 #include "solve/certify.h"
 
@@ -158,25 +158,43 @@ static void retract(const rank2 *Y, const double *dx, rank2 *out)
     }
 }
 
-/* one damped Gauss-Newton step: dx = -(H + lambda diag(H))^-1 g */
-static int damped_step(cs_di *T, const double *g, const double *diag, double lambda, int dim,
-                       cs_dis **sym, double *dx)
+/* one damped Gauss-Newton step: dx = -(H + lambda diag(H))^-1 g.  The first step, once the
+ * analysis exists, gives its prediction to vfs_heap_admit: the triplets T, the analysis, and the
+ * larger of H compressed beside its permuted copy and that copy beside the factor. */
+static int damped_step(const vfs_stage *S, cs_di *T, const double *g, const double *diag,
+                       double lambda, int dim, cs_dis **sym, double *dx)
 {
     cs_di *H, *C;
     vfs_chol F;
-    int c, rc, base = T->nz;
-    double *w = malloc(sizeof(double) * (size_t)dim);
+    int c, rc, base = T->nz, first = *sym == NULL;
+    size_t wbytes = sizeof(double) * (size_t)(dim > 0 ? dim : 1);
+    double *w = vfs_stage_alloc(S, wbytes);
     if (!w) return VFSLAM_ERR_OUT_OF_MEMORY;
+    memset(&F, 0, sizeof F);
     for (c = 0; c < dim; ++c)
-        if (!cs_di_entry(T, c, c, lambda * (diag[c] > 0.0 ? diag[c] : 1.0) + 1e-12)) { free(w); return VFSLAM_ERR_OUT_OF_MEMORY; }
+        if (!cs_di_entry(T, c, c, lambda * (diag[c] > 0.0 ? diag[c] : 1.0) + 1e-12)) { vfs_stage_free(S, w, wbytes); return VFSLAM_ERR_OUT_OF_MEMORY; }
     H = cs_di_compress(T);
     T->nz = base;
-    if (!H || !cs_di_dupl(H)) { cs_di_spfree(H); free(w); return VFSLAM_ERR_OUT_OF_MEMORY; }
+    if (!H || !cs_di_dupl(H)) { cs_di_spfree(H); vfs_stage_free(S, w, wbytes); return VFSLAM_ERR_OUT_OF_MEMORY; }
     if (!*sym) *sym = cs_di_schol(1, H);
+    if (first && *sym) {
+        int hnz = H->p[dim];
+        size_t t = vfs_cs_matrix_bytes(dim, T->nzmax, 1, 1), h = vfs_cs_matrix_bytes(dim, hnz, 1, 0);
+        size_t a = vfs_size_add(vfs_cs_matrix_bytes(dim, base + dim, 1, 0), vfs_heap_array((size_t)dim, sizeof(int)));
+        size_t b = vfs_size_add(2 * h, vfs_heap_array((size_t)dim, sizeof(int)));
+        size_t f = vfs_size_add(h, vfs_heap_block(vfs_chol_request(*sym, dim)));
+        size_t amd = vfs_size_add(h, vfs_cs_amd_bytes(dim, hnz));
+        size_t peak = a > b ? a : b;
+        if (f > peak) peak = f;
+        if (amd > peak) peak = amd;
+        rc = vfs_heap_admit(S, vfs_size_add(vfs_size_add(t, vfs_cs_schol_bytes(dim, 1)), peak),
+                            "certificate: escape");
+        if (rc != VFSLAM_OK) { cs_di_spfree(H); vfs_stage_free(S, w, wbytes); return rc; }
+    }
     C = *sym ? cs_di_symperm(H, (*sym)->pinv, 1) : NULL;
     cs_di_spfree(H);
-    if (!C) { free(w); return VFSLAM_ERR_OUT_OF_MEMORY; }
-    rc = vfs_chol_alloc(&F, *sym, dim);
+    if (!C) { vfs_stage_free(S, w, wbytes); return VFSLAM_ERR_OUT_OF_MEMORY; }
+    rc = vfs_chol_alloc(&F, *sym, dim, S->config);
     if (rc == VFSLAM_OK) rc = vfs_chol_factor(&F, C, *sym);
     if (rc == VFSLAM_OK) {
         for (c = 0; c < dim; ++c) w[(*sym)->pinv[c]] = -g[c];
@@ -185,18 +203,20 @@ static int damped_step(cs_di *T, const double *g, const double *diag, double lam
     }
     if (F.Lx) vfs_chol_free(&F);
     cs_di_spfree(C);
-    free(w);
+    vfs_stage_free(S, w, wbytes);
     return rc;
 }
 
 /* Levenberg-Marquardt at rank 2 from Y (updated in place) */
-static int descend(const vfs_graph *G, rank2 *Y, rank2 *trial)
+static int descend(const vfs_stage *S, rank2 *Y, rank2 *trial)
 {
+    const vfs_graph *G = S->graph;
     uint32_t n = Y->n;
     int dim = 7 * (int)n - 4, it, rc = VFSLAM_OK;
     double lambda = 1e-4, F = rank2_objective(G, Y);
-    double *g = malloc(sizeof(double) * (size_t)dim), *diag = malloc(sizeof(double) * (size_t)dim);
-    double *dx = malloc(sizeof(double) * (size_t)dim);
+    size_t vec = sizeof(double) * (size_t)dim;
+    double *g = vfs_stage_alloc(S, vec), *diag = vfs_stage_alloc(S, vec);
+    double *dx = vfs_stage_alloc(S, vec);
     cs_di *T = cs_di_spalloc(dim, dim, 105 * (int)G->edge_count + dim + 1, 1, 1);
     cs_dis *sym = NULL;
     if (!g || !diag || !dx || !T) rc = VFSLAM_ERR_OUT_OF_MEMORY;
@@ -204,7 +224,7 @@ static int descend(const vfs_graph *G, rank2 *Y, rank2 *trial)
         double Ft;
         rc = assemble(G, Y, T, g, diag);
         if (rc != VFSLAM_OK) break;
-        rc = damped_step(T, g, diag, lambda, dim, &sym, dx);
+        rc = damped_step(S, T, g, diag, lambda, dim, &sym, dx);
         if (rc == VFSLAM_ERR_RANK_DEFICIENT) { rc = VFSLAM_OK; lambda *= 10.0; if (lambda > 1e8) break; continue; }
         if (rc != VFSLAM_OK) break;
         retract(Y, dx, trial);
@@ -223,7 +243,7 @@ static int descend(const vfs_graph *G, rank2 *Y, rank2 *trial)
     }
     if (sym) cs_di_sfree(sym);
     if (T) cs_di_spfree(T);
-    free(g); free(diag); free(dx);
+    vfs_stage_free(S, g, vec); vfs_stage_free(S, diag, vec); vfs_stage_free(S, dx, vec);
     return rc;
 }
 
@@ -288,12 +308,12 @@ int vfs_certificate_escape(const vfs_stage *S, vfslam_pose *pose, const double *
     int h, rc = VFSLAM_OK, c;
     *lowered = 0;
     Y.n = Y0.n = trial.n = n;
-    Y.r = calloc(4 * (size_t)n, sizeof(double));
-    Y.t = calloc(4 * (size_t)n, sizeof(double));
-    Y0.r = calloc(4 * (size_t)n, sizeof(double));
-    Y0.t = calloc(4 * (size_t)n, sizeof(double));
-    trial.r = calloc(4 * (size_t)n, sizeof(double));
-    trial.t = calloc(4 * (size_t)n, sizeof(double));
+    Y.r = vfs_stage_calloc(S, 4 * (size_t)n, sizeof(double));
+    Y.t = vfs_stage_calloc(S, 4 * (size_t)n, sizeof(double));
+    Y0.r = vfs_stage_calloc(S, 4 * (size_t)n, sizeof(double));
+    Y0.t = vfs_stage_calloc(S, 4 * (size_t)n, sizeof(double));
+    trial.r = vfs_stage_calloc(S, 4 * (size_t)n, sizeof(double));
+    trial.t = vfs_stage_calloc(S, 4 * (size_t)n, sizeof(double));
     if (!Y.r || !Y.t || !Y0.r || !Y0.t || !trial.r || !trial.t) rc = VFSLAM_ERR_OUT_OF_MEMORY;
     for (k = 0; rc == VFSLAM_OK && k < n; ++k) {
         /* [z^, 0] with t_0 = 0: the grounding of the certificate */
@@ -319,8 +339,8 @@ int vfs_certificate_escape(const vfs_stage *S, vfslam_pose *pose, const double *
         if (rank2_objective(G, &Y) < F0 * (1.0 - 1e-12)) break;
     }
     if (rc == VFSLAM_OK && h < VFS_ESCAPE_HALVINGS) {
-        vfslam_pose *out = malloc(sizeof(vfslam_pose) * n);
-        rc = out ? descend(G, &Y, &trial) : VFSLAM_ERR_OUT_OF_MEMORY;
+        vfslam_pose *out = vfs_stage_alloc(S, sizeof(vfslam_pose) * n);
+        rc = out ? descend(S, &Y, &trial) : VFSLAM_ERR_OUT_OF_MEMORY;
         if (rc == VFSLAM_OK) {
             round_to_rank1(&Y, out);
             reanchor(out, n, anchor);
@@ -329,9 +349,13 @@ int vfs_certificate_escape(const vfs_stage *S, vfslam_pose *pose, const double *
                 *lowered = 1;
             }
         }
-        free(out);
+        vfs_stage_free(S, out, sizeof(vfslam_pose) * n);
     }
-    free(Y.r); free(Y.t); free(Y0.r); free(Y0.t); free(trial.r); free(trial.t);
+    {
+        size_t v = sizeof(double) * 4 * (size_t)n;
+        vfs_stage_free(S, Y.r, v); vfs_stage_free(S, Y.t, v); vfs_stage_free(S, Y0.r, v);
+        vfs_stage_free(S, Y0.t, v); vfs_stage_free(S, trial.r, v); vfs_stage_free(S, trial.t, v);
+    }
     if (rc == VFSLAM_ERR_RANK_DEFICIENT) rc = VFSLAM_OK; /* no descent found: nothing lowered */
     return rc;
 }

@@ -23,15 +23,14 @@ static int solve_once(const vfs_stage *S, vfs_rsys *sys, double *x, vfslam_solve
                               per_node, stage);
 }
 
-static int solve_axes(const vfs_stage *S, double *theta, vfslam_solve_stats *st)
+/* the axes' system u_j - e^{i theta_ij} u_i = 0 (its pattern depends on the edges alone) */
+static int axes_system(const vfs_stage *S, vfs_rsys *sys_out)
 {
     uint32_t n = S->graph->node_count, m = S->graph->edge_count, k;
     int cols = 2 * (int)(n - 1), rc;
     vfs_rsys sys;
-    double *x;
     rc = vfs_rsys_init(&sys, S->scratch, 2 * (int)m, cols, 8 * (int)m, 1);
-    x = vfs_scratch_alloc(S->scratch, sizeof(double) * (size_t)(cols > 0 ? cols : 1));
-    if (rc != VFSLAM_OK || !x) return vfs_stage_fail(S, VFSLAM_ERR_SCRATCH, "axes: scratch exhausted");
+    if (rc != VFSLAM_OK) return vfs_stage_fail(S, VFSLAM_ERR_SCRATCH, "axes: scratch exhausted");
     for (k = 0; k < m; ++k) {
         const vfs_edge_rec *E = &S->graph->edges[k];
         double c = cos(E->dtheta), s = sin(E->dtheta);
@@ -50,6 +49,20 @@ static int solve_axes(const vfs_stage *S, double *theta, vfslam_solve_stats *st)
         if (E->from != 0) vfs_rsys_add_complex(&sys, crow, (int)E->from - 1, -c, -s, w);
         if (E->to != 0) vfs_rsys_add_complex(&sys, crow, (int)E->to - 1, 1.0, 0.0, w);
     }
+    *sys_out = sys;
+    return VFSLAM_OK;
+}
+
+static int solve_axes(const vfs_stage *S, double *theta, vfslam_solve_stats *st)
+{
+    uint32_t n = S->graph->node_count, k;
+    int cols = 2 * (int)(n - 1), rc;
+    vfs_rsys sys;
+    double *x;
+    rc = axes_system(S, &sys);
+    if (rc != VFSLAM_OK) return rc;
+    x = vfs_scratch_alloc(S->scratch, sizeof(double) * (size_t)(cols > 0 ? cols : 1));
+    if (!x) return vfs_stage_fail(S, VFSLAM_ERR_SCRATCH, "axes: scratch exhausted");
     rc = solve_once(S, &sys, x, st, 2, "axes");
     if (rc != VFSLAM_OK) return rc;
     theta[0] = 0.0;
@@ -71,16 +84,13 @@ static int solve_axes(const vfs_stage *S, double *theta, vfslam_solve_stats *st)
  * (the heading part of the g2o objective, one real unknown a node) brings the headings to its
  * optimum.  LAGO does the same step with a spanning tree to choose the wrapping.
  */
-static int refine_headings(const vfs_stage *S, double *theta, vfslam_solve_stats *st)
+static int headings_system(const vfs_stage *S, const double *theta, vfs_rsys *sys_out)
 {
     uint32_t n = S->graph->node_count, m = S->graph->edge_count, k;
     int cols = (int)(n - 1), rc;
     vfs_rsys sys;
-    double *x;
-    size_t mark = S->scratch->used;
     rc = vfs_rsys_init(&sys, S->scratch, (int)m, cols, 2 * (int)m, 1);
-    x = vfs_scratch_alloc(S->scratch, sizeof(double) * (size_t)(cols > 0 ? cols : 1));
-    if (rc != VFSLAM_OK || !x) return vfs_stage_fail(S, VFSLAM_ERR_SCRATCH, "headings: scratch exhausted");
+    if (rc != VFSLAM_OK) return vfs_stage_fail(S, VFSLAM_ERR_SCRATCH, "headings: scratch exhausted");
     for (k = 0; k < m; ++k) {
         const vfs_edge_rec *E = &S->graph->edges[k];
         double w = S->config->weighting == VFSLAM_WEIGHTS_COVARIANCE ? 1.0 / sqrt(E->cov[5])
@@ -93,6 +103,21 @@ static int refine_headings(const vfs_stage *S, double *theta, vfslam_solve_stats
         if (E->from != 0) vfs_rsys_add(&sys, row, (int)E->from - 1, -w);
         if (E->to != 0) vfs_rsys_add(&sys, row, (int)E->to - 1, w);
     }
+    *sys_out = sys;
+    return VFSLAM_OK;
+}
+
+static int refine_headings(const vfs_stage *S, double *theta, vfslam_solve_stats *st)
+{
+    uint32_t n = S->graph->node_count, k;
+    int cols = (int)(n - 1), rc;
+    vfs_rsys sys;
+    double *x;
+    size_t mark = S->scratch->used;
+    rc = headings_system(S, theta, &sys);
+    if (rc != VFSLAM_OK) return rc;
+    x = vfs_scratch_alloc(S->scratch, sizeof(double) * (size_t)(cols > 0 ? cols : 1));
+    if (!x) return vfs_stage_fail(S, VFSLAM_ERR_SCRATCH, "headings: scratch exhausted");
     rc = solve_once(S, &sys, x, st, 1, "headings");
     if (rc == VFSLAM_OK)
         for (k = 1; k < n; ++k) theta[k] = vfs_wrap_angle(theta[k] + x[k - 1]);
@@ -146,17 +171,13 @@ static int position_column(uint32_t k, int gauge)
  * or, with GPS, no gauge: the headings are already in east/north and each fix adds the two rows
  * (p_i - g) / sigma.
  */
-static int solve_positions(const vfs_stage *S, const double *theta, vfslam_pose *pose,
-                           vfslam_solve_stats *st, int gauge)
+static int positions_system(const vfs_stage *S, const double *theta, int gauge, vfs_rsys *sys_out)
 {
     uint32_t n = S->graph->node_count, m = S->graph->edge_count, g = gauge ? 0 : S->graph->gps_count, k;
     int cols = gauge ? 2 * (int)(n - 1) : 2 * (int)n, rc, a;
     vfs_rsys sys;
-    double *x;
-    size_t mark = S->scratch->used;
     rc = vfs_rsys_init(&sys, S->scratch, 2 * (int)(m + g), cols, 8 * (int)m + 2 * (int)g, 1);
-    x = vfs_scratch_alloc(S->scratch, sizeof(double) * (size_t)(cols > 0 ? cols : 1));
-    if (rc != VFSLAM_OK || !x) return vfs_stage_fail(S, VFSLAM_ERR_SCRATCH, "positions: scratch exhausted");
+    if (rc != VFSLAM_OK) return vfs_stage_fail(S, VFSLAM_ERR_SCRATCH, "positions: scratch exhausted");
     for (k = 0; k < m; ++k) {
         const vfs_edge_rec *E = &S->graph->edges[k];
         double ti = theta[E->from], c = cos(ti), s = sin(ti);
@@ -191,6 +212,22 @@ static int solve_positions(const vfs_stage *S, const double *theta, vfslam_pose 
         vfs_rsys_rhs(&sys, 0)[row] = w * G->east_m;
         vfs_rsys_rhs(&sys, 0)[row + 1] = w * G->north_m;
     }
+    *sys_out = sys;
+    return VFSLAM_OK;
+}
+
+static int solve_positions(const vfs_stage *S, const double *theta, vfslam_pose *pose,
+                           vfslam_solve_stats *st, int gauge)
+{
+    uint32_t n = S->graph->node_count, k;
+    int cols = gauge ? 2 * (int)(n - 1) : 2 * (int)n, rc;
+    vfs_rsys sys;
+    double *x;
+    size_t mark = S->scratch->used;
+    rc = positions_system(S, theta, gauge, &sys);
+    if (rc != VFSLAM_OK) return rc;
+    x = vfs_scratch_alloc(S->scratch, sizeof(double) * (size_t)(cols > 0 ? cols : 1));
+    if (!x) return vfs_stage_fail(S, VFSLAM_ERR_SCRATCH, "positions: scratch exhausted");
     rc = solve_once(S, &sys, x, st, 2, "positions");
     if (rc != VFSLAM_OK) return rc;
     for (k = 0; k < n; ++k) {
@@ -259,7 +296,7 @@ static int solve_joint(const vfs_stage *S, const double *theta, vfslam_pose *pos
         base[k].x = base[k].y = 0.0;
         base[k].theta = theta[k];
     }
-    rc = vfs_normal_analyze(&H, S, gauge);
+    rc = vfs_normal_analyze(&H, S, gauge, "joint poses");
     if (rc == VFSLAM_OK) {
         int pass;
         for (pass = 0; pass < VFS_JOINT_PASSES && rc == VFSLAM_OK; ++pass) {
@@ -340,5 +377,46 @@ int vfs_solve_decoupled(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stat
         rc = solve_poses(S, theta, pose, st, 0);
         if (rc == VFSLAM_OK) st->georeferenced = 1;
     }
+    return rc;
+}
+
+/* One pass of the stages above with every system analysed, never factorised. */
+static int bytes_in_frame(const vfs_stage *S, const double *theta, int gauge, size_t *bytes)
+{
+    int chol = S->config->linear_solver == VFSLAM_LINEAR_CHOLESKY, rc;
+    size_t mark = S->scratch->used;
+    vfs_rsys sys;
+    rc = positions_system(S, theta, gauge, &sys);
+    if (rc == VFSLAM_OK) rc = vfs_lsq_bytes_once(S, &sys, chol, bytes);
+    S->scratch->used = mark;
+    if (rc == VFSLAM_OK && S->config->method == VFSLAM_METHOD_DECOUPLED) {
+        vfs_normal H;
+        rc = vfs_normal_symbolic(&H, S, gauge, 3);
+        if (rc == VFSLAM_OK && vfs_normal_predict(&H) > *bytes) *bytes = vfs_normal_predict(&H);
+        vfs_normal_free(&H);
+        S->scratch->used = mark;
+    }
+    return rc;
+}
+
+int vfs_decoupled_bytes(const vfs_stage *S, int georeferenced, size_t *bytes)
+{
+    int chol = S->config->linear_solver == VFSLAM_LINEAR_CHOLESKY, rc;
+    size_t mark = S->scratch->used;
+    double *theta = vfs_scratch_alloc(S->scratch, sizeof(double) * S->graph->node_count);
+    vfs_rsys sys;
+    size_t above;
+    if (!theta) return VFSLAM_ERR_SCRATCH;
+    memset(theta, 0, sizeof(double) * S->graph->node_count); /* patterns do not depend on it */
+    above = S->scratch->used;
+    rc = axes_system(S, &sys);
+    if (rc == VFSLAM_OK) rc = vfs_lsq_bytes_once(S, &sys, chol, bytes);
+    S->scratch->used = above;
+    if (rc == VFSLAM_OK) rc = headings_system(S, theta, &sys);
+    if (rc == VFSLAM_OK) rc = vfs_lsq_bytes_once(S, &sys, chol, bytes);
+    S->scratch->used = above;
+    if (rc == VFSLAM_OK) rc = bytes_in_frame(S, theta, 1, bytes);
+    if (rc == VFSLAM_OK && georeferenced) rc = bytes_in_frame(S, theta, 0, bytes);
+    S->scratch->used = mark;
     return rc;
 }

@@ -17,6 +17,8 @@
 #include "solve/normal_equations.h"
 #include "solve/stage.h"
 
+#include "core/heap.h"
+
 /* position of (row, col), row <= col, in the sorted column `col` of C; -1 if absent */
 static int find_slot(const cs_di *C, int row, int col)
 {
@@ -56,12 +58,49 @@ static int order_nodes(vfs_normal *N, const vfs_stage *S, int gauge)
     return VFSLAM_OK;
 }
 
-int vfs_normal_analyze(vfs_normal *N, const vfs_stage *S, int gauge)
+int vfs_normal_analyze(vfs_normal *N, const vfs_stage *S, int gauge, const char *stage)
 {
-    return vfs_normal_analyze_blocks(N, S, gauge, 3);
+    return vfs_normal_analyze_blocks(N, S, gauge, 3, stage, 0);
 }
 
-int vfs_normal_analyze_blocks(vfs_normal *N, const vfs_stage *S, int gauge, int bs)
+int vfs_normal_analyze_blocks(vfs_normal *N, const vfs_stage *S, int gauge, int bs,
+                              const char *stage, size_t extra)
+{
+    int rc = vfs_normal_symbolic(N, S, gauge, bs);
+    if (rc != VFSLAM_OK) return rc;
+    rc = vfs_heap_admit(S, vfs_size_add(vfs_normal_predict(N), extra), stage);
+    if (rc != VFSLAM_OK) return rc;
+    return vfs_normal_alloc(N, S);
+}
+
+int vfs_normal_alloc(vfs_normal *N, const vfs_stage *S)
+{
+    int rc = N->bs == 4 ? vfs_bchol4_alloc(&N->F, N->S, N->blocks, N->C->p[N->blocks], S->config)
+                        : vfs_bchol_alloc(&N->F, N->S, N->blocks, N->C->p[N->blocks], S->config);
+    if (rc == VFSLAM_OK) N->bytes = N->F.bytes + (size_t)N->C->p[N->blocks] * sizeof(int);
+    return rc;
+}
+
+size_t vfs_normal_predict(const vfs_normal *N)
+{
+    int nb = N->blocks, hnz = N->C->p[nb], m = N->pairs;
+    size_t held, order, pattern;
+    /* held while it factorises: the block pattern, the analysis, the factor's one block */
+    held = vfs_size_add(vfs_cs_matrix_bytes(nb, hnz, 0, 0), vfs_cs_schol_bytes(nb, 0));
+    held = vfs_size_add(held, vfs_heap_block(vfs_bchol_request(N->S, nb, hnz, N->bs)));
+    /* the analysis before it: the node graph's triplets, compressed, and AMD on them; then the
+     * pattern's triplets, compressed, and its two sorting transposes */
+    order = vfs_size_add(vfs_cs_matrix_bytes(nb, 2 * m + 1, 1, 1),
+                         vfs_size_add(vfs_cs_matrix_bytes(nb, m + 1, 1, 0), vfs_cs_amd_bytes(nb, m + 1)));
+    pattern = vfs_size_add(vfs_cs_matrix_bytes(nb, nb + m + 1, 1, 1),
+                           vfs_size_add(vfs_cs_matrix_bytes(nb, nb + m + 1, 1, 0),
+                                        vfs_heap_array((size_t)nb + 1, 2 * sizeof(int))));
+    pattern = vfs_size_add(pattern, vfs_cs_matrix_bytes(nb, hnz, 0, 0));
+    order = order > pattern ? order : pattern;
+    return held > order ? held : order;
+}
+
+int vfs_normal_symbolic(vfs_normal *N, const vfs_stage *S, int gauge, int bs)
 {
     vfs_scratch *sc = S->scratch;
     uint32_t n = S->graph->node_count, m = S->graph->edge_count, k;
@@ -80,6 +119,12 @@ int vfs_normal_analyze_blocks(vfs_normal *N, const vfs_stage *S, int gauge, int 
     if (!N->block_of || !N->edge_slot || !N->diag_slot || !N->g || !N->w) return VFSLAM_ERR_SCRATCH;
     rc = order_nodes(N, S, gauge);
     if (rc != VFSLAM_OK) return rc;
+    for (k = 0; k < m; ++k) {
+        const vfs_edge_rec *E = &S->graph->edges[k];
+        if (vfs_graph_edge_used(S->graph, k) && vfs_pose_column(E->from, gauge) >= 0 &&
+            vfs_pose_column(E->to, gauge) >= 0)
+            ++N->pairs;
+    }
 
     /* the permuted upper triangle of the node graph: every diagonal block, every edge's pair */
     T = cs_di_spalloc(N->blocks, N->blocks, N->blocks + (int)m + 1, 1, 1);
@@ -118,14 +163,9 @@ int vfs_normal_analyze_blocks(vfs_normal *N, const vfs_stage *S, int gauge, int 
     }
     N->S = cs_di_schol(0, N->C); /* natural order: C is permuted already */
     if (!N->S) return VFSLAM_ERR_OUT_OF_MEMORY;
-    rc = bs == 4 ? vfs_bchol4_alloc(&N->F, N->S, N->blocks, N->C->p[N->blocks])
-                 : vfs_bchol_alloc(&N->F, N->S, N->blocks, N->C->p[N->blocks]);
-    if (rc == VFSLAM_OK) {
-        N->bytes = N->F.bytes + (size_t)N->C->p[N->blocks] * sizeof(int);
-        /* scalar entries of L: a lower-triangular diagonal block has bs (bs + 1) / 2, the others bs^2 */
-        N->nnz_l = (size_t)(bs * bs) * (size_t)N->S->cp[N->blocks] - (size_t)(bs * (bs - 1) / 2) * (size_t)N->blocks;
-    }
-    return rc;
+    /* scalar entries of L: a lower-triangular diagonal block has bs (bs + 1) / 2, the others bs^2 */
+    N->nnz_l = (size_t)(bs * bs) * (size_t)N->S->cp[N->blocks] - (size_t)(bs * (bs - 1) / 2) * (size_t)N->blocks;
+    return VFSLAM_OK;
 }
 
 /* H(block) += X' Y over `rows` rows, all 9 entries (diagonal blocks are kept whole) */
@@ -246,6 +286,7 @@ int vfs_normal_error(const vfs_stage *S, int rc, const vfs_normal *N, const char
 {
     if (rc == VFSLAM_ERR_SCRATCH) return vfs_stage_fail(S, rc, "%s: scratch exhausted", stage);
     if (rc == VFSLAM_ERR_OUT_OF_MEMORY) return vfs_stage_fail(S, rc, "%s: CSparse could not allocate", stage);
+    if (rc == VFSLAM_ERR_SOLVE_MEMORY_LIMIT) return rc; /* vfs_heap_admit said why */
     if (rc == VFSLAM_ERR_RANK_DEFICIENT)
         return vfs_stage_fail(S, rc, "%s: the pose of node %lld is not determined by the edges "
                               "(normal equations not positive definite)",

@@ -24,14 +24,24 @@ typedef struct vfs_normal {
     int failed_block;   /* on RANK_DEFICIENT: the natural block of the failing pivot */
     double *g, *w;      /* gradient (permuted) and the solve's work vector (scratch) */
     size_t bytes, nnz_l;
+    int pairs;          /* used edges between two unknown nodes (the analysis' size) */
 } vfs_normal;
 
-/* Ordering, pattern, slots and symbolic analysis for the used edges (and GPS when !gauge).
- * Errors: CAPACITY (scratch), OUT_OF_MEMORY (CSparse). */
-int vfs_normal_analyze(vfs_normal *N, const vfs_stage *S, int gauge);
-/* The same pattern and analysis for `bs` unknowns a node (3 or 4; the factor's block size).  The
- * assembly below is for bs = 3; a caller with bs = 4 fills F.Hx and factorises itself. */
-int vfs_normal_analyze_blocks(vfs_normal *N, const vfs_stage *S, int gauge, int bs);
+/* Ordering, pattern, slots and symbolic analysis for the used edges (and GPS when !gauge), then
+ * the factor, once vfs_heap_admit accepted its prediction (for `stage`).
+ * Errors: SCRATCH, OUT_OF_MEMORY, SOLVE_MEMORY_LIMIT (its message said). */
+int vfs_normal_analyze(vfs_normal *N, const vfs_stage *S, int gauge, const char *stage);
+/* The same pattern and analysis for `bs` unknowns a node (3 or 4; the factor's block size), the
+ * caller holding `extra` bytes more beside it (counted into the prediction).  The assembly below
+ * is for bs = 3; a caller with bs = 4 fills F.Hx and factorises itself. */
+int vfs_normal_analyze_blocks(vfs_normal *N, const vfs_stage *S, int gauge, int bs,
+                              const char *stage, size_t extra);
+/* The symbolic part alone (no factor allocated), and the heap it and its factor will hold at
+ * their peak (vfslam_solve_bytes); vfs_normal_free frees it. */
+int vfs_normal_symbolic(vfs_normal *N, const vfs_stage *S, int gauge, int bs);
+size_t vfs_normal_predict(const vfs_normal *N);
+/* the factor of an analysed N (what vfs_normal_analyze_blocks does after vfs_heap_admit) */
+int vfs_normal_alloc(vfs_normal *N, const vfs_stage *S);
 
 /* H = J'WJ (+ GPS factors) and g = J'We at `pose`; with lambda > 0, H + lambda diag(H). */
 void vfs_normal_assemble(vfs_normal *N, const vfs_stage *S, const vfslam_pose *pose, double lambda);

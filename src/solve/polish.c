@@ -14,6 +14,8 @@
 #include "solve/solve.h"
 #include "solve/stage.h"
 
+#include "core/heap.h"
+
 #define VFS_LAMBDA_FIRST 1e-5
 #define VFS_LAMBDA_MAX 1e10
 #define VFS_LAMBDA_LAST 1e-9
@@ -123,17 +125,21 @@ static int converged_on_last_factor(const vfs_stage *S, vfs_normal *H, vfslam_po
     return 1;
 }
 
+/* `other`: the other pattern's factorisation, held beside this one when `other_held` */
 static int step(const vfs_stage *S, vfs_lsq *L, int *analysed, vfs_rsys *sys, double *dx,
-                vfslam_solve_stats *st)
+                vfslam_solve_stats *st, const vfs_lsq *other, int other_held)
 {
     int rc;
     vfs_rsys_compress(sys);
     if (sys->overflow) return VFSLAM_ERR_NUMERICAL;
     if (!*analysed) {
         rc = vfs_lsq_analyze(L, S->config->linear_solver == VFSLAM_LINEAR_CHOLESKY, &sys->A,
-                             S->scratch);
+                             S->scratch, S->config);
+        *analysed = 1; /* vfs_lsq_free is due even when the analysis failed half-way */
         if (rc != VFSLAM_OK) return rc;
-        *analysed = 1;
+        rc = vfs_heap_admit(S, vfs_size_add(vfs_lsq_predict(L, &sys->A),
+                                            other_held ? vfs_lsq_held(other) : 0), "polish");
+        if (rc != VFSLAM_OK) return rc;
     }
     rc = vfs_lsq_factor(L, &sys->A);
     if (rc != VFSLAM_OK) return rc;
@@ -164,7 +170,7 @@ int vfs_polish(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stats *st, do
     if (normal) {
         /* Cholesky: assemble J'WJ directly (normal_equations.c); the Jacobian is never stored */
         memset(&sys, 0, sizeof sys);
-        rc = vfs_normal_analyze(&H, S, gauge);
+        rc = vfs_normal_analyze(&H, S, gauge, "polish");
         if (rc != VFSLAM_OK) {
             rc = vfs_normal_error(S, rc, &H, "polish");
             vfs_normal_free(&H);
@@ -201,9 +207,9 @@ int vfs_polish(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stats *st, do
             column_scale(&sys.A, colnorm);
             for (j = 0; j < cols; ++j) damp[j] = sqrt(lambda * colnorm[j]);
             build_system(S, pose, &sys, damp, gauge);
-            rc = step(S, &damped, &have_damped, &sys, dx, st);
+            rc = step(S, &damped, &have_damped, &sys, dx, st, &plain, have_plain);
         } else {
-            rc = step(S, &plain, &have_plain, &sys, dx, st);
+            rc = step(S, &plain, &have_plain, &sys, dx, st, &damped, have_damped);
         }
         if (rc != VFSLAM_OK) break;
         ++it;
@@ -228,12 +234,65 @@ int vfs_polish(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stats *st, do
         }
     }
     st->iterations += it;
-    if (rc != VFSLAM_OK && normal)
+    if (rc == VFSLAM_ERR_SOLVE_MEMORY_LIMIT) {
+        /* vfs_heap_admit said why */
+    } else if (rc != VFSLAM_OK && normal)
         rc = vfs_normal_error(S, rc, &H, "polish");
     else if (rc != VFSLAM_OK)
         rc = vfs_lsq_error(S, rc, have_damped ? &damped : &plain, 3, "polish");
     vfs_normal_free(&H);
     if (have_plain) vfs_lsq_free(&plain);
     if (have_damped) vfs_lsq_free(&damped);
+    return rc;
+}
+
+int vfs_polish_bytes(const vfs_stage *S, int georeferenced, size_t *bytes)
+{
+    uint32_t n = S->graph->node_count, m = S->graph->edge_count, k;
+    int gauge = !georeferenced, g = gauge ? 0 : (int)S->graph->gps_count;
+    int cols = gauge ? 3 * (int)(n - 1) : 3 * (int)n, rc;
+    size_t mark = S->scratch->used, b;
+    vfs_rsys sys;
+    vfs_lsq plain, damped;
+    vfslam_pose *pose;
+    double *ones;
+    if (cols == 0 || S->config->gn_max_iterations == 0) return VFSLAM_OK;
+    if (S->config->linear_solver == VFSLAM_LINEAR_CHOLESKY) {
+        vfs_normal H;
+        rc = vfs_normal_symbolic(&H, S, gauge, 3);
+        if (rc == VFSLAM_OK && (b = vfs_normal_predict(&H)) > *bytes) *bytes = b;
+        vfs_normal_free(&H);
+        S->scratch->used = mark;
+        return rc;
+    }
+    /* QR: the plain and the damped pattern, each factorised beside the other's factor */
+    pose = vfs_scratch_alloc(S->scratch, sizeof(vfslam_pose) * n);
+    ones = vfs_scratch_alloc(S->scratch, sizeof(double) * (size_t)cols);
+    if (!pose || !ones) return VFSLAM_ERR_SCRATCH;
+    memset(pose, 0, sizeof(vfslam_pose) * n); /* the patterns do not depend on the poses */
+    for (k = 0; k < (uint32_t)cols; ++k) ones[k] = 1.0;
+    memset(&plain, 0, sizeof plain);
+    memset(&damped, 0, sizeof damped);
+    rc = vfs_rsys_init(&sys, S->scratch, 3 * (int)m + 2 * g + cols, cols, 18 * (int)m + 2 * g + cols, 1);
+    if (rc == VFSLAM_OK) {
+        build_system(S, pose, &sys, NULL, gauge);
+        vfs_rsys_compress(&sys);
+        rc = vfs_lsq_analyze(&plain, 0, &sys.A, S->scratch, S->config);
+    }
+    if (rc == VFSLAM_OK) {
+        size_t p = vfs_lsq_predict(&plain, &sys.A);
+        build_system(S, pose, &sys, ones, gauge);
+        vfs_rsys_compress(&sys);
+        rc = vfs_lsq_analyze(&damped, 0, &sys.A, S->scratch, S->config);
+        if (rc == VFSLAM_OK) {
+            size_t d = vfs_lsq_predict(&damped, &sys.A);
+            b = vfs_size_add(p, vfs_lsq_held(&damped));
+            if (vfs_size_add(d, vfs_lsq_held(&plain)) > b) b = vfs_size_add(d, vfs_lsq_held(&plain));
+            if (b > *bytes) *bytes = b;
+        }
+    }
+    vfs_lsq_free(&plain);
+    vfs_lsq_free(&damped);
+    S->scratch->used = mark;
     return rc;
 }

@@ -13,23 +13,20 @@
 #include "solve/solve.h"
 #include "solve/stage.h"
 
+#include "core/heap.h"
+
 /* §2 procedure 4: the node from its virtual nodes, p_i = (p_iy - i p_ix) / (1 - i) */
 #define NODE_OF(vy, vx) (((vy) - I * (vx)) / (1.0 - I))
 
-int vfs_solve_seed(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stats *st)
+/* The joint system over the virtual nodes (and the GPS triangles), compressed: its pattern
+ * depends on the edges alone. */
+static int seed_system(const vfs_stage *S, vfs_rsys *sys)
 {
-    vfs_scratch *sc = S->scratch;
-    uint32_t n = S->graph->node_count, m = S->graph->edge_count, k;
+    uint32_t m = S->graph->edge_count, n = S->graph->node_count, k;
     int cols = 4 * (int)(n - 1), rc, v, t, tri_cap;
-    vfs_rsys sys;
-    vfs_lsq qr;
-    double *x_const, *x_rho, *theta, rho;
-    double complex *p, *px, *py, *bx, *by, *acc;
-    vfs_quartic J = {{0, 0, 0, 0, 0}};
-
     /* §5: each GPS triangle adds one complex row with up to six virtual-node coefficients */
     tri_cap = (int)vfs_gps_max_triangles(S);
-    rc = vfs_rsys_init(&sys, sc, 4 * (int)m + 2 * tri_cap, cols, 24 * (int)m + 24 * tri_cap, 2);
+    rc = vfs_rsys_init(sys, S->scratch, 4 * (int)m + 2 * tri_cap, cols, 24 * (int)m + 24 * tri_cap, 2);
     if (rc != VFSLAM_OK) return vfs_stage_fail(S, rc, "seed: solve scratch exhausted");
     for (k = 0; k < m; ++k) {
         const vfs_edge_rec *E = &S->graph->edges[k];
@@ -37,9 +34,9 @@ int vfs_solve_seed(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stats *st
         if (!vfs_graph_edge_used(S->graph, k)) continue;
         for (v = 0; v < VFS_EQ_PER_EDGE; ++v) {
             double w = vfs_equation_weight(S->config->weighting, E, v);
-            int re_row = vfs_rsys_new_row(&sys), crow = re_row / 2;
+            int re_row = vfs_rsys_new_row(sys), crow = re_row / 2;
             double complex fixed = 0.0;
-            (void)vfs_rsys_new_row(&sys);
+            (void)vfs_rsys_new_row(sys);
             for (t = 0; t < VFS_TRIPLETS_PER_EQ; ++t) {
                 const vfs_ctriplet *c = &T[v * VFS_TRIPLETS_PER_EQ + t];
                 if (c->col == VFS_NO_INDEX) continue;
@@ -47,19 +44,49 @@ int vfs_solve_seed(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stats *st
                     /* the gauge node's virtual nodes: p_1x = rho, p_1y = i rho */
                     fixed += (c->re + I * c->im) * (c->col == 0 ? 1.0 : I);
                 } else {
-                    vfs_rsys_add_complex(&sys, crow, (int)c->col - 2, c->re, c->im, w);
+                    vfs_rsys_add_complex(sys, crow, (int)c->col - 2, c->re, c->im, w);
                 }
             }
-            vfs_rsys_rhs(&sys, 1)[re_row] = -w * creal(fixed);
-            vfs_rsys_rhs(&sys, 1)[re_row + 1] = -w * cimag(fixed);
+            vfs_rsys_rhs(sys, 1)[re_row] = -w * creal(fixed);
+            vfs_rsys_rhs(sys, 1)[re_row + 1] = -w * cimag(fixed);
         }
     }
-    (void)vfs_gps_add_triangles(S, &sys);
-    if (sys.overflow) return vfs_stage_fail(S, VFSLAM_ERR_NUMERICAL, "seed: system larger than planned");
-    vfs_rsys_compress(&sys);
+    (void)vfs_gps_add_triangles(S, sys);
+    if (sys->overflow) return vfs_stage_fail(S, VFSLAM_ERR_NUMERICAL, "seed: system larger than planned");
+    vfs_rsys_compress(sys);
+    return VFSLAM_OK;
+}
+
+int vfs_seed_bytes(const vfs_stage *S, size_t *bytes)
+{
+    vfs_rsys sys;
+    size_t mark = S->scratch->used;
+    int rc = seed_system(S, &sys);
+    if (rc == VFSLAM_OK) rc = vfs_lsq_bytes_once(S, &sys, 0, bytes);
+    S->scratch->used = mark;
+    return rc;
+}
+
+int vfs_solve_seed(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stats *st)
+{
+    vfs_scratch *sc = S->scratch;
+    uint32_t n = S->graph->node_count, m = S->graph->edge_count, k;
+    int cols = 4 * (int)(n - 1), rc;
+    vfs_rsys sys;
+    vfs_lsq qr;
+    double *x_const, *x_rho, *theta, rho;
+    double complex *p, *px, *py, *bx, *by, *acc;
+    vfs_quartic J = {{0, 0, 0, 0, 0}};
+
+    rc = seed_system(S, &sys);
+    if (rc != VFSLAM_OK) return rc;
 
     /* the paper's solver: QR always (squaring this system would square its condition) */
-    rc = vfs_lsq_analyze(&qr, 0, &sys.A, sc);
+    rc = vfs_lsq_analyze(&qr, 0, &sys.A, sc, S->config);
+    if (rc == VFSLAM_OK && (rc = vfs_heap_admit(S, vfs_lsq_predict(&qr, &sys.A), "seed")) != VFSLAM_OK) {
+        vfs_lsq_free(&qr);
+        return rc;
+    }
     if (rc == VFSLAM_OK) rc = vfs_lsq_factor(&qr, &sys.A);
     if (rc != VFSLAM_OK) {
         rc = vfs_lsq_error(S, rc, &qr, 4, "seed");

@@ -1,8 +1,8 @@
 /* vfslam_solve(): checks, the method's pipeline, and committing the result (or nothing). */
 #include <math.h>
-#include <stdlib.h>
 #include <string.h>
 
+#include "core/heap.h"
 #include "core/se2.h"
 #include "outliers/outliers.h"
 #include "post/post.h"
@@ -137,7 +137,7 @@ static int certify_solution(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_
 {
     uint32_t n = S->graph->node_count;
     double t0 = vfs_now_ms(S->config);
-    vfslam_pose *chordal = malloc(sizeof(vfslam_pose) * n);
+    vfslam_pose *chordal = vfs_stage_alloc(S, sizeof(vfslam_pose) * n);
     int rc;
     if (!chordal) return vfs_stage_fail(S, VFSLAM_ERR_OUT_OF_MEMORY, "certificate: no memory");
     rc = vfs_certify(S, pose, chordal, &st->certificate);
@@ -158,7 +158,7 @@ static int certify_solution(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_
             rc = VFSLAM_OK; /* a restart that fails only means it is no better: keep the map */
         }
     }
-    free(chordal);
+    vfs_stage_free(S, chordal, sizeof(vfslam_pose) * n);
     st->ms_certify = vfs_now_ms(S->config) - t0;
     return rc;
 }
@@ -353,6 +353,7 @@ commit:
     slam->cycle_tested = slam->config.outliers == VFSLAM_OUTLIERS_REJECT;
     if (cycle_tested_now) slam->cycle_test_edges = m;
     st.ms_total = vfs_now_ms(&slam->config) - t0;
+    st.solve_bytes_predicted = slam->heap.predicted;
     slam->last_stats = st;
     if (stats) *stats = st;
     vfs_clear_error(slam);

@@ -4,6 +4,8 @@
 #include "platform/platform.h"
 #include "solve/stage.h"
 
+#include "core/heap.h"
+
 double vfs_now_ms(const vfslam_config *config)
 {
     return config->clock_ms ? config->clock_ms(config->clock_user) : vfs_platform_clock_ms();
@@ -26,7 +28,11 @@ int vfs_lsq_solve_once(const vfs_stage *S, vfs_rsys *sys, int use_cholesky, doub
     if (sys->overflow)
         return vfs_stage_fail(S, VFSLAM_ERR_NUMERICAL, "%s: system larger than planned", stage);
     vfs_rsys_compress(sys);
-    rc = vfs_lsq_analyze(&L, use_cholesky, &sys->A, S->scratch);
+    rc = vfs_lsq_analyze(&L, use_cholesky, &sys->A, S->scratch, S->config);
+    if (rc == VFSLAM_OK && (rc = vfs_heap_admit(S, vfs_lsq_predict(&L, &sys->A), stage)) != VFSLAM_OK) {
+        vfs_lsq_free(&L);
+        return rc; /* the limit's message is said */
+    }
     if (rc == VFSLAM_OK) rc = vfs_lsq_factor(&L, &sys->A);
     if (rc == VFSLAM_OK) {
         vfs_note_lsq(st, &L);
@@ -35,6 +41,23 @@ int vfs_lsq_solve_once(const vfs_stage *S, vfs_rsys *sys, int use_cholesky, doub
         rc = vfs_lsq_error(S, rc, &L, unknowns_per_node, stage);
     }
     vfs_lsq_free(&L);
+    return rc;
+}
+
+int vfs_lsq_bytes_once(const vfs_stage *S, vfs_rsys *sys, int use_cholesky, size_t *bytes)
+{
+    vfs_lsq L;
+    int rc;
+    size_t mark = S->scratch->used;
+    if (sys->overflow) return VFSLAM_ERR_NUMERICAL;
+    vfs_rsys_compress(sys);
+    rc = vfs_lsq_analyze(&L, use_cholesky, &sys->A, S->scratch, S->config);
+    if (rc == VFSLAM_OK) {
+        size_t b = vfs_lsq_predict(&L, &sys->A);
+        if (b > *bytes) *bytes = b;
+    }
+    vfs_lsq_free(&L);
+    S->scratch->used = mark;
     return rc;
 }
 
