@@ -289,9 +289,9 @@ static void print_stats(const options *o, const vfslam_t *slam, const vfslam_sol
     if (o->truth) json_number("ate_truth_m", ate_against(slam, o->truth), 9);
     printf(",\"edges_rejected\":%lu", (unsigned long)st->edges_rejected);
     if (o->certify != VFSLAM_CERTIFY_OFF) print_certificate(&st->certificate, st->ms_certify);
-    printf(",\"solve_heap_peak_bytes\":%lu,\"qr_bytes\":%lu,\"arena_bytes\":%lu,"
+    printf(",\"solve_heap_peak_bytes\":%lu,\"solve_bytes_predicted\":%lu,\"qr_bytes\":%lu,\"arena_bytes\":%lu,"
            "\"skipped_lines\":%lu}\n",
-           (unsigned long)heap_peak, (unsigned long)st->qr_bytes, (unsigned long)arena_bytes,
+           (unsigned long)heap_peak, (unsigned long)st->solve_bytes_predicted, (unsigned long)st->qr_bytes, (unsigned long)arena_bytes,
            (unsigned long)rep->skipped_lines);
 }
 
