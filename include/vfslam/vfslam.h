@@ -7,8 +7,12 @@
  * triplets of the paper's equations, and the solver's own scratch live in it.  Nothing on the
  * ingestion path (vfslam_add_*) allocates.  A solve allocates on the heap what CSparse's
  * analyses and products need and its factorisations (CSparse's QR, or the project's Cholesky
- * factors), all freed before it returns; vfslam_solve_stats reports the largest factor's size,
- * DESIGN.md explains and BENCHMARKS.md gives the measured peak.
+ * factors), all freed before it returns.  The library's own blocks come from the caller's
+ * allocator (vfslam_config.alloc / release; libc's by default); CSparse's come from libc's malloc,
+ * which Debian's libcxsparse gives no hook for.  Both are bounded before each factorisation:
+ * vfslam_solve_bytes() tells the bound before a solve, vfslam_solve_stats.solve_bytes_predicted
+ * after it, and vfslam_config.max_solve_bytes caps it (DESIGN.md "Solve memory"; BENCHMARKS.md
+ * gives the measured peak against the bound).
  *
  * Sections cited as §N are those of docs/ALGORITHM.md (the paper restated and corrected);
  * DESIGN.md explains each deviation from it.
@@ -194,8 +198,12 @@ typedef struct vfslam_config {
 
     /* the caller's memory and time (DESIGN.md "Memory and time") */
     /** every heap block the library itself takes during a solve comes from here (NULL, the
-     *  default: malloc); set with `release`, or leave both NULL.  CSparse's own blocks come from
-     *  libc's malloc in Debian's build, and are counted in vfslam_solve_bytes()'s bound */
+     *  default: malloc): the project's Cholesky factors and the certificate's arrays, each
+     *  released before the solve returns, on success or failure; a NULL return fails the solve
+     *  with OUT_OF_MEMORY and changes nothing.  Set with `release`, or leave both NULL
+     *  (vfslam_set_config refuses one without the other).  CSparse's own blocks (its analyses,
+     *  products and QR factors) come from libc's malloc in Debian's build, which takes no hook;
+     *  they are counted in the bound (vfslam_solve_bytes, max_solve_bytes) all the same */
     void *(*alloc)(void *user, size_t bytes);
     void (*release)(void *user, void *block); /**< frees what `alloc` gave (NULL: free) */
     void *alloc_user;                 /**< passed to alloc and release */
@@ -204,8 +212,13 @@ typedef struct vfslam_config {
      *  time budget needs a clock here) */
     double (*clock_ms)(void *user);
     void *clock_user;                 /**< passed to clock_ms */
-    /** the most heap a solve may hold at once, in bytes (0, the default: no limit): a solve
-     *  predicted to need more fails with SOLVE_MEMORY_LIMIT before it allocates */
+    /** the most heap a solve may hold at once, in bytes, the caller's allocator's and CSparse's
+     *  together (0, the default: no limit).  Each factorisation's live heap is predicted from its
+     *  symbolic analysis before its numeric phase (vfslam_solve_bytes); one predicted above
+     *  this fails the solve with SOLVE_MEMORY_LIMIT, whose message names the stage, the bytes it
+     *  needs and the limit, and the solve changes nothing.  The symbolic analyses run before the
+     *  check; a limit of at least vfslam_solve_bytes() is refused only by what that query leaves
+     *  out (the full method's second start, the certificate's escape) */
     size_t max_solve_bytes;
 } vfslam_config;
 
@@ -427,11 +440,18 @@ int vfslam_add_gps_local(vfslam_t *slam, int64_t node_id, double east_m, double 
  * (DISCONNECTED, RANK_DEFICIENT, NUMERICAL, OUT_OF_MEMORY, EMPTY) the previous poses stay
  * readable and vfslam_last_error() names the component or node.  `stats` may be NULL.
  * Errors: INVALID_ARGUMENT (not a handle), EMPTY, DISCONNECTED, RANK_DEFICIENT, NUMERICAL,
- * OUT_OF_MEMORY, CAPACITY (the solve scratch exhausted).
- * Memory: every array the solvers build comes from the arena's solve scratch; on the heap go
- * CSparse's symbolic analyses and products (A', A'A, the permuted pattern) and the numeric
- * factors (CSparse's QR, or the project's Cholesky), the largest's size in
- * vfslam_solve_stats.qr_bytes; all of it is freed before returning, on success or failure.
+ * OUT_OF_MEMORY (the caller's allocator, libc's or CSparse's returned NULL), SCRATCH (the solve
+ * scratch exhausted), SOLVE_MEMORY_LIMIT (a factorisation predicted above
+ * config.max_solve_bytes).
+ * Memory: every array the solvers build comes from the arena's solve scratch.  On the heap: the
+ * project's Cholesky factors and the certificate's arrays, from config.alloc (libc's malloc when
+ * NULL), and CSparse's symbolic analyses, products (A', A'A, the permuted pattern) and QR
+ * factors, from libc's malloc (Debian's CSparse takes no hook).  Before each numeric
+ * factorisation the heap live at its peak is predicted from the analysis (factor, the matrices
+ * it is formed from, CSparse's workspaces, what the solve holds beside it, glibc's rounding of
+ * every block) and checked against config.max_solve_bytes; the largest prediction is
+ * vfslam_solve_stats.solve_bytes_predicted, a bound on the measured peak, and the largest factor
+ * alone is qr_bytes.  All of it is freed before returning, on success or failure.
  */
 int vfslam_solve(vfslam_t *slam, vfslam_solve_stats *stats);
 

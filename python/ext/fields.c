@@ -324,7 +324,8 @@ PyObject *pv_stats_dict(const vfslam_solve_stats *s)
         PUT_D(d, s, chi2_linear) || PUT_D(d, s, chi2_final) || PUT_D(d, s, scale) ||
         PUT_I(d, s, iterations) || PUT_D(d, s, ms_linear) || PUT_D(d, s, ms_polish) ||
         PUT_D(d, s, ms_total) || PUT_U(d, s, qr_nnz_r) || PUT_U(d, s, qr_nnz_v) ||
-        PUT_U(d, s, qr_bytes) || PUT_U(d, s, edges_rejected) || PUT_U(d, s, edges_readmitted) ||
+        PUT_U(d, s, qr_bytes) || PUT_U(d, s, solve_bytes_predicted) || PUT_U(d, s, edges_rejected) ||
+        PUT_U(d, s, edges_readmitted) ||
         put(d, "warm_start", PyBool_FromLong(s->warm_start)) ||
         put(d, "georeferenced", PyBool_FromLong(s->georeferenced)) ||
         PUT_D(d, s, ms_outliers) || PUT_D(d, s, ms_certify) ||

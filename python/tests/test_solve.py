@@ -64,6 +64,7 @@ def test_stats_dict_and_certificate_keys(city):
     st = g.solve()
     keys = {"method", "nodes", "edges", "gps_fixes", "chi2_linear", "chi2_final", "scale",
             "iterations", "ms_linear", "ms_polish", "ms_total", "qr_nnz_r", "qr_nnz_v", "qr_bytes",
+            "solve_bytes_predicted",
             "edges_rejected", "edges_readmitted", "warm_start", "georeferenced", "ms_outliers",
             "ms_certify", "certificate"}
     assert set(st) == keys
