@@ -18,7 +18,9 @@
  *
  * The file is scanned once to size the arena exactly, loaded, then solved.  Parsing and solving
  * are timed apart, and the heap meter linked into this executable (heap_meter.h) measures what the
- * solve itself allocates: the library's ingestion uses only the arena, so that figure is CSparse's.
+ * solve itself allocates (CSparse's blocks and the library's own): solve_heap_peak_bytes, beside
+ * the library's bound of it, solve_bytes_predicted, and what vfslam_solve_bytes() said before the
+ * solve, solve_bytes_query (DESIGN.md "Solve memory").
  * Exit status: 0 solved, 1 a file or solver error, 2 a bad command line.
  */
 #define _POSIX_C_SOURCE 200809L /* clock_gettime */
@@ -268,7 +270,7 @@ static void print_certificate(const vfslam_certificate *c, double ms_certify)
 
 static void print_stats(const options *o, const vfslam_t *slam, const vfslam_solve_stats *st,
                         const vfslam_file_report *rep, double parse_ms, double solve_ms,
-                        double cpu_ms, size_t heap_peak, size_t arena_bytes)
+                        double cpu_ms, size_t heap_peak, size_t query, size_t arena_bytes)
 {
     printf("{\"file\":");
     json_string(o->input);
@@ -289,9 +291,11 @@ static void print_stats(const options *o, const vfslam_t *slam, const vfslam_sol
     if (o->truth) json_number("ate_truth_m", ate_against(slam, o->truth), 9);
     printf(",\"edges_rejected\":%lu", (unsigned long)st->edges_rejected);
     if (o->certify != VFSLAM_CERTIFY_OFF) print_certificate(&st->certificate, st->ms_certify);
-    printf(",\"solve_heap_peak_bytes\":%lu,\"solve_bytes_predicted\":%lu,\"qr_bytes\":%lu,\"arena_bytes\":%lu,"
+    printf(",\"solve_heap_peak_bytes\":%lu,\"solve_bytes_predicted\":%lu,\"solve_bytes_query\":%lu,"
+           "\"qr_bytes\":%lu,\"arena_bytes\":%lu,"
            "\"skipped_lines\":%lu}\n",
-           (unsigned long)heap_peak, (unsigned long)st->solve_bytes_predicted, (unsigned long)st->qr_bytes, (unsigned long)arena_bytes,
+           (unsigned long)heap_peak, (unsigned long)st->solve_bytes_predicted, (unsigned long)query,
+           (unsigned long)st->qr_bytes, (unsigned long)arena_bytes,
            (unsigned long)rep->skipped_lines);
 }
 
@@ -372,8 +376,8 @@ int main(int argc, char **argv)
     vfslam_solve_stats st;
     vfslam_t *slam = NULL;
     void *arena = NULL;
-    size_t arena_bytes = 0, heap_before, heap_peak;
-    double t0, t1, t2, c1, c2;
+    size_t arena_bytes = 0, heap_before, heap_peak, query = 0;
+    double t0, t1, ts, t2, c1, c2;
     int rc;
 
     vfslam_config_default(&defaults);
@@ -390,7 +394,6 @@ int main(int argc, char **argv)
     t0 = now_ms();
     rc = load(&o, &arena, &arena_bytes, &slam, &rep);
     t1 = now_ms();
-    c1 = cpu_now_ms();
     if (rc < 0) {
         free(arena);
         return 1;
@@ -401,6 +404,10 @@ int main(int argc, char **argv)
         free(arena);
         return 1;
     }
+    /* --stats: the bound vfslam_solve_bytes() gives before the solve (outside its timing) */
+    if (o.stats && vfslam_solve_bytes(slam, &query) < 0) query = 0;
+    ts = now_ms();
+    c1 = cpu_now_ms();
     memset(&st, 0, sizeof st);
     heap_before = vfslam_heap_meter_current();
     vfslam_heap_meter_reset();
@@ -441,7 +448,7 @@ int main(int argc, char **argv)
     }
     vfslam_svg_poses_free(&g_svg_before);
     if (o.stats)
-        print_stats(&o, slam, &st, &rep, t1 - t0, t2 - t1, c2 - c1, heap_peak, arena_bytes);
+        print_stats(&o, slam, &st, &rep, t1 - t0, t2 - ts, c2 - c1, heap_peak, query, arena_bytes);
     free(arena);
     return 0;
 }
