@@ -6,7 +6,7 @@
 # and --method seed; QR and seed are skipped on graphs above --qr-max keyframes (default 20 000:
 # there they take minutes).  solve_heap_peak_bytes is the heap meter's peak over the solve
 # (tools/heap_meter.c: every malloc of the process, CSparse's included); solve_bytes_predicted the
-# library's bound.  Targets: peak <= bound everywhere, bound <= 1.5 x peak.  Prints a markdown table
+# library's bound, solve_bytes_query what vfslam_solve_bytes() said before the solve.  Targets: peak <= bound everywhere, bound <= 1.5 x peak.  Prints a markdown table
 # (and writes it with -o); exits 1 when a target is missed.
 set -euo pipefail
 
@@ -78,8 +78,8 @@ import json, os, platform, subprocess, sys
 rows = [json.loads(l) for l in open(sys.argv[1]) if l.strip()]
 command, skipped, out = sys.argv[2], sys.argv[3], sys.argv[4]
 mb = lambda b: "%.3f MB" % (b / 1e6)
-lines = ["| set | method | keyframes | edges | solve ms | heap peak (measured) | bound (predicted) | bound / peak |",
-         "|---|---|---|---|---|---|---|---|"]
+lines = ["| set | method | keyframes | edges | solve ms | heap peak (measured) | bound (predicted) | bound / peak | vfslam_solve_bytes before |",
+         "|---|---|---|---|---|---|---|---|---|"]
 ok = True
 worst_low, worst_high = None, None
 for r in rows:
@@ -89,9 +89,10 @@ for r in rows:
     ok = ok and good
     worst_low = ratio if worst_low is None else min(worst_low, ratio)
     worst_high = ratio if worst_high is None else max(worst_high, ratio)
-    lines.append("| %s | %s | %d | %d | %.0f | %s | %s | %.3f%s |" % (
+    query = r.get("solve_bytes_query", 0)
+    lines.append("| %s | %s | %d | %d | %.0f | %s | %s | %.3f%s | %s |" % (
         r["set"], r["config"], r["poses"], r["edges"], r["solve_ms"], mb(peak), mb(bound), ratio,
-        "" if good else " **missed**"))
+        "" if good else " **missed**", "= bound" if query == bound else mb(query)))
 try:
     cpu = [l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name")][0]
 except Exception:

@@ -464,10 +464,12 @@ int vfslam_solve(vfslam_t *slam, vfslam_solve_stats *stats);
  * edge counts as used: §6 rejection can only leave edges out.  Not included: what runs only on
  * some graphs, the full method's second start (the seed's QR, when the polished objective stays
  * above 3x its degrees of freedom + 100) and the certificate's escape (after a refusal); those are
- * predicted and checked against config.max_solve_bytes when they run.  So the solve's own
- * solve_bytes_predicted equals this when §6 rejects nothing and neither ran, and is at most this
- * in practice otherwise (fewer edges: a smaller pattern, though AMD orders it afresh).  The query
- * only reports: it does not check config.max_solve_bytes.
+ * predicted and checked against config.max_solve_bytes when they run.  The QR polish's damped
+ * pattern is in it even when no step of the solve needs damping.  So the solve's own
+ * solve_bytes_predicted equals this when §6 rejects nothing, neither of those ran and no QR
+ * polish left its damping unused, and is below it otherwise (with §6's rejections: a smaller
+ * pattern, which AMD orders afresh, so not provably).  The query only reports: it does not check
+ * config.max_solve_bytes.
  * Errors: INVALID_ARGUMENT (NULL, not a handle), EMPTY (as vfslam_solve), OUT_OF_MEMORY (CSparse's
  * analyses), SCRATCH.  Memory: the systems are built in the arena's solve scratch; the analyses'
  * own heap (CSparse's, libc) is freed before returning; poses and verdicts are untouched.
