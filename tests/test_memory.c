@@ -15,6 +15,9 @@
 
 #include "test_support.h"
 
+#include "core/internal.h"
+#include "solve/certify.h"
+
 #include "heap_meter.h"
 
 /* ---- the counting (and failing) allocator -------------------------------------------------- */
@@ -394,6 +397,63 @@ static void test_peak_within_bound(void **state)
                 }
 }
 
+/* ---- the certificate's escape (runs only after a refusal) ------------------------------------ */
+
+#define RING 40
+
+/* test_certify.c's ring, its optimum's headings wound through one extra turn: refused, escaped */
+static void test_escape_within_bound(void **state)
+{
+    vt_graph g;
+    vt_rng r = {77};
+    vfslam_config cfg;
+    vfslam_solve_stats st;
+    vfslam_t *slam;
+    vfs_graph G;
+    vfs_stage S;
+    vfslam_pose start[RING], chordal[RING];
+    vfslam_certificate c;
+    size_t before, peak;
+    uint32_t k;
+    (void)state;
+    vt_graph_init(&g, RING, RING);
+    for (k = 0; k < RING; ++k) {
+        double a = 2.0 * VT_PI * k / RING;
+        g.ids[k] = 1000 + (int64_t)k;
+        g.truth[k].x = 10.0 * sin(a);
+        g.truth[k].y = 10.0 - 10.0 * cos(a);
+        g.truth[k].theta = remainder(a, 2.0 * VT_PI);
+    }
+    for (k = 0; k < RING; ++k) vt_graph_edge(&g, k, (k + 1) % RING, 0.05, 0.02, 1.0, &r);
+    vfslam_config_default(&cfg);
+    cfg.certify = VFSLAM_CERTIFY_CHECK;
+    cfg.outliers = VFSLAM_OUTLIERS_KEEP;
+    slam = vt_graph_solve(&g, &cfg, &st);
+    assert_non_null(slam);
+    for (k = 0; k < RING; ++k) {
+        int64_t id;
+        assert_code(vfslam_node_id(slam, k, &id), VFSLAM_OK);
+        assert_code(vfslam_get_pose(slam, id, &start[k], NULL), VFSLAM_OK);
+        start[k].theta = remainder(start[k].theta + 2.0 * VT_PI * k / RING, 2.0 * VT_PI);
+    }
+    G = vfs_graph_of(slam);
+    S = vfs_stage_of(slam, &G); /* the handle's heap account, afresh */
+    before = vfslam_heap_meter_current();
+    vfslam_heap_meter_reset();
+    assert_code(vfs_certify(&S, start, chordal, &c), VFSLAM_OK);
+    peak = vfslam_heap_meter_peak() - before;
+    assert_int_equal(vfslam_heap_meter_current(), before);
+    assert_true(c.escapes >= 1);                 /* the escape ran, and was predicted */
+    assert_int_equal(S.heap->held, 0);
+    print_message("escape: heap peak %zu, predicted %zu\n", peak, S.heap->predicted);
+    if (!(peak <= S.heap->predicted)) {
+        print_error("escape: peak %zu above the prediction %zu\n", peak, S.heap->predicted);
+        fail();
+    }
+    vt_graph_free(&g);
+    vt_free(slam);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -402,6 +462,7 @@ int main(void)
         cmocka_unit_test(test_memory_limit),
         cmocka_unit_test(test_query_equals_solve),
         cmocka_unit_test(test_peak_within_bound),
+        cmocka_unit_test(test_escape_within_bound),
     };
     return vt_run_group_tests(tests, setup, teardown);
 }
