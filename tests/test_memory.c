@@ -76,16 +76,23 @@ static void hook(vfslam_config *c)
 
 /* ---- graphs --------------------------------------------------------------------------------- */
 
-static vfslam_sim_graph g_small, g_gps, g_large;
+static vfslam_sim_graph g_small, g_gps, g_large, g_false;
 
-static int generate(vfslam_sim_graph *g, uint32_t keyframes, uint32_t gps_every, uint64_t seed)
+static int generate_false(vfslam_sim_graph *g, uint32_t keyframes, uint32_t gps_every, uint64_t seed,
+                          double false_loops)
 {
     vfslam_sim_config sc;
     vfslam_sim_config_default(&sc);
+    sc.false_loop_fraction = false_loops;
     sc.keyframes = keyframes;
     sc.gps_every = gps_every;
     sc.seed = seed;
     return vfslam_sim_generate(&sc, g);
+}
+
+static int generate(vfslam_sim_graph *g, uint32_t keyframes, uint32_t gps_every, uint64_t seed)
+{
+    return generate_false(g, keyframes, gps_every, seed, 0.0);
 }
 
 static int setup(void **state)
@@ -96,6 +103,8 @@ static int setup(void **state)
     if (generate(&g_small, 300, 0, 3) != VFSLAM_OK) return -1;
     if (generate(&g_gps, 400, 10, 5) != VFSLAM_OK) return -1;
     if (generate(&g_large, 1500, 0, 9) != VFSLAM_OK) return -1;
+    /* 10 % false closures: §6 rejects some (vfslam-sim --keyframes 300 --seed 2 --false-loops 0.1) */
+    if (generate_false(&g_false, 300, 0, 2, 0.1) != VFSLAM_OK) return -1;
     return 0;
 }
 
@@ -105,6 +114,7 @@ static int teardown(void **state)
     vfslam_sim_free(&g_small);
     vfslam_sim_free(&g_gps);
     vfslam_sim_free(&g_large);
+    vfslam_sim_free(&g_false);
     free(g_pool.base);
     return 0;
 }
@@ -330,6 +340,38 @@ static void query_equals_solve(const vfslam_sim_graph *g, vfslam_method method, 
     vt_free(slam);
 }
 
+/* §6 on, false closures rejected: the query counts every edge and the cycle test's set, the
+ * larger (a smaller pattern can fill more: the seed's QR here, with every edge alone, was below) */
+static void query_bounds_rejecting_solve(vfslam_method method, vfslam_linear_solver linear,
+                                         vfslam_certify_mode certify)
+{
+    vfslam_config c = config_of(method, linear, certify);
+    vfslam_t *slam;
+    vfslam_solve_stats st;
+    size_t bytes = 0;
+    c.outliers = VFSLAM_OUTLIERS_REJECT;
+    slam = load(&g_false, &c);
+    assert_code(vfslam_solve_bytes(slam, &bytes), VFSLAM_OK);
+    assert_code(vfslam_solve(slam, &st), VFSLAM_OK);
+    assert_true(st.edges_rejected > 0);
+    if (!(bytes >= st.solve_bytes_predicted)) {
+        print_error("method %d linear %d certify %d: query %zu below the solve's %zu\n", (int)method,
+                    (int)linear, (int)certify, bytes, st.solve_bytes_predicted);
+        fail();
+    }
+    vt_free(slam);
+}
+
+static void test_query_bounds_rejecting_solve(void **state)
+{
+    (void)state;
+    query_bounds_rejecting_solve(VFSLAM_METHOD_SEED, VFSLAM_LINEAR_QR, VFSLAM_CERTIFY_OFF);
+    query_bounds_rejecting_solve(VFSLAM_METHOD_DECOUPLED, VFSLAM_LINEAR_CHOLESKY, VFSLAM_CERTIFY_OFF);
+    query_bounds_rejecting_solve(VFSLAM_METHOD_FULL, VFSLAM_LINEAR_CHOLESKY, VFSLAM_CERTIFY_OFF);
+    query_bounds_rejecting_solve(VFSLAM_METHOD_FULL, VFSLAM_LINEAR_QR, VFSLAM_CERTIFY_OFF);
+    query_bounds_rejecting_solve(VFSLAM_METHOD_FULL, VFSLAM_LINEAR_CHOLESKY, VFSLAM_CERTIFY_CHECK);
+}
+
 static void test_query_equals_solve(void **state)
 {
     vfslam_t *slam;
@@ -461,6 +503,7 @@ int main(void)
         cmocka_unit_test(test_failing_allocator),
         cmocka_unit_test(test_memory_limit),
         cmocka_unit_test(test_query_equals_solve),
+        cmocka_unit_test(test_query_bounds_rejecting_solve),
         cmocka_unit_test(test_peak_within_bound),
         cmocka_unit_test(test_escape_within_bound),
     };

@@ -460,19 +460,22 @@ int vfslam_solve(vfslam_t *slam, vfslam_solve_stats *stats);
  * (no numeric factorisation) of every factorisation that solve runs on every graph, with
  * config.method, linear_solver and certify as set, each predicted as vfslam_solve_stats.
  * solve_bytes_predicted is: the factor, the matrices it is formed from, CSparse's workspaces, what
- * the solve holds beside it, glibc's rounding of each block (DESIGN.md "Solve memory").  Every
- * edge counts as used: §6 rejection can only leave edges out.  Not included: what runs only on
+ * the solve holds beside it, glibc's rounding of each block (DESIGN.md "Solve memory").  With
+ * every edge in use, and with config.outliers REJECT also with the edges §6's cycle test leaves
+ * (the set the solve's first round factorises; the test runs in the scratch, no heap): the larger
+ * of the two, since a smaller pattern, ordered afresh, can fill more.  Not included: what runs only on
  * some graphs, the full method's second start (the seed's QR, when the polished objective stays
  * above 3x its degrees of freedom + 100) and the certificate's escape (after a refusal); those are
  * predicted and checked against config.max_solve_bytes when they run.  The QR polish's damped
  * pattern is in it even when no step of the solve needs damping.  So the solve's own
  * solve_bytes_predicted equals this when §6 rejects nothing, neither of those ran and no QR
- * polish left its damping unused, and is below it otherwise (with §6's rejections: a smaller
- * pattern, which AMD orders afresh, so not provably).  The query only reports: it does not check
- * config.max_solve_bytes.
+ * polish left its damping unused, and §6's chi2 test after the solve changed no verdict (a
+ * second round on another edge set is not predicted here); below it otherwise.  The query only
+ * reports: it does not check config.max_solve_bytes.
  * Errors: INVALID_ARGUMENT (NULL, not a handle), EMPTY (as vfslam_solve), OUT_OF_MEMORY (CSparse's
- * analyses), SCRATCH.  Memory: the systems are built in the arena's solve scratch; the analyses'
- * own heap (CSparse's, libc) is freed before returning; poses and verdicts are untouched.
+ * analyses), SCRATCH.  Memory: the systems (and §6's test) are built in the arena's solve scratch;
+ * the analyses' own heap (CSparse's, libc) is freed before returning; poses and verdicts are
+ * untouched.  Time: the symbolic analyses and §6's cycle test, a fraction of a solve.
  */
 int vfslam_solve_bytes(vfslam_t *slam, size_t *bytes);
 

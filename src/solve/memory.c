@@ -3,7 +3,10 @@
  * factorisations it runs on every graph (DESIGN.md "Solve memory").  Nothing is factorised; each
  * analysis is freed before the next.
  */
+#include <string.h>
+
 #include "core/heap.h"
+#include "outliers/outliers.h"
 #include "post/post.h"
 #include "solve/certify.h"
 #include "solve/solve.h"
@@ -38,6 +41,34 @@ static int bound(const vfs_stage *S, size_t *bytes)
     return rc;
 }
 
+/* The edges §6's cycle test leaves in use, as vfslam_solve's first round has them (the test
+ * works in the scratch only): fewer edges, but AMD and COLAMD order the smaller pattern afresh
+ * and can fill more (measured: a seed QR 1.6 % above the one with every edge), so the bound is
+ * the larger of the two. */
+static int bound_after_cycle_test(struct vfslam *slam, vfs_stage *S, size_t *bytes)
+{
+    vfs_graph G = *S->graph;
+    vfs_stage T = *S;
+    uint32_t m = slam->edge_count, k;
+    uint8_t *active = vfs_scratch_alloc(&slam->scratch, m);
+    vfs_check *checks = vfs_scratch_alloc(&slam->scratch, sizeof(vfs_check) * m);
+    size_t b = 0, mark = slam->scratch.used;
+    int rc, all = 1;
+    if (!active || !checks) return VFSLAM_ERR_SCRATCH;
+    for (k = 0; k < m; ++k) active[k] = 1;
+    memset(checks, 0, sizeof(vfs_check) * m);
+    rc = vfs_outliers_cycle(S, active, checks);
+    slam->scratch.used = mark; /* the test's own arrays are dead, as in the solve */
+    if (rc != VFSLAM_OK) return rc;
+    for (k = 0; k < m; ++k) all = all && active[k];
+    if (all) return VFSLAM_OK;
+    G.active = active;
+    T.graph = &G;
+    rc = bound(&T, &b);
+    if (rc == VFSLAM_OK && b > *bytes) *bytes = b;
+    return rc;
+}
+
 int vfslam_solve_bytes(vfslam_t *slam, size_t *bytes)
 {
     vfs_graph G;
@@ -58,6 +89,8 @@ int vfslam_solve_bytes(vfslam_t *slam, size_t *bytes)
         S.heap = NULL;
         vfs_scratch_reset(&slam->scratch);
         rc = bound(&S, &b);
+        if (rc == VFSLAM_OK && slam->config.outliers == VFSLAM_OUTLIERS_REJECT)
+            rc = bound_after_cycle_test(slam, &S, &b);
         vfs_scratch_reset(&slam->scratch);
         if (rc == VFSLAM_ERR_SCRATCH) return vfs_fail(slam, rc, "solve bytes: solve scratch exhausted");
         if (rc == VFSLAM_ERR_OUT_OF_MEMORY)
