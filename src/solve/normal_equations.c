@@ -285,7 +285,7 @@ double vfs_normal_resolve(vfs_normal *N, double *dx)
 int vfs_normal_error(const vfs_stage *S, int rc, const vfs_normal *N, const char *stage)
 {
     if (rc == VFSLAM_ERR_SCRATCH) return vfs_stage_fail(S, rc, "%s: scratch exhausted", stage);
-    if (rc == VFSLAM_ERR_OUT_OF_MEMORY) return vfs_stage_fail(S, rc, "%s: CSparse could not allocate", stage);
+    if (rc == VFSLAM_ERR_OUT_OF_MEMORY) return vfs_stage_fail(S, rc, "%s: could not allocate (CSparse or config.alloc)", stage);
     if (rc == VFSLAM_ERR_SOLVE_MEMORY_LIMIT) return rc; /* vfs_heap_admit said why */
     if (rc == VFSLAM_ERR_RANK_DEFICIENT)
         return vfs_stage_fail(S, rc, "%s: the pose of node %lld is not determined by the edges "

@@ -75,7 +75,7 @@ int vfs_lsq_error(const vfs_stage *S, int rc, const vfs_lsq *L, int unknowns_per
                                   stage, (long long)S->graph->node_ids[node]);
     }
     if (rc == VFSLAM_ERR_OUT_OF_MEMORY)
-        return vfs_stage_fail(S, rc, "%s: CSparse could not allocate the factorisation", stage);
+        return vfs_stage_fail(S, rc, "%s: the factorisation could not be allocated (CSparse or config.alloc)", stage);
     if (rc == VFSLAM_ERR_SCRATCH)
         return vfs_stage_fail(S, rc, "%s: solve scratch exhausted", stage);
     return vfs_stage_fail(S, rc, "%s: QR factorisation failed", stage);
