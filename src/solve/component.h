@@ -28,7 +28,7 @@ size_t vfs_component_bytes(uint32_t nodes, uint32_t edges, uint32_t gps);
  * handle's, one per graph node.  Errors: SCRATCH, OUT_OF_MEMORY (the copy). */
 int vfs_component_of_gauge(const vfs_stage *S, const vfslam_pose *pose, const uint8_t *source,
                            vfs_component *C);
-void vfs_component_free(const vfslam_config *config, vfs_component *C);
+void vfs_component_free(const vfs_stage *S, vfs_component *C);
 
 /* component index -> graph index */
 static inline uint32_t vfs_component_node(const vfs_component *C, uint32_t k)
