@@ -93,7 +93,7 @@ int vfs_component_of_gauge(const vfs_stage *S, const vfslam_pose *pose, const ui
     nr = reached;
     C->unconnected = n - nr;
     C->bytes = vfs_size_add(vfs_component_bytes(nr, mr, gr), vfs_align16(sizeof(uint32_t) * (size_t)n));
-    C->block = vfs_heap_alloc(S->config, C->bytes);
+    C->block = vfs_stage_alloc(S, C->bytes); /* held in the solve's heap account */
     if (!C->block) {
         S->scratch->used = mark;
         return vfs_stage_fail(S, VFSLAM_ERR_OUT_OF_MEMORY,
@@ -155,8 +155,8 @@ int vfs_component_of_gauge(const vfs_stage *S, const vfslam_pose *pose, const ui
     return VFSLAM_OK;
 }
 
-void vfs_component_free(const vfslam_config *config, vfs_component *C)
+void vfs_component_free(const vfs_stage *S, vfs_component *C)
 {
-    if (C->block) vfs_heap_free(config, C->block);
+    if (C->block) vfs_stage_free(S, C->block, C->bytes);
     C->block = NULL;
 }

@@ -1,8 +1,8 @@
 /* vfslam_solve(): checks, the method's pipeline, and committing the result (or nothing). */
 #include <math.h>
-#include <stdlib.h>
 #include <string.h>
 
+#include "core/heap.h"
 #include "core/se2.h"
 #include "outliers/outliers.h"
 #include "post/post.h"
@@ -139,7 +139,7 @@ static int certify_solution(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_
 {
     uint32_t n = S->graph->node_count;
     double t0 = vfs_now_ms(S->config);
-    vfslam_pose *chordal = malloc(sizeof(vfslam_pose) * n);
+    vfslam_pose *chordal = vfs_stage_alloc(S, sizeof(vfslam_pose) * n);
     int rc;
     if (!chordal) return vfs_stage_fail(S, VFSLAM_ERR_OUT_OF_MEMORY, "certificate: no memory");
     rc = vfs_certify(S, pose, chordal, &st->certificate);
@@ -160,7 +160,7 @@ static int certify_solution(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_
             rc = VFSLAM_OK; /* a restart that fails only means it is no better: keep the map */
         }
     }
-    free(chordal);
+    vfs_stage_free(S, chordal, sizeof(vfslam_pose) * n);
     st->ms_certify = vfs_now_ms(S->config) - t0;
     return rc;
 }
@@ -218,12 +218,13 @@ static int second_start(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stat
  * keep the last solve's §6 verdicts instead of running the cycle test.  The stages run on C, the
  * gauge node's component (the whole graph, or a renumbered copy when some keyframes are not
  * connected); only the commit maps back to the handle's indices. */
-static int solve_component(struct vfslam *slam, const vfs_component *C, vfslam_solve_stats *stats,
-                           int may_warm, int carry_verdicts)
+static int solve_component(struct vfslam *slam, const vfs_stage *whole, const vfs_component *C,
+                           vfslam_solve_stats *stats, int may_warm, int carry_verdicts)
 {
-    /* what the stages are given: the graph read-only, the settings, the scratch, the message */
+    /* what the stages are given: the graph read-only, the settings, the scratch, the message, the
+     * heap account (the whole graph's stage's, which holds the component's copy) */
     vfs_graph G = C->graph;
-    vfs_stage S = vfs_stage_of(slam, &G);
+    vfs_stage S = *whole;
     vfslam_solve_stats st;
     vfslam_pose *pose;
     uint8_t *active;
@@ -234,6 +235,7 @@ static int solve_component(struct vfslam *slam, const vfs_component *C, vfslam_s
     size_t pose_mark;
     int rc = VFSLAM_OK, warm, round, cycle_tested_now = 0;
 
+    S.graph = &G;
     memset(&st, 0, sizeof st);
     st.method = slam->config.method;
     st.nodes = slam->node_count;
@@ -371,6 +373,7 @@ commit:
     slam->cycle_tested = slam->config.outliers == VFSLAM_OUTLIERS_REJECT;
     if (cycle_tested_now) slam->cycle_test_edges = slam->edge_count;
     st.ms_total = vfs_now_ms(&slam->config) - t0;
+    st.solve_bytes_predicted = slam->heap.predicted;
     slam->last_stats = st;
     if (stats) *stats = st;
     vfs_clear_error(slam);
@@ -384,7 +387,7 @@ static int solve_internal(struct vfslam *slam, vfslam_solve_stats *stats, int ma
                           int carry_verdicts)
 {
     vfs_graph G = vfs_graph_of(slam);
-    vfs_stage S = vfs_stage_of(slam, &G);
+    vfs_stage S = vfs_stage_of(slam, &G); /* starts the solve's heap account */
     vfs_component C;
     uint32_t n = slam->node_count, m = slam->edge_count;
     int rc;
@@ -393,8 +396,8 @@ static int solve_internal(struct vfslam *slam, vfslam_solve_stats *stats, int ma
     vfs_scratch_reset(&slam->scratch);
     rc = vfs_component_of_gauge(&S, slam->pose, slam->pose_source, &C);
     if (rc != VFSLAM_OK) return rc;
-    rc = solve_component(slam, &C, stats, may_warm, carry_verdicts);
-    vfs_component_free(&slam->config, &C);
+    rc = solve_component(slam, &S, &C, stats, may_warm, carry_verdicts);
+    vfs_component_free(&S, &C);
     return rc;
 }
 
