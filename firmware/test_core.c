@@ -138,22 +138,47 @@ static int starts_with(const char *s, const char *prefix)
     return strncmp(s, prefix, strlen(prefix)) == 0;
 }
 
-/* --- the caller's allocator: a pool that refuses every block --------------------------------- */
+/* --- the caller's allocator: a fixed pool (a bump allocator over a static buffer, reset when
+ * every block is back) of a capacity the test chooses; past it, a block is refused ------------- */
 
-static unsigned g_pool_calls;
+typedef struct fw_pool {
+    unsigned char *base;
+    size_t cap, used, high;
+    long live;
+    unsigned calls, refused;
+} fw_pool;
+
+static uint64_t g_pool_buffer[256u * 1024u / 8];
 
 static void *pool_alloc(void *user, size_t bytes)
 {
-    (void)user;
-    (void)bytes;
-    g_pool_calls++;
-    return NULL;
+    fw_pool *p = (fw_pool *)user;
+    size_t need = (bytes + 7u) & ~(size_t)7u; /* 8-byte blocks, as malloc's */
+    void *block;
+    p->calls++;
+    if (need < bytes || need > p->cap - p->used) {
+        p->refused++;
+        return NULL;
+    }
+    block = p->base + p->used;
+    p->used += need;
+    if (p->used > p->high) p->high = p->used;
+    p->live++;
+    return block;
 }
 
 static void pool_release(void *user, void *block)
 {
-    (void)user;
-    (void)block;
+    fw_pool *p = (fw_pool *)user;
+    if (!block) return;
+    if (--p->live == 0) p->used = 0;
+}
+
+static void pool_init(fw_pool *p, size_t cap)
+{
+    memset(p, 0, sizeof *p);
+    p->base = (unsigned char *)g_pool_buffer;
+    p->cap = cap < sizeof g_pool_buffer ? cap : sizeof g_pool_buffer;
 }
 
 /* --- the heap exhausted: newlib's malloc fails (CSparse's blocks included) -------------------- */
@@ -317,23 +342,40 @@ int main(void)
               "arena full: counts unchanged, every pose still readable and unchanged");
     }
 
-    /* 3a. the caller's allocator refuses every block */
+    /* 3a. the caller's allocator (config.alloc): a pool from empty up to what a solve needs; each
+     * short solve returns OUT_OF_MEMORY with the poses kept and every block released */
     {
+        static const size_t caps[] = {0, 512, 1024, 2048, 4096, 8192, 16384, 32768, 65536, 131072, 262144};
         vfslam_config c3 = cfg;
+        fw_pool pool;
+        size_t i, enough = 0;
+        unsigned short_solves = 0, asked = 0;
+        int codes_ok = 1, released = 1;
         c3.alloc = pool_alloc;
         c3.release = pool_release;
-        g_pool_calls = 0;
-        rc = vfslam_set_config(slam, &c3);
-        if (rc == VFSLAM_OK) rc = vfslam_solve(slam, &st);
-        if (g_pool_calls == 0) {
-            SAY("  config.alloc: not called by this core (solve %d): its blocks come from malloc, "
-                "tested next\n", rc);
-        } else {
-            SAY("  config.alloc refused %u blocks; solve returned %d: \"%s\"\n", g_pool_calls, rc,
-                vfslam_last_error(slam));
-            check(rc == VFSLAM_ERR_OUT_OF_MEMORY, "caller's allocator fails: vfslam_solve returns OUT_OF_MEMORY");
-            check(poses_equal(slam, saved, FW_NODES), "caller's allocator fails: the earlier poses stay readable");
+        c3.alloc_user = &pool;
+        for (i = 0; i < sizeof caps / sizeof caps[0] && enough == 0; i++) {
+            pool_init(&pool, caps[i]);
+            rc = vfslam_set_config(slam, &c3);
+            if (rc == VFSLAM_OK) rc = vfslam_solve(slam, &st);
+            asked += pool.calls;
+            if (pool.live != 0) released = 0;
+            if (rc == VFSLAM_OK) {
+                enough = caps[i];
+                SAY("  config.alloc pool of %zu bytes: solve succeeded, %u blocks, at most %zu bytes held\n",
+                    caps[i], pool.calls, pool.high);
+            } else {
+                short_solves++;
+                if (i == 0) SAY("  config.alloc refusing: solve %d \"%s\"\n", rc, vfslam_last_error(slam));
+                if (rc != VFSLAM_ERR_OUT_OF_MEMORY || !poses_equal(slam, saved, FW_NODES)) codes_ok = 0;
+            }
         }
+        SAY("  config.alloc: %u short solves before the pool sufficed\n", short_solves);
+        check(asked > 0, "caller's allocator: the solve takes its blocks from config.alloc");
+        check(short_solves > 0 && codes_ok,
+              "caller's allocator fails: vfslam_solve returns OUT_OF_MEMORY, the earlier poses stay readable");
+        check(released, "caller's allocator: every block given back through config.release");
+        check(enough > 0 && max_pose_error(slam) <= 1e-9, "caller's allocator: a pool large enough solves exactly");
         check(vfslam_set_config(slam, &cfg) == VFSLAM_OK, "config restored");
     }
 
@@ -346,6 +388,7 @@ int main(void)
         vfslam_edge e01 = measured(0, 1, VFSLAM_SENSOR_ODOMETRY);
         vfslam_pose before[2], after;
         vfslam_pose_source src;
+        fw_pool refusing;
         int ok;
         memset(&lim, 0, sizeof lim);
         lim.max_nodes = 4;
@@ -362,14 +405,15 @@ int main(void)
              vfslam_get_pose(part, 1, &before[1], NULL) == VFSLAM_OK;
         SAY("  partial graph (keyframes 2 and 3 unreached): solve %d \"%s\"\n", rc, vfslam_last_error(part));
         check(ok, "partial graph: the gauge node's component solves");
+        pool_init(&refusing, 0);
         c4.alloc = pool_alloc;
         c4.release = pool_release;
-        g_pool_calls = 0;
+        c4.alloc_user = &refusing;
         rc = vfslam_set_config(part, &c4);
         if (rc == VFSLAM_OK) rc = vfslam_solve(part, &st);
-        SAY("  partial graph, caller's allocator refusing: %u blocks asked, solve %d \"%s\"\n", g_pool_calls,
+        SAY("  partial graph, caller's allocator refusing: %u blocks asked, solve %d \"%s\"\n", refusing.calls,
             rc, vfslam_last_error(part));
-        check(g_pool_calls > 0 && rc == VFSLAM_ERR_OUT_OF_MEMORY,
+        check(refusing.calls > 0 && rc == VFSLAM_ERR_OUT_OF_MEMORY,
               "caller's allocator fails: vfslam_solve returns OUT_OF_MEMORY");
         ok = vfslam_get_pose(part, 0, &after, &src) == VFSLAM_OK && memcmp(&after, &before[0], sizeof after) == 0 &&
              src == VFSLAM_POSE_SOLVED && vfslam_get_pose(part, 1, &after, &src) == VFSLAM_OK &&
