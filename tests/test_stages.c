@@ -111,7 +111,7 @@ static void decoupled_and_polish_recover_the_truth(void **state)
     assert_code(vfs_solve_decoupled(&w->stage, pose, &st), VFSLAM_OK);
     assert_truth(w, pose, 1e-9);
     vfs_scratch_reset(&w->scratch);
-    assert_code(vfs_polish(&w->stage, pose, &st, 0.0), VFSLAM_OK);
+    assert_code(vfs_polish(&w->stage, pose, &st, NULL), VFSLAM_OK);
     assert_truth(w, pose, 1e-9);
     assert_true(vfs_chi2_of(&w->graph, pose) < 1e-18);
     assert_true(w->scratch.peak > 0 && w->scratch.peak <= w->scratch.size);

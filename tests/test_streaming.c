@@ -749,6 +749,82 @@ static void test_disconnected_keeps_last_poses(void **state)
     vt_release(slam);
 }
 
+/* A clock the test owns (config.clock_ms): every reading advances it by *step ms, so what the
+ * solve measures, and so where the budget cuts, is the same on every machine. */
+static double ticking_clock(void *user)
+{
+    double *t = user;
+    t[0] += t[1];
+    return t[0];
+}
+
+/*
+ * Issue 17: a time budget smaller than a solve.  On the caller's clock (each reading 0.25 ms
+ * later) a 1 ms budget cannot hold a whole polish: updates are cut (stats.budget_cut), each leaves
+ * the solve due, every keyframe always has a pose, and updates alone (no vfslam_solve) bring the
+ * stream to the batch optimum.
+ */
+static void test_budget_smaller_than_a_solve_still_converges(void **state)
+{
+    const vfslam_sim_graph *g = &g_city;
+    vfslam_limits lim = vfslam_sim_limits(g);
+    vfslam_config cfg;
+    vfslam_t *slam, *batch;
+    vfslam_solve_stats st, bs;
+    double clock[2] = {0.0, 0.25}, chi2, worst = 0.0;
+    stream s;
+    uint32_t k, cuts = 0, solves = 0, extra = 0, i;
+    int solved;
+    (void)state;
+    vfslam_config_default(&cfg);
+    cfg.policy = VFSLAM_POLICY_TIME_BUDGET;
+    cfg.policy_budget_ms = 1.0;
+    cfg.clock_ms = ticking_clock;
+    cfg.clock_user = clock;
+    slam = vt_track(vt_make(&lim, &cfg));
+    stream_init(&s, g);
+    for (k = 0; k < g->node_count; ++k) {
+        (void)stream_next(&s, slam, 0);
+        assert_code(vfslam_update(slam, &solved, &st), VFSLAM_OK);
+        if (!solved) continue;
+        ++solves;
+        cuts += st.budget_cut != 0;
+        if (st.budget_cut) assert_int_equal(vfslam_solve_due(slam), 1);
+        /* the times are the caller's clock's */
+        assert_true(st.ms_total == floor(st.ms_total / 0.25) * 0.25);
+        for (i = 0; i <= k; ++i) {
+            vfslam_pose p;
+            assert_code(vfslam_get_pose(slam, g->ids[i], &p, NULL), VFSLAM_OK);
+        }
+    }
+    assert_true(solves > 0);
+    assert_true(cuts > 0); /* the budget did bind */
+    assert_true(extra > 0 || vfslam_solve_due(slam) == 0);
+    /* the robot stops; the updates it keeps calling finish the work */
+    while (vfslam_solve_due(slam) && extra < 1000) {
+        assert_code(vfslam_update(slam, &solved, &st), VFSLAM_OK);
+        assert_int_equal(solved, 1);
+        ++extra;
+    }
+    assert_int_equal(vfslam_solve_due(slam), 0);
+    batch = batch_solve(g, &bs);
+    assert_code(vfslam_chi2(slam, &chi2), VFSLAM_OK);
+    assert_rel(chi2, bs.chi2_final, 1e-6, "budgeted stream's chi2 vs batch");
+    /* the keyframes after the last closure are composed by odometry on the optimum (PROPAGATED),
+     * which is the optimum too */
+    for (i = 0; i < g->node_count; ++i) {
+        vfslam_pose a, b;
+        assert_code(vfslam_get_pose(slam, g->ids[i], &a, NULL), VFSLAM_OK);
+        assert_code(vfslam_get_pose(batch, g->ids[i], &b, NULL), VFSLAM_OK);
+        worst = fmax(worst, fmax(hypot(a.x - b.x, a.y - b.y), fabs(wrap(a.theta - b.theta))));
+    }
+    /* both stop Gauss-Newton at a 1e-6 relative decrease of chi2: the poses agree to what that
+     * leaves in the flattest direction of the objective */
+    if (!(worst < 1e-3)) fail_msg("budgeted stream's poses differ from batch by %.3g", worst);
+    vt_release(batch);
+    vt_release(slam);
+}
+
 /*
  * Issue 17: one rejected edge must not brick the stream.  The odometry edge of keyframe 150 (its
  * only edge to the past) comes with a NaN and is refused; keyframe 150 stays unconnected.  Every
@@ -878,6 +954,7 @@ int main(void)
         cmocka_unit_test_teardown(test_gps_interleaved, teardown),
         cmocka_unit_test_teardown(test_disconnected_keeps_last_poses, teardown),
         cmocka_unit_test_teardown(test_rejected_edge_does_not_stop_the_stream, teardown),
+        cmocka_unit_test_teardown(test_budget_smaller_than_a_solve_still_converges, teardown),
         cmocka_unit_test_teardown(test_out_of_memory_keeps_last_poses, teardown),
     };
     return vt_run_group_tests(tests, group_setup, group_teardown);

@@ -137,9 +137,12 @@ typedef enum vfslam_policy {
     VFSLAM_POLICY_ON_DEMAND = 0,        /**< only vfslam_solve() solves (default) */
     VFSLAM_POLICY_EVERY_N_KEYFRAMES = 1,/**< every policy_every_n new keyframes */
     VFSLAM_POLICY_LOOP_CLOSURE = 2,     /**< whenever a loop closure arrived since the last solve */
-    VFSLAM_POLICY_TIME_BUDGET = 3       /**< like LOOP_CLOSURE; the polish (full method) stops at its
-                                             first accepted step after policy_budget_ms from the
-                                             solve's start */
+    VFSLAM_POLICY_TIME_BUDGET = 3       /**< like LOOP_CLOSURE, within policy_budget_ms from the
+                                             solve's start: the polish (full method) begins a
+                                             Gauss-Newton iteration only when its expected cost
+                                             fits, and what it leaves is continued at the next
+                                             update (stats.budget_cut); a cold linear stage (after
+                                             a loop the warm start cannot take) is not cut */
 } vfslam_policy;
 
 /** Whether a solve certifies its map (DESIGN.md "Certificate"): the chordal objective F of SE-Sync
@@ -351,6 +354,14 @@ typedef struct vfslam_solve_stats {
     uint32_t edges_rejected; /**< §6: edges the solve left out */
     uint32_t edges_readmitted; /**< rejected by the cycle test, re-admitted by the chi2 test */
     int warm_start;          /**< 1: the polish started from the previous solution (streaming) */
+    /** TIME_BUDGET: 1 when the budget stopped the polish before it converged (it begins an
+     *  iteration only when its expected cost fits): the poses are its last accepted iterate (with
+     *  no iteration begun: the previous solution, the new keyframes composed on it), and the
+     *  solve stays due, so the next vfslam_update continues from them */
+    int budget_cut;
+    /** TIME_BUDGET: 1 when the whole-graph §6 cycle test was due but its last run took longer than
+     *  the budget: the verdicts were carried over instead (vfslam_solve always runs it) */
+    int cycle_test_deferred;
     int georeferenced;       /**< 1: GPS fixed the map to east/north (vfslam_get_pose_enu) */
     double ms_outliers;      /**< time in §6 */
     double ms_certify;       /**< the certificate, all parts (0 when not run) */

@@ -160,6 +160,13 @@ struct vfslam {
     vfs_georef georef;                   /* §5: committed with the last solve that had GPS */
     int georef_valid;
     vfslam_solve_stats last_stats;
+    /* TIME_BUDGET (solve.c, DESIGN.md "Time budget"): the last solve stopped before it converged
+     * (the next update continues), what one polish iteration costs, what the last whole-graph
+     * cycle test took (0: not measured yet) */
+    int budget_unfinished;
+    double budget_iteration_ms;
+    double budget_credit_ms;  /* budget the cut updates left unused, for an iteration longer than one */
+    double cycle_test_ms;
     vfs_heap heap;                       /* the current solve's heap account (vfs_stage_of) */
 
     char message[VFS_ERROR_MESSAGE_BYTES];

@@ -148,7 +148,7 @@ static int step(const vfs_stage *S, vfs_lsq *L, int *analysed, vfs_rsys *sys, do
     return VFSLAM_OK;
 }
 
-int vfs_polish(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stats *st, double deadline_ms)
+int vfs_polish(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stats *st, vfs_budget *budget)
 {
     vfs_scratch *sc = S->scratch;
     uint32_t n = S->graph->node_count, m = S->graph->edge_count;
@@ -190,7 +190,17 @@ int vfs_polish(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stats *st, do
 
     chi2 = vfs_polish_objective(S->graph, pose, gauge);
     for (it = 0; it < S->config->gn_max_iterations;) {
-        double chi2_trial;
+        double chi2_trial, began = 0.0;
+        if (budget && budget->deadline_ms > 0.0) {
+            /* the budget: begin an iteration only when it is expected to end in time (an
+             * iteration is not cut in the middle: its factorisation's work would be lost); the
+             * rest is left to the next update, which starts from this iterate */
+            began = vfs_now_ms(S->config);
+            if (began + budget->iteration_ms > budget->deadline_ms) {
+                budget->cut = 1;
+                break;
+            }
+        }
         lambda_used = lambda;
         if (normal) {
             if (!assembled) vfs_normal_assemble(&H, S, pose, lambda);
@@ -215,6 +225,13 @@ int vfs_polish(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stats *st, do
         ++it;
         apply_step(S, pose, dx, trial, gauge);
         chi2_trial = vfs_polish_objective(S->graph, trial, gauge);
+        if (budget && budget->deadline_ms > 0.0) {
+            /* what this iteration cost, decaying slowly so that one fast iteration does not
+             * make the next update over-commit */
+            double spent = vfs_now_ms(S->config) - began;
+            budget->iteration_ms = spent > budget->iteration_ms ? spent
+                                                                 : 0.9 * budget->iteration_ms + 0.1 * spent;
+        }
         if (isfinite(chi2_trial) && chi2_trial <= chi2) {
             double decrease = chi2 - chi2_trial;
             memcpy(pose, trial, sizeof(vfslam_pose) * n);
@@ -222,7 +239,6 @@ int vfs_polish(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stats *st, do
             /* keep some damping while it is helping; plain Gauss-Newton once it is negligible */
             lambda = lambda > VFS_LAMBDA_LAST ? lambda / 10.0 : 0.0;
             if (decrease <= S->config->gn_relative_tolerance * chi2) break;
-            if (deadline_ms > 0.0 && vfs_now_ms(S->config) > deadline_ms) break; /* streaming budget */
             if (normal && lambda_used == 0.0 && lambda == 0.0 &&
                 converged_on_last_factor(S, &H, pose, trial, dx, &chi2, gauge)) break;
             assembled = normal && lambda == 0.0 && lambda_used == 0.0;

@@ -86,6 +86,14 @@ static int verdicts_carry_over(const struct vfslam *slam)
            slam->edge_count - slam->cycle_test_edges <= cycle_test_interval(slam->cycle_test_edges);
 }
 
+/* TIME_BUDGET: the whole-graph cycle test is due but did not fit the budget last time */
+static int cycle_test_deferred(const struct vfslam *slam)
+{
+    return slam->config.policy == VFSLAM_POLICY_TIME_BUDGET &&
+           slam->config.outliers == VFSLAM_OUTLIERS_REJECT && slam->cycle_tested &&
+           slam->cycle_test_ms > slam->config.policy_budget_ms;
+}
+
 /* on the component C the solve covers: its poses from the handle are the start */
 static int warm_start_allowed(const struct vfslam *slam, const vfs_component *C)
 {
@@ -147,7 +155,7 @@ static int certify_solution(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_
         S->config->method == VFSLAM_METHOD_FULL && !st->georeferenced) {
         vfslam_solve_stats alt = *st;
         size_t mark = S->scratch->used;
-        rc = vfs_polish(S, chordal, &alt, 0.0);
+        rc = vfs_polish(S, chordal, &alt, NULL);
         S->scratch->used = mark;
         if (rc == VFSLAM_OK) {
             double chi2_restart = vfs_chi2_of(S->graph, chordal);
@@ -173,7 +181,7 @@ static int certify_solution(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_
  * GPS in its equations) and keep whichever ends lower.  Never triggered on well-posed graphs, so
  * it costs nothing there.
  */
-static int second_start(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stats *st, double deadline)
+static int second_start(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stats *st, vfs_budget *budget)
 {
     uint32_t n = S->graph->node_count, m = 0, k;
     int gauge = !st->georeferenced, rc;
@@ -197,7 +205,7 @@ static int second_start(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stat
     }
     /* the seed's systems are dead: the polish gets the scratch above the second start's poses */
     S->scratch->used = alt_mark;
-    if (rc == VFSLAM_OK) rc = vfs_polish(S, alt, &alt_st, deadline);
+    if (rc == VFSLAM_OK) rc = vfs_polish(S, alt, &alt_st, budget);
     /* A resource failure is the solve's failure: the answer must not depend on whether memory
      * was there.  Any other failure of the second start (its linear system rank-deficient, its
      * polish diverging) only means that start is no better: keep the first. */
@@ -230,12 +238,17 @@ static int solve_component(struct vfslam *slam, const vfs_stage *whole, const vf
     uint8_t *active;
     vfs_check *checks;
     vfs_georef georef = {1.0, 0.0, 0.0, 0.0};
-    double t0, t1, deadline = 0.0;
+    vfs_budget budget;
+    double t0, t1;
     uint32_t n = G.node_count, m = G.edge_count, k;
     size_t pose_mark;
     int rc = VFSLAM_OK, warm, round, cycle_tested_now = 0;
+    double cycle_ms = 0.0;
 
     S.graph = &G;
+    budget.deadline_ms = 0.0;
+    budget.iteration_ms = slam->budget_iteration_ms;
+    budget.cut = 0;
     memset(&st, 0, sizeof st);
     st.method = slam->config.method;
     st.nodes = slam->node_count;
@@ -262,7 +275,9 @@ static int solve_component(struct vfslam *slam, const vfs_stage *whole, const vf
         t1 = vfs_now_ms(&slam->config);
         goto commit;
     }
-    if (carry_verdicts && verdicts_carry_over(slam)) {
+    if (carry_verdicts && !verdicts_carry_over(slam) && cycle_test_deferred(slam))
+        st.cycle_test_deferred = 1;
+    if (carry_verdicts && (verdicts_carry_over(slam) || st.cycle_test_deferred)) {
         /* streaming: the edges the last solve judged keep their verdicts; the ones added since
          * (and any the last solve did not cover) are judged by the chi2 test against this
          * solution (the cycle test is a whole-graph pass, too slow to repeat at every closure:
@@ -280,6 +295,7 @@ static int solve_component(struct vfslam *slam, const vfs_stage *whole, const vf
         slam->scratch.used = pose_mark;
         if (rc != VFSLAM_OK) return vfs_fail(slam, rc, "outliers: solve scratch exhausted");
         cycle_tested_now = 1;
+        cycle_ms = vfs_now_ms(&slam->config) - t0;
     }
     st.ms_outliers = vfs_now_ms(&slam->config) - t0;
     G.active = active; /* from here on the stages use the accepted edges only */
@@ -294,19 +310,26 @@ static int solve_component(struct vfslam *slam, const vfs_stage *whole, const vf
     st.chi2_linear = vfs_chi2_of(&G, pose);
     st.warm_start = warm;
     if (slam->config.policy == VFSLAM_POLICY_TIME_BUDGET && may_warm)
-        deadline = t0 + slam->config.policy_budget_ms; /* from the start of the solve */
+        /* from the start of the solve, plus what earlier cut updates left unused: an iteration
+         * longer than the budget begins once the updates before it have saved its cost, so the
+         * budget holds on average and the stream still converges */
+        budget.deadline_ms = t0 + slam->config.policy_budget_ms + slam->budget_credit_ms;
     /* beyond §6: test every edge against the solution, re-admit or reject, then solve once more
      * on the accepted set if that changed it */
     for (round = 0; round < 2; ++round) {
         if (slam->config.method == VFSLAM_METHOD_FULL) {
-            rc = vfs_polish(&S, pose, &st, deadline);
+            rc = vfs_polish(&S, pose, &st, &budget);
             if (rc == VFSLAM_OK && !warm) {
                 slam->scratch.used = pose_mark; /* the first polish's systems are dead too */
-                rc = second_start(&S, pose, &st, deadline);
+                rc = second_start(&S, pose, &st, &budget);
             }
             if (rc != VFSLAM_OK) goto fail;
         }
         if (slam->config.outliers != VFSLAM_OUTLIERS_REJECT || round == 1) break;
+        /* the budget cut the polish short: an unfinished map would judge edges by what it has
+         * not fitted yet, so the chi2 test waits for the update that finishes it (it tests every
+         * edge, the ones accepted meanwhile too) */
+        if (budget.cut) break;
         if (vfs_outliers_recheck(&S, pose, active, checks) == 0) break;
         slam->scratch.used = pose_mark;
         rc = check_connected(&S);
@@ -371,7 +394,20 @@ commit:
     slam->cycle_edges_since_solve = 0;
     slam->solved_gps = slam->gps_count;
     slam->cycle_tested = slam->config.outliers == VFSLAM_OUTLIERS_REJECT;
-    if (cycle_tested_now) slam->cycle_test_edges = slam->edge_count;
+    if (cycle_tested_now) {
+        slam->cycle_test_edges = slam->edge_count;
+        slam->cycle_test_ms = cycle_ms;
+    }
+    st.budget_cut = budget.cut;
+    slam->budget_unfinished = budget.cut;
+    if (budget.deadline_ms > 0.0) {
+        double credit = slam->budget_credit_ms + slam->config.policy_budget_ms -
+                        (vfs_now_ms(&slam->config) - t0);
+        slam->budget_iteration_ms = budget.iteration_ms;
+        /* saved only while cut (a finished solve owes the next one nothing), at most what the
+         * longest iteration needs */
+        slam->budget_credit_ms = budget.cut ? fmin(fmax(credit, 0.0), budget.iteration_ms) : 0.0;
+    }
     st.ms_total = vfs_now_ms(&slam->config) - t0;
     st.solve_bytes_predicted = slam->heap.predicted;
     slam->last_stats = st;
@@ -422,8 +458,10 @@ int vfslam_solve_due(const vfslam_t *slam)
     case VFSLAM_POLICY_EVERY_N_KEYFRAMES:
         return slam->node_count >= slam->solved_nodes + slam->config.policy_every_n;
     case VFSLAM_POLICY_LOOP_CLOSURE:
-    case VFSLAM_POLICY_TIME_BUDGET:
         return slam->closures_since_solve > 0;
+    case VFSLAM_POLICY_TIME_BUDGET:
+        /* also after a solve the budget cut short: the next update continues it */
+        return slam->closures_since_solve > 0 || slam->budget_unfinished;
     default:
         return 0;
     }
@@ -447,7 +485,8 @@ int vfslam_update(vfslam_t *slam, int *solved, vfslam_solve_stats *stats)
         vfs_clear_error(slam);
         return VFSLAM_OK;
     }
-    if (slam->config.method == VFSLAM_METHOD_FULL && slam->has_solution && slam->cycle_edges_since_solve == 0 &&
+    if (slam->config.method == VFSLAM_METHOD_FULL && slam->has_solution && !slam->budget_unfinished &&
+        slam->cycle_edges_since_solve == 0 &&
         slam->gps_count == slam->solved_gps && every_node_has_a_pose(slam)) {
         /* only edges that brought new keyframes since the last solve: each new pose is its edge
          * composed onto the old optimum, which leaves every residual as it was, so the

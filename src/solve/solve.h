@@ -16,9 +16,19 @@ int vfs_solve_decoupled(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stat
  * (into *bytes, the larger), in the gauge frame and, when `georeferenced`, in east/north too */
 int vfs_decoupled_bytes(const vfs_stage *S, int georeferenced, size_t *bytes);
 
-/* §8.3: SE(2) Gauss-Newton with a Levenberg safeguard, from `pose` (updated in place); stops
- * early once vfs_now_ms() passes `deadline_ms` (0: no deadline). */
-int vfs_polish(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stats *st, double deadline_ms);
+/* A streaming solve's time budget (DESIGN.md "Time budget"): the deadline, what one Gauss-Newton
+ * iteration is expected to cost (the largest of the last ones, kept by the handle between
+ * solves), and whether the polish stopped for it. */
+typedef struct vfs_budget {
+    double deadline_ms;   /* on config.clock_ms's clock; 0: no deadline */
+    double iteration_ms;  /* expected cost of one iteration; updated by the polish */
+    int cut;              /* 1: an iteration that would not have finished in time was not begun */
+} vfs_budget;
+
+/* §8.3: SE(2) Gauss-Newton with a Levenberg safeguard, from `pose` (updated in place).  With a
+ * budget (NULL: none) it begins an iteration only when its expected cost still fits before the
+ * deadline, so `pose` is always the last accepted iterate (or the start) when it stops. */
+int vfs_polish(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stats *st, vfs_budget *budget);
 /* vfslam_solve_bytes: the polish's factorisations predicted from their analyses alone */
 int vfs_polish_bytes(const vfs_stage *S, int georeferenced, size_t *bytes);
 
