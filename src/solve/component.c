@@ -8,9 +8,7 @@
 #include "solve/component.h"
 #include "core/heap.h"
 
-/* Breadth-first search from the gauge node over every edge; `seen` gets 1 for each node reached.
- * Returns the count reached, or 0 when the scratch is short. */
-static uint32_t reach_from_gauge(const vfs_stage *S, uint8_t *seen)
+uint32_t vfs_reach_from_gauge(const vfs_stage *S, uint8_t *seen)
 {
     const vfs_graph *G = S->graph;
     uint32_t n = G->node_count, m = G->edge_count, k, head = 0, tail = 0, reached = 1;
@@ -23,13 +21,15 @@ static uint32_t reach_from_gauge(const vfs_stage *S, uint8_t *seen)
         return 0;
     }
     memset(start, 0, sizeof(uint32_t) * (n + 1));
-    for (k = 0; k < m; ++k) { start[G->edges[k].from + 1]++; start[G->edges[k].to + 1]++; }
+    for (k = 0; k < m; ++k)
+        if (vfs_graph_edge_used(G, k)) { start[G->edges[k].from + 1]++; start[G->edges[k].to + 1]++; }
     for (k = 0; k < n; ++k) start[k + 1] += start[k];
     memcpy(queue, start, sizeof(uint32_t) * n); /* fill cursors */
-    for (k = 0; k < m; ++k) {
-        adj[queue[G->edges[k].from]++] = G->edges[k].to;
-        adj[queue[G->edges[k].to]++] = G->edges[k].from;
-    }
+    for (k = 0; k < m; ++k)
+        if (vfs_graph_edge_used(G, k)) {
+            adj[queue[G->edges[k].from]++] = G->edges[k].to;
+            adj[queue[G->edges[k].to]++] = G->edges[k].from;
+        }
     memset(seen, 0, n);
     seen[0] = 1;
     queue[tail++] = 0;
@@ -79,7 +79,7 @@ int vfs_component_of_gauge(const vfs_stage *S, const vfslam_pose *pose, const ui
     C->last = pose;
     C->last_source = source;
     seen = vfs_scratch_alloc(S->scratch, n);
-    if (!seen || (reached = reach_from_gauge(S, seen)) == 0) {
+    if (!seen || (reached = vfs_reach_from_gauge(S, seen)) == 0) {
         S->scratch->used = mark;
         return vfs_stage_fail(S, VFSLAM_ERR_SCRATCH, "connectivity: solve scratch exhausted");
     }

@@ -20,6 +20,10 @@ typedef struct vfs_component {
     uint8_t *last_source_compact;
 } vfs_component;
 
+/* Breadth-first search from the gauge node over the edges S's graph uses; `seen` (one byte a
+ * node) gets 1 for each node reached.  Returns the count reached, or 0 when the scratch is short. */
+uint32_t vfs_reach_from_gauge(const vfs_stage *S, uint8_t *seen);
+
 /* Bytes of the renumbered copy of a component of this size (the solve's memory bound adds it). */
 size_t vfs_component_bytes(uint32_t nodes, uint32_t edges, uint32_t gps);
 

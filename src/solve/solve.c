@@ -11,34 +11,17 @@
 #include "solve/solve.h"
 #include "solve/stage.h"
 
-/* Breadth-first search from the gauge node; DISCONNECTED names a node it cannot reach. */
+/* §6 never disconnects the graph it is given: a guard, naming a node the accepted edges do not
+ * reach (DISCONNECTED) should that ever fail. */
 static int check_connected(const vfs_stage *S)
 {
     const vfs_graph *G = S->graph;
-    uint32_t n = G->node_count, m = G->edge_count, k, head = 0, tail = 0, reached = 1;
-    uint32_t *start = vfs_scratch_alloc(S->scratch, sizeof(uint32_t) * (n + 1));
-    uint32_t *adj = vfs_scratch_alloc(S->scratch, sizeof(uint32_t) * 2 * (size_t)m);
-    uint32_t *queue = vfs_scratch_alloc(S->scratch, sizeof(uint32_t) * n);
-    uint8_t *seen = vfs_scratch_alloc(S->scratch, n);
+    uint32_t n = G->node_count, reached, k;
     size_t mark = S->scratch->used;
-    if (!start || !adj || !queue || !seen) return vfs_stage_fail(S, VFSLAM_ERR_SCRATCH, "scratch exhausted");
-    memset(start, 0, sizeof(uint32_t) * (n + 1));
-    for (k = 0; k < m; ++k)
-        if (vfs_graph_edge_used(G, k)) { start[G->edges[k].from + 1]++; start[G->edges[k].to + 1]++; }
-    for (k = 0; k < n; ++k) start[k + 1] += start[k];
-    memcpy(queue, start, sizeof(uint32_t) * n); /* fill cursors */
-    for (k = 0; k < m; ++k)
-        if (vfs_graph_edge_used(G, k)) {
-            adj[queue[G->edges[k].from]++] = G->edges[k].to;
-            adj[queue[G->edges[k].to]++] = G->edges[k].from;
-        }
-    memset(seen, 0, n);
-    seen[0] = 1;
-    queue[tail++] = 0;
-    while (head < tail) {
-        uint32_t u = queue[head++], p;
-        for (p = start[u]; p < start[u + 1]; ++p)
-            if (!seen[adj[p]]) { seen[adj[p]] = 1; queue[tail++] = adj[p]; ++reached; }
+    uint8_t *seen = vfs_scratch_alloc(S->scratch, n);
+    if (!seen || (reached = vfs_reach_from_gauge(S, seen)) == 0) {
+        S->scratch->used = mark;
+        return vfs_stage_fail(S, VFSLAM_ERR_SCRATCH, "connectivity: solve scratch exhausted");
     }
     S->scratch->used = mark;
     if (reached < n) {
