@@ -513,10 +513,17 @@ int vfslam_update(vfslam_t *slam, int *solved, vfslam_solve_stats *stats)
         rc = solve_internal(slam, stats, 1, 1);
         /* the verdicts were carried over and the chi2 test rejected a new edge: evidence of a
          * false closure, whose pull on the map can make true closures fail the chi2 test too.
-         * Solve again with the whole-graph cycle test, which tells them apart (§6). */
+         * Solve again with the whole-graph cycle test, which tells them apart (§6) (under a
+         * time budget only when the test fits it: else the chi2 verdicts stand until a
+         * vfslam_solve, as for the periodic test) */
         for (k = before; carried && rc == VFSLAM_OK && k < slam->edge_count; ++k)
             if (slam->checks[k].verdict == VFSLAM_VERDICT_REJECTED_CHI2) {
-                rc = solve_internal(slam, stats, 1, 0);
+                if (cycle_test_deferred(slam)) {
+                    slam->last_stats.cycle_test_deferred = 1;
+                    if (stats) stats->cycle_test_deferred = 1;
+                } else {
+                    rc = solve_internal(slam, stats, 1, 0);
+                }
                 break;
             }
     }
