@@ -390,6 +390,8 @@ commit:
         /* saved only while cut (a finished solve owes the next one nothing), at most what the
          * longest iteration needs */
         slam->budget_credit_ms = budget.cut ? fmin(fmax(credit, 0.0), budget.iteration_ms) : 0.0;
+    } else {
+        slam->budget_credit_ms = 0.0; /* a solve without a budget finished the work */
     }
     st.ms_total = vfs_now_ms(&slam->config) - t0;
     st.solve_bytes_predicted = slam->heap.predicted;
