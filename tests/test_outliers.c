@@ -698,6 +698,61 @@ static void config_limits_and_determinism(void **state)
     vfslam_sim_free(&g);
 }
 
+/* --- a streaming deadline inside §6 (issue 17) ---------------------------------------------- */
+
+static double clock_far_ahead(const vfslam_config *config)
+{
+    (void)config;
+    return 1e12;
+}
+
+/* The cycle test checks a stage's deadline every 32 comparisons: past it, it stops with
+ * VFS_DEADLINE_PASSED, every edge still accepted and unjudged; without one it judges. */
+static void cycle_test_stops_at_the_deadline(void **state)
+{
+    vfslam_sim_config sc;
+    vfslam_sim_graph g;
+    vfslam_limits lim;
+    vfslam_t *slam;
+    vfs_graph G;
+    vfs_stage S;
+    uint8_t *active;
+    vfs_check *checks;
+    uint32_t k, rejected = 0;
+    (void)state;
+    vfslam_sim_config_default(&sc);
+    sc.keyframes = 600;
+    sc.false_loop_fraction = 0.1;
+    sc.seed = 5;
+    assert_int_equal(vfslam_sim_generate(&sc, &g), VFSLAM_OK);
+    lim = vfslam_sim_limits(&g);
+    slam = vt_make(&lim, NULL);
+    assert_int_equal(vfslam_sim_feed(&g, slam, 0), VFSLAM_OK);
+    G = vfs_graph_of(slam);
+    active = malloc(G.edge_count);
+    checks = malloc(sizeof *checks * G.edge_count);
+    assert_non_null(active);
+    assert_non_null(checks);
+    S = vfs_stage_of(slam, &G);
+    S.deadline_ms = 1.0;
+    S.clock_ms = clock_far_ahead;
+    vfs_scratch_reset(S.scratch);
+    assert_int_equal(vfs_outliers_cycle(&S, active, checks), VFS_DEADLINE_PASSED);
+    for (k = 0; k < G.edge_count; ++k) {
+        assert_int_equal(active[k], 1);
+        assert_int_equal(checks[k].verdict, VFSLAM_VERDICT_ACCEPTED);
+    }
+    S.deadline_ms = 0.0; /* no deadline: the same test judges, and finds the false closures */
+    vfs_scratch_reset(S.scratch);
+    assert_int_equal(vfs_outliers_cycle(&S, active, checks), VFSLAM_OK);
+    for (k = 0; k < G.edge_count; ++k) rejected += !active[k];
+    assert_true(rejected > 0);
+    free(active);
+    free(checks);
+    vt_free(slam);
+    vfslam_sim_free(&g);
+}
+
 /* --- the arena floor: the §6 scratch sized by the limits' path settings ------------------- */
 
 /* The §6 stage alone on a handle's graph, in a scratch of `bytes` (the handle's config): its code. */
@@ -1018,6 +1073,7 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(noise_free_city_nothing_rejected_exact_recovery),
+        cmocka_unit_test(cycle_test_stops_at_the_deadline),
         cmocka_unit_test(clean_noisy_cities_keep_their_closures),
         cmocka_unit_test(cities_with_false_closures_meet_the_targets),
         cmocka_unit_test(dense_city_chi2_test_catches_what_the_cycle_test_cannot_reach),

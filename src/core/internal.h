@@ -196,7 +196,20 @@ typedef struct vfs_stage {
     vfs_scratch *scratch;
     char *message;                /* VFS_ERROR_MESSAGE_BYTES: the handle's vfslam_last_error() */
     vfs_heap *heap;               /* the solve's heap account; NULL: none kept */
+    /* a streaming time budget's deadline on config.clock_ms's clock (0: none): a stage that can
+     * stop part-way checks it and returns VFS_DEADLINE_PASSED, leaving its outputs as they were */
+    double deadline_ms;
+    double (*clock_ms)(const vfslam_config *config); /* the solve's clock (solve/stage.c) */
 } vfs_stage;
+
+/* a stage stopped for the deadline (internal, never returned by a public function) */
+#define VFS_DEADLINE_PASSED 1
+
+/* has S's deadline passed? */
+static inline int vfs_deadline_passed(const vfs_stage *S)
+{
+    return S->deadline_ms > 0.0 && S->clock_ms && S->clock_ms(S->config) > S->deadline_ms;
+}
 
 /* the view of a handle's committed graph, every edge in use */
 static inline vfs_graph vfs_graph_of(const struct vfslam *slam)
@@ -224,6 +237,8 @@ static inline vfs_stage vfs_stage_of(struct vfslam *slam, const vfs_graph *G)
     S.message = slam->message;
     slam->heap.predicted = slam->heap.held = 0;
     S.heap = &slam->heap;
+    S.deadline_ms = 0.0;
+    S.clock_ms = NULL;
     return S;
 }
 

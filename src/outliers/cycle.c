@@ -549,7 +549,7 @@ int vfs_outliers_cycle(const vfs_stage *S, uint8_t *active, vfs_check *checks)
 {
     vfs_cycle Cy;
     size_t mark = S->scratch->used;
-    uint32_t m = S->graph->edge_count, k, rejected = 0;
+    uint32_t m = S->graph->edge_count, k, rejected = 0, compared;
     uint32_t *order;
     double *key;
     int rc;
@@ -570,9 +570,16 @@ int vfs_outliers_cycle(const vfs_stage *S, uint8_t *active, vfs_check *checks)
         S->scratch->used = mark;
         return rc;
     }
-    /* pass 1: every comparison on the whole graph */
-    for (k = 0; k < m; ++k)
-        if (!vfs_is_backbone(&Cy.G, k)) run_comparison(&Cy, k, 1);
+    /* pass 1: every comparison on the whole graph; a streaming deadline is checked every 32
+     * comparisons (the verdicts are then left as they were: every edge accepted, none judged) */
+    for (k = 0, compared = 0; k < m; ++k) {
+        if (vfs_is_backbone(&Cy.G, k)) continue;
+        run_comparison(&Cy, k, 1);
+        if (S->deadline_ms > 0.0 && (compared++ & 31u) == 0 && vfs_deadline_passed(S)) {
+            S->scratch->used = mark;
+            return VFS_DEADLINE_PASSED;
+        }
+    }
     rejected = decide(&Cy, active);
     /* pass 2: the comparisons whose walks used an edge pass 1 rejected are taken back and
      * repeated with those edges left out of every walk; the others would come out the same */

@@ -87,6 +87,8 @@ int vfslam_solve_bytes(vfslam_t *slam, size_t *bytes)
         S.scratch = &slam->scratch;
         S.message = slam->message;
         S.heap = NULL;
+        S.deadline_ms = 0.0;
+        S.clock_ms = NULL;
         vfs_scratch_reset(&slam->scratch);
         rc = bound(&S, &b);
         if (rc == VFSLAM_OK && slam->config.outliers == VFSLAM_OUTLIERS_REJECT)

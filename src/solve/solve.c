@@ -205,6 +205,21 @@ static int second_start(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stat
     return VFSLAM_OK;
 }
 
+/* The last solve's §6 verdicts on the edges it judged, into the component's active flags and
+ * checks (the others keep theirs: accepted, for the chi2 test to judge). */
+static void carry_verdicts_over(const struct vfslam *slam, const vfs_component *C, uint8_t *active,
+                                vfs_check *checks)
+{
+    uint32_t k;
+    for (k = 0; k < C->graph.edge_count; ++k) {
+        uint32_t e = vfs_component_edge(C, k);
+        if (e >= slam->solved_edges || slam->checks[e].verdict == VFSLAM_VERDICT_UNCHECKED) continue;
+        checks[k] = slam->checks[e];
+        active[k] = checks[k].verdict == VFSLAM_VERDICT_ACCEPTED ||
+                    checks[k].verdict == VFSLAM_VERDICT_READMITTED;
+    }
+}
+
 /* may_warm: a vfslam_update() solve (warm start, streaming shortcuts); carry_verdicts: it may also
  * keep the last solve's §6 verdicts instead of running the cycle test.  The stages run on C, the
  * gauge node's component (the whole graph, or a renumbered copy when some keyframes are not
@@ -266,19 +281,34 @@ static int solve_component(struct vfslam *slam, const vfs_stage *whole, const vf
          * solution (the cycle test is a whole-graph pass, too slow to repeat at every closure:
          * it runs again once the graph has grown by a quarter, and vfslam_solve() always
          * repeats it) */
-        for (k = 0; k < m; ++k) {
-            uint32_t e = vfs_component_edge(C, k);
-            if (e >= slam->solved_edges || slam->checks[e].verdict == VFSLAM_VERDICT_UNCHECKED) continue;
-            checks[k] = slam->checks[e];
-            active[k] = checks[k].verdict == VFSLAM_VERDICT_ACCEPTED ||
-                        checks[k].verdict == VFSLAM_VERDICT_READMITTED;
-        }
+        carry_verdicts_over(slam, C, active, checks);
     } else if (slam->config.outliers == VFSLAM_OUTLIERS_REJECT) {
+        /* under a time budget, with verdicts to fall back on, the test stops at the deadline */
+        if (slam->config.policy == VFSLAM_POLICY_TIME_BUDGET && may_warm && carry_verdicts &&
+            slam->cycle_tested) {
+            S.deadline_ms = t0 + slam->config.policy_budget_ms;
+            S.clock_ms = vfs_now_ms;
+        }
         rc = vfs_outliers_cycle(&S, active, checks);
+        S.deadline_ms = 0.0;
         slam->scratch.used = pose_mark;
-        if (rc != VFSLAM_OK) return vfs_fail(slam, rc, "outliers: solve scratch exhausted");
-        cycle_tested_now = 1;
         cycle_ms = vfs_now_ms(&slam->config) - t0;
+        if (rc == VFS_DEADLINE_PASSED) {
+            /* deferred: the last verdicts stand, and the time it took so far says it does not
+             * fit (cycle_test_deferred) until a vfslam_solve runs it */
+            for (k = 0; k < m; ++k) {
+                active[k] = 1;
+                memset(&checks[k], 0, sizeof checks[k]);
+                checks[k].verdict = VFSLAM_VERDICT_ACCEPTED;
+            }
+            carry_verdicts_over(slam, C, active, checks);
+            st.cycle_test_deferred = 1;
+            slam->cycle_test_ms = cycle_ms;
+            rc = VFSLAM_OK;
+        } else {
+            if (rc != VFSLAM_OK) return vfs_fail(slam, rc, "outliers: solve scratch exhausted");
+            cycle_tested_now = 1;
+        }
     }
     st.ms_outliers = vfs_now_ms(&slam->config) - t0;
     G.active = active; /* from here on the stages use the accepted edges only */
