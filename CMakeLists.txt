@@ -36,7 +36,7 @@ target_link_libraries(vfslam_cxsparse INTERFACE ${CXSPARSE_LIBRARY})
 # build this one list.  By layer, lowest first (DESIGN.md "Layers"; scripts/layers.sh checks that
 # no file includes from a layer above its own).
 set(VFSLAM_SOURCES
-  src/core/error.c src/core/error_read.c src/core/format.c src/core/heap.c src/core/scratch.c
+  src/core/error.c src/core/format.c src/core/heap.c src/core/scratch.c
   src/core/se2.c src/core/chi2.c
   src/linalg/real_expand.c src/linalg/qr.c src/linalg/lsq.c src/linalg/cholesky.c
   src/linalg/block_cholesky.c src/linalg/predict.c

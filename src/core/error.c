@@ -124,3 +124,15 @@ void vfs_clear_error(struct vfslam *slam)
 {
     if (slam) slam->message[0] = '\0';
 }
+
+/* A read-back call's failure: it takes a const handle and sets its message all the same (one
+ * handle is used by one thread at a time, vfslam.h, so the write is the caller's own, and the
+ * arena the handle lives in is writable memory). */
+int vfs_fail_read(const struct vfslam *slam, int code, const char *fmt, ...)
+{
+    va_list ap;
+    va_start(ap, fmt);
+    vfs_vfail((struct vfslam *)(uintptr_t)slam, code, fmt, ap);
+    va_end(ap);
+    return code;
+}

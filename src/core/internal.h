@@ -161,10 +161,9 @@ struct vfslam {
     vfs_georef georef;                   /* §5: committed with the last solve that had GPS */
     int georef_valid;
     vfslam_solve_stats last_stats;
-    /* TIME_BUDGET (solve.c, DESIGN.md "Time budget"): the last solve stopped before it converged
-     * (the next update continues), what one polish iteration costs, what the last whole-graph
-     * cycle test took (0: not measured yet) */
-    int budget_unfinished;
+    /* TIME_BUDGET (solve.c, DESIGN.md "Time budget"; last_stats.budget_cut says whether the last
+     * solve stopped before it converged): what one polish iteration costs, what the last
+     * whole-graph cycle test took (0: not measured yet) */
     double budget_iteration_ms;
     double budget_credit_ms;  /* budget the cut updates left unused, for an iteration longer than one */
     double cycle_test_ms;
@@ -259,7 +258,7 @@ static inline int vfs_resource_error(int rc)
 }
 int vfs_vfail(struct vfslam *slam, int code, const char *fmt, va_list ap);
 void vfs_clear_error(struct vfslam *slam);
-/* error_read.c: the same for a read-back call, on its const handle (a success leaves the message
+/* error.c: the same for a read-back call, on its const handle (a success leaves the message
  * as it was, so that the message of a failed solve survives reading the poses it kept) */
 int vfs_fail_read(const struct vfslam *slam, int code, const char *fmt, ...) VFS_FORMAT_CHECK(3, 4);
 /* the same for a stage: its message is the handle's */

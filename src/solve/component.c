@@ -68,6 +68,8 @@ int vfs_component_of_gauge(const vfs_stage *S, const vfslam_pose *pose, const ui
     size_t mark = S->scratch->used;
     uint8_t *seen;
     uint32_t *new_of = NULL, *node_of, *edge_of;
+    vfslam_pose *last;
+    uint8_t *last_source;
     unsigned char *cursor;
     vfs_edge_rec *edges;
     vfs_ctriplet *triplets;
@@ -103,8 +105,8 @@ int vfs_component_of_gauge(const vfs_stage *S, const vfslam_pose *pose, const ui
     new_of = take(&cursor, sizeof(uint32_t) * (size_t)n);
     C->node_of = node_of = take(&cursor, sizeof(uint32_t) * (size_t)nr);
     ids = take(&cursor, sizeof(int64_t) * (size_t)nr);
-    C->last_compact = take(&cursor, sizeof(vfslam_pose) * (size_t)nr);
-    C->last_source_compact = take(&cursor, nr);
+    C->last = last = take(&cursor, sizeof(vfslam_pose) * (size_t)nr);
+    C->last_source = last_source = take(&cursor, nr);
     C->edge_of = edge_of = take(&cursor, sizeof(uint32_t) * (size_t)mr);
     edges = take(&cursor, sizeof(vfs_edge_rec) * (size_t)mr);
     triplets = take(&cursor, sizeof(vfs_ctriplet) * VFS_TRIPLETS_PER_EDGE * (size_t)mr);
@@ -115,8 +117,8 @@ int vfs_component_of_gauge(const vfs_stage *S, const vfslam_pose *pose, const ui
         new_of[k] = nr;
         node_of[nr] = k;
         ids[nr] = G->node_ids[k];
-        C->last_compact[nr] = pose[k];
-        C->last_source_compact[nr] = source[k];
+        last[nr] = pose[k];
+        last_source[nr] = source[k];
         ++nr;
     }
     for (k = 0, mr = 0; k < m; ++k) {
@@ -150,8 +152,6 @@ int vfs_component_of_gauge(const vfs_stage *S, const vfslam_pose *pose, const ui
     C->graph.triplets = triplets;
     C->graph.gps = gps;
     C->graph.active = NULL;
-    C->last = C->last_compact;
-    C->last_source = C->last_source_compact;
     return VFSLAM_OK;
 }
 

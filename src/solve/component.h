@@ -16,8 +16,6 @@ typedef struct vfs_component {
     /* one heap block (config.alloc) holding the renumbered copy; NULL when none was needed */
     void *block;
     size_t bytes;
-    vfslam_pose *last_compact;
-    uint8_t *last_source_compact;
 } vfs_component;
 
 /* Breadth-first search from the gauge node over the edges S's graph uses; `seen` (one byte a

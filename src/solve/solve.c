@@ -294,13 +294,9 @@ static int solve_component(struct vfslam *slam, const vfs_stage *whole, const vf
         slam->scratch.used = pose_mark;
         cycle_ms = vfs_now_ms(&slam->config) - t0;
         if (rc == VFS_DEADLINE_PASSED) {
-            /* deferred: the last verdicts stand, and the time it took so far says it does not
-             * fit (cycle_test_deferred) until a vfslam_solve runs it */
-            for (k = 0; k < m; ++k) {
-                active[k] = 1;
-                memset(&checks[k], 0, sizeof checks[k]);
-                checks[k].verdict = VFSLAM_VERDICT_ACCEPTED;
-            }
+            /* deferred: the last verdicts stand (the stopped test left every edge accepted), and
+             * the time it took so far says it does not fit (cycle_test_deferred) until a
+             * vfslam_solve runs it */
             carry_verdicts_over(slam, C, active, checks);
             st.cycle_test_deferred = 1;
             slam->cycle_test_ms = cycle_ms;
@@ -412,7 +408,6 @@ commit:
         slam->cycle_test_ms = cycle_ms;
     }
     st.budget_cut = budget.cut;
-    slam->budget_unfinished = budget.cut;
     if (budget.deadline_ms > 0.0) {
         double credit = slam->budget_credit_ms + slam->config.policy_budget_ms -
                         (vfs_now_ms(&slam->config) - t0);
@@ -476,7 +471,7 @@ int vfslam_solve_due(const vfslam_t *slam)
         return slam->closures_since_solve > 0;
     case VFSLAM_POLICY_TIME_BUDGET:
         /* also after a solve the budget cut short: the next update continues it */
-        return slam->closures_since_solve > 0 || slam->budget_unfinished;
+        return slam->closures_since_solve > 0 || (slam->has_solution && slam->last_stats.budget_cut);
     default:
         return 0;
     }
@@ -500,7 +495,7 @@ int vfslam_update(vfslam_t *slam, int *solved, vfslam_solve_stats *stats)
         vfs_clear_error(slam);
         return VFSLAM_OK;
     }
-    if (slam->config.method == VFSLAM_METHOD_FULL && slam->has_solution && !slam->budget_unfinished &&
+    if (slam->config.method == VFSLAM_METHOD_FULL && slam->has_solution && !slam->last_stats.budget_cut &&
         slam->cycle_edges_since_solve == 0 &&
         slam->gps_count == slam->solved_gps && every_node_has_a_pose(slam)) {
         /* only edges that brought new keyframes since the last solve: each new pose is its edge
