@@ -45,7 +45,7 @@ set(VFSLAM_SOURCES
   src/outliers/cycle.c src/outliers/paths.c src/outliers/connect.c src/outliers/recheck.c
   src/outliers/status.c
   src/solve/stage.c src/solve/memory.c src/solve/plan.c src/solve/component.c src/solve/normal_equations.c src/solve/seed.c
-  src/solve/decoupled.c src/solve/polish.c src/solve/certify.c src/solve/certify_check.c
+  src/solve/decoupled.c src/solve/polish.c src/solve/robust.c src/solve/certify.c src/solve/certify_check.c
   src/solve/certify_escape.c src/solve/solve.c
   src/ingest/arena.c src/ingest/graph.c
   src/io/g2o_read.c src/io/g2o_write.c src/io/tum.c)

@@ -295,6 +295,214 @@ static void single_gross_false_closure_on_a_small_loop(void **state)
     vt_graph_free(&g);
 }
 
+/* One loop of `n` 1 m steps with odometry noise 2 cm and 0.5 deg a step, closed by one closure
+ * from the last keyframe: to the first (true, with its own noise), or to the keyframe half way
+ * round claimed 1 m away (false, as Vertigo's random outliers are). */
+static void long_loop(vt_graph *g, uint32_t n, int false_closure, uint64_t seed)
+{
+    vt_rng r = {seed};
+    double radius = (double)n / (2.0 * VT_PI);
+    uint32_t k;
+    graph_init(g, n, n + 1);
+    for (k = 0; k < n; ++k) {
+        double a = 2.0 * VT_PI * (double)k / (double)n;
+        g->truth[k].x = radius * sin(a);
+        g->truth[k].y = radius - radius * cos(a);
+        g->truth[k].theta = a > VT_PI ? a - 2.0 * VT_PI : a;
+    }
+    for (k = 0; k + 1 < n; ++k) vt_graph_edge(g, k, k + 1, 0.02, 0.5 * VT_PI / 180.0, 1.0, &r);
+    if (!false_closure) {
+        vt_graph_edge(g, n - 1, 0, 0.05, 0.01, 1.0, &r);
+    } else {
+        vt_graph_edge(g, n - 1, n / 2, 0.05, 0.01, 0.0, &r);
+        g->edges[g->m - 1].dx = 1.0;
+        g->edges[g->m - 1].dy = 0.3;
+        g->edges[g->m - 1].dtheta = 0.1;
+    }
+    g->edges[g->m - 1].sensor = VFSLAM_SENSOR_LOOP_CLOSURE;
+}
+
+/* Issue 15, item 1: a single loop of 600 keyframes, no alternative to its closure but the long
+ * odometry chain.  The true closure is kept with the chi2 of `keep` (it is judged against the
+ * innovation covariance, drift included, not its own); the false one is rejected.  Five seeds. */
+static void one_long_loop_keeps_its_true_closure(void **state)
+{
+    uint64_t seed;
+    (void)state;
+    for (seed = 1; seed <= 5; ++seed) {
+        vt_graph g;
+        vfslam_config keep;
+        vfslam_solve_stats st, st_keep;
+        vfslam_t *slam, *kept;
+        vfslam_edge_status es;
+        double chi2, chi2_keep;
+        long_loop(&g, 600, 0, seed);
+        slam = vt_graph_solve(&g, NULL, &st);
+        vfslam_config_default(&keep);
+        keep.outliers = VFSLAM_OUTLIERS_KEEP;
+        kept = vt_graph_solve(&g, &keep, &st_keep);
+        assert_int_equal(st.edges_rejected, 0);
+        assert_int_equal(vfslam_get_edge_status(slam, g.m - 1, &es), VFSLAM_OK);
+        assert_true(es.verdict == VFSLAM_VERDICT_ACCEPTED || es.verdict == VFSLAM_VERDICT_READMITTED);
+        assert_non_null(strstr(es.reason, "innovation"));
+        assert_int_equal(vfslam_chi2(slam, &chi2), VFSLAM_OK);
+        assert_int_equal(vfslam_chi2(kept, &chi2_keep), VFSLAM_OK);
+        assert_true(fabs(chi2 - chi2_keep) <= 1e-6 * chi2_keep);
+        vt_free(kept);
+        vt_free(slam);
+        vt_graph_free(&g);
+
+        long_loop(&g, 600, 1, seed);
+        slam = vt_graph_solve(&g, NULL, &st);
+        assert_int_equal(st.edges_rejected, 1);
+        assert_int_equal(vfslam_get_edge_status(slam, g.m - 1, &es), VFSLAM_OK);
+        assert_true(is_rejected(es.verdict));
+        vt_free(slam);
+        vt_graph_free(&g);
+    }
+}
+
+/* Issue 15, item 2: a simulated city with many gross false closures (Vertigo's random protocol:
+ * endpoints uniform over the keyframes, measurement N(0, 0.3 m) and N(0, 10 deg), the first
+ * closure's information), twice its true closures in number.  Every false closure is
+ * rejected, no true one, and the map is the clean graph's optimum: the robust polish is not
+ * dragged by the false closures the cycle test keeps. */
+static void many_random_false_closures_leave_the_clean_optimum(void **state)
+{
+    vfslam_sim_config sc;
+    vfslam_sim_graph g;
+    uint64_t seed;
+    (void)state;
+    for (seed = 1; seed <= 2; ++seed) {
+        vfslam_config cfg, keep;
+        vfslam_solve_stats st;
+        vt_graph spoiled;
+        vt_rng r = {100 + seed};
+        vfslam_t *slam, *clean;
+        uint32_t k, closures = 0, first_closure = 0, added, false_rejected = 0, true_rejected = 0;
+        double chi2_clean, chi2;
+        vfslam_sim_config_default(&sc);
+        sc.keyframes = 1200;
+        sc.seed = seed;
+        assert_int_equal(vfslam_sim_generate(&sc, &g), VFSLAM_OK);
+        for (k = 0; k < g.edge_count; ++k)
+            if (g.edges[k].sensor == VFSLAM_SENSOR_LOOP_CLOSURE && closures++ == 0) first_closure = k;
+        added = 2 * closures;
+        graph_init(&spoiled, g.node_count, g.edge_count + added);
+        for (k = 0; k < g.node_count; ++k) spoiled.ids[k] = g.ids[k];
+        memcpy(spoiled.edges, g.edges, sizeof(vfslam_edge) * g.edge_count);
+        spoiled.m = g.edge_count;
+        while (spoiled.m < g.edge_count + added) {
+            uint32_t i = (uint32_t)(vt_uniform(&r) * g.node_count), j = (uint32_t)(vt_uniform(&r) * g.node_count);
+            vfslam_edge *e = &spoiled.edges[spoiled.m];
+            if (i == j || i + 1 == j || j + 1 == i) continue;
+            *e = g.edges[first_closure];
+            e->from_id = g.ids[i];
+            e->to_id = g.ids[j];
+            e->dx = 0.3 * vt_normal(&r);
+            e->dy = 0.3 * vt_normal(&r);
+            e->dtheta = 10.0 * VT_PI / 180.0 * vt_normal(&r);
+            spoiled.m++;
+        }
+        vfslam_config_default(&keep);
+        keep.outliers = VFSLAM_OUTLIERS_KEEP;
+        {
+            /* the clean graph's optimum */
+            vt_graph c = spoiled;
+            c.m = g.edge_count;
+            clean = vt_graph_solve(&c, &keep, &st);
+        }
+        assert_int_equal(vfslam_chi2(clean, &chi2_clean), VFSLAM_OK);
+        vfslam_config_default(&cfg);
+        slam = vt_graph_solve(&spoiled, &cfg, &st);
+        chi2 = 0.0;
+        for (k = 0; k < spoiled.m; ++k) {
+            vfslam_edge_status es;
+            assert_int_equal(vfslam_get_edge_status(slam, k, &es), VFSLAM_OK);
+            if (k >= g.edge_count) false_rejected += (uint32_t)is_rejected(es.verdict);
+            else true_rejected += (uint32_t)is_rejected(es.verdict);
+            if (!is_rejected(es.verdict)) chi2 += es.chi2;
+        }
+        print_message("city %u kf, seed %llu, %u closures + %u random false: %u false rejected, "
+                      "%u true rejected, %u iterations, %.0f ms\n", g.node_count,
+                      (unsigned long long)seed, closures, added, false_rejected, true_rejected,
+                      (unsigned)st.iterations, st.ms_total);
+        assert_int_equal(false_rejected, added);
+        assert_int_equal(true_rejected, 0);
+        /* over the accepted (= clean) edges: the clean optimum */
+        assert_true(fabs(chi2 - chi2_clean) <= 1e-6 * chi2_clean);
+        vt_free(clean);
+        vt_free(slam);
+        vt_graph_free(&spoiled);
+        vfslam_sim_free(&g);
+    }
+}
+
+/* The same on a weak graph, where the cycle test cannot see every false closure and the robust
+ * polish has to: a circle of 200 keyframes driven twice, 20 true closures between the laps, and
+ * 60 random false closures.  Three seeds. */
+static void weak_ring_with_random_false_closures(void **state)
+{
+    uint64_t seed;
+    (void)state;
+    for (seed = 1; seed <= 3; ++seed) {
+        vt_graph g;
+        vt_rng r = {seed};
+        vfslam_config keep;
+        vfslam_solve_stats st, st_clean;
+        vfslam_t *slam, *clean;
+        uint32_t k, n = 400, clean_m, false_rejected = 0, true_rejected = 0;
+        double chi2 = 0.0, chi2_clean = 0.0, radius = 200.0 / (2.0 * VT_PI);
+        graph_init(&g, n, n + 100);
+        for (k = 0; k < n; ++k) {
+            double a = 2.0 * VT_PI * (double)(k % 200) / 200.0;
+            g.truth[k].x = radius * sin(a);
+            g.truth[k].y = radius - radius * cos(a);
+            g.truth[k].theta = a > VT_PI ? a - 2.0 * VT_PI : a;
+        }
+        for (k = 0; k + 1 < n; ++k) vt_graph_edge(&g, k, k + 1, 0.02, 0.5 * VT_PI / 180.0, 1.0, &r);
+        for (k = 200; k < n; k += 10) vt_graph_edge(&g, k, k - 200, 0.05, 0.01, 1.0, &r);
+        clean_m = g.m;
+        while (g.m < clean_m + 60) {
+            uint32_t i = (uint32_t)(vt_uniform(&r) * n), j = (uint32_t)(vt_uniform(&r) * n);
+            if (i == j || i + 1 == j || j + 1 == i) continue;
+            vt_graph_edge(&g, i, j, 0.05, 0.01, 0.0, &r);
+            g.edges[g.m - 1].dx = 0.3 * vt_normal(&r);
+            g.edges[g.m - 1].dy = 0.3 * vt_normal(&r);
+            g.edges[g.m - 1].dtheta = 10.0 * VT_PI / 180.0 * vt_normal(&r);
+            g.edges[g.m - 1].sensor = VFSLAM_SENSOR_LOOP_CLOSURE;
+        }
+        slam = vt_graph_solve(&g, NULL, &st);
+        vfslam_config_default(&keep);
+        keep.outliers = VFSLAM_OUTLIERS_KEEP;
+        {
+            vt_graph c = g;
+            c.m = clean_m;
+            clean = vt_graph_solve(&c, &keep, &st_clean);
+        }
+        for (k = 0; k < g.m; ++k) {
+            vfslam_edge_status es;
+            assert_int_equal(vfslam_get_edge_status(slam, k, &es), VFSLAM_OK);
+            if (k >= clean_m) false_rejected += (uint32_t)is_rejected(es.verdict);
+            else true_rejected += (uint32_t)is_rejected(es.verdict);
+            if (!is_rejected(es.verdict)) chi2 += es.chi2;
+            if (k < clean_m) {
+                assert_int_equal(vfslam_get_edge_status(clean, k, &es), VFSLAM_OK);
+                chi2_clean += es.chi2;
+            }
+        }
+        print_message("ring 400 kf, seed %llu, 20 closures + 60 random false: %u false rejected, %u true "
+                      "rejected, chi2 %.6g (clean %.6g), %u iterations\n", (unsigned long long)seed,
+                      false_rejected, true_rejected, chi2, chi2_clean, (unsigned)st.iterations);
+        assert_int_equal(false_rejected, 60);
+        assert_int_equal(true_rejected, 0);
+        assert_true(fabs(chi2 - chi2_clean) <= 1e-6 * chi2_clean);
+        vt_free(clean);
+        vt_free(slam);
+        vt_graph_free(&g);
+    }
+}
+
 static void keep_mode_rejects_nothing(void **state)
 {
     vfslam_sim_config sc;
@@ -389,6 +597,9 @@ static void verdicts_have_reasons(void **state)
     vt_free(slam);
 
     vfslam_config_default(&cfg);
+    /* the linear methods judge by e'Omega e against the gate itself (the full method's innovation
+     * test holds the gate's rate for the whole map, so a low gate alone does not reject there) */
+    cfg.method = VFSLAM_METHOD_DECOUPLED;
     cfg.outlier_chi2_reject = 1.0;
     lim = vfslam_sim_limits(&g);
     slam = vt_make(&lim, &cfg);
@@ -504,7 +715,7 @@ static void recheck_readmits_and_rejects(void **state)
     /* the stage on its own: the graph read-only, the settings, the scratch, the message */
     G = vfs_graph_of(slam);
     S = vfs_stage_of(slam, &G);
-    assert_int_equal(vfs_outliers_recheck(&S, pose, active, checks), 2);
+    assert_int_equal(vfs_outliers_recheck(&S, pose, NULL, active, checks), 2);
     assert_int_equal(checks[t].verdict, VFSLAM_VERDICT_READMITTED);
     assert_int_equal(active[t], 1);
     assert_true(checks[t].chi2 < 1e-6);
@@ -525,12 +736,12 @@ static void recheck_readmits_and_rejects(void **state)
         assert_int_equal(n.accepted, g.m - 2);
     }
     /* once more: nothing left to change */
-    assert_int_equal(vfs_outliers_recheck(&S, pose, active, checks), 0);
+    assert_int_equal(vfs_outliers_recheck(&S, pose, NULL, active, checks), 0);
     /* an edge its own comparison vouched for is not rejected by chi2 */
     checks[f].verdict = VFSLAM_VERDICT_ACCEPTED;
     checks[f].components = VFS_CHECK_VERIFIED;
     active[f] = 1;
-    assert_int_equal(vfs_outliers_recheck(&S, pose, active, checks), 0);
+    assert_int_equal(vfs_outliers_recheck(&S, pose, NULL, active, checks), 0);
     assert_int_equal(checks[f].verdict, VFSLAM_VERDICT_ACCEPTED);
     free(pose);
     free(active);
@@ -1078,6 +1289,9 @@ int main(void)
         cmocka_unit_test(cities_with_false_closures_meet_the_targets),
         cmocka_unit_test(dense_city_chi2_test_catches_what_the_cycle_test_cannot_reach),
         cmocka_unit_test(single_gross_false_closure_on_a_small_loop),
+        cmocka_unit_test(one_long_loop_keeps_its_true_closure),
+        cmocka_unit_test(many_random_false_closures_leave_the_clean_optimum),
+        cmocka_unit_test(weak_ring_with_random_false_closures),
         cmocka_unit_test(keep_mode_rejects_nothing),
         cmocka_unit_test(verdicts_have_reasons),
         cmocka_unit_test(bridges_are_never_rejected),

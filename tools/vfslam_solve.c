@@ -4,12 +4,13 @@
  *   vfslam-solve INPUT [-o OUT.g2o] [--stats] [--method seed|decoupled|full]
  *                [--weights scalar|covariance] [--linear qr|cholesky] [--truth TRUTH.txt]
  *                [--geo OUT.txt] [--outliers reject|keep] [--rejected FILE]
- *                [--certify check|restart]
+ *                [--verdicts FILE] [--certify check|restart]
  *
  * --truth: "id x y theta" lines; --stats then reports ate_truth_m, the RMS position error after the
  * best rigid 2-D alignment.  --geo: after a solve with GPS, "id east north heading lat lon" lines
  * (lat/lon "nan" for local east/north fixes).  --outliers: §6 outlier removal (default reject);
  * --rejected: the edges it left out as "from_id to_id" lines; --stats counts them (edges_rejected).
+ * --verdicts: every edge's verdict as "from_id to_id verdict chi2 reason" lines (why, per edge).
  * --svg FILE: a picture of the graph before and after the solve (tools/svg.h: odometry grey, loop
  * closures blue, rejected edges red dashed, GPS fixes green).  --tum FILE: the solved poses as a TUM
  * trajectory, "timestamp x y z qx qy qz qw" (evo); g2o input has no time, so timestamps are 0.
@@ -48,6 +49,7 @@ typedef struct options {
     const char *geo;
     vfslam_outlier_mode outliers;
     const char *rejected;
+    const char *verdicts;
     const char *svg;
     const char *tum;
     vfslam_certify_mode certify;
@@ -65,7 +67,7 @@ static void usage(FILE *out)
     fprintf(out, "usage: vfslam-solve INPUT [-o OUT.g2o] [--stats] [--method seed|decoupled|full]\n"
                  "                    [--weights scalar|covariance] [--linear qr|cholesky]\n"
                  "                    [--truth TRUTH.txt] [--geo OUT.txt] [--outliers reject|keep]\n"
-                 "                    [--rejected FILE] [--certify check|restart]\n"
+                 "                    [--rejected FILE] [--verdicts FILE] [--certify check|restart]\n"
                  "                    [--svg FILE.svg] [--tum FILE.txt]\n");
 }
 
@@ -112,6 +114,9 @@ static int parse_args(int argc, char **argv, options *o)
             ++i;
         } else if (strcmp(a, "--rejected") == 0 && v != NULL) {
             o->rejected = v;
+            ++i;
+        } else if (strcmp(a, "--verdicts") == 0 && v != NULL) {
+            o->verdicts = v;
             ++i;
         } else if (strcmp(a, "--svg") == 0 && v != NULL) {
             o->svg = v;
@@ -316,6 +321,28 @@ static int write_rejected(const vfslam_t *slam, const char *path)
     return ok ? 0 : -1;
 }
 
+/* --verdicts: every edge's verdict, "from_id to_id verdict chi2 reason" (the reason to the end of
+ * the line), in the file's edge order. */
+static int write_verdicts(const vfslam_t *slam, const char *path)
+{
+    static const char *const names[] = {"unchecked", "accepted", "rejected_cycle", "rejected_chi2",
+                                        "readmitted"};
+    uint32_t k, m = vfslam_edge_count(slam);
+    FILE *f = fopen(path, "w");
+    int ok = f != NULL;
+    for (k = 0; ok && k < m; ++k) {
+        vfslam_edge_status es;
+        vfslam_edge e;
+        ok = vfslam_get_edge_status(slam, k, &es) == VFSLAM_OK && vfslam_get_edge(slam, k, &e) == VFSLAM_OK;
+        if (ok)
+            ok = fprintf(f, "%lld %lld %s %.6g %s\n", (long long)e.from_id, (long long)e.to_id,
+                         (unsigned)es.verdict < sizeof names / sizeof names[0] ? names[es.verdict] : "?",
+                         es.chi2, es.reason) > 0;
+    }
+    if (f != NULL && fclose(f) != 0) ok = 0;
+    return ok ? 0 : -1;
+}
+
 /* --svg: the poses copied before the solve (file scope: still reachable on an early exit) */
 static vfslam_svg_poses g_svg_before;
 
@@ -441,6 +468,11 @@ int main(int argc, char **argv)
     }
     if (o.rejected != NULL && write_rejected(slam, o.rejected) < 0) {
         fprintf(stderr, "vfslam-solve: %s: cannot write the rejected edges\n", o.rejected);
+        free(arena);
+        return 1;
+    }
+    if (o.verdicts != NULL && write_verdicts(slam, o.verdicts) < 0) {
+        fprintf(stderr, "vfslam-solve: %s: cannot write the verdicts\n", o.verdicts);
         free(arena);
         return 1;
     }

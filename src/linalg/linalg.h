@@ -139,6 +139,20 @@ int vfs_bchol_factor(vfs_bchol *F, const cs_di *H, const cs_dis *S);
 void vfs_bchol_solve(const vfs_bchol *F, double *b); /* b := H^-1 b, 3 nb values */
 void vfs_bchol_free(vfs_bchol *F);                    /* either block size */
 
+/* Selected inversion: the blocks of H^-1 on L's block pattern into Zx (9 values a block entry of
+ * L, in L's order), from a factor of vfs_bchol_factor; uses F's work vector.  NUMERICAL if the
+ * pattern is not a filled graph (cannot happen for a factor of this file). */
+int vfs_bchol_selinv(const vfs_bchol *F, double *Zx);
+/* block (i, k) of H^-1 (row-major) from Zx, when the pair is in L's pattern (or i == k): 1, else 0 */
+int vfs_bchol_selinv_block(const vfs_bchol *F, const double *Zx, int i, int k, double out[9]);
+
+/* Y = L^-1 E_p, E_p the three unit columns of block p, on the elimination-tree path from p
+ * (`parent`: the analysis' etree); Y has 9 nb values, zero outside the path on entry.  With two
+ * such, H^-1(a, b) = vfs_bchol_path_product over a's path.  vfs_bchol_path_clear zeroes the path. */
+void vfs_bchol_path_solve(const vfs_bchol *F, const int *parent, int p, double *Y);
+void vfs_bchol_path_clear(const int *parent, int p, double *Y);
+void vfs_bchol_path_product(const int *parent, int a, const double *Ya, const double *Yb, double Z[9]);
+
 /* The same in 4x4 blocks (16 values a block entry, 4 nb values a vector), for the certificate. */
 int vfs_bchol4_alloc(vfs_bchol *F, const cs_dis *S, int nb, int hnz, const vfslam_config *config);
 int vfs_bchol4_factor(vfs_bchol *F, const cs_di *H, const cs_dis *S);

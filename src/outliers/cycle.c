@@ -558,6 +558,7 @@ int vfs_outliers_cycle(const vfs_stage *S, uint8_t *active, vfs_check *checks)
         active[k] = 1;
         memset(&checks[k], 0, sizeof checks[k]);
         checks[k].verdict = VFSLAM_VERDICT_ACCEPTED;
+        checks[k].innovation = (float)NAN; /* until the innovation test runs */
     }
     rc = vfs_paths_build(&Cy.G, S);
     if (rc == VFSLAM_OK && Cy.G.candidates == 0) { /* all backbone: nothing to compare */

@@ -1,22 +1,52 @@
 /*
- * Beyond §6: after the first solve, each candidate edge against the solution (cycle.c, "AFTER THE
- * SOLVE").  A false closure fits a solution that did not use it badly (large e'Ωe); a true
- * closure the cycle test rejected by mistake fits it well and is re-admitted.  O(m), plus a sort
- * of the newly rejected edges for the connectivity guarantee.
+ * Beyond §6: after a solve, each candidate edge against the solution (cycle.c, "AFTER THE SOLVE").
+ * The statistic is the innovation test's dchi2 (solve/robust.c): a used edge's leave-one-out
+ * r'(R - Sigma)^-1 r, an unused edge's nu'(R + Sigma)^-1 nu, both chi2(3) for a true edge however
+ * long the loop it closes.  A false closure the solution did not use fits it badly; one the map
+ * bent to fit keeps a large leave-one-out dchi2; a true closure the cycle test rejected by mistake
+ * passes and is re-admitted.  O(m), plus a sort of the newly rejected edges for the connectivity
+ * guarantee.
  */
+#include <math.h>
+
 #include "core/se2.h"
 #include "outliers/cycle_internal.h"
 
-int vfs_outliers_recheck(const vfs_stage *S, const vfslam_pose *pose, uint8_t *active,
-                         vfs_check *checks)
+/* P(chi2(3) > x) = erfc(sqrt(x / 2)) + sqrt(2 x / pi) exp(-x / 2) */
+static double chi2_3_tail(double x)
 {
-    uint32_t m = S->graph->edge_count, k, fresh = 0;
+    return x <= 0.0 ? 1.0 : erfc(sqrt(0.5 * x)) + sqrt(2.0 * x / 3.14159265358979323846) * exp(-0.5 * x);
+}
+
+double vfs_innovation_threshold(double per_test_gate, uint32_t tests)
+{
+    double alpha = chi2_3_tail(per_test_gate), lo = per_test_gate, hi = per_test_gate;
+    int it;
+    if (tests <= 1 || !(alpha > 0.0)) return per_test_gate;
+    alpha /= (double)tests; /* Bonferroni: the gate's rate for the whole map */
+    while (chi2_3_tail(hi) > alpha && hi < 1e4) hi *= 2.0;
+    for (it = 0; it < 100; ++it) {
+        double mid = 0.5 * (lo + hi);
+        if (chi2_3_tail(mid) > alpha) lo = mid;
+        else hi = mid;
+    }
+    return hi;
+}
+
+int vfs_outliers_recheck(const vfs_stage *S, const vfslam_pose *pose, const float *dchi2,
+                         uint8_t *active, vfs_check *checks)
+{
+    uint32_t m = S->graph->edge_count, k, fresh = 0, tests = 0;
     double gate = S->config->outlier_chi2_reject;
     size_t mark = S->scratch->used;
     uint32_t *order = vfs_scratch_alloc(S->scratch, sizeof(uint32_t) * (m + 1));
     double *key = vfs_scratch_alloc(S->scratch, sizeof(double) * (m + 1));
     int changes = 0;
 
+    /* the innovation test's threshold holds the gate's false-alarm rate for the map, not for
+     * each edge: a clean map of thousands of closures then loses none to chance */
+    for (k = 0; dchi2 && k < m; ++k) tests += !(checks[k].components & VFS_CHECK_BACKBONE);
+    if (dchi2) gate = vfs_innovation_threshold(gate, tests);
     for (k = 0; k < m; ++k) {
         const vfs_edge_rec *E = &S->graph->edges[k];
         vfs_check *c = &checks[k];
@@ -24,13 +54,28 @@ int vfs_outliers_recheck(const vfs_stage *S, const vfslam_pose *pose, uint8_t *a
         vfs_edge_error(E, pose, e);
         chi2 = vfs_quadratic_form3(E->info, e);
         c->chi2 = (float)chi2;
+        if (dchi2 && isnan(dchi2[k])) continue; /* not tested this time: the verdict stands */
+        c->innovation = dchi2 ? dchi2[k] : (float)NAN;
         if (c->components & VFS_CHECK_BACKBONE) continue; /* trusted (cycle.c) */
-        /* an edge its own comparison vouched for keeps its place: against a solution bent by
-         * a false closure the cycle test missed, true closures fit badly too, and rejecting them
-         * would only make the map worse; the chi2 test judges the edges the cycle test could not */
-        if (active[k] && chi2 > gate && !(c->components & VFS_CHECK_VERIFIED)) {
+        if (dchi2 && dchi2[k] < 0.0f) { /* a bridge: kept, whatever the tests before said */
+            c->innovation = (float)NAN;
+            if (!active[k]) ++changes;
+            active[k] = 1;
+            c->components |= VFS_CHECK_KEPT;
+            if (c->verdict != VFSLAM_VERDICT_ACCEPTED && c->verdict != VFSLAM_VERDICT_READMITTED)
+                c->verdict = VFSLAM_VERDICT_ACCEPTED;
+            continue;
+        }
+        if (dchi2) chi2 = dchi2[k];
+        /* without the innovation statistic (own e'Omega e only), an edge its own comparison
+         * vouched for keeps its place: against a solution bent by a false closure the cycle test
+         * missed, true closures fit badly too.  The innovation test needs no such exemption: a
+         * true closure's leave-one-out dchi2 is chi2(3) at the maximum-likelihood solution, and
+         * the robust polish has taken the bending closures out before it runs */
+        if (active[k] && chi2 > gate && (dchi2 || !(c->components & VFS_CHECK_VERIFIED))) {
             active[k] = 0;
             c->verdict = VFSLAM_VERDICT_REJECTED_CHI2;
+            c->robust = 0;
             ++changes;
             if (order && key) {
                 key[k] = chi2;
@@ -41,6 +86,7 @@ int vfs_outliers_recheck(const vfs_stage *S, const vfslam_pose *pose, uint8_t *a
                     c->verdict == VFSLAM_VERDICT_REJECTED_CHI2)) {
             active[k] = 1;
             c->verdict = VFSLAM_VERDICT_READMITTED;
+            c->robust = 0;
             ++changes;
         }
     }
@@ -62,4 +108,33 @@ int vfs_outliers_recheck(const vfs_stage *S, const vfslam_pose *pose, uint8_t *a
     }
     S->scratch->used = mark;
     return changes;
+}
+
+uint32_t vfs_outliers_reconnect(const vfs_stage *S, uint8_t *active, vfs_check *checks)
+{
+    uint32_t m = S->graph->edge_count, k, count = 0, restored;
+    size_t mark = S->scratch->used;
+    uint32_t *order = vfs_scratch_alloc(S->scratch, sizeof(uint32_t) * (m + 1));
+    double *key = vfs_scratch_alloc(S->scratch, sizeof(double) * (m + 1));
+    if (!order || !key) {
+        /* no scratch to check connectivity: undo every rejection the solution's tests made */
+        for (k = restored = 0; k < m; ++k)
+            if (!active[k] && checks[k].verdict == VFSLAM_VERDICT_REJECTED_CHI2) {
+                active[k] = 1;
+                checks[k].verdict = VFSLAM_VERDICT_ACCEPTED;
+                checks[k].components |= VFS_CHECK_KEPT;
+                ++restored;
+            }
+        S->scratch->used = mark;
+        return restored;
+    }
+    for (k = 0; k < m; ++k)
+        if (!active[k] && !(checks[k].components & VFS_CHECK_BACKBONE)) {
+            key[k] = checks[k].chi2;
+            order[count++] = k;
+        }
+    vfs_sort_by_key(order, count, key);
+    restored = vfs_keep_connected(S, active, checks, order, count);
+    S->scratch->used = mark;
+    return restored;
 }

@@ -33,8 +33,8 @@ int vfslam_get_edge_status(const vfslam_t *slam, uint32_t index, vfslam_edge_sta
                      "accepted: chi2 %.3g (no alternative path to compare)", (double)c->chi2);
         else
             vfs_format(status->reason, sizeof status->reason,
-                     "accepted: chi2 %.3g, %u of %u alternative paths disagree%s", (double)c->chi2,
-                     c->disagreeing, c->paths,
+                     "accepted: chi2 %.3g, innovation %.3g, %u of %u alternative paths disagree%s",
+                     (double)c->chi2, (double)c->innovation, c->disagreeing, c->paths,
                      c->components & VFS_CHECK_UNVERIFIED ? " (inconclusive)" : "");
         break;
     case VFSLAM_VERDICT_REJECTED_CYCLE:
@@ -49,13 +49,20 @@ int vfslam_get_edge_status(const vfslam_t *slam, uint32_t index, vfslam_edge_sta
                      c->components & VFS_CHECK_THETA ? "theta" : "");
         break;
     case VFSLAM_VERDICT_REJECTED_CHI2:
-        vfs_format(status->reason, sizeof status->reason, "chi2 %.3g against the solution exceeds %.3g",
-                 (double)c->chi2, slam->config.outlier_chi2_reject);
+        if (c->robust)
+            vfs_format(status->reason, sizeof status->reason,
+                       "robust polish: chi2 %.3g exceeds %.3g at the TLS optimum (innovation %.3g)",
+                       (double)c->chi2, slam->config.outlier_chi2_reject, (double)c->innovation);
+        else
+            vfs_format(status->reason, sizeof status->reason,
+                       "innovation chi2 %.3g against the solution exceeds %.3g (own %.3g)",
+                       (double)c->innovation, slam->config.outlier_chi2_reject, (double)c->chi2);
         break;
     default:
         vfs_format(status->reason, sizeof status->reason,
-                 "re-admitted: chi2 %.3g against the solution (cycle test had %u of %u disagreeing)",
-                 (double)c->chi2, c->disagreeing, c->paths);
+                   "re-admitted%s: innovation %.3g, chi2 %.3g (cycle test had %u of %u disagreeing)",
+                   c->robust ? " by the robust polish" : "", (double)c->innovation, (double)c->chi2,
+                   c->disagreeing, c->paths);
         break;
     }
     return VFSLAM_OK;

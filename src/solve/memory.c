@@ -9,6 +9,7 @@
 #include "outliers/outliers.h"
 #include "post/post.h"
 #include "solve/certify.h"
+#include "solve/robust.h"
 #include "solve/solve.h"
 #include "solve/stage.h"
 
@@ -25,6 +26,8 @@ static int bound(const vfs_stage *S, size_t *bytes)
         rc = vfs_decoupled_bytes(S, georef, &b);
         if (rc == VFSLAM_OK && c->method == VFSLAM_METHOD_FULL) rc = vfs_polish_bytes(S, georef, &b);
     }
+    if (rc == VFSLAM_OK && c->outliers == VFSLAM_OUTLIERS_REJECT)
+        rc = vfs_robust_bytes(S, georef, c->method == VFSLAM_METHOD_FULL, &b);
     if (rc == VFSLAM_OK && c->certify != VFSLAM_CERTIFY_OFF) {
         /* beside the chordal copy of the map (solve.c certify_solution) */
         size_t chordal = vfs_heap_block(sizeof(vfslam_pose) * n), cert = 0, restart = 0;

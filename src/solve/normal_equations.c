@@ -230,8 +230,13 @@ void vfs_normal_assemble_with(vfs_normal *N, const vfs_stage *S, const vfslam_po
         const vfs_edge_rec *E = &S->graph->edges[k];
         double Ai[3 * VFS_EDGE_ROWS_MAX], Aj[3 * VFS_EDGE_ROWS_MAX], r[VFS_EDGE_ROWS_MAX];
         int ci = vfs_pose_column(E->from, N->gauge), cj = vfs_pose_column(E->to, N->gauge), nr;
-        if (!vfs_graph_edge_used(S->graph, k)) continue;
+        if (!vfs_graph_edge_used(S->graph, k) || (N->weight && !(N->weight[k] > 0.0))) continue;
         nr = rows(S, E, pose, r, Ai, Aj);
+        if (N->weight && N->weight[k] != 1.0) {
+            double s = sqrt(N->weight[k]);
+            for (a = 0; a < nr; ++a) r[a] *= s;
+            for (a = 0; a < 3 * nr; ++a) { Ai[a] *= s; Aj[a] *= s; }
+        }
         if (ci >= 0) { add_block(&Hx[9 * N->diag_slot[ci / 3]], Ai, Ai, nr); add_gradient(N, ci / 3, Ai, r, nr); }
         if (cj >= 0) { add_block(&Hx[9 * N->diag_slot[cj / 3]], Aj, Aj, nr); add_gradient(N, cj / 3, Aj, r, nr); }
         if (ci >= 0 && cj >= 0) {

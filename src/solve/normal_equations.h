@@ -25,6 +25,8 @@ typedef struct vfs_normal {
     double *g, *w;      /* gradient (permuted) and the solve's work vector (scratch) */
     size_t bytes, nnz_l;
     int pairs;          /* used edges between two unknown nodes (the analysis' size) */
+    const double *weight; /* per edge, scales its rows' contribution (0: left out, the pattern
+                           * kept); NULL: every used edge at 1 (outliers/robust.c, innovation.c) */
 } vfs_normal;
 
 /* Ordering, pattern, slots and symbolic analysis for the used edges (and GPS when !gauge), then

@@ -11,6 +11,7 @@
 
 #include "core/se2.h"
 #include "solve/normal_equations.h"
+#include "solve/robust.h"
 #include "solve/solve.h"
 #include "solve/stage.h"
 
@@ -148,6 +149,17 @@ static int step(const vfs_stage *S, vfs_lsq *L, int *analysed, vfs_rsys *sys, do
     return VFSLAM_OK;
 }
 
+/* the global model test on the polish objective f of the used edges (and GPS when !gauge) */
+static int probe_passes(const vfs_stage *S, double f, int gauge)
+{
+    uint32_t k, used = 0, n = S->graph->node_count;
+    double dof;
+    for (k = 0; k < S->graph->edge_count; ++k) used += vfs_graph_edge_used(S->graph, k) ? 1u : 0u;
+    dof = 3.0 * (double)used + (gauge ? 0.0 : 2.0 * (double)S->graph->gps_count) -
+          3.0 * (double)(gauge ? n - 1 : n);
+    return dof < 1.0 || f <= vfs_chi2_quantile_999(dof);
+}
+
 int vfs_polish(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stats *st, vfs_budget *budget)
 {
     vfs_scratch *sc = S->scratch;
@@ -161,6 +173,7 @@ int vfs_polish(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stats *st, vf
     double *dx, *colnorm, *damp, chi2, lambda = 0.0;
     vfslam_pose *trial;
     int assembled = 0;     /* H and g already assembled at pose (the decrement test did it) */
+    int plain_factor = 0;  /* H's factor is of the undamped information (a covariance) */
     double lambda_used;
 
     if (cols == 0 || S->config->gn_max_iterations == 0) return VFSLAM_OK;
@@ -206,6 +219,7 @@ int vfs_polish(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stats *st, vf
             if (!assembled) vfs_normal_assemble(&H, S, pose, lambda);
             assembled = 0;
             rc = vfs_normal_solve(&H, dx);
+            plain_factor = rc == VFSLAM_OK && lambda_used == 0.0;
             if (rc == VFSLAM_OK && H.bytes > st->qr_bytes) {
                 st->qr_bytes = H.bytes;
                 st->qr_nnz_r = H.nnz_l;
@@ -232,6 +246,11 @@ int vfs_polish(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stats *st, vf
             budget->iteration_ms = spent > budget->iteration_ms ? spent
                                                                  : 0.9 * budget->iteration_ms + 0.1 * spent;
         }
+        if (budget && budget->probe_iterations == it && !probe_passes(S, chi2_trial < chi2 ? chi2_trial : chi2, gauge)) {
+            if (isfinite(chi2_trial) && chi2_trial <= chi2) memcpy(pose, trial, sizeof(vfslam_pose) * n);
+            budget->probe_failed = 1;
+            break;
+        }
         if (isfinite(chi2_trial) && chi2_trial <= chi2) {
             double decrease = chi2 - chi2_trial;
             memcpy(pose, trial, sizeof(vfslam_pose) * n);
@@ -256,6 +275,11 @@ int vfs_polish(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stats *st, vf
         rc = vfs_normal_error(S, rc, &H, "polish");
     else if (rc != VFSLAM_OK)
         rc = vfs_lsq_error(S, rc, have_damped ? &damped : &plain, 3, "polish");
+    if (rc == VFSLAM_OK && normal && plain_factor && budget && budget->keep_factor) {
+        /* the caller's now (the innovation test reuses it): its arrays stay in the scratch */
+        *budget->keep_factor = H;
+        memset(&H, 0, sizeof H);
+    }
     vfs_normal_free(&H);
     if (have_plain) vfs_lsq_free(&plain);
     if (have_damped) vfs_lsq_free(&damped);

@@ -8,6 +8,8 @@
 #include "post/post.h"
 #include "solve/certify.h"
 #include "solve/component.h"
+#include "solve/normal_equations.h"
+#include "solve/robust.h"
 #include "solve/solve.h"
 #include "solve/stage.h"
 
@@ -164,17 +166,24 @@ static int certify_solution(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_
  * GPS in its equations) and keep whichever ends lower.  Never triggered on well-posed graphs, so
  * it costs nothing there.
  */
-static int second_start(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stats *st, vfs_budget *budget)
+static int second_start_due(const vfs_stage *S, const vfslam_pose *pose, int gauge)
 {
     uint32_t n = S->graph->node_count, m = 0, k;
+    double f = vfs_polish_objective(S->graph, pose, gauge), dof;
+    for (k = 0; k < S->graph->edge_count; ++k) m += vfs_graph_edge_used(S->graph, k) ? 1u : 0u;
+    dof = 3.0 * m + (gauge ? 0.0 : 2.0 * S->graph->gps_count) - 3.0 * (double)(gauge ? n - 1 : n);
+    return f > 3.0 * fmax(dof, 1.0) + 100.0;
+}
+
+static int second_start(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stats *st, vfs_budget *budget)
+{
+    uint32_t n = S->graph->node_count, k;
     int gauge = !st->georeferenced, rc;
-    double f = vfs_polish_objective(S->graph, pose, gauge), dof, f_alt;
+    double f = vfs_polish_objective(S->graph, pose, gauge), f_alt;
     size_t mark = S->scratch->used, alt_mark;
     vfslam_solve_stats alt_st;
     vfslam_pose *alt;
-    for (k = 0; k < S->graph->edge_count; ++k) m += vfs_graph_edge_used(S->graph, k) ? 1u : 0u;
-    dof = 3.0 * m + (gauge ? 0.0 : 2.0 * S->graph->gps_count) - 3.0 * (double)(gauge ? n - 1 : n);
-    if (!(f > 3.0 * fmax(dof, 1.0) + 100.0)) return VFSLAM_OK;
+    if (!second_start_due(S, pose, gauge)) return VFSLAM_OK;
     alt = vfs_scratch_alloc(S->scratch, sizeof(vfslam_pose) * n);
     if (!alt) return vfs_stage_fail(S, VFSLAM_ERR_SCRATCH, "second start: solve scratch exhausted");
     alt_mark = S->scratch->used;
@@ -208,16 +217,165 @@ static int second_start(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stat
 /* The last solve's §6 verdicts on the edges it judged, into the component's active flags and
  * checks (the others keep theirs: accepted, for the chi2 test to judge). */
 static void carry_verdicts_over(const struct vfslam *slam, const vfs_component *C, uint8_t *active,
-                                vfs_check *checks)
+                                vfs_check *checks, uint8_t *carried)
 {
     uint32_t k;
     for (k = 0; k < C->graph.edge_count; ++k) {
         uint32_t e = vfs_component_edge(C, k);
         if (e >= slam->solved_edges || slam->checks[e].verdict == VFSLAM_VERDICT_UNCHECKED) continue;
+        carried[k] = 1;
         checks[k] = slam->checks[e];
         active[k] = checks[k].verdict == VFSLAM_VERDICT_ACCEPTED ||
                     checks[k].verdict == VFSLAM_VERDICT_READMITTED;
     }
+}
+
+/* Rounds of polish and recheck at most: the first may run the robust polish, each later one
+ * follows a change of the accepted set. */
+#define VFS_RECHECK_ROUNDS 4
+/* Gauss-Newton iterations before the global test decides whether the robust polish is due */
+#define VFS_PROBE_ITERATIONS 3
+
+/* A §6 candidate for the robust polish: what the cycle test did not mark as backbone, and of the
+ * edges added since it ran, those that are not odometry between consecutive keyframes. */
+static int robust_candidate(const vfs_graph *G, const vfs_check *c, uint32_t k)
+{
+    const vfs_edge_rec *E = &G->edges[k];
+    if (!vfs_outlier_candidate(c)) return 0;
+    if (c->verdict != VFSLAM_VERDICT_UNCHECKED || c->paths > 0) return 1;
+    return E->sensor == VFSLAM_SENSOR_LOOP_CLOSURE || (E->to != E->from + 1 && E->from != E->to + 1);
+}
+
+/* The global model test (beyond §6): chi2 of the used edges within the chi2(dof) 0.999 quantile,
+ * dof = 3 (used edges) - 3 (nodes - 1) (Wilson-Hilferty).  A solution that fails it holds
+ * outliers the cycle test kept (or covariances far too optimistic): the robust polish runs. */
+static int global_test_passes(const vfs_graph *G, const vfslam_pose *pose)
+{
+    uint32_t k, used = 0;
+    double dof;
+    for (k = 0; k < G->edge_count; ++k) used += vfs_graph_edge_used(G, k) ? 1u : 0u;
+    dof = 3.0 * (double)used - 3.0 * ((double)G->node_count - 1.0);
+    return dof < 1.0 || vfs_chi2_of(G, pose) <= vfs_chi2_quantile_999(dof);
+}
+
+/* A proposal from §6's evidence against GNC's end: its inliers without the candidates the cycle
+ * test rejected, solved from scratch by the linear method and polished (guess-free, so no fold
+ * that a few false closures hold GNC in survives it), then every candidate within the TLS
+ * threshold there; taken when its TLS cost is lower.  T: every edge in view. */
+static int doubt_proposal(const vfs_stage *S, const vfs_stage *T, vfslam_pose *pose,
+                          const uint8_t *candidate, const uint8_t *doubted, uint8_t *inlier,
+                          vfslam_solve_stats *st)
+{
+    uint32_t n = S->graph->node_count, m = S->graph->edge_count, k, differs = 0;
+    size_t mark = S->scratch->used;
+    uint8_t *use = vfs_scratch_alloc(S->scratch, m ? m : 1), *seen = vfs_scratch_alloc(S->scratch, n);
+    vfslam_pose *alt = vfs_scratch_alloc(S->scratch, sizeof(vfslam_pose) * n);
+    vfs_graph G = *S->graph;
+    vfs_stage P = *S;
+    vfslam_solve_stats pst = *st;
+    double c2 = S->config->outlier_chi2_reject;
+    int rc;
+    if (!use || !seen || !alt) return vfs_stage_fail(S, VFSLAM_ERR_SCRATCH, "robust polish: scratch exhausted");
+    for (k = 0; k < m; ++k) {
+        use[k] = !candidate[k] || (inlier[k] && !doubted[k]);
+        differs += candidate[k] && inlier[k] && doubted[k];
+    }
+    G.active = use;
+    P.graph = &G;
+    if (differs == 0 || vfs_reach_from_gauge(&P, seen) != n) {
+        S->scratch->used = mark;
+        return VFSLAM_OK;
+    }
+    rc = initial_estimate(&P, NULL, alt, &pst, 0);
+    if (rc == VFSLAM_OK) rc = vfs_polish(&P, alt, &pst, NULL);
+    st->iterations = pst.iterations;
+    if (vfs_resource_error(rc)) {
+        S->scratch->used = mark;
+        return rc;
+    }
+    vfs_stage_clear_error(S);
+    if (rc == VFSLAM_OK && vfs_tls_cost(T, alt, candidate, c2) < vfs_tls_cost(T, pose, candidate, c2)) {
+        memcpy(pose, alt, sizeof(vfslam_pose) * n);
+        for (k = 0; k < m; ++k) {
+            double e[3];
+            if (!candidate[k]) continue;
+            vfs_edge_error(&S->graph->edges[k], pose, e);
+            inlier[k] = vfs_quadratic_form3(S->graph->edges[k].info, e) <= c2;
+        }
+    }
+    S->scratch->used = mark;
+    return VFSLAM_OK;
+}
+
+/* GNC-TLS over every candidate, used or not (solve/robust.c), and its verdicts: returns how many
+ * edges changed use, or a negative error */
+static int robust_polish(const vfs_stage *S, vfslam_pose *pose, uint8_t *active, vfs_check *checks,
+                         int gauge, vfslam_solve_stats *st)
+{
+    uint32_t m = S->graph->edge_count, k;
+    vfs_graph G = *S->graph;
+    vfs_stage T = *S;
+    uint8_t *candidate = vfs_scratch_alloc(S->scratch, m), *inlier = vfs_scratch_alloc(S->scratch, m);
+    uint8_t *doubted = vfs_scratch_alloc(S->scratch, m);
+    int rc, changes = 0;
+    if (!candidate || !inlier || !doubted)
+        return vfs_stage_fail(S, VFSLAM_ERR_SCRATCH, "robust polish: scratch exhausted");
+    for (k = 0; k < m; ++k) {
+        candidate[k] = (uint8_t)robust_candidate(S->graph, &checks[k], k);
+        doubted[k] = checks[k].verdict == VFSLAM_VERDICT_REJECTED_CYCLE;
+    }
+    G.active = NULL;
+    T.graph = &G;
+    rc = vfs_robust_polish(&T, pose, candidate, doubted, inlier, gauge, st);
+    if (rc != VFSLAM_OK) return rc;
+    rc = doubt_proposal(S, &T, pose, candidate, doubted, inlier, st);
+    if (rc != VFSLAM_OK) return rc;
+    for (k = 0; k < m; ++k) {
+        vfs_check *c = &checks[k];
+        if (!candidate[k] || inlier[k] == active[k]) continue;
+        ++changes;
+        active[k] = inlier[k];
+        double e[3];
+        vfs_edge_error(&S->graph->edges[k], pose, e);
+        c->chi2 = (float)vfs_quadratic_form3(S->graph->edges[k].info, e);
+        c->robust = 1;
+        c->components &= (uint8_t)~0x20u; /* no longer VFS_CHECK_KEPT */
+        c->verdict = inlier[k] ? VFSLAM_VERDICT_READMITTED : VFSLAM_VERDICT_REJECTED_CHI2;
+    }
+    /* the graph must stay connected: restore what holds it together (cycle.c's guarantee) */
+    return changes - (int)vfs_outliers_reconnect(S, active, checks);
+}
+
+/* the innovation test (solve/robust.c) and its verdicts (outliers/recheck.c): how many edges
+ * changed use, or a negative error */
+static int innovation_recheck(const vfs_stage *S, const vfslam_pose *pose, uint8_t *active,
+                              vfs_check *checks, const uint8_t *carried, int gauge,
+                              vfs_normal *factored)
+{
+    uint32_t m = S->graph->edge_count, k, tests = 0, fresh = 0;
+    float *dchi2 = vfs_scratch_alloc(S->scratch, sizeof(float) * (m ? m : 1));
+    uint8_t *want = vfs_scratch_alloc(S->scratch, m ? m : 1);
+    int rc;
+    if (!dchi2 || !want) return vfs_stage_fail(S, VFSLAM_ERR_SCRATCH, "outlier test: scratch exhausted");
+    for (k = 0; k < m; ++k) {
+        int candidate = vfs_outlier_candidate(&checks[k]);
+        tests += candidate ? 1u : 0u;
+        /* the edges whose verdicts were carried over keep them (streaming): the new ones and
+         * those a test of this solve changed are tested */
+        want[k] = (uint8_t)(candidate && (!carried[k] || checks[k].robust));
+        fresh += want[k];
+    }
+    /* the leave-one-out identity holds at a least-squares optimum of the used edges: the full
+     * method's; the linear methods' estimates are judged by e'Omega e as before */
+    if (S->config->method != VFSLAM_METHOD_FULL) {
+        vfs_normal_free(factored);
+        return vfs_outliers_recheck(S, pose, NULL, active, checks);
+    }
+    rc = vfs_innovation_chi2(S, pose, active, fresh == tests ? NULL : want, gauge,
+                             vfs_innovation_threshold(S->config->outlier_chi2_reject, tests),
+                             factored, dchi2);
+    if (rc != VFSLAM_OK) return rc;
+    return vfs_outliers_recheck(S, pose, dchi2, active, checks);
 }
 
 /* may_warm: a vfslam_update() solve (warm start, streaming shortcuts); carry_verdicts: it may also
@@ -233,10 +391,11 @@ static int solve_component(struct vfslam *slam, const vfs_stage *whole, const vf
     vfs_stage S = *whole;
     vfslam_solve_stats st;
     vfslam_pose *pose;
-    uint8_t *active;
+    uint8_t *active, *carried;
     vfs_check *checks;
     vfs_georef georef = {1.0, 0.0, 0.0, 0.0};
     vfs_budget budget;
+    vfs_normal kept; /* the polish's factorisation, for the innovation test (vfs_budget.keep_factor) */
     double t0, t1;
     uint32_t n = G.node_count, m = G.edge_count, k;
     size_t pose_mark;
@@ -247,6 +406,9 @@ static int solve_component(struct vfslam *slam, const vfs_stage *whole, const vf
     budget.deadline_ms = 0.0;
     budget.iteration_ms = slam->budget_iteration_ms;
     budget.cut = 0;
+    budget.probe_iterations = budget.probe_failed = 0;
+    budget.keep_factor = NULL;
+    memset(&kept, 0, sizeof kept);
     memset(&st, 0, sizeof st);
     st.method = slam->config.method;
     st.nodes = slam->node_count;
@@ -260,11 +422,15 @@ static int solve_component(struct vfslam *slam, const vfs_stage *whole, const vf
     pose = vfs_scratch_alloc(&slam->scratch, sizeof(vfslam_pose) * n);
     active = vfs_scratch_alloc(&slam->scratch, m ? m : 1);
     checks = vfs_scratch_alloc(&slam->scratch, sizeof(vfs_check) * (m ? m : 1));
-    if (!pose || !active || !checks) return vfs_fail(slam, VFSLAM_ERR_SCRATCH, "solve scratch exhausted");
+    carried = vfs_scratch_alloc(&slam->scratch, m ? m : 1);
+    if (!pose || !active || !checks || !carried)
+        return vfs_fail(slam, VFSLAM_ERR_SCRATCH, "solve scratch exhausted");
     for (k = 0; k < m; ++k) {
         active[k] = 1;
+        carried[k] = 0;
         memset(&checks[k], 0, sizeof checks[k]);
         checks[k].verdict = VFSLAM_VERDICT_ACCEPTED;
+        checks[k].innovation = (float)NAN; /* until the innovation test runs */
     }
     pose_mark = slam->scratch.used;
     if (n == 1) {
@@ -281,7 +447,7 @@ static int solve_component(struct vfslam *slam, const vfs_stage *whole, const vf
          * solution (the cycle test is a whole-graph pass, too slow to repeat at every closure:
          * it runs again once the graph has grown by a quarter, and vfslam_solve() always
          * repeats it) */
-        carry_verdicts_over(slam, C, active, checks);
+        carry_verdicts_over(slam, C, active, checks, carried);
     } else if (slam->config.outliers == VFSLAM_OUTLIERS_REJECT) {
         /* under a time budget, with verdicts to fall back on, the test stops at the deadline */
         if (slam->config.policy == VFSLAM_POLICY_TIME_BUDGET && may_warm && carry_verdicts &&
@@ -297,7 +463,7 @@ static int solve_component(struct vfslam *slam, const vfs_stage *whole, const vf
             /* deferred: the last verdicts stand (the stopped test left every edge accepted), and
              * the time it took so far says it does not fit (cycle_test_deferred) until a
              * vfslam_solve runs it */
-            carry_verdicts_over(slam, C, active, checks);
+            carry_verdicts_over(slam, C, active, checks, carried);
             st.cycle_test_deferred = 1;
             slam->cycle_test_ms = cycle_ms;
             rc = VFSLAM_OK;
@@ -323,24 +489,66 @@ static int solve_component(struct vfslam *slam, const vfs_stage *whole, const vf
          * longer than the budget begins once the updates before it have saved its cost, so the
          * budget holds on average and the stream still converges */
         budget.deadline_ms = t0 + slam->config.policy_budget_ms + slam->budget_credit_ms;
-    /* beyond §6: test every edge against the solution, re-admit or reject, then solve once more
-     * on the accepted set if that changed it */
-    for (round = 0; round < 2; ++round) {
+    /* beyond §6: the robust polish when the solution fails the global test, then the innovation
+     * test of every candidate against the solution, re-admitting or rejecting, and a solve on
+     * the accepted set whenever that changed it */
+    for (round = 0; round < VFS_RECHECK_ROUNDS; ++round) {
+        int changes = 0;
+        int robust_due = 0;
         if (slam->config.method == VFSLAM_METHOD_FULL) {
+            /* under REJECT a few iterations tell a map the cycle test left outliers in (it fails
+             * the global test) from one it did not, before a full polish of a map GNC replaces */
+            budget.probe_iterations = round == 0 && slam->config.outliers == VFSLAM_OUTLIERS_REJECT
+                                          ? VFS_PROBE_ITERATIONS : 0;
+            budget.probe_failed = 0;
+            budget.keep_factor = slam->config.outliers == VFSLAM_OUTLIERS_REJECT ? &kept : NULL;
             rc = vfs_polish(&S, pose, &st, &budget);
-            if (rc == VFSLAM_OK && !warm) {
+            budget.probe_iterations = 0;
+            budget.keep_factor = NULL;
+            robust_due = budget.probe_failed;
+            if (rc != VFSLAM_OK) goto fail;
+            /* outliers the cycle test kept fail the global test: the robust polish deals with
+             * them; the second start is for a wrong basin when nothing can be left out */
+            robust_due = robust_due || (round == 0 && slam->config.outliers == VFSLAM_OUTLIERS_REJECT &&
+                                        !budget.cut && !global_test_passes(&G, pose));
+            if (robust_due || (!warm && round == 0 && second_start_due(&S, pose, !st.georeferenced))) {
+                /* another stage moves the map: the factor kept for the innovation test is stale */
+                vfs_normal_free(&kept);
                 slam->scratch.used = pose_mark; /* the first polish's systems are dead too */
-                rc = second_start(&S, pose, &st, &budget);
             }
+            if (!warm && round == 0 && !robust_due) rc = second_start(&S, pose, &st, &budget);
             if (rc != VFSLAM_OK) goto fail;
         }
-        if (slam->config.outliers != VFSLAM_OUTLIERS_REJECT || round == 1) break;
+        if (slam->config.outliers != VFSLAM_OUTLIERS_REJECT || round == VFS_RECHECK_ROUNDS - 1) break;
         /* the budget cut the polish short: an unfinished map would judge edges by what it has
-         * not fitted yet, so the chi2 test waits for the update that finishes it (it tests every
+         * not fitted yet, so the tests wait for the update that finishes it (they test every
          * edge, the ones accepted meanwhile too) */
         if (budget.cut) break;
-        if (vfs_outliers_recheck(&S, pose, active, checks) == 0) break;
+        if (!kept.C) slam->scratch.used = pose_mark; /* else its arrays live there until the test */
+        if (robust_due) {
+            rc = robust_polish(&S, pose, active, checks, !st.georeferenced, &st);
+            if (rc < 0) goto fail;
+            changes = rc;
+            slam->scratch.used = pose_mark;
+            if (changes > 0) {
+                /* the robust verdicts' map from scratch: the linear stage on the accepted set is
+                 * guess-free, so no fold of GNC's path survives into the polish that follows */
+                rc = check_connected(&S);
+                if (rc == VFSLAM_OK) rc = initial_estimate(&S, C->last, pose, &st, 0);
+                slam->scratch.used = pose_mark;
+                if (rc != VFSLAM_OK) goto fail;
+                continue; /* polish on the robust verdicts, then the innovation test */
+            }
+            if (!warm) {
+                rc = second_start(&S, pose, &st, &budget);
+                if (rc != VFSLAM_OK) goto fail;
+                slam->scratch.used = pose_mark;
+            }
+        }
+        rc = innovation_recheck(&S, pose, active, checks, carried, !st.georeferenced, &kept);
+        if (rc < 0) goto fail;
         slam->scratch.used = pose_mark;
+        if (rc == 0) break;
         rc = check_connected(&S);
         if (rc != VFSLAM_OK) goto fail;
         /* the accepted set changed: start again from the linear stage, not from a map the
@@ -349,6 +557,8 @@ static int solve_component(struct vfslam *slam, const vfs_stage *whole, const vf
         slam->scratch.used = pose_mark;
         if (rc != VFSLAM_OK) goto fail;
     }
+    vfs_normal_free(&kept); /* a loop that ended before the innovation test */
+    slam->scratch.used = pose_mark;
     st.ms_polish = vfs_now_ms(&slam->config) - t1;
     rc = georeference(&S, pose, &st, &georef);
     if (rc != VFSLAM_OK) goto fail;
@@ -426,6 +636,7 @@ commit:
     return VFSLAM_OK;
 
 fail:
+    vfs_normal_free(&kept);
     return rc;
 }
 

@@ -23,6 +23,15 @@ typedef struct vfs_budget {
     double deadline_ms;   /* on config.clock_ms's clock; 0: no deadline */
     double iteration_ms;  /* expected cost of one iteration; updated by the polish */
     int cut;              /* 1: an iteration that would not have finished in time was not begun */
+    /* §6 under REJECT: after this many iterations (0: never) the polish stops if its map fails
+     * the global model test (chi2 above the chi2(dof) 0.999 quantile), setting probe_failed: the
+     * robust polish will replace that map, so polishing it further is wasted */
+    int probe_iterations;
+    int probe_failed;
+    /* when set, a Cholesky polish that ends on an undamped factorisation hands its normal
+     * equations here instead of freeing them (their arrays stay in the scratch above the
+     * polish's mark): the innovation test's covariance at no extra factorisation */
+    struct vfs_normal *keep_factor;
 } vfs_budget;
 
 /* §8.3: SE(2) Gauss-Newton with a Levenberg safeguard, from `pose` (updated in place).  With a
