@@ -11,7 +11,8 @@
 #include "core/heap.h"
 #include "core/internal.h"
 
-/* A sparse system being assembled: entries in row order, then compressed to CSC. */
+/* A sparse system being assembled: entries in row order, then compressed to CSC in place (the
+ * matrix's row indices and values are the entries' arrays: adding entries again overwrites it). */
 typedef struct vfs_rsys {
     int rows, cols, rows_cap;
     int nnz, nnz_cap;
@@ -19,8 +20,9 @@ typedef struct vfs_rsys {
     double *tx;
     int nrhs;
     double *rhs;        /* rows_cap x nrhs, column-major */
-    int overflow;       /* set when an add exceeded a capacity */
-    cs_di A;            /* the compressed matrix; its arrays are allocated once at init */
+    int overflow;       /* set when an add exceeded a capacity (or came after the compression) */
+    int compressed;     /* the entries' arrays hold A: compressing again is a no-op */
+    cs_di A;            /* the compressed matrix: A.p its own, A.i = ti and A.x = tx */
     int *next;          /* compression workspace, cols + 1 */
 } vfs_rsys;
 
@@ -39,7 +41,9 @@ void vfs_rsys_clear(vfs_rsys *sys);
  * real rows 2 crow, 2 crow + 1 and columns 2 ccol, 2 ccol + 1 (exact zeros of re or im skipped) */
 void vfs_rsys_add_complex(vfs_rsys *sys, int crow, int ccol, double re, double im, double w);
 
-/* sys->A = the CSC matrix of the entries (duplicates summed); no allocation */
+/* sys->A = the CSC matrix of the entries (duplicates summed), in the entries' own arrays (the
+ * entries are gone after it: a refill starts with vfs_rsys_clear, an add before it is refused as
+ * an overflow; a second compression is a no-op); no allocation */
 void vfs_rsys_compress(vfs_rsys *sys);
 
 /* the rhs column k */

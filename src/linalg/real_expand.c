@@ -1,4 +1,6 @@
-/* §4: assembling the real expansion of the complex equations, row by row, in the scratch. */
+/* §4: assembling the real expansion of the complex equations, row by row, in the scratch.  The
+ * entries are kept as triplets (row, column, value: 16 bytes) and compressed to CSC in place, so
+ * the compressed matrix shares their arrays (A.i is ti, A.x is tx) and costs no second copy. */
 #include <string.h>
 
 #include "linalg/linalg.h"
@@ -17,11 +19,10 @@ int vfs_rsys_init(vfs_rsys *sys, vfs_scratch *scratch, int rows_cap, int cols, i
     sys->rhs = vfs_scratch_alloc(scratch, sizeof(double) * (size_t)(rows_cap > 0 ? rows_cap : 1) *
                                               (size_t)(nrhs > 0 ? nrhs : 1));
     sys->A.p = vfs_scratch_alloc(scratch, sizeof(int) * (size_t)(cols + 1));
-    sys->A.i = vfs_scratch_alloc(scratch, sizeof(int) * nz);
-    sys->A.x = vfs_scratch_alloc(scratch, sizeof(double) * nz);
+    sys->A.i = sys->ti; /* compressed in place (vfs_rsys_compress) */
+    sys->A.x = sys->tx;
     sys->next = vfs_scratch_alloc(scratch, sizeof(int) * (size_t)(cols + 1));
-    if (!sys->ti || !sys->tj || !sys->tx || !sys->rhs || !sys->A.p || !sys->A.i || !sys->A.x ||
-        !sys->next)
+    if (!sys->ti || !sys->tj || !sys->tx || !sys->rhs || !sys->A.p || !sys->next)
         return VFSLAM_ERR_SCRATCH;
     return VFSLAM_OK;
 }
@@ -31,6 +32,7 @@ void vfs_rsys_clear(vfs_rsys *sys)
     sys->rows = 0;
     sys->nnz = 0;
     sys->overflow = 0;
+    sys->compressed = 0;
 }
 
 double *vfs_rsys_rhs(vfs_rsys *sys, int k)
@@ -52,7 +54,7 @@ int vfs_rsys_new_row(vfs_rsys *sys)
 
 void vfs_rsys_add(vfs_rsys *sys, int row, int col, double value)
 {
-    if (sys->nnz >= sys->nnz_cap || col < 0 || col >= sys->cols || row < 0 || row >= sys->rows) {
+    if (sys->compressed || sys->nnz >= sys->nnz_cap || col < 0 || col >= sys->cols || row < 0 || row >= sys->rows) {
         sys->overflow = 1;
         return;
     }
@@ -74,17 +76,29 @@ void vfs_rsys_add_complex(vfs_rsys *sys, int crow, int ccol, double re, double i
 void vfs_rsys_compress(vfs_rsys *sys)
 {
     int n = sys->cols, nz = sys->nnz, k, j, p, q;
-    int *Ap = sys->A.p, *Ai = sys->A.i, *next = sys->next;
-    double *Ax = sys->A.x;
-    /* counting sort by column; entries arrive in row order, so rows stay sorted in a column */
+    int *Ap = sys->A.p, *Ai = sys->ti, *dest = sys->tj, *next = sys->next;
+    double *Ax = sys->tx;
+    if (sys->compressed) return; /* the entries are the matrix already */
+    /* counting sort by column, stable: entries arrive in row order, so rows stay sorted in a
+     * column.  Each entry's place is computed first (over its column index, which is not needed
+     * after), then the entries are moved there by following the permutation's cycles: every swap
+     * puts one entry in its place for good, so at most nz swaps and no second array. */
     memset(Ap, 0, sizeof(int) * (size_t)(n + 1));
-    for (k = 0; k < nz; ++k) Ap[sys->tj[k] + 1]++;
+    for (k = 0; k < nz; ++k) Ap[dest[k] + 1]++;
     for (j = 0; j < n; ++j) Ap[j + 1] += Ap[j];
     memcpy(next, Ap, sizeof(int) * (size_t)(n + 1));
+    for (k = 0; k < nz; ++k) dest[k] = next[dest[k]]++;
     for (k = 0; k < nz; ++k) {
-        p = next[sys->tj[k]]++;
-        Ai[p] = sys->ti[k];
-        Ax[p] = sys->tx[k];
+        while (dest[k] != k) {
+            int d = dest[k], ti = Ai[d];
+            double tx = Ax[d];
+            Ai[d] = Ai[k];
+            Ax[d] = Ax[k];
+            dest[k] = dest[d];
+            dest[d] = d;
+            Ai[k] = ti;
+            Ax[k] = tx;
+        }
     }
     /* sum duplicates: the same row twice in a column is adjacent after the stable sort */
     q = 0;
@@ -97,8 +111,11 @@ void vfs_rsys_compress(vfs_rsys *sys)
         Ap[j] = start;
     }
     Ap[n] = q;
+    sys->A.i = Ai;
+    sys->A.x = Ax;
     sys->A.nzmax = sys->nnz_cap > 0 ? sys->nnz_cap : 1;
     sys->A.m = sys->rows;
     sys->A.n = n;
     sys->A.nz = -1;
+    sys->compressed = 1;
 }
