@@ -7,6 +7,7 @@
 
 #include "test_support.h"
 #include "core/internal.h"
+#include "equations/equations.h"
 #include "linalg/linalg.h"
 #include "post/post.h"
 
@@ -176,7 +177,7 @@ static void sparse_solvers_match_dense_least_squares(void **state)
     }
 }
 
-/* The whole seed system rebuilt densely from the stored triplets and weights, solved by dense
+/* The whole seed system rebuilt densely from the edges' triplets and stored weights, solved by dense
  * Householder, then the library's quartic: the positions agree with vfslam_solve to 1e-9. */
 static void seed_pipeline_matches_dense_rebuild(void **state)
 {
@@ -213,12 +214,14 @@ static void seed_pipeline_matches_dense_rebuild(void **state)
             for (v = 0; v < 2; ++v) {
                 const vfs_edge_rec *E = &slam->edges[i];
                 double s2 = cfg.weighting == VFSLAM_WEIGHTS_SCALAR ? E->sigma2_scalar
-                                                                    : 0.5 * (E->eq_cov[v][0] + E->eq_cov[v][2]);
+                                                                    : E->eq_s2[v];
                 double w = 1.0 / sqrt(s2);
                 int row = 4 * i + 2 * v;
                 for (t = 0; t < 3; ++t) {
-                    const vfs_ctriplet *c = &slam->triplets[6 * i + 3 * v + t];
+                    vfs_ctriplet all[VFS_TRIPLETS_PER_EDGE];
+                    const vfs_ctriplet *c = &all[3 * v + t];
                     double complex a;
+                    vfs_edge_triplets(E, (uint32_t)i, slam->config.eps_thres, all);
                     if (c->col == VFS_NO_INDEX) continue;
                     a = w * (c->re + I * c->im);
                     if (c->col < 2) {

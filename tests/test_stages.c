@@ -24,7 +24,6 @@
 typedef struct world {
     int64_t ids[N];
     vfs_edge_rec edges[M];
-    vfs_ctriplet triplets[M * VFS_TRIPLETS_PER_EDGE];
     vfs_graph graph;
     vfslam_config config;
     vfs_scratch scratch;
@@ -49,8 +48,7 @@ static void edge(world *w, uint32_t k, uint32_t i, uint32_t j)
     vt_diag_info(E->info, 100.0, 100.0, 400.0);
     E->sensor = (uint8_t)(j == i + 1 ? VFSLAM_SENSOR_ODOMETRY : VFSLAM_SENSOR_LOOP_CLOSURE);
     assert_code(vfs_edge_weights(E, &pivot), VFSLAM_OK);
-    assert_code(vfs_edge_equations(E, k, w->config.eps_thres, &w->triplets[k * VFS_TRIPLETS_PER_EDGE]),
-                VFSLAM_OK);
+    assert_code(vfs_edge_equations(E, k, w->config.eps_thres, NULL), VFSLAM_OK);
 }
 
 static world *world_new(size_t scratch_bytes)
@@ -73,7 +71,6 @@ static world *world_new(size_t scratch_bytes)
     w->graph.edge_count = M;
     w->graph.node_ids = w->ids;
     w->graph.edges = w->edges;
-    w->graph.triplets = w->triplets;
     w->scratch.size = scratch_bytes ? scratch_bytes : vfs_scratch_bytes(&lim);
     w->scratch.base = malloc(w->scratch.size);
     assert_non_null(w->scratch.base);

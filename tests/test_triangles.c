@@ -5,6 +5,7 @@
 
 #include "test_support.h"
 #include "core/internal.h"
+#include "equations/equations.h"
 
 static const vfslam_method methods[3] = {VFSLAM_METHOD_SEED, VFSLAM_METHOD_DECOUPLED, VFSLAM_METHOD_FULL};
 
@@ -32,9 +33,11 @@ static vfslam_t *one_edge(double dx, double dy, double dth, const double info[6]
  * (unless NULL) grows by the triplets that took part, since an equation with none is 0 anywhere */
 static double complex residual(const vfslam_t *slam, int v, const double complex pv[4], int *used)
 {
-    const vfs_ctriplet *T = &slam->triplets[v * VFS_TRIPLETS_PER_EQ];
+    vfs_ctriplet all[VFS_TRIPLETS_PER_EDGE];
+    const vfs_ctriplet *T = &all[v * VFS_TRIPLETS_PER_EQ];
     double complex r = 0;
     int k;
+    vfs_edge_triplets(&slam->edges[0], 0, slam->config.eps_thres, all);
     for (k = 0; k < VFS_TRIPLETS_PER_EQ; ++k)
         if (T[k].col != VFS_NO_INDEX) {
             r += (T[k].re + I * T[k].im) * pv[T[k].col];
@@ -227,7 +230,7 @@ static void repeated_edges_between_one_pair(void **state)
     vt_graph_free(&g);
 }
 
-/* §8.1: the stored residual covariance equals G Sigma G' with G the numerical Jacobian of the
+/* §8.1: the residual covariance (whose half-trace the record keeps) equals G Sigma G' with G the numerical Jacobian of the
  * residual (at the true virtual nodes) with respect to the measurement. */
 static void residual_covariance_matches_numerical_propagation(void **state)
 {
@@ -240,7 +243,7 @@ static void residual_covariance_matches_numerical_propagation(void **state)
     (void)state;
     virtual_nodes(dx, dy, dth, 1.0, 0.0, 0.0, pv);
     for (v = 0; v < 2; ++v) {
-        double G[2][3], S[3][3], want[2][2] = {{0, 0}, {0, 0}};
+        double G[2][3], S[3][3], want[2][2] = {{0, 0}, {0, 0}}, cov[6], eq_cov[VFS_EQ_PER_EDGE][3];
         for (c = 0; c < 3; ++c) {
             double m[3] = {dx, dy, dth};
             double complex rp, rm;
@@ -256,17 +259,21 @@ static void residual_covariance_matches_numerical_propagation(void **state)
             vt_free(sp);
             vt_free(sm);
         }
-        S[0][0] = E->cov[0]; S[0][1] = S[1][0] = E->cov[1]; S[0][2] = S[2][0] = E->cov[2];
-        S[1][1] = E->cov[3]; S[1][2] = S[2][1] = E->cov[4]; S[2][2] = E->cov[5];
+        vfs_edge_cov(E, cov);
+        assert_int_equal(vfs_edge_residual_covariances(E, slam->config.eps_thres, eq_cov), VFSLAM_OK);
+        /* the record keeps the half-trace, the weight's variance */
+        assert_true(E->eq_s2[v] == 0.5 * (eq_cov[v][0] + eq_cov[v][2]));
+        S[0][0] = cov[0]; S[0][1] = S[1][0] = cov[1]; S[0][2] = S[2][0] = cov[2];
+        S[1][1] = cov[3]; S[1][2] = S[2][1] = cov[4]; S[2][2] = cov[5];
         for (a = 0; a < 2; ++a)
             for (b = 0; b < 2; ++b) {
                 int i, j;
                 for (i = 0; i < 3; ++i)
                     for (j = 0; j < 3; ++j) want[a][b] += G[a][i] * S[i][j] * G[b][j];
             }
-        assert_true(fabs(E->eq_cov[v][0] - want[0][0]) < 1e-6 * fabs(want[0][0]));
-        assert_true(fabs(E->eq_cov[v][1] - want[0][1]) < 1e-6 * fabs(want[0][0]));
-        assert_true(fabs(E->eq_cov[v][2] - want[1][1]) < 1e-6 * fabs(want[1][1]));
+        assert_true(fabs(eq_cov[v][0] - want[0][0]) < 1e-6 * fabs(want[0][0]));
+        assert_true(fabs(eq_cov[v][1] - want[0][1]) < 1e-6 * fabs(want[0][0]));
+        assert_true(fabs(eq_cov[v][2] - want[1][1]) < 1e-6 * fabs(want[1][1]));
     }
     vt_free(slam);
 }
@@ -278,11 +285,14 @@ static void measurement_covariance_is_rotated_into_the_from_frame(void **state)
     const double info[6] = {100, 0, 0, 1, 0, 50};
     vfslam_t *slam = one_edge(1, 0, VT_PI / 2, info, 1e-9);
     const vfs_edge_rec *E = &slam->edges[0];
+    double cov[6];
     (void)state;
-    assert_true(fabs(E->cov[0] - 1.0) < 1e-12);   /* the weak axis now points along x */
-    assert_true(fabs(E->cov[3] - 0.01) < 1e-12);
-    assert_true(fabs(E->cov[1]) < 1e-12);
-    assert_true(fabs(E->cov[5] - 0.02) < 1e-12);
+    vfs_edge_cov(E, cov);
+    assert_true(fabs(cov[0] - 1.0) < 1e-12);   /* the weak axis now points along x */
+    assert_true(fabs(cov[3] - 0.01) < 1e-12);
+    assert_true(fabs(cov[1]) < 1e-12);
+    assert_true(fabs(cov[5] - 0.02) < 1e-12);
+    assert_true(vfs_edge_heading_variance(E) == cov[5]);
     vt_free(slam);
 }
 

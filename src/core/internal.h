@@ -55,7 +55,8 @@ static inline uint32_t vfs_limit_outlier_path_edges(const vfslam_limits *l)
     return l->max_outlier_path_edges ? l->max_outlier_path_edges : VFS_DEFAULT_OUTLIER_PATH_EDGES;
 }
 
-/* One complex coefficient of one equation: row `row`, unknown `col` (a virtual node). */
+/* One complex coefficient of one equation: row `row`, unknown `col` (a virtual node; unused:
+ * VFS_NO_INDEX).  Derived from the edge when a system needs it (vfs_edge_triplets), not stored. */
 typedef struct vfs_ctriplet {
     uint32_t row;
     uint32_t col;
@@ -74,16 +75,20 @@ typedef enum vfs_triangle_kind {
     VFS_TRIANGLE_JV_AT_IY = 2   /* |i - j_v| < eps: p_iy = p_jv */
 } vfs_triangle_kind;
 
+/* One accepted edge, 176 bytes: the measurement and what the solve reads of it on every
+ * evaluation; what it reads once a solve is derived again (DESIGN.md "Arena layout"): the
+ * covariance Sigma of (dx, dy, dtheta) in i's frame (vfs_edge_cov), §2's coefficients
+ * (vfs_edge_triplets), §8.1's full residual covariances (vfs_edge_residual_covariances). */
 typedef struct vfs_edge_rec {
     uint32_t from, to;          /* dense node indices */
     double dx, dy, dtheta;
     double info[6];             /* as given: I11 I12 I13 I22 I23 I33 */
-    double cov[6];              /* covariance of (dx, dy, dtheta) in i's frame (weights.c), same order */
     double sqrt_info[6];        /* upper-triangular U with U'U = info: U11 U12 U13 U22 U23 U33 */
     double sigma2_scalar;       /* §3: (tr Sigma_tt + Sigma_thth) / 2 */
     double cos_dtheta, sin_dtheta; /* of the measured rotation, for the error's every evaluation */
-    /* §8.1: each equation's residual covariance in i's frame, 2x2 upper triangle (xx, xy, yy) */
-    double eq_cov[VFS_EQ_PER_EDGE][3];
+    /* §8.1: each equation's residual variance, the rotation-invariant half-trace (xx + yy) / 2 of
+     * its 2x2 covariance in i's frame (what vfs_equation_weight uses) */
+    double eq_s2[VFS_EQ_PER_EDGE];
     uint8_t sensor;
     uint8_t kind[VFS_EQ_PER_EDGE];   /* vfs_triangle_kind */
 } vfs_edge_rec;
@@ -143,7 +148,6 @@ struct vfslam {
     uint32_t id_capacity;
 
     vfs_edge_rec *edges;
-    vfs_ctriplet *triplets;     /* VFS_TRIPLETS_PER_EDGE per edge; unused: col = VFS_NO_INDEX */
     vfs_gps_rec *gps;
     int gps_mode;               /* 0 none yet, 1 geodetic, 2 local */
     double gps_origin_lat, gps_origin_lon;
@@ -184,7 +188,6 @@ typedef struct vfs_graph {
     uint32_t node_count, edge_count, gps_count;
     const int64_t *node_ids;
     const vfs_edge_rec *edges;
-    const vfs_ctriplet *triplets; /* VFS_TRIPLETS_PER_EDGE per edge */
     const vfs_gps_rec *gps;
     const uint8_t *active;        /* the edges this solve uses (1) and leaves out (0); NULL: all */
 } vfs_graph;
@@ -219,7 +222,6 @@ static inline vfs_graph vfs_graph_of(const struct vfslam *slam)
     G.gps_count = slam->gps_count;
     G.node_ids = slam->node_ids;
     G.edges = slam->edges;
-    G.triplets = slam->triplets;
     G.gps = slam->gps;
     G.active = NULL;
     return G;

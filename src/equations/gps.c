@@ -87,8 +87,8 @@ static void add_triangle(const vfs_stage *S, vfs_rsys *sys, uint32_t fi, uint32_
         vfs_rsys_add_complex(sys, crow, 2 * (int)(node[t] - 1), creal(ax), cimag(ax), weight);
         vfs_rsys_add_complex(sys, crow, 2 * (int)(node[t] - 1) + 1, creal(ay), cimag(ay), weight);
     }
-    vfs_rsys_rhs(sys, 1)[row] -= weight * creal(fixed);
-    vfs_rsys_rhs(sys, 1)[row + 1] -= weight * cimag(fixed);
+    vfs_rsys_rhs(sys, 0)[row] -= weight * creal(fixed);
+    vfs_rsys_rhs(sys, 0)[row + 1] -= weight * cimag(fixed);
 }
 
 /* Delta_req: as configured, else a quarter of the fixes (at least 3); more triangles let the

@@ -14,7 +14,7 @@ int vfs_gps_cross_ok(const vfs_stage *S, uint32_t a, uint32_t b, uint32_t c);
 uint32_t vfs_gps_max_triangles(const vfs_stage *S);
 
 /* Append procedures 5 and 6 to the seed system (2 real rows and up to 24 entries each; the gauge
- * node's columns go to rhs column 1, the rho column).  Returns the number of triangles. */
+ * node's columns go to rhs column 0, the rho column).  Returns the number of triangles. */
 uint32_t vfs_gps_add_triangles(const vfs_stage *S, vfs_rsys *sys);
 
 #endif /* VFSLAM_GPS_H */

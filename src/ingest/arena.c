@@ -2,7 +2,7 @@
  * The caller's arena: one buffer, laid out once by vfslam_init() (DESIGN.md "Arena layout").
  *
  *   [struct vfslam][node ids][timestamps][poses][pose sources][pose edges][id table]
- *   [edge records][complex triplets][GPS records][solve scratch]
+ *   [edge records][verdicts][GPS records][solve scratch]
  *
  * Every region is 16-byte aligned.  The solve scratch is a bump allocator (core/scratch.c) reset
  * at the start of each solve: the solvers' own matrices and vectors live there, so the only heap
@@ -30,7 +30,7 @@ static uint32_t id_table_capacity(uint32_t max_nodes)
 }
 
 typedef struct layout {
-    size_t ids, times, poses, sources, pose_edges, slots, edges, checks, triplets, gps, scratch, total;
+    size_t ids, times, poses, sources, pose_edges, slots, edges, checks, gps, scratch, total;
     size_t scratch_bytes;
     uint32_t id_capacity;
 } layout;
@@ -66,7 +66,6 @@ static int compute_layout(const vfslam_limits *lim, layout *L)
     PLACE(slots, mul_size(L->id_capacity, sizeof(uint32_t)));
     PLACE(edges, mul_size(lim->max_edges, sizeof(vfs_edge_rec)));
     PLACE(checks, mul_size(lim->max_edges, sizeof(vfs_check)));
-    PLACE(triplets, mul_size(mul_size(lim->max_edges, VFS_TRIPLETS_PER_EDGE), sizeof(vfs_ctriplet)));
     PLACE(gps, mul_size(lim->max_gps_fixes, sizeof(vfs_gps_rec)));
     L->scratch_bytes = vfs_scratch_bytes(lim);
     PLACE(scratch, L->scratch_bytes);
@@ -227,7 +226,6 @@ int vfslam_init(void *buffer, size_t bytes, const vfslam_limits *limits,
     slam->id_slots = (uint32_t *)(void *)(base + L.slots);
     slam->id_capacity = L.id_capacity;
     slam->edges = (vfs_edge_rec *)(void *)(base + L.edges);
-    slam->triplets = (vfs_ctriplet *)(void *)(base + L.triplets);
     slam->checks = (vfs_check *)(void *)(base + L.checks);
     slam->gps = (vfs_gps_rec *)(void *)(base + L.gps);
     slam->scratch.base = base + L.scratch;
@@ -258,15 +256,13 @@ int vfslam_set_config(vfslam_t *slam, const vfslam_config *config)
         uint32_t k;
         for (k = 0; k < slam->edge_count; ++k) {
             vfs_edge_rec trial = slam->edges[k];
-            vfs_ctriplet t[VFS_TRIPLETS_PER_EDGE];
-            if (vfs_edge_equations(&trial, k, config->eps_thres, t) != VFSLAM_OK)
+            if (vfs_edge_equations(&trial, k, config->eps_thres, NULL) != VFSLAM_OK)
                 return vfs_fail(slam, VFSLAM_ERR_INVALID_ARGUMENT,
                                 "config.eps_thres %g makes edge %u's equations non-finite",
                                 config->eps_thres, k);
         }
         for (k = 0; k < slam->edge_count; ++k)
-            (void)vfs_edge_equations(&slam->edges[k], k, config->eps_thres,
-                                     &slam->triplets[(size_t)k * VFS_TRIPLETS_PER_EDGE]);
+            (void)vfs_edge_equations(&slam->edges[k], k, config->eps_thres, NULL);
     }
     slam->config = *config;
     vfs_clear_error(slam);

@@ -142,9 +142,9 @@ int vfslam_add_edge(vfslam_t *slam, const vfslam_edge *edge)
         return vfs_fail(slam, rc, "edge %lld->%lld: Cholesky pivot %g", (long long)edge->from_id,
                         (long long)edge->to_id, bad_pivot);
     k = slam->edge_count;
-    /* §2: the two complex equations go straight into the arena's triplet store */
-    rc = vfs_edge_equations(&rec, k, slam->config.eps_thres,
-                            &slam->triplets[(size_t)k * VFS_TRIPLETS_PER_EDGE]);
+    /* §2: the two complex equations, checked; their kinds and residual covariances are kept, the
+     * coefficients are not (the seed derives them again, vfs_edge_triplets) */
+    rc = vfs_edge_equations(&rec, k, slam->config.eps_thres, NULL);
     if (rc != VFSLAM_OK)
         /* finite, positive definite, but so small an information that its covariance overflows */
         return vfs_fail(slam, VFSLAM_ERR_NOT_POSITIVE_DEFINITE,

@@ -14,6 +14,7 @@
 #define VFSLAM_CERTIFY_H
 
 #include "core/internal.h"
+#include "equations/equations.h"
 
 /* the certificate of a solve that did not run one */
 void vfs_certificate_not_run(vfslam_certificate *c);
@@ -29,8 +30,10 @@ int vfs_certify(const vfs_stage *S, const vfslam_pose *pose, vfslam_pose *chorda
  * rotation weight of a complex residual is 2 kappa. */
 static inline void vfs_chordal_weights(const vfs_edge_rec *E, double *kappa2, double *tau)
 {
+    double Sigma[6];
+    vfs_edge_cov(E, Sigma); /* derived again: the record does not keep it */
     *kappa2 = 2.0 * E->info[5];
-    *tau = 2.0 / (E->cov[0] + E->cov[3]);
+    *tau = 2.0 / (Sigma[0] + Sigma[3]);
 }
 
 /* F at `pose` over the edges S uses (SE-Sync's value) */

@@ -46,10 +46,9 @@ size_t vfs_component_bytes(uint32_t nodes, uint32_t edges, uint32_t gps)
 {
     size_t b = 0;
     b = vfs_size_add(b, vfs_size_mul(nodes, sizeof(uint32_t) + sizeof(int64_t) + sizeof(vfslam_pose) + 1));
-    b = vfs_size_add(b, vfs_size_mul(edges, sizeof(uint32_t) + sizeof(vfs_edge_rec) +
-                                                VFS_TRIPLETS_PER_EDGE * sizeof(vfs_ctriplet)));
+    b = vfs_size_add(b, vfs_size_mul(edges, sizeof(uint32_t) + sizeof(vfs_edge_rec)));
     b = vfs_size_add(b, vfs_size_mul(gps, sizeof(vfs_gps_rec)));
-    return vfs_size_add(b, 8 * 16); /* alignment of the eight arrays */
+    return vfs_size_add(b, 7 * 16); /* alignment of the seven arrays */
 }
 
 /* the next 16-byte aligned piece of the block */
@@ -72,7 +71,6 @@ int vfs_component_of_gauge(const vfs_stage *S, const vfslam_pose *pose, const ui
     uint8_t *last_source;
     unsigned char *cursor;
     vfs_edge_rec *edges;
-    vfs_ctriplet *triplets;
     vfs_gps_rec *gps;
     int64_t *ids;
 
@@ -109,7 +107,6 @@ int vfs_component_of_gauge(const vfs_stage *S, const vfslam_pose *pose, const ui
     C->last_source = last_source = take(&cursor, nr);
     C->edge_of = edge_of = take(&cursor, sizeof(uint32_t) * (size_t)mr);
     edges = take(&cursor, sizeof(vfs_edge_rec) * (size_t)mr);
-    triplets = take(&cursor, sizeof(vfs_ctriplet) * VFS_TRIPLETS_PER_EDGE * (size_t)mr);
     gps = take(&cursor, sizeof(vfs_gps_rec) * (size_t)gr);
     for (k = 0, nr = 0; k < n; ++k) {
         new_of[k] = VFS_NO_INDEX;
@@ -122,20 +119,12 @@ int vfs_component_of_gauge(const vfs_stage *S, const vfslam_pose *pose, const ui
         ++nr;
     }
     for (k = 0, mr = 0; k < m; ++k) {
-        uint32_t t;
         if (!seen[G->edges[k].from]) continue;
         edge_of[mr] = k;
         edges[mr] = G->edges[k];
         edges[mr].from = new_of[G->edges[k].from];
         edges[mr].to = new_of[G->edges[k].to];
-        /* §2's equations: row 2 edge + v, column 2 node + v (triangles.c) */
-        for (t = 0; t < VFS_TRIPLETS_PER_EDGE; ++t) {
-            vfs_ctriplet c = G->triplets[(size_t)k * VFS_TRIPLETS_PER_EDGE + t];
-            c.row = 2 * mr + (c.row & 1u);
-            if (c.col != VFS_NO_INDEX) c.col = 2 * new_of[c.col / 2] + (c.col & 1u);
-            triplets[(size_t)mr * VFS_TRIPLETS_PER_EDGE + t] = c;
-        }
-        ++mr;
+        ++mr; /* §2's equations follow the renumbered nodes (the seed derives them from the edge) */
     }
     for (k = 0, gr = 0; k < G->gps_count; ++k) {
         if (!seen[G->gps[k].node]) continue;
@@ -149,7 +138,6 @@ int vfs_component_of_gauge(const vfs_stage *S, const vfslam_pose *pose, const ui
     C->graph.gps_count = gr;
     C->graph.node_ids = ids;
     C->graph.edges = edges;
-    C->graph.triplets = triplets;
     C->graph.gps = gps;
     C->graph.active = NULL;
     return VFSLAM_OK;

@@ -10,6 +10,7 @@
 #include <string.h>
 
 #include "core/se2.h"
+#include "equations/equations.h"
 #include "post/post.h"
 #include "solve/normal_equations.h"
 #include "solve/solve.h"
@@ -35,7 +36,7 @@ static int axes_system(const vfs_stage *S, vfs_rsys *sys_out)
         const vfs_edge_rec *E = &S->graph->edges[k];
         double c = cos(E->dtheta), s = sin(E->dtheta);
         /* residual i e^{i theta} u_i dtheta: isotropic with the heading's variance */
-        double w = S->config->weighting == VFSLAM_WEIGHTS_COVARIANCE ? 1.0 / sqrt(E->cov[5])
+        double w = S->config->weighting == VFSLAM_WEIGHTS_COVARIANCE ? 1.0 / sqrt(vfs_edge_heading_variance(E))
                                                                        : 1.0 / sqrt(E->sigma2_scalar);
         int row, crow;
         double *rhs = vfs_rsys_rhs(&sys, 0);
@@ -59,6 +60,7 @@ static int solve_axes(const vfs_stage *S, double *theta, vfslam_solve_stats *st)
     int cols = 2 * (int)(n - 1), rc;
     vfs_rsys sys;
     double *x;
+    size_t mark = S->scratch->used; /* the system is dead once theta is out: the next stages reuse it */
     rc = axes_system(S, &sys);
     if (rc != VFSLAM_OK) return rc;
     x = vfs_scratch_alloc(S->scratch, sizeof(double) * (size_t)(cols > 0 ? cols : 1));
@@ -74,6 +76,7 @@ static int solve_axes(const vfs_stage *S, double *theta, vfslam_solve_stats *st)
                                   (long long)S->graph->node_ids[k]);
         theta[k] = atan2(ui, ur);
     }
+    S->scratch->used = mark;
     return VFSLAM_OK;
 }
 
@@ -93,7 +96,7 @@ static int headings_system(const vfs_stage *S, const double *theta, vfs_rsys *sy
     if (rc != VFSLAM_OK) return vfs_stage_fail(S, VFSLAM_ERR_SCRATCH, "headings: scratch exhausted");
     for (k = 0; k < m; ++k) {
         const vfs_edge_rec *E = &S->graph->edges[k];
-        double w = S->config->weighting == VFSLAM_WEIGHTS_COVARIANCE ? 1.0 / sqrt(E->cov[5])
+        double w = S->config->weighting == VFSLAM_WEIGHTS_COVARIANCE ? 1.0 / sqrt(vfs_edge_heading_variance(E))
                                                                        : 1.0 / sqrt(E->sigma2_scalar);
         int row;
         if (!vfs_graph_edge_used(S->graph, k)) continue;
@@ -146,7 +149,11 @@ static void global_whitener(const vfs_stage *S, const vfs_edge_rec *E, double th
         W[1][0] = -U[3] * s;           W[1][1] = U[3] * c;            W[1][2] = U[4];
         W[2][2] = U[5];
     } else {
-        double s00 = E->cov[0], s01 = E->cov[1], s11 = E->cov[3];
+        double Sigma[6], s00, s01, s11;
+        vfs_edge_cov(E, Sigma); /* derived again: the record does not keep it */
+        s00 = Sigma[0];
+        s01 = Sigma[1];
+        s11 = Sigma[3];
         double det = s00 * s11 - s01 * s01;
         double o00 = s11 / det, o01 = -s01 / det, o11 = s00 / det;
         double c = cos(theta_i), s = sin(theta_i);

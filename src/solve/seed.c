@@ -1,8 +1,9 @@
 /*
  * §4 "procedure 7 without GPS": the paper's joint least-squares solve over the virtual nodes.
- * Gauge: p_1 = 0, p_1x = rho, p_1y = i rho with rho symbolic, so the solution is affine in rho:
- * one factorisation, two right-hand sides (the constant column and the rho column).  Then rho
- * from the quartic J1 + J2, and the headings by §7's registration.
+ * Gauge: p_1 = 0, p_1x = rho, p_1y = i rho with rho symbolic, so the solution is linear in rho
+ * (every equation is homogeneous, the GPS triangles too: the affine form's constant column is
+ * zero): one factorisation, one right-hand side (the rho column).  Then rho from the quartic
+ * J1 + J2, and the headings by §7's registration.
  */
 #include <complex.h>
 #include <math.h>
@@ -10,6 +11,7 @@
 #include "equations/equations.h"
 #include "equations/gps.h"
 #include "post/post.h"
+#include "solve/plan.h"
 #include "solve/solve.h"
 #include "solve/stage.h"
 
@@ -19,19 +21,24 @@
 #define NODE_OF(vy, vx) (((vy) - I * (vx)) / (1.0 - I))
 
 /* The joint system over the virtual nodes (and the GPS triangles), compressed: its pattern
- * depends on the edges alone. */
+ * depends on the edges alone.  An edge's equation has at most 10 real nonzeros (p_iy's
+ * coefficient is exactly 1: 2; -w and w - 1: 4 each; a degenerate one 2 + 2), 20 an edge; a GPS
+ * triangle 24 (three nodes' two virtual nodes, complex) (VFS_SEED_NNZ_*, solve/plan.c). */
 static int seed_system(const vfs_stage *S, vfs_rsys *sys)
 {
     uint32_t m = S->graph->edge_count, n = S->graph->node_count, k;
     int cols = 4 * (int)(n - 1), rc, v, t, tri_cap;
     /* §5: each GPS triangle adds one complex row with up to six virtual-node coefficients */
     tri_cap = (int)vfs_gps_max_triangles(S);
-    rc = vfs_rsys_init(sys, S->scratch, 4 * (int)m + 2 * tri_cap, cols, 24 * (int)m + 24 * tri_cap, 2);
+    rc = vfs_rsys_init(sys, S->scratch, 4 * (int)m + 2 * tri_cap, cols,
+                       VFS_SEED_NNZ_PER_EDGE * (int)m + VFS_SEED_NNZ_PER_TRIANGLE * tri_cap, 1);
     if (rc != VFSLAM_OK) return vfs_stage_fail(S, rc, "seed: solve scratch exhausted");
     for (k = 0; k < m; ++k) {
         const vfs_edge_rec *E = &S->graph->edges[k];
-        const vfs_ctriplet *T = &S->graph->triplets[(size_t)k * VFS_TRIPLETS_PER_EDGE];
+        vfs_ctriplet T[VFS_TRIPLETS_PER_EDGE];
         if (!vfs_graph_edge_used(S->graph, k)) continue;
+        /* §2's coefficients, derived again from the measurement (the arena keeps none) */
+        vfs_edge_triplets(E, k, S->config->eps_thres, T);
         for (v = 0; v < VFS_EQ_PER_EDGE; ++v) {
             double w = vfs_equation_weight(S->config->weighting, E, v);
             int re_row = vfs_rsys_new_row(sys), crow = re_row / 2;
@@ -47,8 +54,8 @@ static int seed_system(const vfs_stage *S, vfs_rsys *sys)
                     vfs_rsys_add_complex(sys, crow, (int)c->col - 2, c->re, c->im, w);
                 }
             }
-            vfs_rsys_rhs(sys, 1)[re_row] = -w * creal(fixed);
-            vfs_rsys_rhs(sys, 1)[re_row + 1] = -w * cimag(fixed);
+            vfs_rsys_rhs(sys, 0)[re_row] = -w * creal(fixed);
+            vfs_rsys_rhs(sys, 0)[re_row + 1] = -w * cimag(fixed);
         }
     }
     (void)vfs_gps_add_triangles(S, sys);
@@ -74,10 +81,16 @@ int vfs_solve_seed(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stats *st
     int cols = 4 * (int)(n - 1), rc;
     vfs_rsys sys;
     vfs_lsq qr;
-    double *x_const, *x_rho, *theta, rho;
+    double *x_rho, *theta, rho;
     double complex *p, *px, *py, *bx, *by, *acc;
     vfs_quartic J = {{0, 0, 0, 0, 0}};
+    size_t above;
 
+    /* the solution first: the system and the analysis' scratch above it are dead once it is
+     * solved, and the per-node arrays below take their place */
+    x_rho = vfs_scratch_alloc(sc, sizeof(double) * (size_t)(cols > 0 ? cols : 1));
+    if (!x_rho) return vfs_stage_fail(S, VFSLAM_ERR_SCRATCH, "seed: solve scratch exhausted");
+    above = sc->used;
     rc = seed_system(S, &sys);
     if (rc != VFSLAM_OK) return rc;
 
@@ -94,8 +107,9 @@ int vfs_solve_seed(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stats *st
         return rc;
     }
     vfs_note_lsq(st, &qr);
-    x_const = vfs_scratch_alloc(sc, sizeof(double) * (size_t)(cols > 0 ? cols : 1));
-    x_rho = vfs_scratch_alloc(sc, sizeof(double) * (size_t)(cols > 0 ? cols : 1));
+    vfs_lsq_solve(&qr, vfs_rsys_rhs(&sys, 0), x_rho);
+    vfs_lsq_free(&qr);
+    sc->used = above;
     p = vfs_scratch_alloc(sc, sizeof(double complex) * n);
     px = vfs_scratch_alloc(sc, sizeof(double complex) * n);
     py = vfs_scratch_alloc(sc, sizeof(double complex) * n);
@@ -103,16 +117,11 @@ int vfs_solve_seed(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stats *st
     by = vfs_scratch_alloc(sc, sizeof(double complex) * n);
     acc = vfs_scratch_alloc(sc, sizeof(double complex) * n);
     theta = vfs_scratch_alloc(sc, sizeof(double) * n);
-    if (!x_const || !x_rho || !p || !px || !py || !bx || !by || !acc || !theta) {
-        vfs_lsq_free(&qr);
+    if (!p || !px || !py || !bx || !by || !acc || !theta)
         return vfs_stage_fail(S, VFSLAM_ERR_SCRATCH, "seed: solve scratch exhausted");
-    }
-    /* the constant column is zero without GPS; solving it anyway keeps the general affine form */
-    vfs_lsq_solve(&qr, vfs_rsys_rhs(&sys, 0), x_const);
-    vfs_lsq_solve(&qr, vfs_rsys_rhs(&sys, 1), x_rho);
-    vfs_lsq_free(&qr);
 
-    /* every virtual node as alpha rho + beta (px, py: alpha; bx, by: beta) */
+    /* every virtual node as alpha rho + beta (px, py: alpha; bx, by: beta, zero: the equations
+     * are homogeneous; kept for the general affine form of §4) */
     for (k = 0; k < n; ++k) {
         if (k == 0) {
             px[k] = 1.0; py[k] = I; bx[k] = 0.0; by[k] = 0.0;
@@ -120,8 +129,8 @@ int vfs_solve_seed(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stats *st
             size_t c = 4 * (size_t)(k - 1);
             px[k] = x_rho[c] + I * x_rho[c + 1];
             py[k] = x_rho[c + 2] + I * x_rho[c + 3];
-            bx[k] = x_const[c] + I * x_const[c + 1];
-            by[k] = x_const[c + 2] + I * x_const[c + 3];
+            bx[k] = 0.0;
+            by[k] = 0.0;
         }
     }
     /* §4: J = J1 + J2, each |z(rho)|^2 with z affine in rho; p_i = (p_iy - i p_ix) / (1 - i) */
