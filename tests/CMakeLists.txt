@@ -31,6 +31,7 @@ vfslam_test(test_gps test_gps.c)
 vfslam_test(test_stages test_stages.c)
 vfslam_test(test_certify test_certify.c)
 vfslam_test(test_memory test_memory.c vfslam_heapmeter)
+vfslam_test(test_arena test_arena.c)
 
 # Tests of areas with their own fragment (outliers, LCM bridge, streaming, hostile input, package,
 # the Python package, threads, the firmware build).

@@ -823,8 +823,9 @@ static void small_robot_graph(vt_graph *g, uint32_t *false_edge)
 }
 
 /* What an arena for 64 keyframes / 128 edges costs, term by term (DESIGN.md "Arena layout"):
- * the §6 reservation scales with the limits' path settings, and at the defaults it no longer
- * decides the plan (the seed system does). */
+ * the §6 reservation scales with the limits' path settings; at the defaults it decides the plan
+ * (the systems' bound is below it since their triplets are compressed in place), so a narrower
+ * search takes less, down to the systems' bound. */
 static void arena_floor_small_robot(void **state)
 {
     vfslam_limits lim = {64, 128, 0, 0, 0}, wide = lim, narrow = lim;
@@ -842,14 +843,16 @@ static void arena_floor_small_robot(void **state)
     lim.max_outlier_paths = 12;
     lim.max_outlier_path_edges = 64;
     assert_int_equal(vfslam_required_bytes(&lim), req);
-    /* the §6 term is below the rest of the plan at the defaults, and grows with the settings */
-    assert_true(top + six < vfs_scratch_bytes(&lim));
+    /* the §6 term (above the solve's arrays and their alignment) is the plan at the defaults, and
+     * grows and shrinks with the settings */
+    assert_true(top + 3 * 16 + six == vfs_scratch_bytes(&lim));
     assert_true(vfslam_required_bytes(&wide) > req);
-    assert_true(vfslam_required_bytes(&narrow) == req);
+    assert_true(vfslam_required_bytes(&narrow) < req);
     assert_true(vfs_outlier_scratch_bytes(64, 128, 2, 2) < six);
     assert_true(vfs_outlier_scratch_bytes(64, 128, 1000, 100000) > six);
-    /* was 296 784 bytes, 232 383 of them §6 (its widest search whatever the config) */
-    assert_true(req <= 224u * 1024u);
+    /* was 296 784 bytes, 232 383 of them §6 (its widest search whatever the config), then
+     * 223 312; now 109 248 on x86-64 (DESIGN.md "Arena layout") */
+    assert_true(req <= 112u * 1024u);
     /* out-of-range path settings are bad limits */
     lim.max_outlier_paths = 1;
     assert_int_equal(vfslam_required_bytes(&lim), 0);

@@ -6,36 +6,41 @@
 #define mul_size vfs_size_mul
 
 /*
- * Scratch for the largest system a solve builds (DESIGN.md "Solve scratch"): the seed system has
- * 4 real rows and 24 nonzeros per edge; GPS adds at most 3 triangles per fix, 24 nonzeros each;
- * Gauss-Newton adds 3 damping entries per node.  Each nonzero costs a triplet (16 B) and a CSC
- * entry (12 B); rows and columns carry a few vectors each.  The §6 cycle test has its own bound
- * (vfs_outlier_scratch_bytes, for the widest search the limits' path settings allow), which
- * decides only when those are far above the defaults.  On top, a fixed part for the alignment padding of
- * the ~150 sub-allocations of a solve.
+ * The solve scratch (DESIGN.md "Solve scratch"): the larger of what the systems and what §6 hold at
+ * their peaks, each above the solve's own arrays (solve.c: the poses, the use flags and the
+ * verdicts, 24 B a node and 13 B an edge).  Every count is the largest the limits allow; the
+ * systems' real triplets are compressed in place (linalg/real_expand.c: 16 B a nonzero), and each
+ * stage's system is dead before the next one's is built.
+ *
+ * - the seed (also the full method's second start, above its 24 B a node of poses): its solution
+ *   (4 doubles a node), the system of 20 nonzeros an edge and 24 a GPS triangle (at most 3 a fix,
+ *   vfs_gps_max_triangles), 4 rows an edge and 2 a triangle (each row: its right-hand side and
+ *   the QR's work vector, whose length m2 is at most rows + columns), 4 columns a node (two
+ *   index arrays and the work vector's share): 384 B an edge, 1248 a fix, 96 a node;
+ * - the QR polish (the Cholesky polish and the decoupled stages need less): 18 nonzeros an edge,
+ *   2 a fix, 3 a node (the damping rows), 3 rows an edge, 2 a fix, 3 a node; two QR work vectors
+ *   (the plain and the damped pattern); its step, column norms, damping and trial poses; under
+ *   it, the full method's second start's poses or the certificate's 4x4 normal-equation
+ *   analysis (RESTART): 364 B an edge, 80 a fix, 344 a node;
+ *
+ * plus the alignment of their ~30 sub-allocations.  §6 (vfs_outlier_scratch_bytes, for the widest
+ * search the arena is sized for: limits.max_outlier_paths / max_outlier_path_edges) counts its own
+ * arrays' alignment.
  */
-#define VFS_SCRATCH_FIXED_BYTES ((size_t)4096)
+#define VFS_SCRATCH_ALIGN_BYTES ((size_t)1024)
 size_t vfs_scratch_bytes(const vfslam_limits *limits)
 {
-    size_t nodes = limits->max_nodes, edges = limits->max_edges, gps = limits->max_gps_fixes;
-    size_t top, outliers;
-    size_t nnz = add_size(add_size(mul_size(24, edges), mul_size(72, gps)), mul_size(3, nodes));
-    size_t rows = add_size(add_size(mul_size(4, edges), mul_size(6, gps)), mul_size(3, nodes));
-    size_t cols = mul_size(4, nodes);
-    size_t bytes = mul_size(nnz, 28);
-    bytes = add_size(bytes, mul_size(rows, 6 * sizeof(double)));
-    bytes = add_size(bytes, mul_size(cols, 12 * sizeof(double)));
-    bytes = add_size(bytes, mul_size(nodes, 96));   /* adjacency, queues, per-node complex values */
-    bytes = add_size(bytes, mul_size(edges, 24));
-    bytes = add_size(bytes, mul_size(gps, 64));
-    /* the solve's poses and the full method's second start (solve.c), under every stage */
-    bytes = add_size(bytes, mul_size(nodes, 2 * sizeof(vfslam_pose)));
-    /* the §6 stage runs alone after the solve's poses, use flags and verdicts (solve.c), for the
-     * widest search the arena is sized for (limits.max_outlier_paths / max_outlier_path_edges) */
-    top = add_size(add_size(mul_size(nodes, sizeof(vfslam_pose)), edges),
-                   mul_size(edges, sizeof(vfs_check)));
-    outliers = add_size(top, vfs_outlier_scratch_bytes(nodes, edges, vfs_limit_outlier_paths(limits),
+    size_t n = limits->max_nodes, m = limits->max_edges, g = limits->max_gps_fixes;
+    size_t top, seed, polish, systems, outliers;
+    /* solve.c: the poses, use flags and verdicts under every stage */
+    top = add_size(add_size(mul_size(n, sizeof(vfslam_pose)), m), mul_size(m, sizeof(vfs_check)));
+    top = add_size(top, 3 * 16);
+    seed = add_size(add_size(mul_size(m, VFS_SEED_BYTES_PER_EDGE), mul_size(g, VFS_SEED_BYTES_PER_FIX)),
+                    mul_size(n, VFS_SEED_BYTES_PER_NODE + sizeof(vfslam_pose)));
+    polish = add_size(add_size(mul_size(m, VFS_POLISH_BYTES_PER_EDGE), mul_size(g, VFS_POLISH_BYTES_PER_FIX)),
+                      mul_size(n, VFS_POLISH_BYTES_PER_NODE));
+    systems = add_size(add_size(top, seed > polish ? seed : polish), VFS_SCRATCH_ALIGN_BYTES);
+    outliers = add_size(top, vfs_outlier_scratch_bytes(n, m, vfs_limit_outlier_paths(limits),
                                                        vfs_limit_outlier_path_edges(limits)));
-    if (outliers > bytes) bytes = outliers;
-    return add_size(bytes, VFS_SCRATCH_FIXED_BYTES);
+    return systems > outliers ? systems : outliers;
 }
