@@ -20,7 +20,10 @@
 #define FW_NODES 64u
 #define FW_LAP 32u
 #define FW_EDGES_MAX 128u
-#define FW_ARENA_BYTES (512u * 1024u)
+/* the image's buffer for the main arena: the handle is given exactly vfslam_required_bytes of it
+ * (DESIGN.md "Arena layout"; here 86 880 bytes for the 64-keyframe, 75-edge graph, 109 136 for the
+ * small robot's floor of 64 keyframes and 128 edges) */
+#define FW_ARENA_BYTES (96u * 1024u)
 
 static int g_failures, g_passes;
 static char g_line[160];
@@ -264,9 +267,20 @@ int main(void)
     SAY("graph: %u keyframes, %u edges; arena %zu bytes (vfslam_required_bytes)\n", FW_NODES,
         g_edge_count, arena_bytes);
     check(arena_bytes > 0 && arena_bytes <= sizeof g_arena, "the arena fits the image's buffer");
+    {
+        vfslam_limits floor_limits;
+        memset(&floor_limits, 0, sizeof floor_limits);
+        floor_limits.max_nodes = 64u;
+        floor_limits.max_edges = 128u;
+        SAY("the small robot's floor, 64 keyframes and 128 edges: %zu bytes (vfslam_required_bytes)\n",
+            vfslam_required_bytes(&floor_limits));
+    }
     vfslam_config_default(&cfg);
     cfg.policy = VFSLAM_POLICY_LOOP_CLOSURE;
-    rc = vfslam_init(g_arena, sizeof g_arena, &limits, &cfg, &slam);
+    /* exactly the required size: one byte less is refused */
+    check(vfslam_init(g_arena, arena_bytes - 1, &limits, &cfg, &slam) == VFSLAM_ERR_BUFFER_TOO_SMALL,
+          "vfslam_init refuses an arena one byte short of vfslam_required_bytes");
+    rc = vfslam_init(g_arena, arena_bytes, &limits, &cfg, &slam);
     check(rc == VFSLAM_OK, "vfslam_init");
     if (rc != VFSLAM_OK) return 1;
 
