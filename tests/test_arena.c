@@ -33,7 +33,8 @@ static size_t formula(const vfslam_limits *l)
     size_t outliers = top + vfs_outlier_scratch_bytes(n, m, K, H);
     size_t scratch = systems > outliers ? systems : outliers;
     return a16(sizeof(struct vfslam)) + a16(8 * n) + a16(8 * n) + a16(24 * n) + a16(n) + a16(4 * n) +
-           a16(4 * id_capacity(n)) + a16(176 * m) + a16(12 * m) + a16(48 * g) + a16(scratch);
+           a16(4 * id_capacity(n)) + a16(sizeof(vfs_edge_rec) * m) + a16(sizeof(vfs_check) * m) +
+           a16(sizeof(vfs_gps_rec) * g) + a16(scratch);
 }
 
 static void formula_equals_required_bytes(void **state)
@@ -45,7 +46,11 @@ static void formula_equals_required_bytes(void **state)
     };
     size_t k;
     (void)state;
-    assert_int_equal(sizeof(vfs_edge_rec), 176); /* the table's 176 B an edge */
+    if (sizeof(void *) == 8) { /* the table's records (an ABI that aligns doubles to 4 packs them) */
+        assert_int_equal(sizeof(vfs_edge_rec), 176);
+        assert_int_equal(sizeof(vfs_check), 12);
+        assert_int_equal(sizeof(vfs_gps_rec), 48);
+    }
     for (k = 0; k < sizeof limits / sizeof limits[0]; ++k) {
         size_t want = formula(&limits[k]), got = vfslam_required_bytes(&limits[k]);
         if (want != got)
