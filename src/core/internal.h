@@ -98,9 +98,9 @@ typedef struct vfs_check {
     uint8_t verdict;            /* vfslam_verdict */
     uint8_t components;         /* bit 0 x, bit 1 y, bit 2 theta: where the paths disagreed */
     uint16_t paths, disagreeing;
+    uint8_t robust;             /* 1: the robust polish (GNC-TLS) gave this verdict */
     float chi2;
     float innovation;           /* the innovation test's dchi2 at the solution (solve/robust.c); NAN: not run */
-    uint8_t robust;             /* 1: the robust polish (GNC-TLS) gave this verdict */
 } vfs_check;
 
 typedef struct vfs_gps_rec {

@@ -23,7 +23,11 @@
  *   it, the full method's second start's poses or the certificate's 4x4 normal-equation
  *   analysis (RESTART): 364 B an edge, 80 a fix, 344 a node;
  *
- * plus the alignment of their ~30 sub-allocations.  §6 (vfs_outlier_scratch_bytes, for the widest
+ * plus the alignment of their ~30 sub-allocations, plus beneath them what the robust polish's
+ * proposal holds while it runs a linear stage and a polish (solve.c doubt_proposal: 4 B an edge,
+ * 25 a node).  The robust polish itself (robust.c: 24 B an edge and about 128 a node with its
+ * normal equations' arrays) and the innovation test (beneath the Cholesky polish's arrays, 5 B an
+ * edge and 24 a node more) stay below the QR polish's bound.  §6 (vfs_outlier_scratch_bytes, for the widest
  * search the arena is sized for: limits.max_outlier_paths / max_outlier_path_edges) counts its own
  * arrays' alignment.
  */
@@ -32,14 +36,18 @@ size_t vfs_scratch_bytes(const vfslam_limits *limits)
 {
     size_t n = limits->max_nodes, m = limits->max_edges, g = limits->max_gps_fixes;
     size_t top, seed, polish, systems, outliers;
-    /* solve.c: the poses, use flags and verdicts under every stage */
-    top = add_size(add_size(mul_size(n, sizeof(vfslam_pose)), m), mul_size(m, sizeof(vfs_check)));
-    top = add_size(top, 3 * 16);
+    /* solve.c: the poses, use and carried-verdict flags and verdicts under every stage */
+    top = add_size(add_size(mul_size(n, sizeof(vfslam_pose)), mul_size(m, 2)), mul_size(m, sizeof(vfs_check)));
+    top = add_size(top, 4 * 16);
     seed = add_size(add_size(mul_size(m, VFS_SEED_BYTES_PER_EDGE), mul_size(g, VFS_SEED_BYTES_PER_FIX)),
                     mul_size(n, VFS_SEED_BYTES_PER_NODE + sizeof(vfslam_pose)));
     polish = add_size(add_size(mul_size(m, VFS_POLISH_BYTES_PER_EDGE), mul_size(g, VFS_POLISH_BYTES_PER_FIX)),
                       mul_size(n, VFS_POLISH_BYTES_PER_NODE));
+    /* beneath a linear stage and a polish: the robust polish's proposal (solve.c doubt_proposal:
+     * candidate, inlier and doubt flags, its use flags, reach marks and poses) */
     systems = add_size(add_size(top, seed > polish ? seed : polish), VFS_SCRATCH_ALIGN_BYTES);
+    systems = add_size(systems, add_size(mul_size(m, VFS_ROBUST_BYTES_PER_EDGE),
+                                         add_size(mul_size(n, VFS_ROBUST_BYTES_PER_NODE), 6 * 16)));
     outliers = add_size(top, vfs_outlier_scratch_bytes(n, m, vfs_limit_outlier_paths(limits),
                                                        vfs_limit_outlier_path_edges(limits)));
     return systems > outliers ? systems : outliers;

@@ -25,6 +25,10 @@
 #define VFS_POLISH_BYTES_PER_FIX (16u * 2u + 24u * 2u)                              /* 80 */
 #define VFS_POLISH_BYTES_PER_NODE (16u * 3u + 24u * 3u + 24u * 3u + 72u + 24u + 72u + 24u) /* 384 */
 
+/* The robust polish's proposal beneath a linear stage and a polish (plan.c) */
+#define VFS_ROBUST_BYTES_PER_EDGE 4u
+#define VFS_ROBUST_BYTES_PER_NODE (1u + 24u)
+
 /* Bytes of solve scratch for a graph within `limits`, for any valid config within them (the §6
  * path settings at most limits->max_outlier_paths / max_outlier_path_edges, 0 read as the
  * defaults); SIZE_MAX when that overflows. */
