@@ -409,10 +409,28 @@ static void test_solve_tool_tum_and_svg(void **state)
     (void)state;
     assert_int_equal(sh("vfslam-sim --keyframes 800 --seed 5 --gps-every 10 --false-loops 0.2 "
                         "-o tool.g2o"), 0);
-    assert_int_equal(sh("vfslam-solve tool.g2o --svg tool.svg --tum tool.tum --rejected tool.rej"), 0);
+    assert_int_equal(sh("vfslam-solve tool.g2o --svg tool.svg --tum tool.tum --rejected tool.rej "
+                        "--verdicts tool.verdicts"), 0);
     tum = read_all_tum(vt_tmp_path("tool.tum"), &n);
     assert_int_equal(n, 800);
     free(tum);
+    {
+        /* --verdicts: one line an edge, every rejected one among them with its reason */
+        char *rej = vt_read_file(vt_tmp_path("tool.rej"), NULL), *ver = vt_read_file(vt_tmp_path("tool.verdicts"), NULL);
+        char *g2o = vt_read_file(vt_tmp_path("tool.g2o"), NULL), *p;
+        size_t edges = 0, lines = 0, rejected = 0, rejected_lines = 0;
+        for (p = g2o; (p = strstr(p, "EDGE_SE2 ")) != NULL; ++p) ++edges;
+        for (p = ver; *p; ++p) lines += *p == '\n';
+        for (p = rej; *p; ++p) rejected += *p == '\n';
+        for (p = ver; (p = strstr(p, " rejected_")) != NULL; ++p) ++rejected_lines;
+        assert_int_equal(lines, edges);
+        assert_true(rejected > 0);
+        assert_int_equal(rejected_lines, rejected);
+        assert_non_null(strstr(ver, " accepted: chi2 "));
+        free(rej);
+        free(ver);
+        free(g2o);
+    }
     svg = vt_read_file(vt_tmp_path("tool.svg"), NULL);
     assert_non_null(strstr(svg, "<svg "));
     assert_non_null(strstr(svg, "</svg>\n"));

@@ -304,26 +304,10 @@ static void print_stats(const options *o, const vfslam_t *slam, const vfslam_sol
            (unsigned long)rep->skipped_lines);
 }
 
-/* §6: every edge the last solve left out (REJECTED_CYCLE or REJECTED_CHI2), "from_id to_id". */
-static int write_rejected(const vfslam_t *slam, const char *path)
-{
-    uint32_t k, m = vfslam_edge_count(slam);
-    FILE *f = fopen(path, "w");
-    int ok = f != NULL;
-    for (k = 0; ok && k < m; ++k) {
-        vfslam_edge_status es;
-        vfslam_edge e;
-        ok = vfslam_get_edge_status(slam, k, &es) == VFSLAM_OK && vfslam_get_edge(slam, k, &e) == VFSLAM_OK;
-        if (ok && (es.verdict == VFSLAM_VERDICT_REJECTED_CYCLE || es.verdict == VFSLAM_VERDICT_REJECTED_CHI2))
-            ok = fprintf(f, "%lld %lld\n", (long long)e.from_id, (long long)e.to_id) > 0;
-    }
-    if (f != NULL && fclose(f) != 0) ok = 0;
-    return ok ? 0 : -1;
-}
-
-/* --verdicts: every edge's verdict, "from_id to_id verdict chi2 reason" (the reason to the end of
- * the line), in the file's edge order. */
-static int write_verdicts(const vfslam_t *slam, const char *path)
+/* §6, one line an edge: with `every`, each edge's verdict as "from_id to_id verdict chi2 reason"
+ * (--verdicts, the reason to the end of the line); else the edges the last solve left out
+ * (REJECTED_CYCLE or REJECTED_CHI2) as "from_id to_id" (--rejected).  In the file's edge order. */
+static int write_edges(const vfslam_t *slam, const char *path, int every)
 {
     static const char *const names[] = {"unchecked", "accepted", "rejected_cycle", "rejected_chi2",
                                         "readmitted"};
@@ -334,10 +318,12 @@ static int write_verdicts(const vfslam_t *slam, const char *path)
         vfslam_edge_status es;
         vfslam_edge e;
         ok = vfslam_get_edge_status(slam, k, &es) == VFSLAM_OK && vfslam_get_edge(slam, k, &e) == VFSLAM_OK;
-        if (ok)
+        if (ok && every)
             ok = fprintf(f, "%lld %lld %s %.6g %s\n", (long long)e.from_id, (long long)e.to_id,
                          (unsigned)es.verdict < sizeof names / sizeof names[0] ? names[es.verdict] : "?",
                          es.chi2, es.reason) > 0;
+        else if (ok && (es.verdict == VFSLAM_VERDICT_REJECTED_CYCLE || es.verdict == VFSLAM_VERDICT_REJECTED_CHI2))
+            ok = fprintf(f, "%lld %lld\n", (long long)e.from_id, (long long)e.to_id) > 0;
     }
     if (f != NULL && fclose(f) != 0) ok = 0;
     return ok ? 0 : -1;
@@ -466,12 +452,12 @@ int main(int argc, char **argv)
         free(arena);
         return 1;
     }
-    if (o.rejected != NULL && write_rejected(slam, o.rejected) < 0) {
+    if (o.rejected != NULL && write_edges(slam, o.rejected, 0) < 0) {
         fprintf(stderr, "vfslam-solve: %s: cannot write the rejected edges\n", o.rejected);
         free(arena);
         return 1;
     }
-    if (o.verdicts != NULL && write_verdicts(slam, o.verdicts) < 0) {
+    if (o.verdicts != NULL && write_edges(slam, o.verdicts, 1) < 0) {
         fprintf(stderr, "vfslam-solve: %s: cannot write the verdicts\n", o.verdicts);
         free(arena);
         return 1;

@@ -89,14 +89,18 @@
  * (against - for), for as long as they reconnect components of the accepted set (connect.c,
  * union-find, O(m α(n))).  The restored ones say "kept to keep the graph connected".
  *
- * AFTER THE SOLVE (recheck.c, beyond the draft).  Every candidate edge's e'Ωe at the solution is
- * recorded.  A rejected edge at or below config.outlier_chi2_reject is READMITTED: a true closure
- * the cycle test rejected by mistake fits a solution computed without it.  An accepted edge above
- * it is REJECTED_CHI2, unless its own comparison agreed with the alternatives (VERIFIED): against
- * a solution bent by a false closure the cycle test could not reach, true closures fit badly too,
- * and rejecting them would take the good evidence out with the bad; the chi2 test judges the
- * edges the cycle test could not vouch for.  The connectivity guarantee again, then solve.c solves
- * once more on the accepted set.
+ * AFTER THE SOLVE (recheck.c and solve/robust.c, beyond the draft).  With the full method, when the
+ * map fails the global chi2 test the robust polish (GNC, truncated least squares, from the
+ * odometry) re-decides every candidate; then each candidate is judged by the innovation test:
+ * its change of chi2 against the innovation covariance (measurement plus the relative pose's
+ * marginal covariance in the solution), leave-one-out for the edges the solution used, at a
+ * threshold that holds the gate's false-alarm rate for the whole map.  A rejected edge that
+ * passes is READMITTED, a used one that fails is REJECTED_CHI2, and the solve repeats from the
+ * linear stage while that changes the set.  The linear methods, which have no least-squares
+ * optimum to test at, judge e'Ωe against the gate: an accepted edge above it is REJECTED_CHI2
+ * unless its own comparison agreed with the alternatives (VERIFIED: against a map bent by a false
+ * closure the cycle test could not reach, true closures fit badly too).  The connectivity
+ * guarantee holds throughout.
  *
  * COMPLEXITY.  Building: O(n + m) (backbone, prefix products, compressed graph, priors).  One
  * comparison: each search settles at most 64 K key nodes and scans at most 512 K adjacency entries
