@@ -33,14 +33,24 @@ double vfs_innovation_threshold(double per_test_gate, uint32_t tests)
     return hi;
 }
 
+static void readmit(vfs_check *c, uint8_t *active, uint32_t k)
+{
+    active[k] = 1;
+    c->verdict = VFSLAM_VERDICT_READMITTED;
+    c->robust = 0;
+}
+
 int vfs_outliers_recheck(const vfs_stage *S, const vfslam_pose *pose, const float *dchi2,
                          uint8_t *active, vfs_check *checks)
 {
-    uint32_t m = S->graph->edge_count, k, fresh = 0, tests = 0;
+    uint32_t m = S->graph->edge_count, k, fresh = 0, tests = 0, nfar = 0;
     double gate = S->config->outlier_chi2_reject;
     size_t mark = S->scratch->used;
     uint32_t *order = vfs_scratch_alloc(S->scratch, sizeof(uint32_t) * (m + 1));
     double *key = vfs_scratch_alloc(S->scratch, sizeof(double) * (m + 1));
+    /* the re-admissions through the map's uncertainty alone, sorted (none without the scratch) */
+    uint32_t *far = dchi2 ? vfs_scratch_alloc(S->scratch, sizeof(uint32_t) * (m + 1)) : NULL;
+    double *far_key = far ? vfs_scratch_alloc(S->scratch, sizeof(double) * (m + 1)) : NULL;
     int changes = 0;
 
     /* the innovation test's threshold holds the gate's false-alarm rate for the map, not for
@@ -84,9 +94,30 @@ int vfs_outliers_recheck(const vfs_stage *S, const vfslam_pose *pose, const floa
         } else if (!active[k] && chi2 <= gate &&
                    (c->verdict == VFSLAM_VERDICT_REJECTED_CYCLE ||
                     c->verdict == VFSLAM_VERDICT_REJECTED_CHI2)) {
-            active[k] = 1;
-            c->verdict = VFSLAM_VERDICT_READMITTED;
-            c->robust = 0;
+            /* one that fits the map as it is comes back at once; those that pass only through
+             * the map's uncertainty (own e'Omega e above the gate: a long loop's drift) come back
+             * at most a tenth of what the map holds a call, the most consistent first: many such
+             * re-admitted together could fold a loosely held map (each is judged as if the others
+             * stayed out), and the next call judges them with the rest */
+            if (dchi2 && c->chi2 > gate) {
+                if (far_key) {
+                    far_key[k] = dchi2[k];
+                    far[nfar++] = k;
+                }
+                continue;
+            }
+            readmit(c, active, k);
+            ++changes;
+        }
+    }
+    if (nfar > 0) {
+        /* at most a tenth of the candidates the map holds (at least one), the most consistent */
+        uint32_t held = 0, take;
+        for (k = 0; k < m; ++k) held += active[k] && !(checks[k].components & VFS_CHECK_BACKBONE);
+        take = held / 10 > 1 ? held / 10 : 1;
+        vfs_sort_by_key(far, nfar, far_key);
+        for (k = 0; k < nfar && k < take; ++k) {
+            readmit(&checks[far[k]], active, far[k]);
             ++changes;
         }
     }

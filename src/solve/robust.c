@@ -64,6 +64,7 @@
 
 #define VFS_GNC_MAX_OUTER 100
 #define VFS_GNC_MU_GROWTH 2.0
+#define VFS_GNC_MU_GROWTH_SLOW 1.2
 #define VFS_GNC_INNER 1
 #define VFS_REDUNDANCY_MIN 1e-9
 #define VFS_GNC_WEIGHT_MIN 1e-5
@@ -488,6 +489,7 @@ typedef struct gnc_work {
     double *weight, *r2, *dx;
     vfslam_pose *trial;
     double c2;
+    double growth;            /* mu's factor an outer iteration */
     int gauge;
 } gnc_work;
 
@@ -583,7 +585,7 @@ static int gnc_run(gnc_work *W, vfslam_pose *pose, vfslam_solve_stats *st, doubl
         rc = gnc_steps(W, pose, st, VFS_GNC_INNER, &change, &f);
         if (rc != VFSLAM_OK) return rc;
         if (binary && change <= S->config->gn_relative_tolerance * (f > 1.0 ? f : 1.0)) break;
-        mu *= VFS_GNC_MU_GROWTH;
+        mu *= W->growth;
     }
     *mu_end = mu;
     return rc;
@@ -599,15 +601,18 @@ int vfs_robust_polish(const vfs_stage *S, vfslam_pose *pose, const uint8_t *cand
     uint32_t n = S->graph->node_count, m = S->graph->edge_count, k;
     size_t mark = S->scratch->used;
     int cols = gauge ? 3 * (int)(n - 1) : 3 * (int)n, rc;
-    double mu_a = 0.0, mu_b = 0.0, r2max = 0.0;
-    vfslam_pose *other = vfs_scratch_alloc(S->scratch, sizeof(vfslam_pose) * n);
+    double mu = 0.0, r2max = 0.0, best_cost = 0.0;
+    int run;
+    vfslam_pose *odometry = vfs_scratch_alloc(S->scratch, sizeof(vfslam_pose) * n);
+    vfslam_pose *trial = vfs_scratch_alloc(S->scratch, sizeof(vfslam_pose) * n);
+    vfslam_pose *best = vfs_scratch_alloc(S->scratch, sizeof(vfslam_pose) * n);
     W.weight = vfs_scratch_alloc(S->scratch, sizeof(double) * (m ? m : 1));
     W.r2 = vfs_scratch_alloc(S->scratch, sizeof(double) * (m ? m : 1));
     W.dx = vfs_scratch_alloc(S->scratch, sizeof(double) * (size_t)(cols ? cols : 1));
     W.trial = vfs_scratch_alloc(S->scratch, sizeof(vfslam_pose) * n);
     W.in_pattern = vfs_scratch_alloc(S->scratch, m ? m : 1);
     memset(&N, 0, sizeof N);
-    if (!other || !W.weight || !W.r2 || !W.dx || !W.trial || !W.in_pattern) {
+    if (!odometry || !trial || !best || !W.weight || !W.r2 || !W.dx || !W.trial || !W.in_pattern) {
         S->scratch->used = mark;
         return vfs_stage_fail(S, VFSLAM_ERR_SCRATCH, "robust polish: scratch exhausted");
     }
@@ -631,19 +636,25 @@ int vfs_robust_polish(const vfs_stage *S, vfslam_pose *pose, const uint8_t *cand
     W.gauge = gauge;
     W.pattern_mark = S->scratch->used;
     rc = VFSLAM_OK;
-    /* GNC from the odometry alone, which no closure has bent.  Where its end fails the global
-     * test on its own inliers (odometry drifted too far for GNC's path), once more from the
-     * solution of the cycle test's accepted set, and the end of lower TLS cost */
-    if (rc == VFSLAM_OK) rc = odometry_start(&T, candidate, pose, other);
-    if (rc == VFSLAM_OK) rc = gnc_run(&W, other, st, &mu_b);
-    if (rc == VFSLAM_OK && !tls_end_consistent(&T, other, candidate, W.c2)) {
-        rc = gnc_run(&W, pose, st, &mu_a);
-        if (rc == VFSLAM_OK &&
-            vfs_tls_cost(&T, other, candidate, W.c2) <= vfs_tls_cost(&T, pose, candidate, W.c2))
-            memcpy(pose, other, sizeof(vfslam_pose) * n);
-    } else if (rc == VFSLAM_OK) {
-        memcpy(pose, other, sizeof(vfslam_pose) * n);
+    /* GNC from the odometry alone, which no closure has bent.  While the best end fails the
+     * global test on its own inliers (GNC is local: the odometry drifted too far for its path, or
+     * mu grew too fast for the map to follow), once more from the solution of the cycle test's
+     * accepted set, then both again with mu growing slower; the end of lowest TLS cost wins */
+    if (rc == VFSLAM_OK) rc = odometry_start(&T, candidate, pose, odometry);
+    for (run = 0; rc == VFSLAM_OK && run < 4; ++run) {
+        double cost;
+        memcpy(trial, run % 2 == 0 ? odometry : pose, sizeof(vfslam_pose) * n);
+        W.growth = run < 2 ? VFS_GNC_MU_GROWTH : VFS_GNC_MU_GROWTH_SLOW;
+        rc = gnc_run(&W, trial, st, &mu);
+        if (rc != VFSLAM_OK) break;
+        cost = vfs_tls_cost(&T, trial, candidate, W.c2);
+        if (run == 0 || cost < best_cost) {
+            best_cost = cost;
+            memcpy(best, trial, sizeof(vfslam_pose) * n);
+        }
+        if (tls_end_consistent(&T, best, candidate, W.c2)) break;
     }
+    if (rc == VFSLAM_OK) memcpy(pose, best, sizeof(vfslam_pose) * n);
     for (k = 0; rc == VFSLAM_OK && k < m; ++k) {
         double e[3];
         if (!candidate[k]) continue;

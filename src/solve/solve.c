@@ -258,6 +258,25 @@ static int global_test_passes(const vfs_graph *G, const vfslam_pose *pose)
     return dof < 1.0 || vfs_chi2_of(G, pose) <= vfs_chi2_quantile_999(dof);
 }
 
+/* pose := the better polished of two starts on the accepted set: pose itself and the linear
+ * stage's estimate (chi2 of the used edges) */
+static int polish_both_starts(const vfs_stage *S, const vfs_component *C, vfslam_pose *pose,
+                              vfslam_solve_stats *st)
+{
+    uint32_t n = S->graph->node_count;
+    size_t mark = S->scratch->used;
+    vfslam_pose *alt = vfs_scratch_alloc(S->scratch, sizeof(vfslam_pose) * n);
+    int rc;
+    if (!alt) return vfs_stage_fail(S, VFSLAM_ERR_SCRATCH, "robust polish: scratch exhausted");
+    rc = vfs_polish(S, pose, st, NULL);
+    if (rc == VFSLAM_OK) rc = initial_estimate(S, C->last, alt, st, 0);
+    if (rc == VFSLAM_OK) rc = vfs_polish(S, alt, st, NULL);
+    if (rc == VFSLAM_OK && vfs_chi2_of(S->graph, alt) < vfs_chi2_of(S->graph, pose))
+        memcpy(pose, alt, sizeof(vfslam_pose) * n);
+    S->scratch->used = mark;
+    return rc;
+}
+
 /* A proposal from §6's evidence against GNC's end: its inliers without the candidates the cycle
  * test rejected, solved from scratch by the linear method and polished (guess-free, so no fold
  * that a few false closures hold GNC in survives it), then every candidate within the TLS
@@ -531,13 +550,14 @@ static int solve_component(struct vfslam *slam, const vfs_stage *whole, const vf
             changes = rc;
             slam->scratch.used = pose_mark;
             if (changes > 0) {
-                /* the robust verdicts' map from scratch: the linear stage on the accepted set is
-                 * guess-free, so no fold of GNC's path survives into the polish that follows */
+                /* the robust verdicts' map: polished from GNC's end and from the linear stage on
+                 * the accepted set (guess-free, so no fold of GNC's path survives it), the lower
+                 * chi2 kept; the innovation test follows */
                 rc = check_connected(&S);
-                if (rc == VFSLAM_OK) rc = initial_estimate(&S, C->last, pose, &st, 0);
+                if (rc == VFSLAM_OK) rc = polish_both_starts(&S, C, pose, &st);
                 slam->scratch.used = pose_mark;
                 if (rc != VFSLAM_OK) goto fail;
-                continue; /* polish on the robust verdicts, then the innovation test */
+                continue;
             }
             if (!warm) {
                 rc = second_start(&S, pose, &st, &budget);
