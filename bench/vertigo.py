@@ -21,7 +21,7 @@ usage: vertigo.py gen SET.g2o --kind random|local|grouped --count N --seed S --o
 usage: vertigo.py peer METHOD SPOILED.g2o --out-prefix P     (run in the peers venv, GTSAM)
   METHOD gtsam_gnc_tls or gtsam_lm_dcs; writes P.txt ("id x y theta"), P.rejected ("from to"),
   prints one JSON line (wall_s, cpu_s of optimize() alone, iterations where known, rejected).
-usage: vertigo.py report WORK/NAME.jsonl [WORK/NAME2.jsonl ...] --out FILE.md
+usage: vertigo.py report WORK/NAME.jsonl [WORK/NAME2.jsonl ...] --out FILE.md [--note TEXT]
   Merges the rows of one or more runs (NAME is the --out file's name without .md; the run's
   settings and the clean optima are in WORK/NAME.refs.json) into one report.
 
@@ -625,7 +625,10 @@ def report_main(a):
             d = json.load(open(rp))
             metas.append(d["meta"])
             refs.update(d["refs"])
-    write_report(rows, a.out, header_lines(metas, refs))
+    head = header_lines(metas, refs)
+    if a.note:
+        head.insert(1 + len(metas), a.note + "\n")
+    write_report(rows, a.out, head)
     print(f"vertigo.py: wrote {a.out}", file=sys.stderr)
     return 0
 
@@ -667,6 +670,7 @@ def main():
     r = sub.add_parser("report")
     r.add_argument("results", nargs="+")
     r.add_argument("--out", required=True)
+    r.add_argument("--note", default=None, help="a paragraph put after the runs' lines")
     a = ap.parse_args()
     if a.cmd == "gen":
         generate(a.graph, a.kind, a.count, a.seed, a.out, a.false)
