@@ -22,7 +22,8 @@ usage: vertigo.py peer METHOD SPOILED.g2o --out-prefix P     (run in the peers v
   METHOD gtsam_gnc_tls or gtsam_lm_dcs; writes P.txt ("id x y theta"), P.rejected ("from to"),
   prints one JSON line (wall_s, cpu_s of optimize() alone, iterations where known, rejected).
 usage: vertigo.py report WORK/NAME.jsonl [WORK/NAME2.jsonl ...] --out FILE.md [--note TEXT]
-  Merges the rows of one or more runs (NAME is the --out file's name without .md; the run's
+  Merges the rows of one or more runs (a later file's row replaces an earlier one of the same
+  case and method; NAME is the --out file's name without .md; the run's
   settings and the clean optima are in WORK/NAME.refs.json) into one report.
 
 The protocol, and where each detail comes from
@@ -617,14 +618,19 @@ def bench_main(a):
 
 def report_main(a):
     """Merge the results of one or more runs (WORK/NAME.jsonl, beside WORK/NAME.refs.json) into one table."""
-    rows, metas, refs = [], [], {}
-    for path in a.results:
-        rows += [json.loads(l) for l in open(path) if l.strip()]
+    rows, metas, refs = {}, [], {}
+    for path in a.results:  # a later run's row replaces an earlier one of the same case and method
+        for l in open(path):
+            if l.strip():
+                r = json.loads(l)
+                rows.pop((r["set"], r["kind"], r["count"], str(r["seed"]), r["method"]), None)
+                rows[(r["set"], r["kind"], r["count"], str(r["seed"]), r["method"])] = r
         rp = path[:-len(".jsonl")] + ".refs.json"
         if os.path.exists(rp):
             d = json.load(open(rp))
             metas.append(d["meta"])
             refs.update(d["refs"])
+    rows = list(rows.values())
     head = header_lines(metas, refs)
     if a.note:
         head.insert(1 + len(metas), a.note + "\n")
