@@ -362,7 +362,7 @@ def do_case(a, set_name, kind, count, seed, ref, lock, emit):
             "seed": seed if kind != "clean" else "-", "spoiled": spoiled}
     failed = False
     results = []
-    for mode in ("reject", "keep"):
+    for mode in a.modes:
         r = run_vfslam(a, spoiled, mode, os.path.join(d, f"{tag}.vfslam_{mode}"))
         failed |= "error" in r
         results.append(("vfslam_" + mode, r))
@@ -648,6 +648,9 @@ def main():
     b.add_argument("--counts", type=lambda v: [int(x) for x in split(v)], default=[100, 500, 1000])
     b.add_argument("--seeds", type=lambda v: [int(x) for x in split(v)], default=[1, 2, 3])
     b.add_argument("--no-peers", dest="peers", action="store_false")
+    b.add_argument("--modes", type=split, default=["reject", "keep"],
+                   help="vfslam's --outliers modes to run (keep's rows can come from an earlier run "
+                        "through report, which merges runs)")
     b.add_argument("--peers-timeout", type=float, default=300.0)
     b.add_argument("--timeout", type=float, default=300.0, help="per vfslam run, seconds")
     b.add_argument("--runs", type=int, default=1)

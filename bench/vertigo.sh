@@ -5,7 +5,7 @@
 #
 #   bench/vertigo.sh [--sets ring,ringCity,manhattan,intel,city10000] [--kinds random,local,grouped]
 #                    [--counts 100,500,1000] [--seeds 1,2,3] [--no-peers] [--peers-timeout 300]
-#                    [--timeout 300] [--runs K] [--jobs 1] [--out FILE.md]
+#                    [--timeout 300] [--runs K] [--jobs 1] [--modes reject,keep] [--out FILE.md]
 #                    [--peer-sets S] [--peer-kinds K] [--peer-counts N] [--peer-seeds S]
 #
 # Steps: build (Release) vfslam-solve in build/; find the peers venv (GTSAM, numpy) as
@@ -31,7 +31,7 @@ while [ $# -gt 0 ]; do
   case $1 in
     --no-peers) peers=0; args+=("$1"); shift ;;
     --out) out=$2; shift 2 ;;
-    --sets|--kinds|--counts|--seeds|--peers-timeout|--timeout|--runs|--jobs|--peer-sets|--peer-kinds|--peer-counts|--peer-seeds)
+    --sets|--kinds|--counts|--seeds|--modes|--peers-timeout|--timeout|--runs|--jobs|--peer-sets|--peer-kinds|--peer-counts|--peer-seeds)
       [ $# -ge 2 ] || { echo "vertigo.sh: $1 needs a value" >&2; exit 2; }
       args+=("$1" "$2"); shift 2 ;;
     -h|--help) sed -n '2,27p' "$0"; exit 0 ;;

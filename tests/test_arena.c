@@ -27,7 +27,7 @@ static size_t formula(const vfslam_limits *l)
 {
     size_t n = l->max_nodes, m = l->max_edges, g = l->max_gps_fixes;
     size_t K = l->max_outlier_paths ? l->max_outlier_paths : 12, H = l->max_outlier_path_edges ? l->max_outlier_path_edges : 64;
-    size_t top = 24 * n + 18 * m + 64;
+    size_t top = 48 * n + 35 * m + 112;
     size_t seed = 384 * m + 1248 * g + 120 * n, polish = 364 * m + 80 * g + 384 * n;
     size_t systems = top + (seed > polish ? seed : polish) + 1024 + 4 * m + 25 * n + 96;
     size_t outliers = top + vfs_outlier_scratch_bytes(n, m, K, H);
@@ -123,7 +123,7 @@ static void small_robot_floor_solves_exactly(void **state)
     (void)state;
     make_graph(truth, edges);
     /* the figure DESIGN.md gives for x86-64 (other ABIs differ in the handle and §6's records) */
-    if (sizeof(void *) == 8) assert_int_equal(bytes, 110416);
+    if (sizeof(void *) == 8) assert_int_equal(bytes, 114176);
     assert_true(bytes > 0 && bytes <= 112u * 1024u);
     buf = malloc(bytes);
     assert_non_null(buf);

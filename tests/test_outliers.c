@@ -1040,7 +1040,7 @@ static void small_robot_graph(vt_graph *g, uint32_t *false_edge)
 static void arena_floor_small_robot(void **state)
 {
     vfslam_limits lim = {64, 128, 0, 0, 0}, wide = lim, narrow = lim;
-    size_t req = vfslam_required_bytes(&lim), top = 64 * sizeof(vfslam_pose) + 2 * 128 + 128 * sizeof(vfs_check);
+    size_t req = vfslam_required_bytes(&lim), top = 2 * 64 * sizeof(vfslam_pose) + 3 * 128 + 2 * 128 * sizeof(vfs_check);
     size_t six = vfs_outlier_scratch_bytes(64, 128, 12, 64);
     (void)state;
     wide.max_outlier_paths = 1000;
@@ -1056,13 +1056,13 @@ static void arena_floor_small_robot(void **state)
     assert_int_equal(vfslam_required_bytes(&lim), req);
     /* the §6 term (above the solve's arrays and their alignment) is the plan at the defaults, and
      * grows and shrinks with the settings */
-    assert_true(top + 4 * 16 + six == vfs_scratch_bytes(&lim));
+    assert_true(top + 7 * 16 + six == vfs_scratch_bytes(&lim));
     assert_true(vfslam_required_bytes(&wide) > req);
     assert_true(vfslam_required_bytes(&narrow) < req);
     assert_true(vfs_outlier_scratch_bytes(64, 128, 2, 2) < six);
     assert_true(vfs_outlier_scratch_bytes(64, 128, 1000, 100000) > six);
     /* was 296 784 bytes, 232 383 of them §6 (its widest search whatever the config), then
-     * 223 312; now 110 416 on x86-64 (DESIGN.md "Arena layout") */
+     * 223 312; now 114 176 on x86-64 (DESIGN.md "Arena layout") */
     assert_true(req <= 112u * 1024u);
     /* out-of-range path settings are bad limits */
     lim.max_outlier_paths = 1;

@@ -7,9 +7,9 @@
 
 /*
  * The solve scratch (DESIGN.md "Solve scratch"): the larger of what the systems and what §6 hold at
- * their peaks, each above the solve's own arrays (solve.c: the poses, the use flags and the
- * verdicts, 24 B a node and 13 B an edge).  Every count is the largest the limits allow; the
- * systems' real triplets are compressed in place (linalg/real_expand.c: 16 B a nonzero), and each
+ * their peaks, each above the solve's own arrays (solve.c: the poses, the use and carried-verdict
+ * flags and the verdicts, and their copy for an innovation round's undo: 48 B a node and 35 B an
+ * edge).  Every count is the largest the limits allow; the systems' real triplets are compressed in place (linalg/real_expand.c: 16 B a nonzero), and each
  * stage's system is dead before the next one's is built.
  *
  * - the seed (also the full method's second start, above its 24 B a node of poses): its solution
@@ -36,9 +36,11 @@ size_t vfs_scratch_bytes(const vfslam_limits *limits)
 {
     size_t n = limits->max_nodes, m = limits->max_edges, g = limits->max_gps_fixes;
     size_t top, seed, polish, systems, outliers;
-    /* solve.c: the poses, use and carried-verdict flags and verdicts under every stage */
-    top = add_size(add_size(mul_size(n, sizeof(vfslam_pose)), mul_size(m, 2)), mul_size(m, sizeof(vfs_check)));
-    top = add_size(top, 4 * 16);
+    /* solve.c: the poses, use and carried-verdict flags and verdicts under every stage, and the
+     * copy of poses, flags and verdicts an innovation round may be undone to */
+    top = add_size(add_size(mul_size(n, 2 * sizeof(vfslam_pose)), mul_size(m, 3)),
+                   mul_size(m, 2 * sizeof(vfs_check)));
+    top = add_size(top, 7 * 16);
     seed = add_size(add_size(mul_size(m, VFS_SEED_BYTES_PER_EDGE), mul_size(g, VFS_SEED_BYTES_PER_FIX)),
                     mul_size(n, VFS_SEED_BYTES_PER_NODE + sizeof(vfslam_pose)));
     polish = add_size(add_size(mul_size(m, VFS_POLISH_BYTES_PER_EDGE), mul_size(g, VFS_POLISH_BYTES_PER_FIX)),

@@ -246,6 +246,22 @@ static int robust_candidate(const vfs_graph *G, const vfs_check *c, uint32_t k)
     return E->sensor == VFSLAM_SENSOR_LOOP_CLOSURE || (E->to != E->from + 1 && E->from != E->to + 1);
 }
 
+/* The truncated least-squares cost of every edge at `pose` (the backbone's e'Omega e, a
+ * candidate's at most c2): the objective the robust polish and the innovation test's rounds may
+ * only lower */
+static double tls_cost_of(const vfs_graph *G, const vfslam_pose *pose, const vfs_check *checks, double c2)
+{
+    uint32_t k;
+    double f = 0.0;
+    for (k = 0; k < G->edge_count; ++k) {
+        double e[3], r2;
+        vfs_edge_error(&G->edges[k], pose, e);
+        r2 = vfs_quadratic_form3(G->edges[k].info, e);
+        f += vfs_outlier_candidate(&checks[k]) && r2 > c2 ? c2 : r2;
+    }
+    return f;
+}
+
 /* The global model test (beyond §6): chi2 of the used edges within the chi2(dof) 0.999 quantile,
  * dof = 3 (used edges) - 3 (nodes - 1) (Wilson-Hilferty).  A solution that fails it holds
  * outliers the cycle test kept (or covariances far too optimistic): the robust polish runs. */
@@ -410,8 +426,11 @@ static int solve_component(struct vfslam *slam, const vfs_stage *whole, const vf
     vfs_stage S = *whole;
     vfslam_solve_stats st;
     vfslam_pose *pose;
-    uint8_t *active, *carried;
-    vfs_check *checks;
+    uint8_t *active, *carried, *saved_active;
+    vfs_check *checks, *saved_checks;
+    vfslam_pose *saved_pose;      /* the state before the innovation test's last changes */
+    int have_saved = 0;
+    double saved_cost = 0.0;
     vfs_georef georef = {1.0, 0.0, 0.0, 0.0};
     vfs_budget budget;
     vfs_normal kept; /* the polish's factorisation, for the innovation test (vfs_budget.keep_factor) */
@@ -442,7 +461,10 @@ static int solve_component(struct vfslam *slam, const vfs_stage *whole, const vf
     active = vfs_scratch_alloc(&slam->scratch, m ? m : 1);
     checks = vfs_scratch_alloc(&slam->scratch, sizeof(vfs_check) * (m ? m : 1));
     carried = vfs_scratch_alloc(&slam->scratch, m ? m : 1);
-    if (!pose || !active || !checks || !carried)
+    saved_pose = vfs_scratch_alloc(&slam->scratch, sizeof(vfslam_pose) * n);
+    saved_active = vfs_scratch_alloc(&slam->scratch, m ? m : 1);
+    saved_checks = vfs_scratch_alloc(&slam->scratch, sizeof(vfs_check) * (m ? m : 1));
+    if (!pose || !active || !checks || !carried || !saved_pose || !saved_active || !saved_checks)
         return vfs_fail(slam, VFSLAM_ERR_SCRATCH, "solve scratch exhausted");
     for (k = 0; k < m; ++k) {
         active[k] = 1;
@@ -537,6 +559,18 @@ static int solve_component(struct vfslam *slam, const vfs_stage *whole, const vf
             }
             if (!warm && round == 0 && !robust_due) rc = second_start(&S, pose, &st, &budget);
             if (rc != VFSLAM_OK) goto fail;
+            if (have_saved && tls_cost_of(&G, pose, checks, slam->config.outlier_chi2_reject) >
+                                  saved_cost * (1.0 + 1e-9) + 1e-12) {
+                /* the innovation test's changes raised the truncated least-squares cost: each was
+                 * judged as if the others stayed as they were, and together they were wrong (a
+                 * loosely held map folded onto false closures); the state before them stands */
+                vfs_normal_free(&kept);
+                memcpy(pose, saved_pose, sizeof(vfslam_pose) * n);
+                memcpy(active, saved_active, m);
+                memcpy(checks, saved_checks, sizeof(vfs_check) * m);
+                break;
+            }
+            have_saved = 0;
         }
         if (slam->config.outliers != VFSLAM_OUTLIERS_REJECT || round == VFS_RECHECK_ROUNDS - 1) break;
         /* the budget cut the polish short: an unfinished map would judge edges by what it has
@@ -564,6 +598,13 @@ static int solve_component(struct vfslam *slam, const vfs_stage *whole, const vf
                 if (rc != VFSLAM_OK) goto fail;
                 slam->scratch.used = pose_mark;
             }
+        }
+        if (slam->config.method == VFSLAM_METHOD_FULL) {
+            saved_cost = tls_cost_of(&G, pose, checks, slam->config.outlier_chi2_reject);
+            memcpy(saved_pose, pose, sizeof(vfslam_pose) * n);
+            memcpy(saved_active, active, m);
+            memcpy(saved_checks, checks, sizeof(vfs_check) * m);
+            have_saved = 1;
         }
         rc = innovation_recheck(&S, pose, active, checks, carried, !st.georeferenced, &kept);
         if (rc < 0) goto fail;
