@@ -52,25 +52,8 @@ note "building"
 run "$work/configure.log" cmake -S . -B build -DCMAKE_BUILD_TYPE=Release
 run "$work/build.log" cmake --build build -j2 --target vfslam-solve
 
-# the peers venv: GTSAM from ../shared/tools/peers-venv.sh (its numpy also serves the scoring)
-venv=${VFSLAM_PEERS_VENV:-$HOME/.cache/vfslam-peers}
-tools=${VFSLAM_PEERS_TOOLS:-../shared/tools}
-if ! "$venv/bin/python" -c 'import gtsam' 2>/dev/null; then
-  if [ -z "${VFSLAM_PEERS_VENV:-}" ] && /work/peers-venv/bin/python -c 'import gtsam' 2>/dev/null; then
-    venv=/work/peers-venv
-  elif [ "$peers" = 1 ]; then
-    [ -x "$tools/peers-venv.sh" ] || die "no $tools/peers-venv.sh (set VFSLAM_PEERS_TOOLS)"
-    note "creating the peers venv in $venv (a few minutes)"
-    run "$work/venv.log" "$tools/peers-venv.sh" "$venv"
-  fi
-fi
-py=$venv/bin/python
-if [ "$peers" = 1 ]; then
-  "$py" -c 'import gtsam, numpy' || die "the peers venv in $venv cannot import gtsam"
-elif ! "$py" -c 'import numpy' 2>/dev/null; then
-  py=$(command -v python3)
-  "$py" -c 'import numpy' 2>/dev/null || die "the scoring needs numpy (the peers venv or python3)"
-fi
+# the peers venv (GTSAM; its numpy also serves the scoring)
+. bench/peers_venv.sh
 
 note "running (log: $work/bench.log)"
 status=0

@@ -8,7 +8,7 @@
 /*
  * The solve scratch (DESIGN.md "Solve scratch"): the larger of what the systems and what §6 hold at
  * their peaks, each above the solve's own arrays (solve.c: the poses, the use and carried-verdict
- * flags and the verdicts, and their copy for an innovation round's undo: 48 B a node and 35 B an
+ * flags and the verdicts, and their copy for the innovation rounds' best state: 48 B a node and 35 B an
  * edge).  Every count is the largest the limits allow; the systems' real triplets are compressed in place (linalg/real_expand.c: 16 B a nonzero), and each
  * stage's system is dead before the next one's is built.
  *

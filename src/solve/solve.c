@@ -428,9 +428,9 @@ static int solve_component(struct vfslam *slam, const vfs_stage *whole, const vf
     vfslam_pose *pose;
     uint8_t *active, *carried, *saved_active;
     vfs_check *checks, *saved_checks;
-    vfslam_pose *saved_pose;      /* the state before the innovation test's last changes */
+    vfslam_pose *saved_pose;      /* the rounds' state of least truncated least-squares cost */
     int have_saved = 0;
-    double saved_cost = 0.0;
+    double saved_cost = 0.0, tls_c2 = 0.0;
     vfs_georef georef = {1.0, 0.0, 0.0, 0.0};
     vfs_budget budget;
     vfs_normal kept; /* the polish's factorisation, for the innovation test (vfs_budget.keep_factor) */
@@ -533,6 +533,13 @@ static int solve_component(struct vfslam *slam, const vfs_stage *whole, const vf
     /* beyond §6: the robust polish when the solution fails the global test, then the innovation
      * test of every candidate against the solution, re-admitting or rejecting, and a solve on
      * the accepted set whenever that changed it */
+    {
+        /* the rounds are compared at the innovation test's own threshold: a true closure its test
+         * keeps must cost the map as much rejected as the test lets it cost accepted */
+        uint32_t tests = 0;
+        for (k = 0; k < m; ++k) tests += vfs_outlier_candidate(&checks[k]) ? 1u : 0u;
+        tls_c2 = vfs_innovation_threshold(slam->config.outlier_chi2_reject, tests);
+    }
     for (round = 0; round < VFS_RECHECK_ROUNDS; ++round) {
         int changes = 0;
         int robust_due = 0;
@@ -559,18 +566,20 @@ static int solve_component(struct vfslam *slam, const vfs_stage *whole, const vf
             }
             if (!warm && round == 0 && !robust_due) rc = second_start(&S, pose, &st, &budget);
             if (rc != VFSLAM_OK) goto fail;
-            if (have_saved && tls_cost_of(&G, pose, checks, slam->config.outlier_chi2_reject) >
-                                  saved_cost * (1.0 + 1e-9) + 1e-12) {
-                /* the innovation test's changes raised the truncated least-squares cost: each was
-                 * judged as if the others stayed as they were, and together they were wrong (a
-                 * loosely held map folded onto false closures); the state before them stands */
-                vfs_normal_free(&kept);
-                memcpy(pose, saved_pose, sizeof(vfslam_pose) * n);
-                memcpy(active, saved_active, m);
-                memcpy(checks, saved_checks, sizeof(vfs_check) * m);
-                break;
+            if (round > 0 && slam->config.outliers == VFSLAM_OUTLIERS_REJECT) {
+                /* the best state by the truncated least-squares cost over the rounds: the
+                 * innovation test judges each edge as if the others stayed as they were, so a
+                 * round's changes together can be wrong (a loosely held map folded onto false
+                 * closures), and the rounds after it need not undo them */
+                double cost = tls_cost_of(&G, pose, checks, tls_c2);
+                if (!have_saved || cost < saved_cost) {
+                    saved_cost = cost;
+                    memcpy(saved_pose, pose, sizeof(vfslam_pose) * n);
+                    memcpy(saved_active, active, m);
+                    memcpy(saved_checks, checks, sizeof(vfs_check) * m);
+                    have_saved = 1;
+                }
             }
-            have_saved = 0;
         }
         if (slam->config.outliers != VFSLAM_OUTLIERS_REJECT || round == VFS_RECHECK_ROUNDS - 1) break;
         /* the budget cut the polish short: an unfinished map would judge edges by what it has
@@ -599,13 +608,6 @@ static int solve_component(struct vfslam *slam, const vfs_stage *whole, const vf
                 slam->scratch.used = pose_mark;
             }
         }
-        if (slam->config.method == VFSLAM_METHOD_FULL) {
-            saved_cost = tls_cost_of(&G, pose, checks, slam->config.outlier_chi2_reject);
-            memcpy(saved_pose, pose, sizeof(vfslam_pose) * n);
-            memcpy(saved_active, active, m);
-            memcpy(saved_checks, checks, sizeof(vfs_check) * m);
-            have_saved = 1;
-        }
         rc = innovation_recheck(&S, pose, active, checks, carried, !st.georeferenced, &kept);
         if (rc < 0) goto fail;
         slam->scratch.used = pose_mark;
@@ -620,6 +622,11 @@ static int solve_component(struct vfslam *slam, const vfs_stage *whole, const vf
     }
     vfs_normal_free(&kept); /* a loop that ended before the innovation test */
     slam->scratch.used = pose_mark;
+    if (have_saved && tls_cost_of(&G, pose, checks, tls_c2) > saved_cost) {
+        memcpy(pose, saved_pose, sizeof(vfslam_pose) * n);
+        memcpy(active, saved_active, m);
+        memcpy(checks, saved_checks, sizeof(vfs_check) * m);
+    }
     st.ms_polish = vfs_now_ms(&slam->config) - t1;
     rc = georeference(&S, pose, &st, &georef);
     if (rc != VFSLAM_OK) goto fail;
