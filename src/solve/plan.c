@@ -37,7 +37,7 @@ size_t vfs_scratch_bytes(const vfslam_limits *limits)
     size_t n = limits->max_nodes, m = limits->max_edges, g = limits->max_gps_fixes;
     size_t top, seed, polish, systems, outliers;
     /* solve.c: the poses, use and carried-verdict flags and verdicts under every stage, and the
-     * copy of poses, flags and verdicts an innovation round may be undone to */
+     * copy of poses, flags and verdicts of the innovation rounds' best state */
     top = add_size(add_size(mul_size(n, 2 * sizeof(vfslam_pose)), mul_size(m, 3)),
                    mul_size(m, 2 * sizeof(vfs_check)));
     top = add_size(top, 7 * 16);

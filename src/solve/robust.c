@@ -274,7 +274,7 @@ int vfs_innovation_chi2(const vfs_stage *S, const vfslam_pose *pose, const uint8
         memset(factored, 0, sizeof *factored);
         reused = 1;
         rc = wanted == 0 ? VFSLAM_OK
-                         : vfs_heap_admit(&T, vfs_size_add(N.bytes, vfs_heap_array(inverse_values(&N, by_solves),
+                         : vfs_heap_admit(&T, vfs_size_add(vfs_normal_predict(&N), vfs_heap_array(inverse_values(&N, by_solves),
                                                                                    sizeof(double))),
                                           "outlier test");
     } else {
