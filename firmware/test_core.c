@@ -21,7 +21,7 @@
 #define FW_LAP 32u
 #define FW_EDGES_MAX 128u
 /* the image's buffer for the main arena: the handle is given exactly vfslam_required_bytes of it
- * (DESIGN.md "Arena layout"; here 87 568 bytes for the 64-keyframe, 75-edge graph, 110 304 for the
+ * (DESIGN.md "Arena layout"; here 90 432 bytes for the 64-keyframe, 75-edge graph, 114 064 for the
  * small robot's floor of 64 keyframes and 128 edges) */
 #define FW_ARENA_BYTES (96u * 1024u)
 
