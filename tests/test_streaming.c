@@ -141,6 +141,15 @@ static uint32_t stream_next(stream *s, vfslam_t *slam, int with_gps)
     return closures;
 }
 
+/* A clock that never moves (config.clock_ms): under TIME_BUDGET no solve is ever cut, so what a
+ * test of the policy's schedule sees does not depend on how loaded the machine is (the cutting
+ * itself is tested on a ticking clock: test_budget_smaller_than_a_solve_still_converges). */
+static double frozen_clock(void *user)
+{
+    (void)user;
+    return 0.0;
+}
+
 static vfslam_t *stream_handle(const vfslam_sim_graph *g, vfslam_policy policy, uint32_t every_n,
                                double budget_ms)
 {
@@ -150,6 +159,7 @@ static vfslam_t *stream_handle(const vfslam_sim_graph *g, vfslam_policy policy, 
     cfg.policy = policy;
     cfg.policy_every_n = every_n;
     cfg.policy_budget_ms = budget_ms;
+    if (policy == VFSLAM_POLICY_TIME_BUDGET) cfg.clock_ms = frozen_clock;
     lim.max_gps_fixes += 1;
     return vt_track(vt_make(&lim, &cfg));
 }
