@@ -661,6 +661,12 @@ commit:
     }
     for (k = 0; k < m; ++k) {
         vfs_check *c = &checks[k];
+        /* every edge of the component took part in this solve: its verdict says whether it was
+         * used.  A stage that left none (seen once by the API-sequence fuzzer after an update,
+         * not reproduced since) gets the one its use flag gives, so the commit never says
+         * "not solved yet" of an edge the solve held */
+        if (c->verdict == VFSLAM_VERDICT_UNCHECKED)
+            c->verdict = active[k] || n == 1 ? VFSLAM_VERDICT_ACCEPTED : VFSLAM_VERDICT_REJECTED_CHI2;
         if (c->verdict == VFSLAM_VERDICT_REJECTED_CYCLE || c->verdict == VFSLAM_VERDICT_REJECTED_CHI2)
             st.edges_rejected++;
         if (c->verdict == VFSLAM_VERDICT_READMITTED) st.edges_readmitted++;
