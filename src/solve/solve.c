@@ -362,7 +362,13 @@ static int robust_polish(const vfs_stage *S, vfslam_pose *pose, uint8_t *active,
     G.active = NULL;
     T.graph = &G;
     rc = vfs_robust_polish(&T, pose, candidate, doubted, inlier, gauge, st);
-    if (rc != VFSLAM_OK) return rc;
+    if (rc != VFSLAM_OK) {
+        if (vfs_resource_error(rc)) return rc;
+        /* GNC could not go on (its weights left a keyframe undetermined): the robust polish is
+         * a refinement, so its failure leaves the map and the cycle test's verdicts as they were */
+        vfs_stage_clear_error(S);
+        return 0;
+    }
     rc = doubt_proposal(S, &T, pose, candidate, doubted, inlier, st);
     if (rc != VFSLAM_OK) return rc;
     for (k = 0; k < m; ++k) {
@@ -409,7 +415,13 @@ static int innovation_recheck(const vfs_stage *S, const vfslam_pose *pose, uint8
     rc = vfs_innovation_chi2(S, pose, active, fresh == tests ? NULL : want, gauge,
                              vfs_innovation_threshold(S->config->outlier_chi2_reject, tests),
                              factored, dchi2);
-    if (rc != VFSLAM_OK) return rc;
+    if (rc != VFSLAM_OK) {
+        if (vfs_resource_error(rc)) return rc;
+        /* the covariance could not be formed (not expected: the polish factorised the same
+         * edges): the verdicts stand, judged no further this solve */
+        vfs_stage_clear_error(S);
+        return 0;
+    }
     return vfs_outliers_recheck(S, pose, dchi2, active, checks);
 }
 
