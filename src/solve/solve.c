@@ -283,9 +283,14 @@ static int polish_both_starts(const vfs_stage *S, const vfs_component *C, vfslam
     size_t mark = S->scratch->used;
     vfslam_pose *alt = vfs_scratch_alloc(S->scratch, sizeof(vfslam_pose) * n);
     int rc;
+    size_t above;
     if (!alt) return vfs_stage_fail(S, VFSLAM_ERR_SCRATCH, "robust polish: scratch exhausted");
+    above = S->scratch->used;
+    /* each stage's systems are dead when it returns: the next one gets their scratch */
     rc = vfs_polish(S, pose, st, NULL);
+    S->scratch->used = above;
     if (rc == VFSLAM_OK) rc = initial_estimate(S, C->last, alt, st, 0);
+    S->scratch->used = above;
     if (rc == VFSLAM_OK) rc = vfs_polish(S, alt, st, NULL);
     if (rc == VFSLAM_OK && vfs_chi2_of(S->graph, alt) < vfs_chi2_of(S->graph, pose))
         memcpy(pose, alt, sizeof(vfslam_pose) * n);
@@ -321,7 +326,11 @@ static int doubt_proposal(const vfs_stage *S, const vfs_stage *T, vfslam_pose *p
         S->scratch->used = mark;
         return VFSLAM_OK;
     }
-    rc = initial_estimate(&P, NULL, alt, &pst, 0);
+    {
+        size_t above = S->scratch->used;
+        rc = initial_estimate(&P, NULL, alt, &pst, 0);
+        S->scratch->used = above; /* the linear stage's systems are dead: the polish gets them */
+    }
     if (rc == VFSLAM_OK) rc = vfs_polish(&P, alt, &pst, NULL);
     st->iterations = pst.iterations;
     if (vfs_resource_error(rc)) {
