@@ -28,30 +28,44 @@ void vfs_edge_jacobians(const vfs_edge_rec *E, const vfslam_pose *pose, double e
                               E->cos_dtheta, E->sin_dtheta, e, Ji, Jj);
 }
 
+double vfs_edge_chi2(const vfs_edge_rec *E, const vfslam_pose *pose)
+{
+    double e[3];
+    vfs_edge_error(E, pose, e);
+    return vfs_quadratic_form3(E->info, e);
+}
+
 double vfs_chi2_of(const vfs_graph *G, const vfslam_pose *poses)
 {
     double sum = 0.0;
     uint32_t k;
-    for (k = 0; k < G->edge_count; ++k) {
-        const vfs_edge_rec *E = &G->edges[k];
-        double e[3];
-        if (!vfs_graph_edge_used(G, k)) continue;
-        vfs_edge_error(E, poses, e);
-        sum += vfs_quadratic_form3(E->info, e);
-    }
+    for (k = 0; k < G->edge_count; ++k)
+        if (vfs_graph_edge_used(G, k)) sum += vfs_edge_chi2(&G->edges[k], poses);
     return sum;
 }
 
-double vfs_polish_objective(const vfs_graph *G, const vfslam_pose *pose, int gauge)
+double vfs_gps_chi2(const vfs_graph *G, const vfslam_pose *pose)
 {
-    double f = vfs_chi2_of(G, pose);
+    double f = 0.0;
     uint32_t k;
-    for (k = 0; !gauge && k < G->gps_count; ++k) {
+    for (k = 0; k < G->gps_count; ++k) {
         const vfs_gps_rec *F = &G->gps[k];
         double dx = pose[F->node].x - F->east_m, dy = pose[F->node].y - F->north_m;
         f += (dx * dx + dy * dy) / (F->std_m * F->std_m);
     }
     return f;
+}
+
+double vfs_polish_objective(const vfs_graph *G, const vfslam_pose *pose, int gauge)
+{
+    return vfs_chi2_of(G, pose) + (gauge ? 0.0 : vfs_gps_chi2(G, pose));
+}
+
+uint32_t vfs_graph_used_count(const vfs_graph *G)
+{
+    uint32_t k, used = 0;
+    for (k = 0; k < G->edge_count; ++k) used += vfs_graph_edge_used(G, k) ? 1u : 0u;
+    return used;
 }
 
 int vfslam_chi2(const vfslam_t *slam, double *chi2)
@@ -65,10 +79,7 @@ int vfslam_chi2(const vfslam_t *slam, double *chi2)
      * with a pose gives it one): its part of the graph has no objective yet */
     for (k = 0; k < slam->edge_count; ++k) {
         const vfs_edge_rec *E = &slam->edges[k];
-        double e[3];
-        if (slam->pose_source[E->from] == VFSLAM_POSE_NONE) continue;
-        vfs_edge_error(E, slam->pose, e);
-        sum += vfs_quadratic_form3(E->info, e);
+        if (slam->pose_source[E->from] != VFSLAM_POSE_NONE) sum += vfs_edge_chi2(E, slam->pose);
     }
     *chi2 = sum;
     return VFSLAM_OK;

@@ -272,6 +272,11 @@ void vfs_stage_clear_error(const vfs_stage *S);
 
 /* chi2.c: the g2o objective at the given poses (one per node), over the edges in use */
 double vfs_chi2_of(const vfs_graph *G, const vfslam_pose *poses);
+/* e'Omega e of one edge at `pose`; sum of the GPS factors' squared normalised errors (east/north);
+ * how many edges the graph uses */
+double vfs_edge_chi2(const vfs_edge_rec *E, const vfslam_pose *pose);
+double vfs_gps_chi2(const vfs_graph *G, const vfslam_pose *pose);
+uint32_t vfs_graph_used_count(const vfs_graph *G);
 /* chi2.c: the polish's objective: chi2, plus sum |p - g|^2 / sigma^2 over GPS fixes when !gauge */
 double vfs_polish_objective(const vfs_graph *G, const vfslam_pose *pose, int gauge);
 /* chi2.c: the g2o error of edge E at the poses (and its Jacobians), the measurement's cos/sin

@@ -60,9 +60,7 @@ int vfs_outliers_recheck(const vfs_stage *S, const vfslam_pose *pose, const floa
     for (k = 0; k < m; ++k) {
         const vfs_edge_rec *E = &S->graph->edges[k];
         vfs_check *c = &checks[k];
-        double e[3], chi2;
-        vfs_edge_error(E, pose, e);
-        chi2 = vfs_quadratic_form3(E->info, e);
+        double chi2 = vfs_edge_chi2(E, pose);
         c->chi2 = (float)chi2;
         if (dchi2 && isnan(dchi2[k])) continue; /* not tested this time: the verdict stands */
         c->innovation = dchi2 ? dchi2[k] : (float)NAN;

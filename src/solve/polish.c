@@ -149,17 +149,6 @@ static int step(const vfs_stage *S, vfs_lsq *L, int *analysed, vfs_rsys *sys, do
     return VFSLAM_OK;
 }
 
-/* the global model test on the polish objective f of the used edges (and GPS when !gauge) */
-static int probe_passes(const vfs_stage *S, double f, int gauge)
-{
-    uint32_t k, used = 0, n = S->graph->node_count;
-    double dof;
-    for (k = 0; k < S->graph->edge_count; ++k) used += vfs_graph_edge_used(S->graph, k) ? 1u : 0u;
-    dof = 3.0 * (double)used + (gauge ? 0.0 : 2.0 * (double)S->graph->gps_count) -
-          3.0 * (double)(gauge ? n - 1 : n);
-    return dof < 1.0 || f <= vfs_chi2_quantile_999(dof);
-}
-
 int vfs_polish(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stats *st, vfs_budget *budget)
 {
     vfs_scratch *sc = S->scratch;
@@ -246,7 +235,8 @@ int vfs_polish(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stats *st, vf
             budget->iteration_ms = spent > budget->iteration_ms ? spent
                                                                  : 0.9 * budget->iteration_ms + 0.1 * spent;
         }
-        if (budget && budget->probe_iterations == it && !probe_passes(S, chi2_trial < chi2 ? chi2_trial : chi2, gauge)) {
+        if (budget && budget->probe_iterations == it && !vfs_model_test_passes(S->graph, chi2_trial < chi2 ? chi2_trial : chi2,
+                                                                                vfs_graph_used_count(S->graph), !gauge)) {
             if (isfinite(chi2_trial) && chi2_trial <= chi2) memcpy(pose, trial, sizeof(vfslam_pose) * n);
             budget->probe_failed = 1;
             break;

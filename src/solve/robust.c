@@ -58,6 +58,7 @@
 
 #include "core/heap.h"
 #include "core/se2.h"
+#include "outliers/outliers.h"
 #include "solve/normal_equations.h"
 #include "solve/robust.h"
 #include "solve/stage.h"
@@ -392,17 +393,10 @@ static double weighted_objective(const vfs_stage *S, const vfslam_pose *pose, co
     uint32_t m = S->graph->edge_count, k;
     double f = 0.0;
     for (k = 0; k < m; ++k) {
-        double e[3];
-        vfs_edge_error(&S->graph->edges[k], pose, e);
-        r2[k] = vfs_quadratic_form3(S->graph->edges[k].info, e);
+        r2[k] = vfs_edge_chi2(&S->graph->edges[k], pose);
         f += weight[k] * r2[k];
     }
-    for (k = 0; !gauge && k < S->graph->gps_count; ++k) {
-        const vfs_gps_rec *F = &S->graph->gps[k];
-        double dx = pose[F->node].x - F->east_m, dy = pose[F->node].y - F->north_m;
-        f += (dx * dx + dy * dy) / (F->std_m * F->std_m);
-    }
-    return f;
+    return f + (gauge ? 0.0 : vfs_gps_chi2(S->graph, pose));
 }
 
 /* The odometry start: the backbone (the edges that are not candidates, between consecutive
@@ -440,15 +434,15 @@ static int odometry_start(const vfs_stage *S, const uint8_t *candidate, const vf
     return VFSLAM_OK;
 }
 
-double vfs_tls_cost(const vfs_stage *S, const vfslam_pose *pose, const uint8_t *candidate, double c2)
+double vfs_tls_cost(const vfs_graph *G, const vfslam_pose *pose, const uint8_t *candidate,
+                    const vfs_check *checks, double c2)
 {
-    uint32_t m = S->graph->edge_count, k;
+    uint32_t k;
     double f = 0.0;
-    for (k = 0; k < m; ++k) {
-        double e[3], r2;
-        vfs_edge_error(&S->graph->edges[k], pose, e);
-        r2 = vfs_quadratic_form3(S->graph->edges[k].info, e);
-        f += candidate[k] && r2 > c2 ? c2 : r2;
+    for (k = 0; k < G->edge_count; ++k) {
+        double r2 = vfs_edge_chi2(&G->edges[k], pose);
+        int is_candidate = candidate ? candidate[k] != 0 : vfs_outlier_candidate(&checks[k]);
+        f += is_candidate && r2 > c2 ? c2 : r2;
     }
     return f;
 }
@@ -459,23 +453,27 @@ double vfs_chi2_quantile_999(double dof)
     return dof * pow(1.0 - h + 3.090232 * sqrt(h), 3.0); /* Wilson-Hilferty, z(0.999) */
 }
 
+int vfs_model_test_passes(const vfs_graph *G, double chi2, uint32_t used_edges, int with_gps)
+{
+    double dof = 3.0 * (double)used_edges + (with_gps ? 2.0 * (double)G->gps_count : 0.0) -
+                 3.0 * (double)(with_gps ? G->node_count : G->node_count - 1);
+    return dof < 1.0 || chi2 <= vfs_chi2_quantile_999(dof);
+}
+
 /* Does the TLS end pass the global test on its own inliers (the known ones and the candidates
  * within c2)? */
 static int tls_end_consistent(const vfs_stage *S, const vfslam_pose *pose, const uint8_t *candidate,
                               double c2)
 {
     uint32_t m = S->graph->edge_count, k, used = 0;
-    double f = 0.0, dof;
+    double f = 0.0;
     for (k = 0; k < m; ++k) {
-        double e[3], r2;
-        vfs_edge_error(&S->graph->edges[k], pose, e);
-        r2 = vfs_quadratic_form3(S->graph->edges[k].info, e);
+        double r2 = vfs_edge_chi2(&S->graph->edges[k], pose);
         if (candidate[k] && r2 > c2) continue;
         f += r2;
         ++used;
     }
-    dof = 3.0 * (double)used - 3.0 * ((double)S->graph->node_count - 1.0);
-    return dof < 1.0 || f <= vfs_chi2_quantile_999(dof);
+    return vfs_model_test_passes(S->graph, f, used, 0);
 }
 
 typedef struct gnc_work {
@@ -559,8 +557,8 @@ static int gnc_steps(gnc_work *W, vfslam_pose *pose, vfslam_solve_stats *st, int
     return VFSLAM_OK;
 }
 
-/* One GNC run from `pose` (moved to its end); *mu_end: the last mu */
-static int gnc_run(gnc_work *W, vfslam_pose *pose, vfslam_solve_stats *st, double *mu_end)
+/* One GNC run from `pose` (moved to its end) */
+static int gnc_run(gnc_work *W, vfslam_pose *pose, vfslam_solve_stats *st)
 {
     const vfs_stage *S = W->T;
     uint32_t m = S->graph->edge_count, k;
@@ -587,7 +585,6 @@ static int gnc_run(gnc_work *W, vfslam_pose *pose, vfslam_solve_stats *st, doubl
         if (binary && change <= S->config->gn_relative_tolerance * (f > 1.0 ? f : 1.0)) break;
         mu *= W->growth;
     }
-    *mu_end = mu;
     return rc;
 }
 
@@ -601,7 +598,7 @@ int vfs_robust_polish(const vfs_stage *S, vfslam_pose *pose, const uint8_t *cand
     uint32_t n = S->graph->node_count, m = S->graph->edge_count, k;
     size_t mark = S->scratch->used;
     int cols = gauge ? 3 * (int)(n - 1) : 3 * (int)n, rc;
-    double mu = 0.0, r2max = 0.0, best_cost = 0.0;
+    double r2max = 0.0, best_cost = 0.0;
     int run;
     vfslam_pose *odometry = vfs_scratch_alloc(S->scratch, sizeof(vfslam_pose) * n);
     vfslam_pose *trial = vfs_scratch_alloc(S->scratch, sizeof(vfslam_pose) * n);
@@ -645,9 +642,9 @@ int vfs_robust_polish(const vfs_stage *S, vfslam_pose *pose, const uint8_t *cand
         double cost;
         memcpy(trial, run % 2 == 0 ? odometry : pose, sizeof(vfslam_pose) * n);
         W.growth = run < 2 ? VFS_GNC_MU_GROWTH : VFS_GNC_MU_GROWTH_SLOW;
-        rc = gnc_run(&W, trial, st, &mu);
+        rc = gnc_run(&W, trial, st);
         if (rc != VFSLAM_OK) break;
-        cost = vfs_tls_cost(&T, trial, candidate, W.c2);
+        cost = vfs_tls_cost(T.graph, trial, candidate, NULL, W.c2);
         if (run == 0 || cost < best_cost) {
             best_cost = cost;
             memcpy(best, trial, sizeof(vfslam_pose) * n);
@@ -656,10 +653,7 @@ int vfs_robust_polish(const vfs_stage *S, vfslam_pose *pose, const uint8_t *cand
     }
     if (rc == VFSLAM_OK) memcpy(pose, best, sizeof(vfslam_pose) * n);
     for (k = 0; rc == VFSLAM_OK && k < m; ++k) {
-        double e[3];
-        if (!candidate[k]) continue;
-        vfs_edge_error(&T.graph->edges[k], pose, e);
-        inlier[k] = vfs_quadratic_form3(T.graph->edges[k].info, e) <= W.c2;
+        if (candidate[k]) inlier[k] = vfs_edge_chi2(&T.graph->edges[k], pose) <= W.c2;
     }
     if (rc == VFSLAM_ERR_SCRATCH) rc = vfs_stage_fail(S, rc, "robust polish: scratch exhausted");
     else if (rc != VFSLAM_OK && rc != VFSLAM_ERR_SOLVE_MEMORY_LIMIT) rc = vfs_normal_error(&T, rc, &N, "robust polish");

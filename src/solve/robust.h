@@ -29,8 +29,16 @@ int vfs_robust_polish(const vfs_stage *S, vfslam_pose *pose, const uint8_t *cand
                       const uint8_t *doubted, uint8_t *inlier, int gauge, vfslam_solve_stats *st);
 
 /* The truncated least-squares cost at `pose`: sum of e'Omega e over the known inliers and of
- * min(e'Omega e, c2) over the candidates, every edge of S's graph (used or not). */
-double vfs_tls_cost(const vfs_stage *S, const vfslam_pose *pose, const uint8_t *candidate, double c2);
+ * min(e'Omega e, c2) over the candidates, every edge of G (used or not).  The candidates are
+ * candidate[k] != 0, or with candidate NULL vfs_outlier_candidate(&checks[k]). */
+double vfs_tls_cost(const vfs_graph *G, const vfslam_pose *pose, const uint8_t *candidate,
+                    const vfs_check *checks, double c2);
+
+/* The global model test (beyond §6): chi2 of `used_edges` edges (and with_gps: the GPS factors,
+ * the frame then free) within the chi2(dof) 0.999 quantile, dof = 3 used (+ 2 fixes) - 3 (nodes,
+ * less one without GPS).  A clean map passes (chi2/dof 0.02-0.8 on the public sets); one that
+ * fails holds outliers the cycle test kept, or covariances far too optimistic. */
+int vfs_model_test_passes(const vfs_graph *G, double chi2, uint32_t used_edges, int with_gps);
 
 /* vfslam_solve_bytes: the heap the innovation test holds at its peak (the used edges' factor and
  * its selected inverse) and, with `robust`, the robust polish's (every edge in the pattern, the

@@ -246,34 +246,6 @@ static int robust_candidate(const vfs_graph *G, const vfs_check *c, uint32_t k)
     return E->sensor == VFSLAM_SENSOR_LOOP_CLOSURE || (E->to != E->from + 1 && E->from != E->to + 1);
 }
 
-/* The truncated least-squares cost of every edge at `pose` (the backbone's e'Omega e, a
- * candidate's at most c2): the objective the robust polish and the innovation test's rounds may
- * only lower */
-static double tls_cost_of(const vfs_graph *G, const vfslam_pose *pose, const vfs_check *checks, double c2)
-{
-    uint32_t k;
-    double f = 0.0;
-    for (k = 0; k < G->edge_count; ++k) {
-        double e[3], r2;
-        vfs_edge_error(&G->edges[k], pose, e);
-        r2 = vfs_quadratic_form3(G->edges[k].info, e);
-        f += vfs_outlier_candidate(&checks[k]) && r2 > c2 ? c2 : r2;
-    }
-    return f;
-}
-
-/* The global model test (beyond §6): chi2 of the used edges within the chi2(dof) 0.999 quantile,
- * dof = 3 (used edges) - 3 (nodes - 1) (Wilson-Hilferty).  A solution that fails it holds
- * outliers the cycle test kept (or covariances far too optimistic): the robust polish runs. */
-static int global_test_passes(const vfs_graph *G, const vfslam_pose *pose)
-{
-    uint32_t k, used = 0;
-    double dof;
-    for (k = 0; k < G->edge_count; ++k) used += vfs_graph_edge_used(G, k) ? 1u : 0u;
-    dof = 3.0 * (double)used - 3.0 * ((double)G->node_count - 1.0);
-    return dof < 1.0 || vfs_chi2_of(G, pose) <= vfs_chi2_quantile_999(dof);
-}
-
 /* pose := the better polished of two starts on the accepted set: pose itself and the linear
  * stage's estimate (chi2 of the used edges) */
 static int polish_both_starts(const vfs_stage *S, const vfs_component *C, vfslam_pose *pose,
@@ -338,14 +310,10 @@ static int doubt_proposal(const vfs_stage *S, const vfs_stage *T, vfslam_pose *p
         return rc;
     }
     vfs_stage_clear_error(S);
-    if (rc == VFSLAM_OK && vfs_tls_cost(T, alt, candidate, c2) < vfs_tls_cost(T, pose, candidate, c2)) {
+    if (rc == VFSLAM_OK && vfs_tls_cost(T->graph, alt, candidate, NULL, c2) < vfs_tls_cost(T->graph, pose, candidate, NULL, c2)) {
         memcpy(pose, alt, sizeof(vfslam_pose) * n);
-        for (k = 0; k < m; ++k) {
-            double e[3];
-            if (!candidate[k]) continue;
-            vfs_edge_error(&S->graph->edges[k], pose, e);
-            inlier[k] = vfs_quadratic_form3(S->graph->edges[k].info, e) <= c2;
-        }
+        for (k = 0; k < m; ++k)
+            if (candidate[k]) inlier[k] = vfs_edge_chi2(&S->graph->edges[k], pose) <= c2;
     }
     S->scratch->used = mark;
     return VFSLAM_OK;
@@ -385,9 +353,7 @@ static int robust_polish(const vfs_stage *S, vfslam_pose *pose, uint8_t *active,
         if (!candidate[k] || inlier[k] == active[k]) continue;
         ++changes;
         active[k] = inlier[k];
-        double e[3];
-        vfs_edge_error(&S->graph->edges[k], pose, e);
-        c->chi2 = (float)vfs_quadratic_form3(S->graph->edges[k].info, e);
+        c->chi2 = (float)vfs_edge_chi2(&S->graph->edges[k], pose);
         c->robust = 1;
         c->components &= (uint8_t)~0x20u; /* no longer VFS_CHECK_KEPT */
         c->verdict = inlier[k] ? VFSLAM_VERDICT_READMITTED : VFSLAM_VERDICT_REJECTED_CHI2;
@@ -579,7 +545,7 @@ static int solve_component(struct vfslam *slam, const vfs_stage *whole, const vf
             /* outliers the cycle test kept fail the global test: the robust polish deals with
              * them; the second start is for a wrong basin when nothing can be left out */
             robust_due = robust_due || (round == 0 && slam->config.outliers == VFSLAM_OUTLIERS_REJECT &&
-                                        !budget.cut && !global_test_passes(&G, pose));
+                                        !budget.cut && !vfs_model_test_passes(&G, vfs_chi2_of(&G, pose), vfs_graph_used_count(&G), 0));
             if (robust_due || (!warm && round == 0 && second_start_due(&S, pose, !st.georeferenced))) {
                 /* another stage moves the map: the factor kept for the innovation test is stale */
                 vfs_normal_free(&kept);
@@ -592,7 +558,7 @@ static int solve_component(struct vfslam *slam, const vfs_stage *whole, const vf
                  * innovation test judges each edge as if the others stayed as they were, so a
                  * round's changes together can be wrong (a loosely held map folded onto false
                  * closures), and the rounds after it need not undo them */
-                double cost = tls_cost_of(&G, pose, checks, tls_c2);
+                double cost = vfs_tls_cost(&G, pose, NULL, checks, tls_c2);
                 if (!have_saved || cost < saved_cost) {
                     saved_cost = cost;
                     memcpy(saved_pose, pose, sizeof(vfslam_pose) * n);
@@ -643,7 +609,7 @@ static int solve_component(struct vfslam *slam, const vfs_stage *whole, const vf
     }
     vfs_normal_free(&kept); /* a loop that ended before the innovation test */
     slam->scratch.used = pose_mark;
-    if (have_saved && tls_cost_of(&G, pose, checks, tls_c2) > saved_cost) {
+    if (have_saved && vfs_tls_cost(&G, pose, NULL, checks, tls_c2) > saved_cost) {
         memcpy(pose, saved_pose, sizeof(vfslam_pose) * n);
         memcpy(active, saved_active, m);
         memcpy(checks, saved_checks, sizeof(vfs_check) * m);
@@ -693,9 +659,7 @@ commit:
         if (c->verdict == VFSLAM_VERDICT_READMITTED) st.edges_readmitted++;
         if (c->verdict == VFSLAM_VERDICT_ACCEPTED || c->verdict == VFSLAM_VERDICT_READMITTED ||
             n == 1) {
-            double e[3];
-            vfs_edge_error(&G.edges[k], pose, e);
-            c->chi2 = (float)vfs_quadratic_form3(G.edges[k].info, e);
+            c->chi2 = (float)vfs_edge_chi2(&G.edges[k], pose);
         }
         slam->checks[vfs_component_edge(C, k)] = *c;
     }
