@@ -190,7 +190,7 @@ int vfs_polish(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stats *st, vf
         return vfs_stage_fail(S, VFSLAM_ERR_SCRATCH, "polish: scratch exhausted");
     }
 
-    chi2 = vfs_polish_objective(S->graph, pose, gauge);
+    chi2 = budget && isfinite(budget->objective) ? budget->objective : vfs_polish_objective(S->graph, pose, gauge);
     for (it = 0; it < S->config->gn_max_iterations;) {
         double chi2_trial, began = 0.0;
         if (budget && budget->deadline_ms > 0.0) {
@@ -237,7 +237,10 @@ int vfs_polish(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stats *st, vf
         }
         if (budget && budget->probe_iterations == it && !vfs_model_test_passes(S->graph, chi2_trial < chi2 ? chi2_trial : chi2,
                                                                                 vfs_graph_used_count(S->graph), !gauge)) {
-            if (isfinite(chi2_trial) && chi2_trial <= chi2) memcpy(pose, trial, sizeof(vfslam_pose) * n);
+            if (isfinite(chi2_trial) && chi2_trial <= chi2) {
+                memcpy(pose, trial, sizeof(vfslam_pose) * n);
+                chi2 = chi2_trial;
+            }
             budget->probe_failed = 1;
             break;
         }
@@ -259,6 +262,7 @@ int vfs_polish(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stats *st, vf
         }
     }
     st->iterations += it;
+    if (budget) budget->objective = rc == VFSLAM_OK ? chi2 : NAN;
     if (rc == VFSLAM_ERR_SOLVE_MEMORY_LIMIT) {
         /* vfs_heap_admit said why */
     } else if (rc != VFSLAM_OK && normal)

@@ -197,6 +197,7 @@ static int second_start(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stat
     }
     /* the seed's systems are dead: the polish gets the scratch above the second start's poses */
     S->scratch->used = alt_mark;
+    if (budget) budget->objective = NAN; /* a start of its own */
     if (rc == VFSLAM_OK) rc = vfs_polish(S, alt, &alt_st, budget);
     /* A resource failure is the solve's failure: the answer must not depend on whether memory
      * was there.  Any other failure of the second start (its linear system rank-deficient, its
@@ -433,6 +434,7 @@ static int solve_component(struct vfslam *slam, const vfs_stage *whole, const vf
     budget.cut = 0;
     budget.probe_iterations = budget.probe_failed = 0;
     budget.keep_factor = NULL;
+    budget.objective = NAN;
     memset(&kept, 0, sizeof kept);
     memset(&st, 0, sizeof st);
     st.method = slam->config.method;
@@ -537,6 +539,8 @@ static int solve_component(struct vfslam *slam, const vfs_stage *whole, const vf
                                           ? VFS_PROBE_ITERATIONS : 0;
             budget.probe_failed = 0;
             budget.keep_factor = slam->config.outliers == VFSLAM_OUTLIERS_REJECT ? &kept : NULL;
+            /* the first round starts where chi2_linear was taken (the objective without GPS) */
+            budget.objective = round == 0 && !st.georeferenced ? st.chi2_linear : NAN;
             rc = vfs_polish(&S, pose, &st, &budget);
             budget.probe_iterations = 0;
             budget.keep_factor = NULL;
@@ -545,7 +549,10 @@ static int solve_component(struct vfslam *slam, const vfs_stage *whole, const vf
             /* outliers the cycle test kept fail the global test: the robust polish deals with
              * them; the second start is for a wrong basin when nothing can be left out */
             robust_due = robust_due || (round == 0 && slam->config.outliers == VFSLAM_OUTLIERS_REJECT &&
-                                        !budget.cut && !vfs_model_test_passes(&G, vfs_chi2_of(&G, pose), vfs_graph_used_count(&G), 0));
+                                        !budget.cut &&
+                                        !vfs_model_test_passes(&G, st.georeferenced || !isfinite(budget.objective)
+                                                                       ? vfs_chi2_of(&G, pose) : budget.objective,
+                                                               vfs_graph_used_count(&G), 0));
             if (robust_due || (!warm && round == 0 && second_start_due(&S, pose, !st.georeferenced))) {
                 /* another stage moves the map: the factor kept for the innovation test is stale */
                 vfs_normal_free(&kept);

@@ -32,6 +32,10 @@ typedef struct vfs_budget {
      * equations here instead of freeing them (their arrays stay in the scratch above the
      * polish's mark): the innovation test's covariance at no extra factorisation */
     struct vfs_normal *keep_factor;
+    /* the polish objective at the pose (in: at the start pose, NAN when the caller does not know
+     * it; out: at the pose returned), so that no whole-graph pass repeats what one before it
+     * computed (a streaming solve's cost is mostly such passes) */
+    double objective;
 } vfs_budget;
 
 /* §8.3: SE(2) Gauss-Newton with a Levenberg safeguard, from `pose` (updated in place).  With a
