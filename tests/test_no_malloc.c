@@ -97,7 +97,9 @@ static unsigned feed_city_local(vfslam_t *slam)
 }
 
 /* Every read-back call over the whole graph; returns the number of mismatches or failures. */
-static unsigned read_back_city(const vfslam_t *slam)
+/* solve_due: what vfslam_solve_due must say (the default policy solves on loop closures: 1 before
+ * the first solve of the city, 0 after it) */
+static unsigned read_back_city(const vfslam_t *slam, int solve_due)
 {
     unsigned bad = 0;
     uint32_t k;
@@ -130,7 +132,7 @@ static unsigned read_back_city(const vfslam_t *slam)
         vfslam_edge_status st;
         bad += vfslam_get_edge_status(slam, k, &st) != VFSLAM_OK || st.reason[0] == '\0';
     }
-    bad += vfslam_solve_due(slam) != 0; /* default policy: on demand */
+    bad += vfslam_solve_due(slam) != solve_due;
     for (k = 0; k < g_city.gps_count; ++k) {
         vfslam_gps_fix fix;
         bad += vfslam_get_gps(slam, k, &fix) != VFSLAM_OK || fix.node_id != g_city.gps[k].node_id;
@@ -152,7 +154,7 @@ static void test_ingestion_and_read_back_do_not_allocate(void **state)
     calls_feed = vfslam_heap_meter_calls();
 
     vfslam_heap_meter_reset();
-    bad_read = read_back_city(slam);
+    bad_read = read_back_city(slam, 1);
     calls_read = vfslam_heap_meter_calls();
 
     assert_int_equal(bad_feed, 0);
@@ -358,7 +360,7 @@ static void test_read_back_after_solve_does_not_allocate(void **state)
     assert_int_equal(vfslam_solve(slam, NULL), VFSLAM_OK);
 
     vfslam_heap_meter_reset();
-    bad = read_back_city(slam);
+    bad = read_back_city(slam, 0);
     for (k = 0; k < g_city.edge_count; ++k) {
         vfslam_edge_status st;
         checked += vfslam_get_edge_status(slam, k, &st) == VFSLAM_OK &&

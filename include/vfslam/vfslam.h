@@ -134,9 +134,9 @@ typedef enum vfslam_outlier_mode {
 
 /** When vfslam_update() solves (streaming, DESIGN.md "Streaming"). */
 typedef enum vfslam_policy {
-    VFSLAM_POLICY_ON_DEMAND = 0,        /**< only vfslam_solve() solves (default) */
+    VFSLAM_POLICY_ON_DEMAND = 0,        /**< only vfslam_solve() solves (for callers that schedule solves) */
     VFSLAM_POLICY_EVERY_N_KEYFRAMES = 1,/**< every policy_every_n new keyframes */
-    VFSLAM_POLICY_LOOP_CLOSURE = 2,     /**< whenever a loop closure arrived since the last solve */
+    VFSLAM_POLICY_LOOP_CLOSURE = 2,     /**< whenever a loop closure arrived since the last solve (default) */
     VFSLAM_POLICY_TIME_BUDGET = 3       /**< like LOOP_CLOSURE, within policy_budget_ms from the
                                              solve's start: the polish (full method) begins a
                                              Gauss-Newton iteration only when its expected cost
@@ -204,7 +204,7 @@ typedef struct vfslam_config {
     uint64_t gps_seed;                /**< cross-map triangle generator seed, default 1 */
 
     /* streaming */
-    vfslam_policy policy;             /**< default VFSLAM_POLICY_ON_DEMAND */
+    vfslam_policy policy;             /**< default VFSLAM_POLICY_LOOP_CLOSURE */
     uint32_t policy_every_n;          /**< EVERY_N_KEYFRAMES: N, default 10 */
     double policy_budget_ms;          /**< TIME_BUDGET: polish time cap, default 20 ms */
 

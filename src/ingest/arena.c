@@ -101,7 +101,7 @@ void vfslam_config_default(vfslam_config *config)
     config->gps_eps_m = 1.0;
     config->gps_ratio_max = 8.0;
     config->gps_seed = 1;
-    config->policy = VFSLAM_POLICY_ON_DEMAND;
+    config->policy = VFSLAM_POLICY_LOOP_CLOSURE;
     config->policy_every_n = 10;
     config->policy_budget_ms = 20.0;
     config->certify = VFSLAM_CERTIFY_OFF;
