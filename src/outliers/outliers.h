@@ -34,6 +34,11 @@ int vfs_outliers_recheck(const vfs_stage *S, const vfslam_pose *pose, const floa
  * the probability of rejecting any true edge of the map stays the gate's (Bonferroni). */
 double vfs_innovation_threshold(double per_test_gate, uint32_t tests);
 
+/* Streaming between two cycle tests: mark as the trusted backbone the edges not carried over
+ * (carried[k] == 0: added since the last test) that the cycle test would make backbone, so that
+ * no later test treats new odometry as a candidate.  Errors: SCRATCH. */
+int vfs_outliers_mark_backbone(const vfs_stage *S, vfs_check *checks, const uint8_t *carried);
+
 /* Restore rejected edges, best-fitting (checks[k].chi2) first, while they reconnect the active
  * set (the guarantee of cycle.c's BRIDGES); returns how many were restored. */
 uint32_t vfs_outliers_reconnect(const vfs_stage *S, uint8_t *active, vfs_check *checks);

@@ -8,6 +8,7 @@
  * guarantee.
  */
 #include <math.h>
+#include <string.h>
 
 #include "core/se2.h"
 #include "outliers/cycle_internal.h"
@@ -137,6 +138,26 @@ int vfs_outliers_recheck(const vfs_stage *S, const vfslam_pose *pose, const floa
     }
     S->scratch->used = mark;
     return changes;
+}
+
+int vfs_outliers_mark_backbone(const vfs_stage *S, vfs_check *checks, const uint8_t *carried)
+{
+    const vfs_graph *G = S->graph;
+    uint32_t k;
+    size_t mark = S->scratch->used;
+    uint8_t *has = vfs_scratch_alloc(S->scratch, G->node_count ? G->node_count : 1);
+    if (!has) return VFSLAM_ERR_SCRATCH;
+    memset(has, 0, G->node_count);
+    /* paths.c's rule: the first non-loop-closure edge joining k and k + 1, either direction */
+    for (k = 0; k < G->edge_count; ++k) {
+        const vfs_edge_rec *E = &G->edges[k];
+        uint32_t lo = E->from < E->to ? E->from : E->to, hi = E->from < E->to ? E->to : E->from;
+        if (hi != lo + 1 || E->sensor == VFSLAM_SENSOR_LOOP_CLOSURE || has[lo]) continue;
+        has[lo] = 1;
+        if (!carried[k]) checks[k].components |= VFS_CHECK_BACKBONE;
+    }
+    S->scratch->used = mark;
+    return VFSLAM_OK;
 }
 
 uint32_t vfs_outliers_reconnect(const vfs_stage *S, uint8_t *active, vfs_check *checks)

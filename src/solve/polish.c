@@ -110,6 +110,9 @@ static void apply_step(const vfs_stage *S, const vfslam_pose *pose, const double
  * chi2, and the polish ends without the factorisation that would only have confirmed it.
  * Otherwise H stays assembled for the next iteration's factorisation.
  */
+/* relative rounding of chi2, a sum of many terms: a change below it is no change */
+#define VFS_CHI2_ROUNDING 1e-12
+
 static int converged_on_last_factor(const vfs_stage *S, vfs_normal *H, vfslam_pose *pose,
                                     vfslam_pose *trial, double *dx, double *chi2, int gauge)
 {
@@ -119,9 +122,11 @@ static int converged_on_last_factor(const vfs_stage *S, vfs_normal *H, vfslam_po
     if (!(promised <= S->config->gn_relative_tolerance * *chi2)) return 0;
     apply_step(S, pose, dx, trial, gauge);
     chi2_trial = vfs_polish_objective(S->graph, trial, gauge);
-    if (isfinite(chi2_trial) && chi2_trial <= *chi2) {
+    /* the model promises less than chi2's own rounding (a sum of m terms): a Newton step there is
+     * the correction to the optimum, so it is taken unless chi2 rose by more than rounding */
+    if (isfinite(chi2_trial) && chi2_trial <= *chi2 + VFS_CHI2_ROUNDING * *chi2) {
         memcpy(pose, trial, sizeof(vfslam_pose) * S->graph->node_count);
-        *chi2 = chi2_trial;
+        *chi2 = chi2_trial < *chi2 ? chi2_trial : *chi2;
     }
     return 1;
 }
@@ -255,8 +260,12 @@ int vfs_polish(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stats *st, vf
                 converged_on_last_factor(S, &H, pose, trial, dx, &chi2, gauge)) break;
             assembled = normal && lambda == 0.0 && lambda_used == 0.0;
         } else {
-            /* no measurable change: already at the minimum (chi2 may be exactly 0) */
-            if (isfinite(chi2_trial) && chi2_trial - chi2 <= 1e-12 * chi2 + 1e-20) break;
+            /* no measurable change: already at the minimum (chi2 may be exactly 0), where the step
+             * is the last correction towards it, below chi2's rounding: take it and stop */
+            if (isfinite(chi2_trial) && chi2_trial - chi2 <= VFS_CHI2_ROUNDING * chi2 + 1e-20) {
+                memcpy(pose, trial, sizeof(vfslam_pose) * n);
+                break;
+            }
             lambda = lambda == 0.0 ? VFS_LAMBDA_FIRST : lambda * 10.0;
             if (lambda > VFS_LAMBDA_MAX) break; /* no descent left: pose is a minimum */
         }

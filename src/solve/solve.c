@@ -90,7 +90,16 @@ static int warm_start_allowed(const struct vfslam *slam, const vfs_component *C)
     if (vfs_gps_usable(G, slam->config.gps_eps_m)) return 0;
     for (k = 0; k < G->node_count; ++k)
         if (C->last_source[k] == VFSLAM_POSE_NONE) return 0;
-    chi2_now = vfs_chi2_of(G, C->last);
+    /* over the edges the last solution was fitted to and the new ones: an edge that solve
+     * rejected is no part of it (counting a false closure's residual would refuse every warm
+     * start after the first rejection) */
+    chi2_now = 0.0;
+    for (k = 0; k < G->edge_count; ++k) {
+        uint32_t e = vfs_component_edge(C, k);
+        vfslam_verdict v = e < slam->solved_edges ? slam->checks[e].verdict : VFSLAM_VERDICT_UNCHECKED;
+        if (v != VFSLAM_VERDICT_REJECTED_CYCLE && v != VFSLAM_VERDICT_REJECTED_CHI2)
+            chi2_now += vfs_edge_chi2(&G->edges[k], C->last);
+    }
     /* 10 per new edge above the last optimum, or plainly within what noise explains
      * (3x the degrees of freedom + 100: the second-start test's bound) */
     allowance = 10.0 * (double)(slam->edge_count - slam->solved_edges);
@@ -478,6 +487,8 @@ static int solve_component(struct vfslam *slam, const vfs_stage *whole, const vf
          * it runs again once the graph has grown by a quarter, and vfslam_solve() always
          * repeats it) */
         carry_verdicts_over(slam, C, active, checks, carried);
+        if (vfs_outliers_mark_backbone(&S, checks, carried) != VFSLAM_OK)
+            return vfs_fail(slam, VFSLAM_ERR_SCRATCH, "outliers: solve scratch exhausted");
     } else if (slam->config.outliers == VFSLAM_OUTLIERS_REJECT) {
         /* under a time budget, with verdicts to fall back on, the test stops at the deadline */
         if (slam->config.policy == VFSLAM_POLICY_TIME_BUDGET && may_warm && carry_verdicts &&
@@ -494,6 +505,8 @@ static int solve_component(struct vfslam *slam, const vfs_stage *whole, const vf
              * the time it took so far says it does not fit (cycle_test_deferred) until a
              * vfslam_solve runs it */
             carry_verdicts_over(slam, C, active, checks, carried);
+            if (vfs_outliers_mark_backbone(&S, checks, carried) != VFSLAM_OK)
+                return vfs_fail(slam, VFSLAM_ERR_SCRATCH, "outliers: solve scratch exhausted");
             st.cycle_test_deferred = 1;
             slam->cycle_test_ms = cycle_ms;
             rc = VFSLAM_OK;
