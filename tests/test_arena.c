@@ -32,7 +32,7 @@ static size_t formula(const vfslam_limits *l)
     size_t systems = top + (seed > polish ? seed : polish) + 1024 + 4 * m + 25 * n + 96;
     size_t outliers = top + vfs_outlier_scratch_bytes(n, m, K, H);
     size_t scratch = systems > outliers ? systems : outliers;
-    return a16(sizeof(struct vfslam)) + a16(8 * n) + a16(8 * n) + a16(24 * n) + a16(n) + a16(4 * n) +
+    return a16(sizeof(struct vfslam)) + a16(8 * n) + a16(8 * n) + a16(24 * n) + a16(n) + a16(4 * n) + a16(4 * n) +
            a16(4 * id_capacity(n)) + a16(sizeof(vfs_edge_rec) * m) + a16(sizeof(vfs_check) * m) +
            a16(sizeof(vfs_gps_rec) * g) + a16(scratch);
 }
@@ -123,7 +123,7 @@ static void small_robot_floor_solves_exactly(void **state)
     (void)state;
     make_graph(truth, edges);
     /* the figure DESIGN.md gives for x86-64 (other ABIs differ in the handle and §6's records) */
-    if (sizeof(void *) == 8) assert_int_equal(bytes, 114176);
+    if (sizeof(void *) == 8) assert_int_equal(bytes, 114464);
     assert_true(bytes > 0 && bytes <= 112u * 1024u);
     buf = malloc(bytes);
     assert_non_null(buf);

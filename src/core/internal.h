@@ -124,6 +124,19 @@ typedef struct vfs_scratch {
     size_t peak;
 } vfs_scratch;
 
+/* The Gauss-Newton polish's node ordering kept between streaming solves (issue 16; DESIGN.md
+ * "Streaming"): AMD's permutation of the blocks it covered, with the nodes added since appended in
+ * the order they arrived.  Any permutation is a valid elimination order, so the kept one is only
+ * ever a question of fill: normal_equations.c runs AMD again when the appended order's factor has
+ * grown past VFS_ORDER_FILL_SLACK over what the last AMD gave for its size. */
+typedef struct vfs_order {
+    int32_t *block_of;      /* the arena's, max_nodes entries: natural block -> permuted block */
+    uint32_t blocks;        /* blocks it orders (0: none; the next analysis runs AMD) */
+    int gauge;              /* the gauge mode it was made for (node 0 fixed, or GPS) */
+    double fresh_lnz_per_hnz; /* L's block entries per H's block entry at the last AMD */
+    uint32_t amd_runs, reuses; /* how often each happened (BENCHMARKS.md) */
+} vfs_order;
+
 /* The solve's heap account (core/heap.h): the largest live heap any of its factorisations was
  * predicted to hold (vfs_heap_admit), reported as vfslam_solve_stats.solve_bytes_predicted. */
 typedef struct vfs_heap {
@@ -174,6 +187,7 @@ struct vfslam {
     double budget_credit_ms;  /* budget the cut updates left unused, for an iteration longer than one */
     double cycle_test_ms;
     vfs_heap heap;                       /* the current solve's heap account (vfs_stage_of) */
+    vfs_order order;                     /* the polish's node ordering, kept between updates */
 
     char message[VFS_ERROR_MESSAGE_BYTES];
 };

@@ -1,7 +1,7 @@
 /*
  * The caller's arena: one buffer, laid out once by vfslam_init() (DESIGN.md "Arena layout").
  *
- *   [struct vfslam][node ids][timestamps][poses][pose sources][pose edges][id table]
+ *   [struct vfslam][node ids][timestamps][poses][pose sources][pose edges][node order][id table]
  *   [edge records][verdicts][GPS records][solve scratch]
  *
  * Every region is 16-byte aligned.  The solve scratch is a bump allocator (core/scratch.c) reset
@@ -30,7 +30,7 @@ static uint32_t id_table_capacity(uint32_t max_nodes)
 }
 
 typedef struct layout {
-    size_t ids, times, poses, sources, pose_edges, slots, edges, checks, gps, scratch, total;
+    size_t ids, times, poses, sources, pose_edges, order, slots, edges, checks, gps, scratch, total;
     size_t scratch_bytes;
     uint32_t id_capacity;
 } layout;
@@ -63,6 +63,7 @@ static int compute_layout(const vfslam_limits *lim, layout *L)
     PLACE(poses, mul_size(n, sizeof(vfslam_pose)));
     PLACE(sources, mul_size(n, sizeof(uint8_t)));
     PLACE(pose_edges, mul_size(n, sizeof(uint32_t)));
+    PLACE(order, mul_size(n, sizeof(int32_t)));
     PLACE(slots, mul_size(L->id_capacity, sizeof(uint32_t)));
     PLACE(edges, mul_size(lim->max_edges, sizeof(vfs_edge_rec)));
     PLACE(checks, mul_size(lim->max_edges, sizeof(vfs_check)));
@@ -223,6 +224,7 @@ int vfslam_init(void *buffer, size_t bytes, const vfslam_limits *limits,
     slam->pose = (vfslam_pose *)(void *)(base + L.poses);
     slam->pose_source = base + L.sources;
     slam->pose_edge = (uint32_t *)(void *)(base + L.pose_edges);
+    slam->order.block_of = (int32_t *)(void *)(base + L.order);
     slam->id_slots = (uint32_t *)(void *)(base + L.slots);
     slam->id_capacity = L.id_capacity;
     slam->edges = (vfs_edge_rec *)(void *)(base + L.edges);

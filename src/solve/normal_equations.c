@@ -100,7 +100,55 @@ size_t vfs_normal_predict(const vfs_normal *N)
     return held > order ? held : order;
 }
 
+/* vfs_normal_symbolic, the blocks below kept_blocks ordered by `kept` (natural block -> permuted
+ * block, a permutation of 0 .. kept_blocks - 1) and the others after them in natural order; with
+ * kept NULL, by AMD */
+static int symbolic_with(vfs_normal *N, const vfs_stage *S, int gauge, int bs, const int32_t *kept,
+                         uint32_t kept_blocks);
+
 int vfs_normal_symbolic(vfs_normal *N, const vfs_stage *S, int gauge, int bs)
+{
+    return symbolic_with(N, S, gauge, bs, NULL, 0);
+}
+
+int vfs_normal_analyze_kept(vfs_normal *N, const vfs_stage *S, int gauge, const char *stage,
+                            vfs_order *order)
+{
+    size_t mark = S->scratch->used;
+    int rc, nb = gauge ? (int)S->graph->node_count - 1 : (int)S->graph->node_count, b;
+    int reused = 0;
+    if (order->blocks > 0 && order->gauge == gauge && (int)order->blocks <= nb) {
+        double lnz, hnz;
+        rc = symbolic_with(N, S, gauge, 3, order->block_of, order->blocks);
+        if (rc != VFSLAM_OK) return rc;
+        lnz = (double)N->S->cp[nb];
+        hnz = (double)N->C->p[nb];
+        /* the appended nodes sit at the top of the elimination tree, where closures among them
+         * fill in: past the slack over what AMD gave, order afresh */
+        reused = lnz <= (1.0 + VFS_ORDER_FILL_SLACK) * order->fresh_lnz_per_hnz * hnz;
+        if (!reused) {
+            vfs_normal_free(N);
+            S->scratch->used = mark;
+        }
+    }
+    if (!reused) {
+        rc = symbolic_with(N, S, gauge, 3, NULL, 0);
+        if (rc != VFSLAM_OK) return rc;
+        order->fresh_lnz_per_hnz = (double)N->S->cp[nb] / (double)N->C->p[nb];
+        order->amd_runs++;
+    } else {
+        order->reuses++;
+    }
+    for (b = 0; b < nb; ++b) order->block_of[b] = N->block_of[b];
+    order->blocks = (uint32_t)nb;
+    order->gauge = gauge;
+    rc = vfs_heap_admit(S, vfs_normal_predict(N), stage);
+    if (rc != VFSLAM_OK) return rc;
+    return vfs_normal_alloc(N, S);
+}
+
+static int symbolic_with(vfs_normal *N, const vfs_stage *S, int gauge, int bs, const int32_t *kept,
+                         uint32_t kept_blocks)
 {
     vfs_scratch *sc = S->scratch;
     uint32_t n = S->graph->node_count, m = S->graph->edge_count, k;
@@ -117,8 +165,12 @@ int vfs_normal_symbolic(vfs_normal *N, const vfs_stage *S, int gauge, int bs)
     N->g = vfs_scratch_alloc(sc, sizeof(double) * (size_t)N->n);
     N->w = vfs_scratch_alloc(sc, sizeof(double) * (size_t)N->n);
     if (!N->block_of || !N->edge_slot || !N->diag_slot || !N->g || !N->w) return VFSLAM_ERR_SCRATCH;
-    rc = order_nodes(N, S, gauge);
-    if (rc != VFSLAM_OK) return rc;
+    if (kept) {
+        for (b = 0; b < N->blocks; ++b) N->block_of[b] = b < (int)kept_blocks ? kept[b] : b;
+    } else {
+        rc = order_nodes(N, S, gauge);
+        if (rc != VFSLAM_OK) return rc;
+    }
     for (k = 0; k < m; ++k) {
         const vfs_edge_rec *E = &S->graph->edges[k];
         if (vfs_graph_edge_used(S->graph, k) && vfs_pose_column(E->from, gauge) >= 0 &&

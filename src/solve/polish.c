@@ -177,7 +177,8 @@ int vfs_polish(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stats *st, vf
     if (normal) {
         /* Cholesky: assemble J'WJ directly (normal_equations.c); the Jacobian is never stored */
         memset(&sys, 0, sizeof sys);
-        rc = vfs_normal_analyze(&H, S, gauge, "polish");
+        rc = budget && budget->order ? vfs_normal_analyze_kept(&H, S, gauge, "polish", budget->order)
+                                     : vfs_normal_analyze(&H, S, gauge, "polish");
         if (rc != VFSLAM_OK) {
             rc = vfs_normal_error(S, rc, &H, "polish");
             vfs_normal_free(&H);

@@ -444,6 +444,7 @@ static int solve_component(struct vfslam *slam, const vfs_stage *whole, const vf
     budget.probe_iterations = budget.probe_failed = 0;
     budget.keep_factor = NULL;
     budget.objective = NAN;
+    budget.order = NULL;
     memset(&kept, 0, sizeof kept);
     memset(&st, 0, sizeof st);
     st.method = slam->config.method;
@@ -554,7 +555,11 @@ static int solve_component(struct vfslam *slam, const vfs_stage *whole, const vf
             budget.keep_factor = slam->config.outliers == VFSLAM_OUTLIERS_REJECT ? &kept : NULL;
             /* the first round starts where chi2_linear was taken (the objective without GPS) */
             budget.objective = round == 0 && !st.georeferenced ? st.chi2_linear : NAN;
+            /* a stream keeps its node ordering from update to update (the graph's own indices
+             * only: a renumbered component orders afresh); vfslam_solve always runs AMD */
+            budget.order = may_warm && !C->node_of ? &slam->order : NULL;
             rc = vfs_polish(&S, pose, &st, &budget);
+            budget.order = NULL;
             budget.probe_iterations = 0;
             budget.keep_factor = NULL;
             robust_due = budget.probe_failed;

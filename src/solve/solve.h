@@ -36,6 +36,9 @@ typedef struct vfs_budget {
      * it; out: at the pose returned), so that no whole-graph pass repeats what one before it
      * computed (a streaming solve's cost is mostly such passes) */
     double objective;
+    /* when set, the Cholesky polish orders its nodes by the handle's kept ordering (streaming,
+     * vfs_normal_analyze_kept) instead of running AMD afresh */
+    vfs_order *order;
 } vfs_budget;
 
 /* §8.3: SE(2) Gauss-Newton with a Levenberg safeguard, from `pose` (updated in place).  With a
