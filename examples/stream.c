@@ -3,7 +3,7 @@
  *
  *   vfslam-stream FILE.g2o [-o OUT.g2o] [--stats]
  *                 [--policy on-demand|every-n|loop-closure|budget] [--every N] [--budget-ms X]
- *                 [--outliers keep|reject] [--check]
+ *                 [--outliers keep|reject] [--check] [--trace FILE] [--time-limit SECONDS]
  *
  * The file is read up front (not timed) and then replayed through the public streaming API the way
  * a robot would produce it: keyframes in ascending id order (the first is the gauge), each edge
@@ -28,6 +28,16 @@
  * counts only the processing of the keyframes in between).  A loop closure is what the library
  * counts as one: sensor LOOP_CLOSURE (the g2o convention: |i - j| != 1) or an edge that is not
  * between consecutive keyframes.  The heap meter linked in measures each solve's heap peak.
+ *
+ * Per keyframe (issue 16: latency that stays bounded): --trace writes one CSV line a keyframe
+ * (whether it brought a loop closure, whether its update solved, the step's wall and CPU time,
+ * the solve's Gauss-Newton iterations and warm or cold start), and --stats adds the step times
+ * split into closure keyframes and odometry-only keyframes, and the mean step time per tenth of
+ * the drive (tenths of the file's keyframes, so that runs stopped at different points and other
+ * solvers' replays line up by graph size).  --time-limit stops the replay after the step in which
+ * the wall time of the loop passed the limit: the JSON says so and where; the final solve and the
+ * batch reference are then those of the graph replayed so far (a fresh handle fed the same
+ * keyframes and solved in one batch), not of the whole file.
  *
  * --check feeds a twin handle (policy on-demand) the same stream and, after every update that
  * solved, solves it from scratch: the JSON then says how far the streaming solves' chi2 ever was
@@ -60,6 +70,8 @@ typedef struct options {
     vfslam_outlier_mode outliers;
     unsigned long every_n;
     double budget_ms;
+    const char *trace;   /* --trace: per-keyframe CSV */
+    double time_limit_s; /* --time-limit: 0 = none */
 } options;
 
 static const char *const k_policies[] = {"on-demand", "every-n", "loop-closure", "budget"};
@@ -70,7 +82,8 @@ static void usage(FILE *out)
     fprintf(out,
             "usage: vfslam-stream FILE.g2o [-o OUT.g2o] [--stats] [--check]\n"
             "                     [--policy on-demand|every-n|loop-closure|budget] [--every N]\n"
-            "                     [--budget-ms X] [--outliers keep|reject]\n"
+            "                     [--budget-ms X] [--outliers keep|reject] [--trace FILE]\n"
+            "                     [--time-limit SECONDS]\n"
             "  --policy P     when vfslam_update() solves (default loop-closure)\n"
             "  --every N      every-n: solve every N keyframes (default 10)\n"
             "  --budget-ms X  budget: cap on the Gauss-Newton polish per solve (default 20)\n"
@@ -78,7 +91,11 @@ static void usage(FILE *out)
             "  -o OUT.g2o     write the poses (VERTEX_SE2) after a final vfslam_solve()\n"
             "  --stats        print one JSON line of figures to stdout\n"
             "  --check        also solve a twin handle from scratch at every update solve and\n"
-            "                 report the worst streaming/batch chi2 ratio (not timed; slow)\n");
+            "                 report the worst streaming/batch chi2 ratio (not timed; slow)\n"
+            "  --trace FILE   write one CSV line per keyframe: closure, solved, wall and CPU ms of\n"
+            "                 the step, Gauss-Newton iterations, warm or cold (after the replay)\n"
+            "  --time-limit S stop the replay once its wall time passes S seconds; the final\n"
+            "                 solve and the batch reference are then of the graph replayed so far\n");
 }
 
 static int lookup(const char *s, const char *const *names, int count)
@@ -104,6 +121,13 @@ static int parse_args(int argc, char **argv, options *o)
             exit(0);
         } else if (strcmp(a, "-o") == 0 && v != NULL) {
             o->output = v;
+            ++i;
+        } else if (strcmp(a, "--trace") == 0 && v != NULL) {
+            o->trace = v;
+            ++i;
+        } else if (strcmp(a, "--time-limit") == 0 && v != NULL &&
+                   (o->time_limit_s = strtod(v, &end), end != v) && *end == '\0' &&
+                   isfinite(o->time_limit_s) && o->time_limit_s > 0.0) {
             ++i;
         } else if (strcmp(a, "--policy") == 0 && (k = lookup(v, k_policies, 4)) >= 0) {
             o->policy = (vfslam_policy)k;
@@ -332,6 +356,15 @@ static void json_string(const char *key, const char *s)
 
 /* --- the robot loop ----------------------------------------------------------------------- */
 
+/* One keyframe's step, kept in memory and written after the replay so that the trace's I/O stays
+ * out of the timed steps. */
+typedef struct keyframe_step {
+    double wall_ms, cpu_ms, update_ms;
+    size_t heap_peak;   /* the solve's heap peak (0 when the update did not solve) */
+    int iterations;     /* Gauss-Newton iterations of the solve, -1 when it did not solve */
+    unsigned char closure, solved, warm;
+} keyframe_step;
+
 typedef struct replay {
     uint32_t closures, closure_keyframes, solves, failed_solves, warm_starts, without_pose;
     uint32_t gn_iterations;
@@ -352,6 +385,11 @@ typedef struct replay {
     double worst_ratio;          /* max over solves of streaming chi2 / batch chi2 */
     int64_t worst_keyframe;
     uint32_t worse_solves;       /* solves whose chi2 exceeds the batch one by more than 1e-6 */
+    /* per keyframe, and where --time-limit stopped the replay */
+    keyframe_step *kf;           /* one per keyframe of the file; the first `replayed` are set */
+    uint32_t replayed;
+    int stopped_early;
+    double time_limit_ms;        /* 0: none */
 } replay;
 
 
@@ -425,7 +463,8 @@ static int run_replay(vfslam_t *slam, const recording *r, replay *out)
         vfslam_solve_stats st;
         vfslam_pose pose;
         int solved = 0;
-        double t0, tu0, t1, c0, closure_at = -1.0;
+        double t0, tu0, t1, c0, c1, closure_at = -1.0;
+        keyframe_step *ks = &out->kf[k];
         size_t heap_before = vfslam_heap_meter_current();
         vfslam_heap_meter_reset();
         c0 = cpu_ms();
@@ -443,7 +482,17 @@ static int run_replay(vfslam_t *slam, const recording *r, replay *out)
         tu0 = now_ms();
         rc = vfslam_update(slam, &solved, &st);
         t1 = now_ms();
-        out->cpu_total_ms += cpu_ms() - c0;
+        c1 = cpu_ms();
+        out->cpu_total_ms += c1 - c0;
+        ks->wall_ms = t1 - t0;
+        ks->cpu_ms = c1 - c0;
+        ks->update_ms = t1 - tu0;
+        ks->closure = closure_at >= 0.0;
+        ks->solved = rc == VFSLAM_OK && solved;
+        ks->warm = ks->solved && st.warm_start != 0;
+        ks->iterations = ks->solved ? st.iterations : -1;
+        ks->heap_peak = 0;
+        out->replayed = k + 1;
         out->update_ms += t1 - tu0;
         out->total_ms += t1 - t0;
         if (!series_push(&out->step, t1 - t0)) goto oom;
@@ -466,6 +515,7 @@ static int run_replay(vfslam_t *slam, const recording *r, replay *out)
             out->max_polish = fmax(out->max_polish, st.ms_polish);
             out->polish_over_budget += (uint32_t)(st.ms_polish > out->budget_ms);
             if (peak > out->heap_peak_max) out->heap_peak_max = peak;
+            ks->heap_peak = peak;
             if (!series_push(&out->solve, t1 - tu0)) goto oom;
             if (!series_push(st.warm_start ? &out->warm : &out->cold, t1 - tu0)) goto oom;
             for (j = 0; j < pending; ++j)
@@ -479,6 +529,12 @@ static int run_replay(vfslam_t *slam, const recording *r, replay *out)
             rc = feed_keyframe(out->check, r, k, NULL, NULL);
             if (rc == VFSLAM_OK && solved) rc = check_against_batch(out, r->ids[k], st.chi2_final);
             if (rc != VFSLAM_OK) goto done;
+        }
+        /* checked after the step, so the step that passes the limit is still measured whole */
+        if (out->time_limit_ms > 0.0 && k + 1 < r->n_ids &&
+            now_ms() - t_start > out->time_limit_ms) {
+            out->stopped_early = 1;
+            break;
         }
     }
     out->loop_ms = now_ms() - t_start;
@@ -542,6 +598,105 @@ static int batch_reference(vfslam_t *src, double *chi2, double *ms)
     return rc;
 }
 
+/* --time-limit stopped the replay: the reference is the graph replayed so far, fed to a fresh
+ * handle with the source's configuration and solved in one batch (the source handle holds the
+ * whole file, which the stream never reached). */
+static int batch_of_prefix(const options *o, const vfslam_limits *lim, const recording *r,
+                           uint32_t n, double *chi2, double *ms)
+{
+    vfslam_config cfg;
+    vfslam_solve_stats st;
+    vfslam_t *h = NULL;
+    void *arena = NULL;
+    size_t bytes;
+    uint32_t k;
+    double t0;
+    int rc;
+    vfslam_config_default(&cfg);
+    cfg.outliers = o->outliers;
+    cfg.policy = VFSLAM_POLICY_ON_DEMAND;
+    rc = make_handle(lim, &cfg, &arena, &bytes, &h);
+    if (rc != VFSLAM_OK) {
+        fprintf(stderr, "vfslam-stream: init: %s\n", vfslam_strerror(rc));
+        return rc;
+    }
+    for (k = 0; k < n && rc == VFSLAM_OK; ++k) rc = feed_keyframe(h, r, k, NULL, NULL);
+    if (rc == VFSLAM_OK) {
+        t0 = now_ms();
+        rc = vfslam_solve(h, &st);
+        *ms = now_ms() - t0;
+        if (rc == VFSLAM_OK) *chi2 = st.chi2_final;
+    }
+    if (rc != VFSLAM_OK)
+        fprintf(stderr, "vfslam-stream: batch reference of the replayed graph: %s\n",
+                vfslam_last_error(h));
+    free(arena);
+    return rc;
+}
+
+/* --trace: one CSV line per replayed keyframe; iterations and start are empty when the update
+ * did not solve. */
+static int write_trace(const char *path, const recording *r, const replay *rp)
+{
+    uint32_t k;
+    int ok;
+    FILE *f = fopen(path, "w");
+    if (f == NULL) return 0;
+    fprintf(f, "index,keyframe_id,closure,solved,wall_ms,cpu_ms,gn_iterations,start,update_ms,"
+               "solve_heap_peak_bytes\n");
+    for (k = 0; k < rp->replayed; ++k) {
+        const keyframe_step *s = &rp->kf[k];
+        fprintf(f, "%u,%lld,%d,%d,%.6f,%.6f,", k, (long long)r->ids[k], s->closure, s->solved,
+                s->wall_ms, s->cpu_ms);
+        if (s->solved) fprintf(f, "%d,%s,", s->iterations, s->warm ? "warm" : "cold");
+        else fputs(",,", f);
+        fprintf(f, "%.6f,%lu\n", s->update_ms, (unsigned long)s->heap_peak);
+    }
+    ok = !ferror(f);
+    return fclose(f) == 0 && ok;
+}
+
+/* Mean step time (wall, or CPU with cpu set) per tenth of the file's keyframes, of every keyframe
+ * or of the closure keyframes only; NAN for a tenth with none replayed.  Tenths of the file, not
+ * of the part replayed, so that a run cut by --time-limit keeps the same x axis. */
+static void tenth_means(const replay *rp, uint32_t n_ids, int closures_only, int cpu,
+                        double mean[10])
+{
+    double sum[10] = {0};
+    uint32_t count[10] = {0}, k;
+    int t;
+    for (k = 0; k < rp->replayed; ++k) {
+        const keyframe_step *s = &rp->kf[k];
+        if (closures_only && !s->closure) continue;
+        t = (int)((uint64_t)k * 10u / n_ids);
+        sum[t] += cpu ? s->cpu_ms : s->wall_ms;
+        count[t]++;
+    }
+    for (t = 0; t < 10; ++t) mean[t] = count[t] ? sum[t] / (double)count[t] : NAN;
+}
+
+static void json_array(const char *key, const double *v, int n, int digits)
+{
+    int k;
+    printf(",\"%s\":[", key);
+    for (k = 0; k < n; ++k) {
+        if (k) putchar(',');
+        if (isfinite(v[k])) printf("%.*g", digits, v[k]);
+        else printf("null");
+    }
+    putchar(']');
+}
+
+/* The step times of the replayed keyframes with (closures set) or without a loop closure. */
+static int split_steps(const replay *rp, int closures, series *out)
+{
+    uint32_t k;
+    for (k = 0; k < rp->replayed; ++k)
+        if (rp->kf[k].closure == (closures != 0) && !series_push(out, rp->kf[k].wall_ms))
+            return 0;
+    return 1;
+}
+
 int main(int argc, char **argv)
 {
     options o;
@@ -551,6 +706,8 @@ int main(int argc, char **argv)
     vfslam_solve_stats fin;
     recording rec;
     replay rp;
+    series step_closure = {NULL, 0, 0}, step_odometry = {NULL, 0, 0};
+    double tenth_all[10], tenth_closure[10], tenth_cpu[10];
     vfslam_t *slam = NULL, *src = NULL;
     void *arena = NULL, *check_arena = NULL, *src_arena = NULL;
     size_t arena_bytes = 0;
@@ -570,6 +727,7 @@ int main(int argc, char **argv)
     memset(&rp, 0, sizeof rp);
     memset(&rec, 0, sizeof rec);
     rp.budget_ms = o.budget_ms;
+    rp.time_limit_ms = o.time_limit_s * 1e3;
 
     rc = vfslam_file_scan(o.input, &lim, &rep);
     if (rc != VFSLAM_OK) {
@@ -608,6 +766,11 @@ int main(int argc, char **argv)
             goto done;
         }
     }
+    rp.kf = calloc(rec.n_ids + 1u, sizeof *rp.kf);
+    if (rp.kf == NULL) {
+        fprintf(stderr, "vfslam-stream: out of memory\n");
+        goto done;
+    }
     rc = run_replay(slam, &rec, &rp);
     if (rc != VFSLAM_OK) goto done;
     if (vfslam_chi2(slam, &chi2_stream) != VFSLAM_OK) chi2_stream = NAN;
@@ -627,13 +790,29 @@ int main(int argc, char **argv)
         fprintf(stderr, "vfslam-stream: cannot write %s: %s\n", o.output, vfslam_strerror(rc));
         goto done;
     }
-    if (o.stats && batch_reference(src, &batch_chi2, &batch_ms) != VFSLAM_OK) goto done;
+    if (o.stats && !rp.stopped_early && batch_reference(src, &batch_chi2, &batch_ms) != VFSLAM_OK)
+        goto done;
+    if (o.stats && rp.stopped_early) {
+        free(src_arena); /* the whole file's handle: not the reference now, and its memory */
+        src_arena = NULL;
+        src = NULL;
+        if (batch_of_prefix(&o, &lim, &rec, rp.replayed, &batch_chi2, &batch_ms) != VFSLAM_OK)
+            goto done;
+    }
+    if (o.trace != NULL && !write_trace(o.trace, &rec, &rp)) {
+        fprintf(stderr, "vfslam-stream: cannot write %s\n", o.trace);
+        goto done;
+    }
+    if (rp.stopped_early)
+        fprintf(stderr, "vfslam-stream: --time-limit %g s: stopped after %u of %u keyframes (next "
+                        "id %lld); the final solve and chi2 are of the graph replayed so far\n",
+                o.time_limit_s, rp.replayed, rec.n_ids, (long long)rec.ids[rp.replayed]);
 
     fprintf(stderr, "vfslam-stream: %s: %u keyframes, %u edges (%u loop closures on %u keyframes), "
                     "policy %s: %u solves (%u warm), %.3f ms/keyframe\n",
             o.input, rec.n_ids, rec.n_edges, rp.closures, rp.closure_keyframes,
             k_policies[o.policy], rp.solves, rp.warm_starts,
-            rec.n_ids ? rp.total_ms / rec.n_ids : 0.0);
+            rp.replayed ? rp.total_ms / rp.replayed : 0.0);
     if (rp.solve.n > 0) {
         series tmp = rp.solve;
         tmp.v = malloc(sizeof(double) * rp.solve.n);
@@ -660,8 +839,9 @@ int main(int argc, char **argv)
                rec.n_ids, rec.n_edges, rec.n_gps, rp.closures, rp.closure_keyframes, rp.solves,
                rp.failed_solves, rp.warm_starts, rp.gn_iterations, rp.without_pose);
         json_number("total_ms", rp.total_ms, 6);
-        json_number("ms_per_keyframe", rec.n_ids ? rp.total_ms / rec.n_ids : NAN, 6);
-        json_number("cpu_ms_per_keyframe", rec.n_ids ? rp.cpu_total_ms / rec.n_ids : NAN, 6);
+        /* per keyframe replayed: the file's count unless --time-limit stopped the replay */
+        json_number("ms_per_keyframe", rp.replayed ? rp.total_ms / rp.replayed : NAN, 6);
+        json_number("cpu_ms_per_keyframe", rp.replayed ? rp.cpu_total_ms / rp.replayed : NAN, 6);
         json_number("update_ms", rp.update_ms, 6);
         json_number("loop_ms", rp.loop_ms, 6);
         json_series("step", &rp.step);
@@ -669,6 +849,21 @@ int main(int argc, char **argv)
         json_series("loop_closure_latency", &rp.closure);
         json_series("latency_warm", &rp.warm);
         json_series("latency_cold", &rp.cold);
+        /* issue 16: the step (add_* + update) of keyframes with and without a loop closure, and
+         * the mean step per tenth of the file's keyframes */
+        if (!split_steps(&rp, 1, &step_closure) || !split_steps(&rp, 0, &step_odometry)) {
+            fprintf(stderr, "vfslam-stream: out of memory\n");
+            goto done;
+        }
+        json_series("step_closure", &step_closure);
+        json_series("step_odometry", &step_odometry);
+        tenth_means(&rp, rec.n_ids, 0, 0, tenth_all);
+        tenth_means(&rp, rec.n_ids, 1, 0, tenth_closure);
+        tenth_means(&rp, rec.n_ids, 0, 1, tenth_cpu);
+        json_array("step_tenth_mean_ms", tenth_all, 10, 6);
+        json_array("step_closure_tenth_mean_ms", tenth_closure, 10, 6);
+        json_array("step_cpu_tenth_mean_ms", tenth_cpu, 10, 6);
+        json_number("step_tenth_ratio_last_second", tenth_all[9] / tenth_all[1], 6);
         json_number("solve_ms_linear", rp.ms_linear, 6);
         json_number("solve_ms_polish", rp.ms_polish, 6);
         json_number("solve_ms_outliers", rp.ms_outliers, 6);
@@ -689,6 +884,17 @@ int main(int argc, char **argv)
         json_number("final_solve_ms", final_ms, 6);
         json_number("chi2_batch", batch_chi2, 17);
         json_number("batch_solve_ms", batch_ms, 6);
+        /* what chi2_batch is the optimum of: the whole file, or the part replayed */
+        json_string("chi2_batch_scope", rp.stopped_early ? "replayed" : "file");
+        json_number("chi2_stream_rel_batch", (chi2_stream - batch_chi2) / batch_chi2, 6);
+        printf(",\"keyframes_replayed\":%u,\"stopped_early\":%s", rp.replayed,
+               rp.stopped_early ? "true" : "false");
+        if (rp.stopped_early)
+            printf(",\"stopped_at_keyframe\":%u,\"stopped_at_keyframe_id\":%lld", rp.replayed,
+                   (long long)rec.ids[rp.replayed]);
+        else
+            printf(",\"stopped_at_keyframe\":null,\"stopped_at_keyframe_id\":null");
+        json_number("time_limit_s", o.time_limit_s > 0.0 ? o.time_limit_s : NAN, 6);
         printf(",\"solve_heap_peak_bytes_max\":%lu,\"arena_bytes\":%lu}\n",
                (unsigned long)rp.heap_peak_max, (unsigned long)arena_bytes);
     }
@@ -700,6 +906,9 @@ done:
     free(rp.warm.v);
     free(rp.cold.v);
     free(rp.check_ms.v);
+    free(rp.kf);
+    free(step_closure.v);
+    free(step_odometry.v);
     free(arena);
     free(check_arena);
     free(src_arena);
