@@ -3,6 +3,14 @@
 # keyframe by keyframe with every solve policy; bench/isam2.py replays the same files in the same
 # order through GTSAM iSAM2 (update + calculateEstimate after every keyframe), in the same run.
 # Writes bench/results/stream.md and prints it.
+#
+# --latency (issue 16, "latency that stays bounded"): intel, manhattan, city10000 and a simulated
+# city of 100000 keyframes, each replayed once by vfslam-stream --policy loop-closure and by
+# bench/isam2.py --newest-only (a robot asks for its newest pose), both with --trace and a time
+# limit; writes bench/results/stream-latency-<date>.md: per-keyframe, closure-keyframe and
+# odometry-keyframe percentiles, the mean step per tenth of the drive, the final chi2 against a
+# batch vfslam-solve of the same graph (of the part replayed when a time limit stopped a run),
+# peak heap and wall / CPU time, vfslam and iSAM2 side by side.
 set -euo pipefail
 
 usage() {
@@ -15,6 +23,11 @@ usage: bench/stream.sh [--quick] [--runs K] [--datasets DIR] [--no-check] [--siz
   --no-check      leave out the vfslam-stream --check runs (every streaming solve against a
                   batch solve of the same graph; slow on manhattan)
   --sizes LIST    simulated city sizes for the solve heap table (default 1000,3000,10000,30000)
+  --latency       instead: the per-keyframe latency benchmark of issue 16 (one run of each
+                  set, vfslam loop-closure policy against iSAM2 asked for the newest pose only)
+  --sets LIST     --latency: the sets (default intel,manhattan,city10000,sim100000; simN is a
+                  simulated city of N keyframes, vfslam-sim --seed 1 --blocks round(10 sqrt(N/1000)))
+  --time-limit S  --latency: stop each replay after S seconds of wall time (default 900)
 environment: VFSLAM_PEERS_VENV (default ~/.cache/vfslam-peers, else ../peers-venv if it exists),
              VFSLAM_BUILD_DIR (default build), VFSLAM_CMAKE_ARGS (extra cmake -D options)
 EOF
@@ -25,7 +38,7 @@ note() { echo "bench/stream.sh: $*" >&2; }
 trap 'die "line $LINENO failed: $BASH_COMMAND"' ERR
 abspath() { (cd "$(dirname "$1")" 2>/dev/null && echo "$PWD/$(basename "$1")") || echo "$1"; }
 
-quick=0 runs="" datasets="" check=1 sizes=""
+quick=0 runs="" datasets="" check=1 sizes="" latency=0 sets="" time_limit=900
 while [ $# -gt 0 ]; do
   case $1 in
     --quick) quick=1 ;;
@@ -33,6 +46,9 @@ while [ $# -gt 0 ]; do
     --datasets) datasets=$(abspath "${2:?--datasets needs a value}"); shift ;;
     --no-check) check=0 ;;
     --sizes) sizes=${2:?--sizes needs a value}; shift ;;
+    --latency) latency=1 ;;
+    --sets) sets=${2:?--sets needs a value}; shift ;;
+    --time-limit) time_limit=${2:?--time-limit needs a value}; shift ;;
     -h|--help) usage; exit 0 ;;
     *) usage >&2; die "unknown argument '$1'" ;;
   esac
@@ -45,13 +61,21 @@ else
 fi
 [[ $runs =~ ^[1-9][0-9]*$ ]] || die "--runs must be a positive integer, got '$runs'"
 [[ $sizes =~ ^[0-9]+(,[0-9]+)*$ ]] || die "--sizes must be like 1000,3000, got '$sizes'"
+sets=${sets:-intel,manhattan,city10000,sim100000}
+[[ $sets =~ ^[A-Za-z0-9_-]+(,[A-Za-z0-9_-]+)*$ ]] || die "--sets must be like intel,sim100000"
+[[ $time_limit =~ ^[0-9]+(\.[0-9]+)?$ ]] || die "--time-limit must be seconds, got '$time_limit'"
 
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 cd "$root"
 datasets=${datasets:-${VFSLAM_DATASETS:-../shared/datasets}}
 build=${VFSLAM_BUILD_DIR:-build}
-work=$build/stream-bench
-out=bench/results/stream.md
+if [ "$latency" = 1 ]; then
+  work=$build/stream-latency
+  out=bench/results/stream-latency-$(date -u '+%Y-%m-%d').md
+else
+  work=$build/stream-bench
+  out=bench/results/stream.md
+fi
 rm -rf "$work"
 mkdir -p "$work" bench/results
 
@@ -105,6 +129,315 @@ EOF
   fi
   grep '^{' "$base.last.json" | tail -n 1 >>"$base.runs.jsonl"
 }
+
+# --latency: one run per set and solver, one process at a time, then the report; exits here.
+if [ "$latency" = 1 ]; then
+  load_before=$(cut -d' ' -f1-3 /proc/loadavg)
+  for ds in ${sets//,/ }; do
+    if [[ $ds =~ ^sim([0-9]+)$ ]]; then
+      n=${BASH_REMATCH[1]}
+      blocks=$("$py" -c "import math; print(max(2, round(10 * math.sqrt($n / 1000))))")
+      g=$work/$ds.g2o
+      note "$ds: vfslam-sim --keyframes $n --blocks $blocks --seed 1"
+      run "$work/$ds.sim.log" "$build/bin/vfslam-sim" --keyframes "$n" --blocks "$blocks" \
+        --seed 1 -o "$g"
+    else
+      g=$datasets/$ds.g2o
+      [ -f "$g" ] || die "no $g (set --datasets or VFSLAM_DATASETS)"
+    fi
+    note "$ds: vfslam-solve --stats (the batch optimum)"
+    run "$work/$ds.batch.log" "$build/bin/vfslam-solve" "$g" --stats
+    grep '^{' "$work/$ds.batch.log" | tail -n 1 >"$work/$ds.batch.json"
+    note "$ds: vfslam-stream --policy loop-closure --trace, time limit ${time_limit} s"
+    once "$ds.vfslam" "$build/bin/vfslam-stream" "$g" --policy loop-closure --stats \
+      --trace "$work/$ds.vfslam.trace.csv" --time-limit "$time_limit"
+    # Cholesky first (GTSAM's default); QR where Cholesky meets an indeterminate system
+    # (manhattan, bench/results/stream.md)
+    for fac in CHOLESKY QR; do
+      note "$ds: GTSAM iSAM2 $fac --newest-only --trace, time limit ${time_limit} s"
+      once "$ds.isam2" "$py" bench/isam2.py "$g" --factorization "$fac" --newest-only \
+        --trace "$work/$ds.isam2.trace.csv" --time-limit "$time_limit"
+      tail -n 1 "$work/$ds.isam2.runs.jsonl" | grep -q '"error"' || break
+    done
+    # iSAM2 stopped by the limit: the batch optimum of the part it replayed (vfslam-stream
+    # computes its own reference for the part it replayed)
+    k=$("$py" -c 'import json, sys
+r = json.loads(open(sys.argv[1]).readlines()[-1])
+print(r.get("stopped_at_keyframe") or "")' "$work/$ds.isam2.runs.jsonl")
+    if [ -n "$k" ]; then
+      note "$ds: iSAM2 stopped after $k keyframes: vfslam-solve of that part"
+      "$py" - "$g" "$k" "$work/$ds.isam2.prefix.g2o" <<'EOF'
+import sys
+src, k, dst = sys.argv[1], int(sys.argv[2]), sys.argv[3]
+vertex, edge = ("VERTEX_SE2", "VERTEX2"), ("EDGE_SE2", "EDGE2")
+lines = open(src).read().splitlines()
+ids = sorted({int(l.split()[1]) for l in lines if l.split()[:1] and l.split()[0] in vertex})
+keep = set(ids[:k])  # the keyframes iSAM2 replayed: the first k in ascending id
+with open(dst, "w") as f:
+    for l in lines:
+        t = l.split()
+        if t and ((t[0] in vertex and int(t[1]) in keep) or
+                  (t[0] in edge and int(t[1]) in keep and int(t[2]) in keep)):
+            f.write(l + "\n")
+EOF
+      run "$work/$ds.isam2.prefix.log" "$build/bin/vfslam-solve" "$work/$ds.isam2.prefix.g2o" \
+        --stats
+      grep '^{' "$work/$ds.isam2.prefix.log" | tail -n 1 >"$work/$ds.isam2.prefix.json"
+    fi
+  done
+  load_after=$(cut -d' ' -f1-3 /proc/loadavg)
+  head=$(git rev-parse --short HEAD 2>/dev/null || echo unknown)
+  lib=$(git log -1 --format=%h -- src include 2>/dev/null || echo unknown)
+  git diff --quiet HEAD -- src include 2>/dev/null || lib="$lib + uncommitted changes"
+  machine="$(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ *//'),\
+ load average $load_before before and $load_after after, $(date -u '+%Y-%m-%d %H:%M UTC'),\
+ tools at commit $head, library (src/, include/) as of commit $lib,\
+ GTSAM $("$py" -c 'from importlib.metadata import version; print(version("gtsam"))')"
+  "$py" - "$work" "$out" "$sets" "$time_limit" "$machine" <<'EOF'
+import csv, json, math, os, sys
+work, out, sets, time_limit, machine = sys.argv[1:6]
+sets = sets.split(",")
+
+
+def load(name):
+    p = os.path.join(work, name)
+    if not os.path.exists(p) or os.path.getsize(p) == 0:
+        return None
+    rows = [l for l in open(p).read().splitlines() if l.startswith("{")]
+    return json.loads(rows[-1]) if rows else None
+
+
+def trace(name):
+    p = os.path.join(work, name)
+    if not os.path.exists(p):
+        return None
+    with open(p) as f:
+        return [(int(r["closure"]), float(r["wall_ms"])) for r in csv.DictReader(f)]
+
+
+def pct(v, q):
+    """nearest rank, as both tools compute it"""
+    if not v:
+        return None
+    s = sorted(v)
+    return s[max(1, math.ceil(q * len(s))) - 1]
+
+
+def f(v, d=3):
+    if v is None:
+        return "–"
+    if isinstance(v, str):
+        return v
+    if v != 0 and abs(v) < 10 ** -d:
+        return "%.2g" % v
+    return ("%%.%df" % d) % v
+
+
+def ratio(a, b):
+    return "%.2f×" % (a / b) if a is not None and b else "–"
+
+
+def three(s):
+    if not s or not s.get("count"):
+        return "–"
+    return "%s / %s / %s" % (f(s["p50_ms"]), f(s["p99_ms"]), f(s["max_ms"], 2))
+
+
+def three_ratio(a, b):
+    if not a or not b or not a.get("count") or not b.get("count"):
+        return "–"
+    return " / ".join(ratio(a[k], b[k]) for k in ("p50_ms", "p99_ms", "max_ms"))
+
+
+def tenths(v):
+    return ", ".join(f(x, 2) for x in v) if v else "–"
+
+
+L = ["# Per-keyframe latency: vfslam-stream against GTSAM iSAM2 (issue 16)\n"]
+L.append("Generated by `bench/stream.sh --latency --time-limit %s` (one run of each solver on "
+         "each set, one process at a time). Machine: %s.\n" % (time_limit, machine))
+L.append(
+    "This is the **baseline before the incremental solver** of issue 16: the library sources are "
+    "those of the commit named above.\n\n"
+    "Both replay keyframes in ascending id, each edge right after the newer of its keyframes. "
+    "**vfslam**: `vfslam-stream --policy loop-closure` (a solve at every keyframe that brought a "
+    "loop closure, odometry propagation otherwise). **iSAM2**: `bench/isam2.py --newest-only`, "
+    "GTSAM's default parameters (relinearize threshold 0.1, skip 10), `update()` and then "
+    "`calculateEstimatePose2(newest key)` after every keyframe (the pose a robot asks for; the "
+    "whole estimate is read once after the replay, for chi2). A **step** is one keyframe's wall "
+    "time: vfslam every `vfslam_add_*` call of the keyframe and `vfslam_update()`; iSAM2 `update` "
+    "+ the newest pose (building the Python factor objects is left out). A **closure keyframe** "
+    "brought at least one loop closure (an edge not between consecutive keyframes); the others "
+    "are **odometry keyframes**. Percentiles are nearest rank (p50 / p99 / max, ms). **Mean per "
+    "tenth**: the mean step of each tenth of the file's keyframes (ms; tenths of the whole file, "
+    "so a run stopped by the time limit has `–` for the tenths it never reached). **Final chi2**: "
+    "the g2o objective at the poses after the last keyframe (vfslam: `chi2_stream`, the last "
+    "solve plus the odometry-propagated keyframes after it; iSAM2: its full estimate) against a "
+    "batch `vfslam-solve` of the same graph: the whole file, or, for a run the time limit "
+    "stopped, the part it replayed. **Heap**: vfslam's peak heap of one solve (the heap meter "
+    "linked into the tool; the arena is allocated once before the stream); for iSAM2 only the "
+    "process's peak RSS (Python and GTSAM together), which is not the same measure. **Wall / "
+    "CPU**: the replay loop's wall time and the steps' CPU time.\n")
+
+summary = []
+for ds in sets:
+    # `once` keeps each run's stdout in NAME.last.json and every run's line in NAME.runs.jsonl
+    v, i = load(ds + ".vfslam.last.json"), load(ds + ".isam2.last.json")
+    tries = [json.loads(l) for l in open(os.path.join(work, ds + ".isam2.runs.jsonl"))
+             if l.startswith("{")] if os.path.exists(os.path.join(work, ds + ".isam2.runs.jsonl")) else []
+    b, ip = load(ds + ".batch.json"), load(ds + ".isam2.prefix.json")
+    L.append("\n## %s\n" % ds)
+    if v is None and i is None:
+        L.append("No run.\n")
+        continue
+    ve = v is None or "error" in v
+    ie = i is None or "error" in i
+    if ve:
+        L.append("vfslam-stream failed: %s\n" % (v or {}).get("error", "no output"))
+    if ie:
+        L.append("iSAM2 failed%s: %s\n" % (
+            " at keyframe %s" % i["failed_at_keyframe"] if i and "failed_at_keyframe" in i else "",
+            (i or {}).get("error", "no output")))
+    V = {} if ve else v
+    I = {} if ie else i
+    n = V.get("keyframes") or I.get("keyframes")
+    L.append("%s keyframes, %s edges; iSAM2 factorization %s%s.\n" % (
+        n, V.get("edges") or I.get("edges"),
+        I.get("factorization", "–").split(".")[-1].lower(),
+        "".join(" (Cholesky failed at keyframe %s: %s)" % (t.get("failed_at_keyframe", "?"),
+                                                           t["error"][:90])
+                for t in tries[:-1] if "error" in t)))
+    L.append("| | vfslam (loop-closure) | iSAM2 (newest only) | vfslam / iSAM2 |")
+    L.append("|---|---|---|---|")
+
+    def reached(r):
+        if not r:
+            return "–"
+        if r.get("stopped_early"):
+            return "%d of %d (**stopped by the time limit**)" % (r["keyframes_replayed"],
+                                                                r["keyframes"])
+        return "%d of %d" % (r["keyframes_replayed"], r["keyframes"])
+
+    L.append("| keyframes replayed | %s | %s | |" % (reached(V), reached(I)))
+    L.append("| all keyframes p50 / p99 / max | %s | %s | %s |" % (
+        three(V.get("step")), three(I.get("step")), three_ratio(V.get("step"), I.get("step"))))
+    sc_v, sc_i = V.get("step_closure"), I.get("step_closure")
+    L.append("| closure keyframes (count) p50 / p99 / max | (%s) %s | (%s) %s | %s |" % (
+        (sc_v or {}).get("count", "–"), three(sc_v), (sc_i or {}).get("count", "–"), three(sc_i),
+        three_ratio(sc_v, sc_i)))
+    so_v, so_i = V.get("step_odometry"), I.get("step_odometry")
+    L.append("| odometry keyframes (count) p50 / p99 / max | (%s) %s | (%s) %s | %s |" % (
+        (so_v or {}).get("count", "–"), three(so_v), (so_i or {}).get("count", "–"),
+        three(so_i), three_ratio(so_v, so_i)))
+    L.append("| mean per tenth, all keyframes | %s | %s | |" % (
+        tenths(V.get("step_tenth_mean_ms")), tenths(I.get("step_tenth_mean_ms"))))
+    L.append("| mean per tenth, closure keyframes | %s | %s | |" % (
+        tenths(V.get("step_closure_tenth_mean_ms")), tenths(I.get("step_closure_tenth_mean_ms"))))
+    rv, ri = V.get("step_tenth_ratio_last_second"), I.get("step_tenth_ratio_last_second")
+    L.append("| last tenth / second tenth (all keyframes) | %s | %s | |" % (
+        f(rv, 2) if rv is not None else "– (last tenth not reached)",
+        f(ri, 2) if ri is not None else "– (last tenth not reached)"))
+    bchi = b.get("chi2") if b else None
+    if V:
+        rel = V.get("chi2_stream_rel_batch")
+        vchi = "%s vs batch %s (%s, rel. %+.1e)" % (
+            f(V["chi2_stream"], 4), f(V["chi2_batch"], 4),
+            "whole file" if V.get("chi2_batch_scope") == "file" else "part replayed",
+            rel if rel is not None else float("nan"))
+    else:
+        vchi = "–"
+    if I:
+        ref = bchi if not I.get("stopped_early") else (ip or {}).get("chi2")
+        ichi = "%s vs batch %s (%s%s)" % (
+            f(I["chi2_final"], 4), f(ref, 4),
+            "whole file" if not I.get("stopped_early") else "part replayed",
+            ", rel. %+.1e" % ((I["chi2_final"] - ref) / ref) if ref else "")
+    else:
+        ichi = "–"
+    L.append("| final chi2 | %s | %s | |" % (vchi, ichi))
+    L.append("| heap | solve peak %s MB (arena %s MB) | process peak RSS %s MB | |" % (
+        f(V["solve_heap_peak_bytes_max"] / 1e6, 2) if V else "–",
+        f(V["arena_bytes"] / 1e6, 2) if V else "–",
+        f(I["max_rss_bytes"] / 1e6, 0) if I.get("max_rss_bytes") else "–"))
+    vcpu = V["cpu_ms_per_keyframe"] * V["keyframes_replayed"] / 1e3 if V else None
+    icpu = I["cpu_ms_per_keyframe"] * I["keyframes_replayed"] / 1e3 if I else None
+    L.append("| wall s (loop) / CPU s (steps) / ms per keyframe | %s / %s / %s | %s / %s / %s | %s |"
+             % (f(V.get("loop_ms", 0) / 1e3, 1) if V else "–", f(vcpu, 1),
+                f(V.get("ms_per_keyframe")), f(I.get("loop_ms", 0) / 1e3, 1) if I else "–",
+                f(icpu, 1), f(I.get("ms_per_keyframe")),
+                ratio(V.get("ms_per_keyframe"), I.get("ms_per_keyframe"))))
+    if V:
+        L.append("\nvfslam: %d solves (%d warm), %d Gauss-Newton iterations; batch `vfslam-solve` "
+                 "of the whole file: chi2 %s, %s ms, solve heap peak %s MB." % (
+                     V["solves"], V["warm_starts"], V["gn_iterations"], f(bchi, 4),
+                     f(b["solve_ms"], 1) if b else "–",
+                     f(b["solve_heap_peak_bytes"] / 1e6, 2) if b else "–"))
+    # where one run stopped early the percentiles above cover different parts of the drive:
+    # the same figures over the keyframes both replayed, from the traces
+    tv, ti = trace(ds + ".vfslam.trace.csv"), trace(ds + ".isam2.trace.csv")
+    if tv and ti and len(tv) != len(ti):
+        m = min(len(tv), len(ti))
+        cv = [w for c, w in tv[:m] if c]
+        ci = [w for c, w in ti[:m] if c]
+        L.append("\nOver the first %d keyframes, which both replayed: closure keyframes p50 / p99 "
+                 "/ max vfslam %s / %s / %s ms, iSAM2 %s / %s / %s ms (p99 %s); all keyframes "
+                 "mean vfslam %s ms, iSAM2 %s ms." % (
+                     m, f(pct(cv, .5)), f(pct(cv, .99)), f(max(cv) if cv else None, 2),
+                     f(pct(ci, .5)), f(pct(ci, .99)), f(max(ci) if ci else None, 2),
+                     ratio(pct(cv, .99), pct(ci, .99)),
+                     f(sum(w for _, w in tv[:m]) / m), f(sum(w for _, w in ti[:m]) / m)))
+    if V:
+        t = []
+        if sc_v and sc_i and sc_v.get("count") and sc_i.get("count"):
+            t.append("closure-keyframe p99 ≤ iSAM2's: **%s** (%s)" % (
+                "met" if sc_v["p99_ms"] <= sc_i["p99_ms"] else "not met",
+                ratio(sc_v["p99_ms"], sc_i["p99_ms"])))
+        if rv is not None:
+            t.append("last tenth ≤ 2× second tenth: **%s** (%.2f×)" % (
+                "met" if rv <= 2 else "not met", rv))
+        if so_v and so_v.get("count"):
+            t.append("odometry keyframes under 0.1 ms: p99 %s ms, max %s ms: **%s**" % (
+                f(so_v["p99_ms"], 4), f(so_v["max_ms"], 4),
+                "met" if so_v["max_ms"] < 0.1 else
+                ("met at p99, not at max" if so_v["p99_ms"] < 0.1 else "not met")))
+        rel = V.get("chi2_stream_rel_batch")
+        if rel is not None:
+            t.append("final chi2 = batch to 1e-6 relative: **%s** (%+.1e)" % (
+                "met" if abs(rel) <= 1e-6 else "not met", rel))
+        if t:
+            L.append("\nTargets (vfslam): " + "; ".join(t) + ".")
+        summary.append((ds, V, I))
+
+L.append("\n## Summary\n")
+L.append("| set | keyframes replayed (vfslam / iSAM2) | closure p99 ms vfslam / iSAM2 (ratio) | "
+         "all-keyframe mean ms vfslam / iSAM2 (ratio) | odometry p99 ms vfslam / iSAM2 | "
+         "last / second tenth vfslam / iSAM2 | vfslam chi2 rel. batch | vfslam solve heap peak |")
+L.append("|---|---|---|---|---|---|---|---|")
+for ds, V, I in summary:
+    a, c = (V.get("step_closure") or {}), (I.get("step_closure") or {})
+    rel = V.get("chi2_stream_rel_batch")
+    L.append("| %s | %s / %s | %s / %s (%s) | %s / %s (%s) | %s / %s | %s / %s | %s | %s MB |" % (
+        ds, V.get("keyframes_replayed", "–"), I.get("keyframes_replayed", "–"),
+        f(a.get("p99_ms")), f(c.get("p99_ms")), ratio(a.get("p99_ms"), c.get("p99_ms")),
+        f(V.get("ms_per_keyframe")), f(I.get("ms_per_keyframe")),
+        ratio(V.get("ms_per_keyframe"), I.get("ms_per_keyframe")),
+        f((V.get("step_odometry") or {}).get("p99_ms"), 4),
+        f((I.get("step_odometry") or {}).get("p99_ms"), 4),
+        f(V.get("step_tenth_ratio_last_second"), 2), f(I.get("step_tenth_ratio_last_second"), 2),
+        "%+.1e" % rel if rel is not None else "–", f(V["solve_heap_peak_bytes_max"] / 1e6, 2)))
+
+L.append("\n<details><summary>The JSON lines of the runs</summary>\n")
+for ds in sets:
+    for name in (".vfslam.last.json", ".isam2.last.json", ".batch.json", ".isam2.prefix.json"):
+        r = load(ds + name)
+        if r is not None:
+            L.append("`%s%s`:\n\n```json\n%s\n```\n" % (ds, name, json.dumps(r)))
+L.append("</details>")
+open(out, "w").write("\n".join(L) + "\n")
+EOF
+  cat "$out"
+  exit 0
+fi
 
 load_before=$(cut -d' ' -f1-3 /proc/loadavg)
 policies="loop-closure every-n budget on-demand"
