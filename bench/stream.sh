@@ -28,6 +28,8 @@ usage: bench/stream.sh [--quick] [--runs K] [--datasets DIR] [--no-check] [--siz
   --sets LIST     --latency: the sets (default intel,manhattan,city10000,sim100000; simN is a
                   simulated city of N keyframes, vfslam-sim --seed 1 --blocks round(10 sqrt(N/1000)))
   --time-limit S  --latency: stop each replay after S seconds of wall time (default 900)
+  --report-only   --latency's report again from the files of the last --latency run (same
+                  --sets and --time-limit), without running anything
 environment: VFSLAM_PEERS_VENV (default ~/.cache/vfslam-peers, else ../peers-venv if it exists),
              VFSLAM_BUILD_DIR (default build), VFSLAM_CMAKE_ARGS (extra cmake -D options)
 EOF
@@ -38,7 +40,7 @@ note() { echo "bench/stream.sh: $*" >&2; }
 trap 'die "line $LINENO failed: $BASH_COMMAND"' ERR
 abspath() { (cd "$(dirname "$1")" 2>/dev/null && echo "$PWD/$(basename "$1")") || echo "$1"; }
 
-quick=0 runs="" datasets="" check=1 sizes="" latency=0 sets="" time_limit=900
+quick=0 runs="" datasets="" check=1 sizes="" latency=0 sets="" time_limit=900 report_only=0
 while [ $# -gt 0 ]; do
   case $1 in
     --quick) quick=1 ;;
@@ -47,6 +49,7 @@ while [ $# -gt 0 ]; do
     --no-check) check=0 ;;
     --sizes) sizes=${2:?--sizes needs a value}; shift ;;
     --latency) latency=1 ;;
+    --report-only) latency=1 report_only=1 ;;
     --sets) sets=${2:?--sets needs a value}; shift ;;
     --time-limit) time_limit=${2:?--time-limit needs a value}; shift ;;
     -h|--help) usage; exit 0 ;;
@@ -76,7 +79,7 @@ else
   work=$build/stream-bench
   out=bench/results/stream.md
 fi
-rm -rf "$work"
+[ "$report_only" = 1 ] || rm -rf "$work"
 mkdir -p "$work" bench/results
 
 # run LOG CMD...: a step with its output in LOG; on failure show the log's tail and stop.
@@ -130,70 +133,10 @@ EOF
   grep '^{' "$base.last.json" | tail -n 1 >>"$base.runs.jsonl"
 }
 
-# --latency: one run per set and solver, one process at a time, then the report; exits here.
-if [ "$latency" = 1 ]; then
-  load_before=$(cut -d' ' -f1-3 /proc/loadavg)
-  for ds in ${sets//,/ }; do
-    if [[ $ds =~ ^sim([0-9]+)$ ]]; then
-      n=${BASH_REMATCH[1]}
-      blocks=$("$py" -c "import math; print(max(2, round(10 * math.sqrt($n / 1000))))")
-      g=$work/$ds.g2o
-      note "$ds: vfslam-sim --keyframes $n --blocks $blocks --seed 1"
-      run "$work/$ds.sim.log" "$build/bin/vfslam-sim" --keyframes "$n" --blocks "$blocks" \
-        --seed 1 -o "$g"
-    else
-      g=$datasets/$ds.g2o
-      [ -f "$g" ] || die "no $g (set --datasets or VFSLAM_DATASETS)"
-    fi
-    note "$ds: vfslam-solve --stats (the batch optimum)"
-    run "$work/$ds.batch.log" "$build/bin/vfslam-solve" "$g" --stats
-    grep '^{' "$work/$ds.batch.log" | tail -n 1 >"$work/$ds.batch.json"
-    note "$ds: vfslam-stream --policy loop-closure --trace, time limit ${time_limit} s"
-    once "$ds.vfslam" "$build/bin/vfslam-stream" "$g" --policy loop-closure --stats \
-      --trace "$work/$ds.vfslam.trace.csv" --time-limit "$time_limit"
-    # Cholesky first (GTSAM's default); QR where Cholesky meets an indeterminate system
-    # (manhattan, bench/results/stream.md)
-    for fac in CHOLESKY QR; do
-      note "$ds: GTSAM iSAM2 $fac --newest-only --trace, time limit ${time_limit} s"
-      once "$ds.isam2" "$py" bench/isam2.py "$g" --factorization "$fac" --newest-only \
-        --trace "$work/$ds.isam2.trace.csv" --time-limit "$time_limit"
-      tail -n 1 "$work/$ds.isam2.runs.jsonl" | grep -q '"error"' || break
-    done
-    # iSAM2 stopped by the limit: the batch optimum of the part it replayed (vfslam-stream
-    # computes its own reference for the part it replayed)
-    k=$("$py" -c 'import json, sys
-r = json.loads(open(sys.argv[1]).readlines()[-1])
-print(r.get("stopped_at_keyframe") or "")' "$work/$ds.isam2.runs.jsonl")
-    if [ -n "$k" ]; then
-      note "$ds: iSAM2 stopped after $k keyframes: vfslam-solve of that part"
-      "$py" - "$g" "$k" "$work/$ds.isam2.prefix.g2o" <<'EOF'
-import sys
-src, k, dst = sys.argv[1], int(sys.argv[2]), sys.argv[3]
-vertex, edge = ("VERTEX_SE2", "VERTEX2"), ("EDGE_SE2", "EDGE2")
-lines = open(src).read().splitlines()
-ids = sorted({int(l.split()[1]) for l in lines if l.split()[:1] and l.split()[0] in vertex})
-keep = set(ids[:k])  # the keyframes iSAM2 replayed: the first k in ascending id
-with open(dst, "w") as f:
-    for l in lines:
-        t = l.split()
-        if t and ((t[0] in vertex and int(t[1]) in keep) or
-                  (t[0] in edge and int(t[1]) in keep and int(t[2]) in keep)):
-            f.write(l + "\n")
-EOF
-      run "$work/$ds.isam2.prefix.log" "$build/bin/vfslam-solve" "$work/$ds.isam2.prefix.g2o" \
-        --stats
-      grep '^{' "$work/$ds.isam2.prefix.log" | tail -n 1 >"$work/$ds.isam2.prefix.json"
-    fi
-  done
-  load_after=$(cut -d' ' -f1-3 /proc/loadavg)
-  head=$(git rev-parse --short HEAD 2>/dev/null || echo unknown)
-  lib=$(git log -1 --format=%h -- src include 2>/dev/null || echo unknown)
-  git diff --quiet HEAD -- src include 2>/dev/null || lib="$lib + uncommitted changes"
-  machine="$(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ *//'),\
- load average $load_before before and $load_after after, $(date -u '+%Y-%m-%d %H:%M UTC'),\
- tools at commit $head, library (src/, include/) as of commit $lib,\
- GTSAM $("$py" -c 'from importlib.metadata import version; print(version("gtsam"))')"
-  "$py" - "$work" "$out" "$sets" "$time_limit" "$machine" <<'EOF'
+# report: bench/results/stream-latency-<date>.md out of the runs' files in $work (--latency, or
+# --report-only to write it again from the last --latency run's files)
+report() {
+  "$py" - "$work" "$out" "$sets" "$time_limit" "$(cat "$work/machine.txt")" <<'EOF'
 import csv, json, math, os, sys
 work, out, sets, time_limit, machine = sys.argv[1:6]
 sets = sets.split(",")
@@ -231,6 +174,18 @@ def f(v, d=3):
     if v != 0 and abs(v) < 10 ** -d:
         return "%.2g" % v
     return ("%%.%df" % d) % v
+
+
+def trace_cpu(name, closure):
+    """the steps' CPU ms of the closure (or odometry) keyframes: a step the scheduler preempted
+    on a shared machine shows in the wall time only"""
+    p = os.path.join(work, name)
+    if not os.path.exists(p):
+        return None
+    with open(p) as f:
+        v = [float(r["cpu_ms"]) for r in csv.DictReader(f) if int(r["closure"]) == closure]
+    return {"count": len(v), "p50_ms": pct(v, .5), "p99_ms": pct(v, .99),
+            "max_ms": max(v) if v else None}
 
 
 def ratio(a, b):
@@ -305,7 +260,7 @@ for ds in sets:
         n, V.get("edges") or I.get("edges"),
         I.get("factorization", "–").split(".")[-1].lower(),
         "".join(" (Cholesky failed at keyframe %s: %s)" % (t.get("failed_at_keyframe", "?"),
-                                                           t["error"][:90])
+                                                           t["error"].split(". ")[0][:120])
                 for t in tries[:-1] if "error" in t)))
     L.append("| | vfslam (loop-closure) | iSAM2 (newest only) | vfslam / iSAM2 |")
     L.append("|---|---|---|---|")
@@ -329,6 +284,10 @@ for ds in sets:
     L.append("| odometry keyframes (count) p50 / p99 / max | (%s) %s | (%s) %s | %s |" % (
         (so_v or {}).get("count", "–"), three(so_v), (so_i or {}).get("count", "–"),
         three(so_i), three_ratio(so_v, so_i)))
+    for what, c in (("closure", 1), ("odometry", 0)):
+        a_, b_ = trace_cpu(ds + ".vfslam.trace.csv", c), trace_cpu(ds + ".isam2.trace.csv", c)
+        L.append("| %s keyframes, CPU time, p50 / p99 / max | %s | %s | %s |" % (
+            what, three(a_), three(b_), three_ratio(a_, b_)))
     L.append("| mean per tenth, all keyframes | %s | %s | |" % (
         tenths(V.get("step_tenth_mean_ms")), tenths(I.get("step_tenth_mean_ms"))))
     L.append("| mean per tenth, closure keyframes | %s | %s | |" % (
@@ -435,6 +394,86 @@ for ds in sets:
 L.append("</details>")
 open(out, "w").write("\n".join(L) + "\n")
 EOF
+}
+
+if [ "$report_only" = 1 ]; then
+  [ -f "$work/machine.txt" ] || die "no $work/machine.txt: run --latency first"
+  report
+  cat "$out"
+  exit 0
+fi
+
+# --latency: one run per set and solver, one process at a time, then the report; exits here.
+if [ "$latency" = 1 ]; then
+  load_before=$(cut -d' ' -f1-3 /proc/loadavg)
+  for ds in ${sets//,/ }; do
+    if [[ $ds =~ ^sim([0-9]+)$ ]]; then
+      n=${BASH_REMATCH[1]}
+      blocks=$("$py" -c "import math; print(max(2, round(10 * math.sqrt($n / 1000))))")
+      g=$work/$ds.g2o
+      note "$ds: vfslam-sim --keyframes $n --blocks $blocks --seed 1"
+      run "$work/$ds.sim.log" "$build/bin/vfslam-sim" --keyframes "$n" --blocks "$blocks" \
+        --seed 1 -o "$g"
+    else
+      g=$datasets/$ds.g2o
+      [ -f "$g" ] || die "no $g (set --datasets or VFSLAM_DATASETS)"
+    fi
+    note "$ds: vfslam-solve --stats (the batch optimum)"
+    run "$work/$ds.batch.log" "$build/bin/vfslam-solve" "$g" --stats
+    grep '^{' "$work/$ds.batch.log" | tail -n 1 >"$work/$ds.batch.json"
+    note "$ds: vfslam-stream --policy loop-closure --trace, time limit ${time_limit} s"
+    once "$ds.vfslam" "$build/bin/vfslam-stream" "$g" --policy loop-closure --stats \
+      --trace "$work/$ds.vfslam.trace.csv" --time-limit "$time_limit"
+    # Cholesky first (GTSAM's default); QR where Cholesky meets an indeterminate system
+    # (manhattan, bench/results/stream.md)
+    for fac in CHOLESKY QR; do
+      note "$ds: GTSAM iSAM2 $fac --newest-only --trace, time limit ${time_limit} s"
+      once "$ds.isam2" "$py" bench/isam2.py "$g" --factorization "$fac" --newest-only \
+        --trace "$work/$ds.isam2.trace.csv" --time-limit "$time_limit"
+      tail -n 1 "$work/$ds.isam2.runs.jsonl" | grep -q '"error"' || break
+    done
+    # iSAM2 stopped by the limit: the batch optimum of the part it replayed (vfslam-stream
+    # computes its own reference for the part it replayed)
+    k=$("$py" -c 'import json, sys
+r = json.loads(open(sys.argv[1]).readlines()[-1])
+print(r.get("stopped_at_keyframe") or "")' "$work/$ds.isam2.runs.jsonl")
+    if [ -n "$k" ]; then
+      note "$ds: iSAM2 stopped after $k keyframes: vfslam-solve of that part"
+      "$py" - "$g" "$k" "$work/$ds.isam2.prefix.g2o" <<'EOF'
+import sys
+src, k, dst = sys.argv[1], int(sys.argv[2]), sys.argv[3]
+vertex, edge = ("VERTEX_SE2", "VERTEX2"), ("EDGE_SE2", "EDGE2")
+lines = open(src).read().splitlines()
+ids = set()
+for l in lines:  # the ids of isam2.py's read_graph: vertices and edge ends (vfslam-sim writes no
+    t = l.split()  # VERTEX lines)
+    if t and t[0] in vertex:
+        ids.add(int(t[1]))
+    elif t and t[0] in edge:
+        ids.update((int(t[1]), int(t[2])))
+keep = set(sorted(ids)[:k])  # the keyframes iSAM2 replayed: the first k in ascending id
+with open(dst, "w") as f:
+    for l in lines:
+        t = l.split()
+        if t and ((t[0] in vertex and int(t[1]) in keep) or
+                  (t[0] in edge and int(t[1]) in keep and int(t[2]) in keep)):
+            f.write(l + "\n")
+EOF
+      run "$work/$ds.isam2.prefix.log" "$build/bin/vfslam-solve" "$work/$ds.isam2.prefix.g2o" \
+        --stats
+      grep '^{' "$work/$ds.isam2.prefix.log" | tail -n 1 >"$work/$ds.isam2.prefix.json"
+    fi
+  done
+  load_after=$(cut -d' ' -f1-3 /proc/loadavg)
+  head=$(git rev-parse --short HEAD 2>/dev/null || echo unknown)
+  lib=$(git log -1 --format=%h -- src include 2>/dev/null || echo unknown)
+  git diff --quiet HEAD -- src include 2>/dev/null || lib="$lib + uncommitted changes"
+  machine="$(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ *//'),\
+ load average $load_before before and $load_after after, $(date -u '+%Y-%m-%d %H:%M UTC'),\
+ tools at commit $head, library (src/, include/) as of commit $lib,\
+ GTSAM $("$py" -c 'from importlib.metadata import version; print(version("gtsam"))')"
+  echo "$machine" >"$work/machine.txt"
+  report
   cat "$out"
   exit 0
 fi
