@@ -133,7 +133,8 @@ typedef struct vfs_order {
     int32_t *block_of;      /* the arena's, max_nodes entries: natural block -> permuted block */
     uint32_t blocks;        /* blocks it orders (0: none; the next analysis runs AMD) */
     int gauge;              /* the gauge mode it was made for (node 0 fixed, or GPS) */
-    double fresh_lnz_per_hnz; /* L's block entries per H's block entry at the last AMD */
+    double fresh_work, fresh_hnz; /* the factor's work (sum of squared block column counts) and
+                                   * H's block entries at the last AMD */
     uint32_t amd_runs, reuses; /* how often each happened (BENCHMARKS.md) */
 } vfs_order;
 

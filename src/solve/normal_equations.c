@@ -111,6 +111,27 @@ int vfs_normal_symbolic(vfs_normal *N, const vfs_stage *S, int gauge, int bs)
     return symbolic_with(N, S, gauge, bs, NULL, 0);
 }
 
+/* The factorisation's work, sum over block columns of (entries)^2: what one Gauss-Newton
+ * iteration's factor costs (flops / 27 per block product) */
+static double factor_work(const vfs_normal *N)
+{
+    double w = 0.0;
+    int j;
+    for (j = 0; j < N->blocks; ++j) {
+        double c = (double)(N->S->cp[j + 1] - N->S->cp[j]);
+        w += c * c;
+    }
+    return w;
+}
+
+/* how the work of a fill-reducing order grows with the pattern from `fresh_hnz` to `hnz`
+ * entries: as hnz^1.5, nested dissection's law on a planar graph (a map is one, nearly) */
+static double work_scale(double hnz, double fresh_hnz)
+{
+    double r = hnz / fresh_hnz;
+    return r * sqrt(r);
+}
+
 int vfs_normal_analyze_kept(vfs_normal *N, const vfs_stage *S, int gauge, const char *stage,
                             vfs_order *order)
 {
@@ -118,14 +139,12 @@ int vfs_normal_analyze_kept(vfs_normal *N, const vfs_stage *S, int gauge, const 
     int rc, nb = gauge ? (int)S->graph->node_count - 1 : (int)S->graph->node_count, b;
     int reused = 0;
     if (order->blocks > 0 && order->gauge == gauge && (int)order->blocks <= nb) {
-        double lnz, hnz;
         rc = symbolic_with(N, S, gauge, 3, order->block_of, order->blocks);
         if (rc != VFSLAM_OK) return rc;
-        lnz = (double)N->S->cp[nb];
-        hnz = (double)N->C->p[nb];
         /* the appended nodes sit at the top of the elimination tree, where closures among them
-         * fill in: past the slack over what AMD gave, order afresh */
-        reused = lnz <= (1.0 + VFS_ORDER_FILL_SLACK) * order->fresh_lnz_per_hnz * hnz;
+         * fill in: past the slack over the last AMD's work for a pattern this size, order afresh */
+        reused = factor_work(N) <= (1.0 + VFS_ORDER_FILL_SLACK) * order->fresh_work *
+                                       work_scale((double)N->C->p[nb], order->fresh_hnz);
         if (!reused) {
             vfs_normal_free(N);
             S->scratch->used = mark;
@@ -134,7 +153,8 @@ int vfs_normal_analyze_kept(vfs_normal *N, const vfs_stage *S, int gauge, const 
     if (!reused) {
         rc = symbolic_with(N, S, gauge, 3, NULL, 0);
         if (rc != VFSLAM_OK) return rc;
-        order->fresh_lnz_per_hnz = (double)N->S->cp[nb] / (double)N->C->p[nb];
+        order->fresh_work = factor_work(N);
+        order->fresh_hnz = (double)N->C->p[nb];
         order->amd_runs++;
     } else {
         order->reuses++;

@@ -39,10 +39,11 @@ int vfs_normal_analyze(vfs_normal *N, const vfs_stage *S, int gauge, const char 
 int vfs_normal_analyze_blocks(vfs_normal *N, const vfs_stage *S, int gauge, int bs,
                               const char *stage, size_t extra);
 /* vfs_normal_analyze (bs 3) on the ordering `order` keeps between solves: its blocks, the nodes
- * added since after them, unless that factor would have more than VFS_ORDER_FILL_SLACK more
- * entries per entry of H than the last AMD gave; then AMD, kept for the next solve.  The order
+ * added since after them, unless that factor's work (sum of squared column counts) exceeds by
+ * more than VFS_ORDER_FILL_SLACK what the last AMD's would be at this size; then AMD, kept for
+ * the next solve.  The order
  * is updated to what the analysis used.  Errors as vfs_normal_analyze. */
-#define VFS_ORDER_FILL_SLACK 0.05
+#define VFS_ORDER_FILL_SLACK 0.10
 int vfs_normal_analyze_kept(vfs_normal *N, const vfs_stage *S, int gauge, const char *stage,
                             vfs_order *order);
 /* The symbolic part alone (no factor allocated), and the heap it and its factor will hold at
