@@ -135,7 +135,6 @@ typedef struct vfs_order {
     int gauge;              /* the gauge mode it was made for (node 0 fixed, or GPS) */
     double fresh_work, fresh_hnz; /* the factor's work (sum of squared block column counts) and
                                    * H's block entries at the last AMD */
-    uint32_t amd_runs, reuses; /* how often each happened (BENCHMARKS.md) */
 } vfs_order;
 
 /* The solve's heap account (core/heap.h): the largest live heap any of its factorisations was

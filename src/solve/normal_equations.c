@@ -155,9 +155,6 @@ int vfs_normal_analyze_kept(vfs_normal *N, const vfs_stage *S, int gauge, const 
         if (rc != VFSLAM_OK) return rc;
         order->fresh_work = factor_work(N);
         order->fresh_hnz = (double)N->C->p[nb];
-        order->amd_runs++;
-    } else {
-        order->reuses++;
     }
     for (b = 0; b < nb; ++b) order->block_of[b] = N->block_of[b];
     order->blocks = (uint32_t)nb;
