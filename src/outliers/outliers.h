@@ -50,6 +50,12 @@ static inline int vfs_outlier_candidate(const vfs_check *c)
     return !(c->components & 0x08u); /* VFS_CHECK_BACKBONE (cycle_internal.h) */
 }
 
+/* a verdict that leaves the edge out (by the cycle test or by a test after the solve) */
+static inline int vfs_verdict_rejected(vfslam_verdict v)
+{
+    return v == VFSLAM_VERDICT_REJECTED_CYCLE || v == VFSLAM_VERDICT_REJECTED_CHI2;
+}
+
 /* An upper bound on the §6 stage's scratch on a graph of at most `nodes` and `edges`, for any
  * config whose outlier_max_paths and outlier_max_path_edges are at most max_paths and
  * max_path_edges (cycle.c; solve/plan.c adds it to the solve's plan). */

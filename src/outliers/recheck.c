@@ -91,8 +91,7 @@ int vfs_outliers_recheck(const vfs_stage *S, const vfslam_pose *pose, const floa
                 order[fresh++] = k;
             }
         } else if (!active[k] && chi2 <= gate &&
-                   (c->verdict == VFSLAM_VERDICT_REJECTED_CYCLE ||
-                    c->verdict == VFSLAM_VERDICT_REJECTED_CHI2)) {
+                   vfs_verdict_rejected(c->verdict)) {
             /* one that fits the map as it is comes back at once; those that pass only through
              * the map's uncertainty (own e'Omega e above the gate: a long loop's drift) come back
              * at most a tenth of what the map holds a call, the most consistent first: many such

@@ -97,7 +97,7 @@ static int warm_start_allowed(const struct vfslam *slam, const vfs_component *C)
     for (k = 0; k < G->edge_count; ++k) {
         uint32_t e = vfs_component_edge(C, k);
         vfslam_verdict v = e < slam->solved_edges ? slam->checks[e].verdict : VFSLAM_VERDICT_UNCHECKED;
-        if (v != VFSLAM_VERDICT_REJECTED_CYCLE && v != VFSLAM_VERDICT_REJECTED_CHI2)
+        if (!vfs_verdict_rejected(v))
             chi2_now += vfs_edge_chi2(&G->edges[k], C->last);
     }
     /* 10 per new edge above the last optimum, or plainly within what noise explains
@@ -177,9 +177,8 @@ static int certify_solution(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_
  */
 static int second_start_due(const vfs_stage *S, const vfslam_pose *pose, int gauge)
 {
-    uint32_t n = S->graph->node_count, m = 0, k;
+    uint32_t n = S->graph->node_count, m = vfs_graph_used_count(S->graph);
     double f = vfs_polish_objective(S->graph, pose, gauge), dof;
-    for (k = 0; k < S->graph->edge_count; ++k) m += vfs_graph_edge_used(S->graph, k) ? 1u : 0u;
     dof = 3.0 * m + (gauge ? 0.0 : 2.0 * S->graph->gps_count) - 3.0 * (double)(gauge ? n - 1 : n);
     return f > 3.0 * fmax(dof, 1.0) + 100.0;
 }
@@ -226,8 +225,8 @@ static int second_start(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stat
 
 /* The last solve's §6 verdicts on the edges it judged, into the component's active flags and
  * checks (the others keep theirs: accepted, for the chi2 test to judge). */
-static void carry_verdicts_over(const struct vfslam *slam, const vfs_component *C, uint8_t *active,
-                                vfs_check *checks, uint8_t *carried)
+static int carry_verdicts_over(const vfs_stage *S, const struct vfslam *slam, const vfs_component *C,
+                               uint8_t *active, vfs_check *checks, uint8_t *carried)
 {
     uint32_t k;
     for (k = 0; k < C->graph.edge_count; ++k) {
@@ -238,6 +237,8 @@ static void carry_verdicts_over(const struct vfslam *slam, const vfs_component *
         active[k] = checks[k].verdict == VFSLAM_VERDICT_ACCEPTED ||
                     checks[k].verdict == VFSLAM_VERDICT_READMITTED;
     }
+    /* the edges added since keep no verdict; the odometry among them is the trusted backbone */
+    return vfs_outliers_mark_backbone(S, checks, carried);
 }
 
 /* Rounds of polish and recheck at most: the first may run the robust polish, each later one
@@ -487,8 +488,7 @@ static int solve_component(struct vfslam *slam, const vfs_stage *whole, const vf
          * solution (the cycle test is a whole-graph pass, too slow to repeat at every closure:
          * it runs again once the graph has grown by a quarter, and vfslam_solve() always
          * repeats it) */
-        carry_verdicts_over(slam, C, active, checks, carried);
-        if (vfs_outliers_mark_backbone(&S, checks, carried) != VFSLAM_OK)
+        if (carry_verdicts_over(&S, slam, C, active, checks, carried) != VFSLAM_OK)
             return vfs_fail(slam, VFSLAM_ERR_SCRATCH, "outliers: solve scratch exhausted");
     } else if (slam->config.outliers == VFSLAM_OUTLIERS_REJECT) {
         /* under a time budget, with verdicts to fall back on, the test stops at the deadline */
@@ -505,8 +505,7 @@ static int solve_component(struct vfslam *slam, const vfs_stage *whole, const vf
             /* deferred: the last verdicts stand (the stopped test left every edge accepted), and
              * the time it took so far says it does not fit (cycle_test_deferred) until a
              * vfslam_solve runs it */
-            carry_verdicts_over(slam, C, active, checks, carried);
-            if (vfs_outliers_mark_backbone(&S, checks, carried) != VFSLAM_OK)
+            if (carry_verdicts_over(&S, slam, C, active, checks, carried) != VFSLAM_OK)
                 return vfs_fail(slam, VFSLAM_ERR_SCRATCH, "outliers: solve scratch exhausted");
             st.cycle_test_deferred = 1;
             slam->cycle_test_ms = cycle_ms;
@@ -679,8 +678,7 @@ commit:
          * "not solved yet" of an edge the solve held */
         if (c->verdict == VFSLAM_VERDICT_UNCHECKED)
             c->verdict = active[k] || n == 1 ? VFSLAM_VERDICT_ACCEPTED : VFSLAM_VERDICT_REJECTED_CHI2;
-        if (c->verdict == VFSLAM_VERDICT_REJECTED_CYCLE || c->verdict == VFSLAM_VERDICT_REJECTED_CHI2)
-            st.edges_rejected++;
+        if (vfs_verdict_rejected(c->verdict)) st.edges_rejected++;
         if (c->verdict == VFSLAM_VERDICT_READMITTED) st.edges_readmitted++;
         if (c->verdict == VFSLAM_VERDICT_ACCEPTED || c->verdict == VFSLAM_VERDICT_READMITTED ||
             n == 1) {
