@@ -3,8 +3,9 @@
 # vfslam-solve --stats on every ../shared/datasets/*.g2o (for the Vertigo sets in subfolders the
 # clean ones only) and on the 100 000-keyframe simulated city of bench/growth.sh (vfslam-sim
 # --keyframes 100000 --seed 1 --blocks 71), with the default method (full, Cholesky), --linear qr
-# and --method seed; QR and seed are skipped on graphs above --qr-max keyframes (default 20 000:
-# there they take minutes).  solve_heap_peak_bytes is the heap meter's peak over the solve
+# and --method seed; QR and seed are skipped on graphs above --qr-max keyframes (default: none
+# skipped; with CSparse's cs_qr, before the multifrontal QR, they took minutes on the 100k city).
+# solve_heap_peak_bytes is the heap meter's peak over the solve
 # (tools/heap_meter.c: every malloc of the process, CSparse's included); solve_bytes_predicted the
 # library's bound, solve_bytes_query what vfslam_solve_bytes() said before the solve.  Targets: peak <= bound everywhere, bound <= 1.5 x peak.  Prints a markdown table
 # (and writes it with -o); exits 1 when a target is missed.
@@ -13,7 +14,7 @@ set -euo pipefail
 usage() {
   cat <<'USAGE'
 usage: bench/memory.sh [--qr-max N] [--no-city] [-o OUT.md]
-  --qr-max N  largest graph (keyframes) for --linear qr and --method seed (default 20000)
+  --qr-max N  largest graph (keyframes) for --linear qr and --method seed (default 1000000)
   --no-city   leave the 100 000-keyframe simulated city out
   -o OUT.md   also write the table there
 environment: VFSLAM_BUILD_DIR (default build), VFSLAM_DATASETS (default ../shared/datasets)
@@ -21,7 +22,7 @@ USAGE
 }
 
 die() { echo "bench/memory.sh: error: $*" >&2; exit 1; }
-qr_max=20000 out="" city=1
+qr_max=1000000 out="" city=1
 command="bench/memory.sh${*:+ $*}"
 while [ $# -gt 0 ]; do
   case $1 in

@@ -3,7 +3,8 @@
  *
  *   vfslam-stream FILE.g2o [-o OUT.g2o] [--stats]
  *                 [--policy on-demand|every-n|loop-closure|budget] [--every N] [--budget-ms X]
- *                 [--outliers keep|reject] [--check] [--trace FILE] [--time-limit SECONDS]
+ *                 [--outliers keep|reject] [--linear cholesky|qr] [--check] [--trace FILE]
+ *                 [--time-limit SECONDS]
  *
  * The file is read up front (not timed) and then replayed through the public streaming API the way
  * a robot would produce it: keyframes in ascending id order (the first is the gauge), each edge
@@ -68,6 +69,7 @@ typedef struct options {
     int check;
     vfslam_policy policy;
     vfslam_outlier_mode outliers;
+    vfslam_linear_solver linear;
     unsigned long every_n;
     double budget_ms;
     const char *trace;   /* --trace: per-keyframe CSV */
@@ -76,6 +78,7 @@ typedef struct options {
 
 static const char *const k_policies[] = {"on-demand", "every-n", "loop-closure", "budget"};
 static const char *const k_outliers[] = {"keep", "reject"};
+static const char *const k_linear[] = {"qr", "cholesky"}; /* vfslam_linear_solver's order */
 
 static void usage(FILE *out)
 {
@@ -83,11 +86,12 @@ static void usage(FILE *out)
             "usage: vfslam-stream FILE.g2o [-o OUT.g2o] [--stats] [--check]\n"
             "                     [--policy on-demand|every-n|loop-closure|budget] [--every N]\n"
             "                     [--budget-ms X] [--outliers keep|reject] [--trace FILE]\n"
-            "                     [--time-limit SECONDS]\n"
+            "                     [--linear cholesky|qr] [--time-limit SECONDS]\n"
             "  --policy P     when vfslam_update() solves (default loop-closure)\n"
             "  --every N      every-n: solve every N keyframes (default 10)\n"
             "  --budget-ms X  budget: cap on the Gauss-Newton polish per solve (default 20)\n"
             "  --outliers M   config.outliers: keep every edge, or reject (the library default)\n"
+            "  --linear L     config.linear_solver: cholesky (the default) or qr\n"
             "  -o OUT.g2o     write the poses (VERTEX_SE2) after a final vfslam_solve()\n"
             "  --stats        print one JSON line of figures to stdout\n"
             "  --check        also solve a twin handle from scratch at every update solve and\n"
@@ -134,6 +138,9 @@ static int parse_args(int argc, char **argv, options *o)
             ++i;
         } else if (strcmp(a, "--outliers") == 0 && (k = lookup(v, k_outliers, 2)) >= 0) {
             o->outliers = (vfslam_outlier_mode)k;
+            ++i;
+        } else if (strcmp(a, "--linear") == 0 && (k = lookup(v, k_linear, 2)) >= 0) {
+            o->linear = (vfslam_linear_solver)k;
             ++i;
         } else if (strcmp(a, "--every") == 0 && v != NULL && v[0] >= '0' && v[0] <= '9' &&
                    (errno = 0, o->every_n = strtoul(v, &end, 10), errno == 0) && *end == '\0' &&
@@ -575,6 +582,7 @@ static int load_source(const options *o, const vfslam_limits *lim, void **arena,
     int rc;
     vfslam_config_default(&cfg);
     cfg.outliers = o->outliers;
+    cfg.linear_solver = o->linear;
     rc = make_handle(lim, &cfg, arena, &bytes, src);
     if (rc != VFSLAM_OK) {
         fprintf(stderr, "vfslam-stream: init: %s\n", vfslam_strerror(rc));
@@ -614,6 +622,7 @@ static int batch_of_prefix(const options *o, const vfslam_limits *lim, const rec
     int rc;
     vfslam_config_default(&cfg);
     cfg.outliers = o->outliers;
+    cfg.linear_solver = o->linear;
     cfg.policy = VFSLAM_POLICY_ON_DEMAND;
     rc = make_handle(lim, &cfg, &arena, &bytes, &h);
     if (rc != VFSLAM_OK) {
@@ -720,6 +729,7 @@ int main(int argc, char **argv)
     o.every_n = cfg.policy_every_n;
     o.budget_ms = cfg.policy_budget_ms;
     o.outliers = cfg.outliers;
+    o.linear = cfg.linear_solver;
     if (!parse_args(argc, argv, &o)) {
         usage(stderr);
         return 2;
@@ -749,6 +759,7 @@ int main(int argc, char **argv)
     cfg.policy_every_n = (uint32_t)o.every_n;
     cfg.policy_budget_ms = o.budget_ms;
     cfg.outliers = o.outliers;
+    cfg.linear_solver = o.linear;
     lim.max_nodes = rec.n_ids > 0 ? rec.n_ids : 1;
     rc = make_handle(&lim, &cfg, &arena, &arena_bytes, &slam);
     if (rc != VFSLAM_OK) {
@@ -831,6 +842,7 @@ int main(int argc, char **argv)
         json_quoted(o.input);
         json_string("policy", k_policies[o.policy]);
         json_string("outliers", k_outliers[o.outliers]);
+        json_string("linear", k_linear[o.linear]);
         printf(",\"every_n\":%lu", o.every_n);
         json_number("budget_ms", o.budget_ms, 6);
         printf(",\"keyframes\":%u,\"edges\":%u,\"gps\":%u,\"loop_closures\":%u,"

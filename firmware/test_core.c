@@ -324,14 +324,14 @@ int main(void)
         rc = vfslam_set_config(slam, &c2);
         if (rc == VFSLAM_OK) rc = vfslam_solve(slam, &st);
         worst = max_pose_error(slam);
-        SAY("  seed method (CSparse QR): rc %d, largest pose error %g, scale %.15g\n", rc, worst, st.scale);
+        SAY("  seed method (sparse QR): rc %d, largest pose error %g, scale %.15g\n", rc, worst, st.scale);
         check(rc == VFSLAM_OK && worst <= 1e-9, "seed method recovers every pose to 1e-9");
         c2.method = VFSLAM_METHOD_DECOUPLED;
         c2.linear_solver = VFSLAM_LINEAR_QR;
         rc = vfslam_set_config(slam, &c2);
         if (rc == VFSLAM_OK) rc = vfslam_solve(slam, &st);
         worst = max_pose_error(slam);
-        SAY("  decoupled method (CSparse QR): rc %d, largest pose error %g\n", rc, worst);
+        SAY("  decoupled method (sparse QR): rc %d, largest pose error %g\n", rc, worst);
         check(rc == VFSLAM_OK && worst <= 1e-9, "decoupled method recovers every pose to 1e-9");
         rc = vfslam_set_config(slam, &cfg);
         if (rc == VFSLAM_OK) rc = vfslam_solve(slam, &st);

@@ -39,7 +39,7 @@ static void exact_recovery_every_method_weighting_and_backend(void **state)
                     vfslam_solve_stats st;
                     vfslam_t *slam;
                     double ep, ea;
-                    if (s == 1 && (w == 0 || lin == 0)) continue; /* the big one once per method */
+                    if (s == 1 && w == 0) continue; /* the big one once per method and backend */
                     vfslam_config_default(&cfg);
                     cfg.method = (vfslam_method)method;
                     cfg.weighting = (vfslam_weighting)w;

@@ -164,17 +164,191 @@ static void sparse_solvers_match_dense_least_squares(void **state)
             vfs_rsys_rhs(&sys, 0)[row] = b[i];
         }
         dense_lsq(A, b, m, n, xd);
-        vfs_rsys_compress(&sys);
-        for (backend = 0; backend < 2; ++backend) {
-            assert_int_equal(vfs_lsq_analyze(&L, backend, &sys.A, &sc, NULL), VFSLAM_OK);
-            assert_int_equal(vfs_lsq_factor(&L, &sys.A), VFSLAM_OK);
-            vfs_lsq_solve(&L, vfs_rsys_rhs(&sys, 0), x);
+        /* QR with the columns one, two and three to a block (n % bs != 0: one), then Cholesky
+         * (which compresses the entries into CSC in place: last) */
+        for (backend = 1; backend <= 4; ++backend) {
+            assert_int_equal(vfs_lsq_analyze(&L, backend == 4, &sys, backend == 4 ? 1 : backend, &sc, NULL),
+                             VFSLAM_OK);
+            assert_int_equal(vfs_lsq_factor_solve(&L, &sys, x), VFSLAM_OK);
             for (j = 0; j < n; ++j) assert_true(fabs(x[j] - xd[j]) < 1e-9 * fmax(1.0, fabs(xd[j])));
             vfs_lsq_free(&L);
         }
         free(A);
         free(b);
     }
+}
+
+/* A pose-graph-like system in blocks of bs columns: a chain of 2 bs-row block pairs (full rank),
+ * random extra pairs, and single-block rows; coefficients and right-hand side normal */
+static cs_di *block_system(vt_rng *r, int nb, int bs, int extra, double **b_out, int *m_out)
+{
+    int rows = 2 * bs * (nb - 1 + extra) + 2 * nb, m = 0, k, a, c;
+    cs_di *T = cs_di_spalloc(rows, nb * bs, rows * 2 * bs, 1, 1), *A;
+    double *b = malloc(sizeof(double) * (size_t)rows);
+    for (k = 0; k < nb - 1 + extra; ++k) {
+        int i = k < nb - 1 ? k : (int)(vt_uniform(r) * nb), j = k < nb - 1 ? k + 1 : (int)(vt_uniform(r) * nb);
+        if (i == j) j = (i + 1) % nb;
+        for (a = 0; a < 2 * bs; ++a, ++m) {
+            for (c = 0; c < bs; ++c) {
+                cs_di_entry(T, m, bs * i + c, vt_normal(r));
+                cs_di_entry(T, m, bs * j + c, vt_normal(r));
+            }
+            b[m] = vt_normal(r);
+        }
+    }
+    for (k = 0; k < nb; ++k)
+        if (vt_uniform(r) < 0.5) {
+            for (c = 0; c < bs; ++c) cs_di_entry(T, m, bs * k + c, vt_normal(r));
+            b[m++] = vt_normal(r);
+        }
+    T->m = m;
+    A = cs_di_compress(T);
+    cs_di_spfree(T);
+    *b_out = b;
+    *m_out = m;
+    return A;
+}
+
+/* the column of each of A's entries (CSC: the entries' rows are A->i, values A->x) */
+static int *entry_columns(const cs_di *A)
+{
+    int *tj = malloc(sizeof(int) * (size_t)(A->p[A->n] > 0 ? A->p[A->n] : 1)), j, p;
+    for (j = 0; j < A->n; ++j)
+        for (p = A->p[j]; p < A->p[j + 1]; ++p) tj[p] = j;
+    return tj;
+}
+
+/* The multifrontal QR against CSparse's own least-squares solve (cs_qrsol: cs_sqr, cs_qr,
+ * cs_happly, cs_usolve) on block systems of 1 to 4 columns a block, 20 to 400 blocks. */
+static void block_qr_matches_csparse_qrsol(void **state)
+{
+    vt_rng r = {4242};
+    int trial;
+    (void)state;
+    for (trial = 0; trial < 24; ++trial) {
+        int bs = 1 + trial % 4, nb = 20 + 17 * trial, m, j;
+        double *b, *xs;
+        cs_di *A = block_system(&r, nb, bs, nb / 2 + trial, &b, &m);
+        vfs_qr Q;
+        double *x = calloc((size_t)(nb * bs), sizeof *x), worst = 0.0;
+        xs = calloc((size_t)(m > nb * bs ? m : nb * bs), sizeof *xs);
+        memcpy(xs, b, sizeof(double) * (size_t)m);
+        assert_true(cs_di_qrsol(3, A, xs));
+        int *tj = entry_columns(A);
+        assert_int_equal(vfs_qr_analyze(&Q, A->m, A->n, A->p[A->n], A->i, tj, bs, NULL, 0, NULL), VFSLAM_OK);
+        assert_int_equal(vfs_qr_factor(&Q, A->x, b), VFSLAM_OK);
+        vfs_qr_solve(&Q, x);
+        for (j = 0; j < nb * bs; ++j) worst = fmax(worst, fabs(x[j] - xs[j]) / fmax(1.0, fabs(xs[j])));
+        assert_true(worst < 1e-9);
+        /* a second factorisation of new values on the same pattern */
+        for (j = 0; j < A->p[A->n]; ++j) A->x[j] *= 1.0 + 0.1 * vt_normal(&r);
+        memcpy(xs, b, sizeof(double) * (size_t)m);
+        assert_true(cs_di_qrsol(3, A, xs));
+        assert_int_equal(vfs_qr_factor(&Q, A->x, b), VFSLAM_OK);
+        vfs_qr_solve(&Q, x);
+        for (j = 0; j < nb * bs; ++j) assert_true(fabs(x[j] - xs[j]) < 1e-9 * fmax(1.0, fabs(xs[j])));
+        vfs_qr_free(&Q);
+        free(tj);
+        cs_di_spfree(A);
+        free(b);
+        free(x);
+        free(xs);
+    }
+}
+
+/* A column the rows do not determine is named: structurally (no entry) and numerically (a
+ * combination of two others). */
+static void block_qr_names_the_undetermined_column(void **state)
+{
+    vt_rng r = {77};
+    int m, j, p, kind;
+    (void)state;
+    for (kind = 0; kind < 2; ++kind) {
+        double *b;
+        cs_di *A = block_system(&r, 30, 3, 10, &b, &m);
+        vfs_qr Q;
+        const int col = 3 * 17 + 1;
+        for (j = 0; j < A->n; ++j)
+            for (p = A->p[j]; p < A->p[j + 1]; ++p) {
+                if (kind == 0 && j == col) A->x[p] = 0.0;
+            }
+        if (kind == 0) {
+            /* no entry at all: drop the column's entries from the pattern */
+            int q = 0, jj;
+            int *Ap = A->p;
+            for (jj = 0; jj < A->n; ++jj) {
+                int start = Ap[jj];
+                Ap[jj] = q;
+                for (p = start; p < Ap[jj + 1]; ++p)
+                    if (jj != col) {
+                        A->i[q] = A->i[p];
+                        A->x[q++] = A->x[p];
+                    }
+            }
+            Ap[A->n] = q;
+        } else {
+            /* column col = column col - 1 + column col + 1 (same block: the same rows) */
+            for (p = A->p[col]; p < A->p[col + 1]; ++p) A->x[p] = A->x[p - (A->p[col] - A->p[col - 1])] +
+                                                                A->x[p + (A->p[col + 1] - A->p[col])];
+        }
+        int *tj = entry_columns(A);
+        assert_int_equal(vfs_qr_analyze(&Q, A->m, A->n, A->p[A->n], A->i, tj, 3, NULL, 0, NULL), VFSLAM_OK);
+        assert_int_equal(vfs_qr_factor(&Q, A->x, b), VFSLAM_ERR_RANK_DEFICIENT);
+        free(tj);
+        if (kind == 0) assert_int_equal(Q.rank_column, col);
+        else assert_true(Q.rank_column / 3 == col / 3);
+        vfs_qr_free(&Q);
+        cs_di_spfree(A);
+        free(b);
+    }
+}
+
+/* Every allocation the QR makes is the caller's: failing the k-th, for every k, is OUT_OF_MEMORY
+ * and frees what was taken; then it succeeds. */
+typedef struct counted_pool {
+    long calls, live, fail_at;
+} counted_pool;
+static void *pool_alloc(void *user, size_t bytes)
+{
+    counted_pool *c = user;
+    if (c->calls++ == c->fail_at) return NULL;
+    ++c->live;
+    return malloc(bytes);
+}
+static void pool_release(void *user, void *block)
+{
+    counted_pool *c = user;
+    if (block) --c->live;
+    free(block);
+}
+static void block_qr_allocations_are_the_callers(void **state)
+{
+    vt_rng r = {5};
+    int m, rc = VFSLAM_ERR_OUT_OF_MEMORY;
+    double *b, x[120];
+    cs_di *A = block_system(&r, 40, 3, 20, &b, &m);
+    int *tj = entry_columns(A);
+    long k;
+    (void)state;
+    for (k = 0; rc == VFSLAM_ERR_OUT_OF_MEMORY; ++k) {
+        counted_pool pool = {0, 0, k};
+        vfslam_config cfg;
+        vfs_qr Q;
+        vfslam_config_default(&cfg);
+        cfg.alloc = pool_alloc;
+        cfg.release = pool_release;
+        cfg.alloc_user = &pool;
+        rc = vfs_qr_analyze(&Q, A->m, A->n, A->p[A->n], A->i, tj, 3, NULL, 0, &cfg);
+        if (rc == VFSLAM_OK) rc = vfs_qr_factor(&Q, A->x, b);
+        if (rc == VFSLAM_OK) vfs_qr_solve(&Q, x);
+        vfs_qr_free(&Q);
+        assert_int_equal(pool.live, 0);
+        assert_true(rc == VFSLAM_OK || (rc == VFSLAM_ERR_OUT_OF_MEMORY && pool.calls == k + 1));
+    }
+    assert_true(k >= 3); /* the analysis' two blocks and the factor's */
+    free(tj);
+    cs_di_spfree(A);
+    free(b);
 }
 
 /* The whole seed system rebuilt densely from the edges' triplets and stored weights, solved by dense
@@ -380,6 +554,9 @@ int main(void)
         cmocka_unit_test(exact_on_chain_loop_and_grid),
         cmocka_unit_test(exact_on_simulated_cities_up_to_10000),
         cmocka_unit_test(sparse_solvers_match_dense_least_squares),
+        cmocka_unit_test(block_qr_matches_csparse_qrsol),
+        cmocka_unit_test(block_qr_names_the_undetermined_column),
+        cmocka_unit_test(block_qr_allocations_are_the_callers),
         cmocka_unit_test(seed_pipeline_matches_dense_rebuild),
         cmocka_unit_test(registration_matches_svd_with_reflection_fix),
         cmocka_unit_test(disconnected_graph_keeps_the_last_solution),

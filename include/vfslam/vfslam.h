@@ -6,8 +6,8 @@
  * arena, sized by vfslam_required_bytes(&limits); every keyframe, edge, GPS fix, the complex
  * triplets of the paper's equations, and the solver's own scratch live in it.  Nothing on the
  * ingestion path (vfslam_add_*) allocates.  A solve allocates on the heap what CSparse's
- * analyses and products need and its factorisations (CSparse's QR, or the project's Cholesky
- * factors), all freed before it returns.  The library's own blocks come from the caller's
+ * analyses and products need and its factorisations (the project's QR and Cholesky factors),
+ * all freed before it returns.  The library's own blocks come from the caller's
  * allocator (vfslam_config.alloc / release; libc's by default); CSparse's come from libc's malloc,
  * which Debian's libcxsparse gives no hook for.  Both are bounded before each factorisation:
  * vfslam_solve_bytes() tells the bound before a solve, vfslam_solve_stats.solve_bytes_predicted
@@ -120,7 +120,8 @@ typedef enum vfslam_weighting {
 /** Which CSparse factorisation solves the decoupled and Gauss-Newton least-squares systems.
  *  The seed method always uses QR, as the paper does (its system is too ill-conditioned to square). */
 typedef enum vfslam_linear_solver {
-    VFSLAM_LINEAR_QR = 0,        /**< CSparse QR: cs_sqr / cs_qr / cs_happly / cs_usolve */
+    VFSLAM_LINEAR_QR = 0,        /**< sparse QR of the Jacobian, multifrontal on the node graph
+                                      (AMD and elimination tree from CSparse; DESIGN.md) */
     VFSLAM_LINEAR_CHOLESKY = 1   /**< Cholesky of the normal equations (faster, the default): the
                                       project's up-looking factor on cs_schol's analysis, in 3x3
                                       node blocks for the polish (DESIGN.md "Deviation: Cholesky") */
@@ -218,11 +219,11 @@ typedef struct vfslam_config {
 
     /* the caller's memory and time (DESIGN.md "Memory and time") */
     /** every heap block the library itself takes during a solve comes from here (NULL, the
-     *  default: malloc): the project's Cholesky factors and the certificate's arrays, each
+     *  default: malloc): the project's QR and Cholesky factors and the certificate's arrays, each
      *  released before the solve returns, on success or failure; a NULL return fails the solve
      *  with OUT_OF_MEMORY and changes nothing.  Set with `release`, or leave both NULL
-     *  (vfslam_set_config refuses one without the other).  CSparse's own blocks (its analyses,
-     *  products and QR factors) come from libc's malloc in Debian's build, which takes no hook;
+     *  (vfslam_set_config refuses one without the other).  CSparse's own blocks (its analyses
+     *  and products) come from libc's malloc in Debian's build, which takes no hook;
      *  they are counted in the bound (vfslam_solve_bytes, max_solve_bytes) all the same */
     void *(*alloc)(void *user, size_t bytes);
     void (*release)(void *user, void *block); /**< frees what `alloc` gave (NULL: free) */

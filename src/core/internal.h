@@ -127,8 +127,9 @@ typedef struct vfs_scratch {
 /* The Gauss-Newton polish's node ordering kept between streaming solves (issue 16; DESIGN.md
  * "Streaming"): AMD's permutation of the blocks it covered, with the nodes added since appended in
  * the order they arrived.  Any permutation is a valid elimination order, so the kept one is only
- * ever a question of fill: normal_equations.c runs AMD again when the appended order's factor has
- * grown past VFS_ORDER_FILL_SLACK over what the last AMD gave for its size. */
+ * ever a question of fill: the analyses (the block Cholesky's, solve/normal_equations.c, and the
+ * QR's, linalg/qr.c) run AMD again when the appended order's factor has grown past
+ * VFS_ORDER_FILL_SLACK over what the last AMD gave for its size (vfs_order_fits). */
 typedef struct vfs_order {
     int32_t *block_of;      /* the arena's, max_nodes entries: natural block -> permuted block */
     uint32_t blocks;        /* blocks it orders (0: none; the next analysis runs AMD) */
@@ -136,6 +137,16 @@ typedef struct vfs_order {
     double fresh_work, fresh_hnz; /* the factor's work (sum of squared block column counts) and
                                    * H's block entries at the last AMD */
 } vfs_order;
+
+#define VFS_ORDER_FILL_SLACK 0.10
+/* 1 when a factor of `work` (sum of squared block column counts) on a pattern of `hnz` block
+ * entries stays within the slack of the last AMD's work scaled to this size: as hnz^1.5, nested
+ * dissection's law on a planar graph (a map is one, nearly) */
+static inline int vfs_order_fits(const vfs_order *o, double work, double hnz)
+{
+    double r = hnz / o->fresh_hnz, bound = (1.0 + VFS_ORDER_FILL_SLACK) * o->fresh_work;
+    return work * work <= bound * bound * r * r * r; /* work <= bound r^1.5, squared */
+}
 
 /* The solve's heap account (core/heap.h): the largest live heap any of its factorisations was
  * predicted to hold (vfs_heap_admit), reported as vfslam_solve_stats.solve_bytes_predicted. */

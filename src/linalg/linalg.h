@@ -1,5 +1,5 @@
 /*
- * The real least-squares systems the solvers build in the arena's scratch, and the CSparse QR
+ * The real least-squares systems the solvers build in the arena's scratch, and the sparse QR
  * that solves them (docs/ALGORITHM.md §4: a complex coefficient a + b i on the unknown x + y i becomes
  * the block [[a, -b], [b, a]] on rows (Re, Im) and columns (x, y)).
  */
@@ -49,14 +49,42 @@ void vfs_rsys_compress(vfs_rsys *sys);
 /* the rhs column k */
 double *vfs_rsys_rhs(vfs_rsys *sys, int k);
 
-/* A QR factorisation of one sparsity pattern, reusable across numeric refactorisations. */
+/*
+ * Sparse QR of A (m x n, columns `bs` to a node), multifrontal on the node graph (qr.c): the
+ * analysis orders the blocks (AMD on A'A's block pattern) and derives every front's structure and
+ * size; each factorisation triangularises the fronts by Householder reflections with the
+ * right-hand side alongside, keeping R and Q'b (not Q), so it serves one right-hand side.  The
+ * analysis and the factor are heap blocks from config.alloc.
+ */
 typedef struct vfs_qr {
-    cs_dis *S;
-    cs_din *N;
-    int m, n;
-    double *work;        /* length S->m2, in scratch */
+    int m, n, bs, nb;            /* rows, columns, columns a block, blocks */
+    /* the analysis */
+    int *perm, *iperm;           /* permuted block -> natural block, and back */
+    int *post, *parent;          /* the blocks' elimination tree and a postorder of it */
+    int *children, *child_head, *sibling;
+    int *Rp, *Ri;                /* R's block row k: blocks Ri[Rp[k] .. Rp[k+1]), k first, ascending */
+    int *row_start, *row_list;   /* A's rows by their first block in the order */
+    int nnz;                     /* A's entries (duplicates counted) */
+    int *At_p, *At_j, *At_src;   /* A by rows (At_j: after the analysis, the entry's column in its
+                                    row's front), and the entry at each place */
+    int *Bp, *Bi;                /* the distinct blocks of each row */
+    int *front_rows, *contrib_rows; /* rows of each front and of the contribution it leaves */
+    int *contrib_first, *contrib_lead; /* each contribution row's first column (in its columns) */
+    int *pos, *count, *pivot_col, *colmap, *slot, *ucol, *uinv; /* one front's workspace */
+    int width_max, rows_max;     /* the widest front (columns + 1), the tallest */
+    size_t front_values, stack_values; /* doubles of the largest front and of the stack's peak */
+    size_t own_values;           /* doubles of the largest block of a front's own rows */
+    int deficient_column;        /* a column no row determines (structurally), or -1 */
+    size_t analysis_bytes;       /* CSparse's transient heap while the analysis orders (a bound) */
+    void *symbolic, *pattern;    /* the analysis' two heap blocks */
+    size_t symbolic_bytes, pattern_bytes;
+    /* the factorisation */
+    void *numeric;
+    size_t numeric_bytes;
+    double *Rx, *xp;             /* R with Q'b (block row k: bs rows of bs w + 1), the solution in order */
     size_t nnz_v, nnz_r, bytes;
-    int rank_column;     /* on RANK_DEFICIENT: the original column of the first tiny pivot */
+    int rank_column;             /* on RANK_DEFICIENT: the original column of the first tiny pivot */
+    const vfslam_config *config;
 } vfs_qr;
 
 /* The heap CSparse's blocks take (glibc's footprint, core/heap.h), from CSparse's own sizes: a
@@ -70,22 +98,32 @@ size_t vfs_cs_multiply_bytes(const cs_di *A, const cs_di *B, const int *Cp);
 size_t vfs_cs_amd_bytes(int n, int nz);
 /* the symbolic analysis a cs_di_schol(order, .) of an n x n matrix leaves */
 size_t vfs_cs_schol_bytes(int n, int order);
-/* QR: the analysis cs_di_sqr(3, A(m x n)) leaves (S), and cs_di_qr's numeric result */
+/* QR (qr.c): the analysis' two blocks, and the factorisation's one, at glibc's footprint */
 size_t vfs_qr_symbolic_bytes(const vfs_qr *qr);
 size_t vfs_qr_numeric_bytes(const vfs_qr *qr);
-/* cs_di_qr's own workspace while it runs (freed before it returns) */
+/* what the analysis' CSparse calls held beyond the factor's block (a bound; 0 when smaller) */
 size_t vfs_qr_workspace_bytes(const vfs_qr *qr);
 
-/* cs_sqr (COLAMD-style ordering of A'A): errors OUT_OF_MEMORY */
-int vfs_qr_analyze(vfs_qr *qr, const cs_di *A, vfs_scratch *scratch);
+/* The analysis of A (m x n) from its nnz entries (ti[k], tj[k]) in any order, duplicates summed
+ * (a vfs_rsys before compression: no CSC is formed).  The blocks are ordered by AMD, or with
+ * `order` by the order it keeps between solves (made for `gauge`; core/internal.h), which is then
+ * updated.  Errors OUT_OF_MEMORY, NUMERICAL (an inconsistent analysis: cannot happen). */
+int vfs_qr_analyze(vfs_qr *qr, int m, int n, int nnz, const int *ti, const int *tj, int bs,
+                   vfs_order *order, int gauge, const vfslam_config *config);
 
-/* cs_qr with the analysis; RANK_DEFICIENT (rank_column set), NUMERICAL, OUT_OF_MEMORY */
-int vfs_qr_factor(vfs_qr *qr, const cs_di *A);
+/* R and Q'b for the entries' values tx (the analysed pattern) and b (length m); RANK_DEFICIENT
+ * (rank_column set), NUMERICAL (not finite), OUT_OF_MEMORY (the factor's block, at the first) */
+int vfs_qr_factor(vfs_qr *qr, const double *tx, const double *b);
 
-/* x = argmin |A x - b| for one right-hand side b (length m, not modified) */
-void vfs_qr_solve(vfs_qr *qr, const double *b, double *x);
+/* x = argmin |A x - b| for the b of the last vfs_qr_factor (x: length n) */
+void vfs_qr_solve(const vfs_qr *qr, double *x);
 
-void vfs_qr_free_numeric(vfs_qr *qr);
+/* x = (R'R)^-1 A'b with the R of the last vfs_qr_factor and another A (the same pattern) and b:
+ * the seminormal equations, a chord step where A changed since (solve/polish.c); returns
+ * 1/2 (A'b)' x, what the quadratic model promises for x */
+double vfs_qr_seminormal(const vfs_qr *qr, const int *ti, const int *tj, const double *tx,
+                         const double *b, double *x);
+
 void vfs_qr_free(vfs_qr *qr);
 
 
@@ -164,7 +202,7 @@ void vfs_bchol4_solve(const vfs_bchol *F, double *b);
 
 /*
  * Least squares min |A x - b| by either backend, one interface for the solvers:
- * QR (cs_sqr / cs_qr / cs_happly / cs_usolve: the paper's choice, robust to the ill-conditioned
+ * QR (qr.c, multifrontal on the node graph: the paper's choice, robust to the ill-conditioned
  * similar-triangle system) or Cholesky of the normal equations A'A (cs_schol / cs_chol: several
  * times faster on the well-conditioned decoupled and Gauss-Newton systems; DESIGN.md).
  */
@@ -174,24 +212,29 @@ typedef struct vfs_lsq {
     cs_dis *S;           /* Cholesky: symbolic analysis of A'A (AMD order) */
     cs_di *AT, *AtA, *C; /* A', A'A, and A'A permuted (upper triangle) */
     struct vfs_chol *F;  /* the numeric factor (heap, one block) */
-    double *work;        /* length max(m2, n) */
+    double *work;        /* length n */
     double *ywork;       /* length n */
     size_t bytes;        /* the factor's bytes */
     int failed_column;   /* on RANK_DEFICIENT: an original column of A, or -1 */
     const vfslam_config *config; /* the allocator of the Cholesky factor */
 } vfs_lsq;
 
-/* The symbolic analysis (QR: cs_sqr; Cholesky: A', A'A and cs_schol); no numeric factor yet. */
-int vfs_lsq_analyze(vfs_lsq *L, int use_cholesky, const cs_di *A, vfs_scratch *scratch,
+/* The symbolic analysis of the system's matrix (QR: qr.c's on its entries, columns `bs` to a
+ * node; Cholesky: compressed, then A', A'A and cs_schol); no numeric factor yet. */
+int vfs_lsq_analyze(vfs_lsq *L, int use_cholesky, vfs_rsys *sys, int bs, vfs_scratch *scratch,
                     const vfslam_config *config);
+/* vfs_lsq_analyze's QR on the block order `order` keeps between solves (vfs_qr_analyze) */
+int vfs_lsq_analyze_ordered(vfs_lsq *L, vfs_rsys *sys, int bs, vfs_order *order, int gauge,
+                            const vfslam_config *config);
 /* The heap the analysis and every vfs_lsq_factor of it hold at their peak, from the analysis
  * alone (linalg/predict.c): what a stage gives vfs_heap_admit before the first factor. */
-size_t vfs_lsq_predict(const vfs_lsq *L, const cs_di *A);
+size_t vfs_lsq_predict(const vfs_lsq *L, const vfs_rsys *sys);
 /* what an analysed and factorised L holds between factorisations */
 size_t vfs_lsq_held(const vfs_lsq *L);
-/* the numeric factorisation (the Cholesky factor is allocated at the first) */
-int vfs_lsq_factor(vfs_lsq *L, const cs_di *A);
-void vfs_lsq_solve(vfs_lsq *L, const double *b, double *x);
+/* x = argmin |A x - b| for the system's matrix (the analysed pattern, refilled) and its first
+ * right-hand side: the numeric factorisation (its factor allocated at the first) and the solve;
+ * x is written only on success */
+int vfs_lsq_factor_solve(vfs_lsq *L, vfs_rsys *sys, double *x);
 void vfs_lsq_free(vfs_lsq *L);
 
 

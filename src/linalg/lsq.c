@@ -1,4 +1,4 @@
-/* One least-squares interface over CSparse's QR and Cholesky (see linalg.h). */
+/* One least-squares interface over the sparse QR (qr.c) and CSparse's Cholesky (see linalg.h). */
 #include <math.h>
 #include <string.h>
 
@@ -28,18 +28,18 @@ static int form_normal(vfs_lsq *L, const cs_di *A)
     return VFSLAM_OK;
 }
 
-int vfs_lsq_analyze(vfs_lsq *L, int use_cholesky, const cs_di *A, vfs_scratch *scratch,
+int vfs_lsq_analyze(vfs_lsq *L, int use_cholesky, vfs_rsys *sys, int bs, vfs_scratch *scratch,
                     const vfslam_config *config)
 {
+    const cs_di *A = &sys->A;
     int rc;
     memset(L, 0, sizeof *L);
     L->use_cholesky = use_cholesky;
     L->config = config;
     L->failed_column = -1;
-    if (!use_cholesky) {
-        rc = vfs_qr_analyze(&L->qr, A, scratch);
-        return rc;
-    }
+    if (!use_cholesky)
+        return vfs_qr_analyze(&L->qr, sys->rows, sys->cols, sys->nnz, sys->ti, sys->tj, bs, NULL, 0, config);
+    vfs_rsys_compress(sys);
     rc = form_normal(L, A);
     if (rc != VFSLAM_OK) return rc;
     /* the factor's record first and zeroed, so vfs_lsq_free is safe on every failure below */
@@ -54,15 +54,28 @@ int vfs_lsq_analyze(vfs_lsq *L, int use_cholesky, const cs_di *A, vfs_scratch *s
     return VFSLAM_OK; /* the factor is allocated by the first vfs_lsq_factor */
 }
 
-int vfs_lsq_factor(vfs_lsq *L, const cs_di *A)
+int vfs_lsq_analyze_ordered(vfs_lsq *L, vfs_rsys *sys, int bs, vfs_order *order, int gauge,
+                            const vfslam_config *config)
 {
-    int rc;
+    memset(L, 0, sizeof *L);
+    L->config = config;
+    L->failed_column = -1;
+    return vfs_qr_analyze(&L->qr, sys->rows, sys->cols, sys->nnz, sys->ti, sys->tj, bs, order, gauge, config);
+}
+
+int vfs_lsq_factor_solve(vfs_lsq *L, vfs_rsys *sys, double *x)
+{
+    const cs_di *A = &sys->A;
+    const double *b = vfs_rsys_rhs(sys, 0);
+    int rc, n, k;
     if (!L->use_cholesky) {
-        rc = vfs_qr_factor(&L->qr, A);
+        rc = vfs_qr_factor(&L->qr, sys->tx, b);
         L->bytes = L->qr.bytes;
         L->failed_column = L->qr.rank_column;
+        if (rc == VFSLAM_OK) vfs_qr_solve(&L->qr, x);
         return rc;
     }
+    vfs_rsys_compress(sys);
     if (!L->F->Lx) {
         rc = vfs_chol_alloc(L->F, L->S, A->n, L->config);
         if (rc != VFSLAM_OK) return rc;
@@ -70,24 +83,15 @@ int vfs_lsq_factor(vfs_lsq *L, const cs_di *A)
     rc = form_normal(L, A);
     if (rc != VFSLAM_OK) return rc;
     rc = vfs_chol_factor(L->F, L->C, L->S);
+    L->bytes = L->F->bytes + (size_t)(L->AtA->p[L->AtA->n] + L->AT->p[L->AT->n] + L->C->p[L->C->n]) *
+                                 (sizeof(int) + sizeof(double));
     if (rc == VFSLAM_ERR_RANK_DEFICIENT && L->S->pinv) {
         /* the failing pivot's column of the permuted matrix, back to A's column */
         int j;
         for (j = 0; j < A->n; ++j)
             if (L->S->pinv[j] == L->F->failed_column) L->failed_column = j;
     }
-    L->bytes = L->F->bytes + (size_t)(L->AtA->p[L->AtA->n] + L->AT->p[L->AT->n] + L->C->p[L->C->n]) *
-                                 (sizeof(int) + sizeof(double));
-    return rc;
-}
-
-void vfs_lsq_solve(vfs_lsq *L, const double *b, double *x)
-{
-    int n, k;
-    if (!L->use_cholesky) {
-        vfs_qr_solve(&L->qr, b, x);
-        return;
-    }
+    if (rc != VFSLAM_OK) return rc;
     n = L->AtA->n;
     for (k = 0; k < n; ++k) L->ywork[k] = 0.0;
     cs_di_gaxpy(L->AT, b, L->ywork); /* y = A' b */
@@ -95,6 +99,7 @@ void vfs_lsq_solve(vfs_lsq *L, const double *b, double *x)
     cs_di_ipvec(L->S->pinv, L->ywork, L->work, n);
     vfs_chol_solve(L->F, L->work);
     cs_di_pvec(L->S->pinv, L->work, x, n);
+    return VFSLAM_OK;
 }
 
 void vfs_lsq_free(vfs_lsq *L)

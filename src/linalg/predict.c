@@ -78,29 +78,6 @@ static size_t schol_analysis_bytes(int n, int nz, int order)
     return maxz(after, add(add(vfs_heap_block(sizeof(cs_dis)), vfs_cs_amd_bytes(n, nz)), ints((size_t)n)));
 }
 
-size_t vfs_qr_symbolic_bytes(const vfs_qr *qr)
-{
-    size_t m = (size_t)qr->m, n = (size_t)qr->n, b = vfs_heap_block(sizeof(cs_dis));
-    b = add(b, ints(n + 1));          /* q (cs_amd's result) */
-    b = add(b, add(ints(n), ints(n))); /* parent, the row counts cp */
-    b = add(b, add(ints(m + n), ints(m))); /* pinv, leftmost */
-    return b;
-}
-
-size_t vfs_qr_numeric_bytes(const vfs_qr *qr)
-{
-    int n = qr->n;
-    size_t b = vfs_heap_block(sizeof(cs_din));
-    b = add(b, vfs_cs_matrix_bytes(n, (int)qr->S->lnz, 1, 0)); /* V */
-    b = add(b, vfs_cs_matrix_bytes(n, (int)qr->S->unz, 1, 0)); /* R */
-    return add(b, dbls((size_t)n));                             /* beta */
-}
-
-size_t vfs_qr_workspace_bytes(const vfs_qr *qr)
-{
-    return add(ints((size_t)qr->S->m2 + (size_t)qr->n), dbls((size_t)qr->S->m2));
-}
-
 size_t vfs_lsq_held(const vfs_lsq *L)
 {
     int n;
@@ -111,13 +88,15 @@ size_t vfs_lsq_held(const vfs_lsq *L)
                    2 * vfs_cs_matrix_bytes(n, L->AtA->p[n], 1, 0)));
 }
 
-size_t vfs_lsq_predict(const vfs_lsq *L, const cs_di *A)
+size_t vfs_lsq_predict(const vfs_lsq *L, const vfs_rsys *sys)
 {
-    int n = A->n, z;
+    const cs_di *A = &sys->A; /* compressed by the Cholesky analysis; QR reads no CSC */
+    int n, z;
     size_t base, at, ata, peak;
     if (!L->use_cholesky)
         return add(vfs_qr_symbolic_bytes(&L->qr),
                    add(vfs_qr_numeric_bytes(&L->qr), vfs_qr_workspace_bytes(&L->qr)));
+    n = A->n;
     z = L->AtA->p[n];
     at = vfs_cs_matrix_bytes(A->m, A->p[n], 1, 0);
     ata = vfs_cs_matrix_bytes(n, z, 1, 0);

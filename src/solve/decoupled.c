@@ -394,7 +394,7 @@ static int bytes_in_frame(const vfs_stage *S, const double *theta, int gauge, si
     size_t mark = S->scratch->used;
     vfs_rsys sys;
     rc = positions_system(S, theta, gauge, &sys);
-    if (rc == VFSLAM_OK) rc = vfs_lsq_bytes_once(S, &sys, chol, bytes);
+    if (rc == VFSLAM_OK) rc = vfs_lsq_bytes_once(S, &sys, chol, 2, bytes);
     S->scratch->used = mark;
     if (rc == VFSLAM_OK && S->config->method == VFSLAM_METHOD_DECOUPLED) {
         vfs_normal H;
@@ -417,10 +417,10 @@ int vfs_decoupled_bytes(const vfs_stage *S, int georeferenced, size_t *bytes)
     memset(theta, 0, sizeof(double) * S->graph->node_count); /* patterns do not depend on it */
     above = S->scratch->used;
     rc = axes_system(S, &sys);
-    if (rc == VFSLAM_OK) rc = vfs_lsq_bytes_once(S, &sys, chol, bytes);
+    if (rc == VFSLAM_OK) rc = vfs_lsq_bytes_once(S, &sys, chol, 2, bytes);
     S->scratch->used = above;
     if (rc == VFSLAM_OK) rc = headings_system(S, theta, &sys);
-    if (rc == VFSLAM_OK) rc = vfs_lsq_bytes_once(S, &sys, chol, bytes);
+    if (rc == VFSLAM_OK) rc = vfs_lsq_bytes_once(S, &sys, chol, 1, bytes);
     S->scratch->used = above;
     if (rc == VFSLAM_OK) rc = bytes_in_frame(S, theta, 1, bytes);
     if (rc == VFSLAM_OK && georeferenced) rc = bytes_in_frame(S, theta, 0, bytes);

@@ -124,14 +124,6 @@ static double factor_work(const vfs_normal *N)
     return w;
 }
 
-/* how the work of a fill-reducing order grows with the pattern from `fresh_hnz` to `hnz`
- * entries: as hnz^1.5, nested dissection's law on a planar graph (a map is one, nearly) */
-static double work_scale(double hnz, double fresh_hnz)
-{
-    double r = hnz / fresh_hnz;
-    return r * sqrt(r);
-}
-
 int vfs_normal_analyze_kept(vfs_normal *N, const vfs_stage *S, int gauge, const char *stage,
                             vfs_order *order)
 {
@@ -143,8 +135,7 @@ int vfs_normal_analyze_kept(vfs_normal *N, const vfs_stage *S, int gauge, const 
         if (rc != VFSLAM_OK) return rc;
         /* the appended nodes sit at the top of the elimination tree, where closures among them
          * fill in: past the slack over the last AMD's work for a pattern this size, order afresh */
-        reused = factor_work(N) <= (1.0 + VFS_ORDER_FILL_SLACK) * order->fresh_work *
-                                       work_scale((double)N->C->p[nb], order->fresh_hnz);
+        reused = vfs_order_fits(order, factor_work(N), (double)N->C->p[nb]);
         if (!reused) {
             vfs_normal_free(N);
             S->scratch->used = mark;

@@ -43,7 +43,6 @@ int vfs_normal_analyze_blocks(vfs_normal *N, const vfs_stage *S, int gauge, int 
  * more than VFS_ORDER_FILL_SLACK what the last AMD's would be at this size; then AMD, kept for
  * the next solve.  The order
  * is updated to what the analysis used.  Errors as vfs_normal_analyze. */
-#define VFS_ORDER_FILL_SLACK 0.10
 int vfs_normal_analyze_kept(vfs_normal *N, const vfs_stage *S, int gauge, const char *stage,
                             vfs_order *order);
 /* The symbolic part alone (no factor allocated), and the heap it and its factor will hold at

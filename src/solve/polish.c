@@ -3,8 +3,8 @@
  * over additive increments of (x, y, theta) of every node but the gauge.  Each iteration solves
  * U J dx = -U e in the least-squares sense (QR, or Cholesky of the normal equations).  A step that
  * does not lower chi2 is retried on [U J; sqrt(lambda) D] with lambda raised tenfold
- * (Levenberg-Marquardt, D^2 = diag(J'U'UJ)).  Each of the two patterns is analysed once (cs_sqr /
- * cs_schol) and refactorised numerically every iteration.
+ * (Levenberg-Marquardt, D^2 = diag(J'U'UJ)).  Each of the two patterns is analysed once (the QR's
+ * analysis, or the node pattern's cs_schol) and refactorised numerically every iteration.
  */
 #include <math.h>
 #include <string.h>
@@ -75,15 +75,14 @@ static void build_system(const vfs_stage *S, const vfslam_pose *pose, vfs_rsys *
     }
 }
 
-/* squared column norms of the current matrix, for Marquardt's scaling */
-static void column_scale(const cs_di *A, double *d)
+/* squared column norms of the system's matrix (its entries), for Marquardt's scaling */
+static void column_scale(const vfs_rsys *sys, double *d)
 {
-    int j, p;
-    for (j = 0; j < A->n; ++j) {
-        double s = 0.0;
-        for (p = A->p[j]; p < A->p[j + 1]; ++p) s += A->x[p] * A->x[p];
-        d[j] = s > 0.0 ? s : 1.0;
-    }
+    int j, k;
+    for (j = 0; j < sys->cols; ++j) d[j] = 0.0;
+    for (k = 0; k < sys->nnz; ++k) d[sys->tj[k]] += sys->tx[k] * sys->tx[k];
+    for (j = 0; j < sys->cols; ++j)
+        if (!(d[j] > 0.0)) d[j] = 1.0;
 }
 
 /* Factor and solve one (plain or damped) system, analysing its pattern the first time. */
@@ -113,12 +112,12 @@ static void apply_step(const vfs_stage *S, const vfslam_pose *pose, const double
 /* relative rounding of chi2, a sum of many terms: a change below it is no change */
 #define VFS_CHI2_ROUNDING 1e-12
 
-static int converged_on_last_factor(const vfs_stage *S, vfs_normal *H, vfslam_pose *pose,
-                                    vfslam_pose *trial, double *dx, double *chi2, int gauge)
+/* the chord step dx, which the model promises to lower chi2 by `promised`: below the tolerance
+ * the pose is converged; the step is taken when it does not raise chi2 beyond its rounding */
+static int converged_on_chord(const vfs_stage *S, vfslam_pose *pose, vfslam_pose *trial,
+                              const double *dx, double promised, double *chi2, int gauge)
 {
-    double promised, chi2_trial;
-    vfs_normal_assemble(H, S, pose, 0.0);
-    promised = vfs_normal_resolve(H, dx);
+    double chi2_trial;
     if (!(promised <= S->config->gn_relative_tolerance * *chi2)) return 0;
     apply_step(S, pose, dx, trial, gauge);
     chi2_trial = vfs_polish_objective(S->graph, trial, gauge);
@@ -131,26 +130,45 @@ static int converged_on_last_factor(const vfs_stage *S, vfs_normal *H, vfslam_po
     return 1;
 }
 
-/* `other`: the other pattern's factorisation, held beside this one when `other_held` */
+static int converged_on_last_factor(const vfs_stage *S, vfs_normal *H, vfslam_pose *pose,
+                                    vfslam_pose *trial, double *dx, double *chi2, int gauge)
+{
+    vfs_normal_assemble(H, S, pose, 0.0);
+    return converged_on_chord(S, pose, trial, dx, vfs_normal_resolve(H, dx), chi2, gauge);
+}
+
+/* The same test with QR: the Jacobian at the new pose and the last R, R'R being the J'J it was
+ * factorised from (the seminormal equations; the next iteration rebuilds the system anyway) */
+static int converged_on_last_qr(const vfs_stage *S, vfs_lsq *L, vfs_rsys *sys, vfslam_pose *pose,
+                                vfslam_pose *trial, double *dx, double *chi2, int gauge)
+{
+    build_system(S, pose, sys, NULL, gauge);
+    if (sys->overflow) return 0;
+    return converged_on_chord(S, pose, trial, dx,
+                              vfs_qr_seminormal(&L->qr, sys->ti, sys->tj, sys->tx, vfs_rsys_rhs(sys, 0), dx),
+                              chi2, gauge);
+}
+
+/* One QR step (the Cholesky polish assembles H instead: normal_equations.c); `other`: the other
+ * pattern's factorisation, held beside this one when `other_held`; `order`: the node order kept
+ * between streaming solves, or NULL (AMD) */
 static int step(const vfs_stage *S, vfs_lsq *L, int *analysed, vfs_rsys *sys, double *dx,
-                vfslam_solve_stats *st, const vfs_lsq *other, int other_held)
+                vfslam_solve_stats *st, const vfs_lsq *other, int other_held, vfs_order *order, int gauge)
 {
     int rc;
-    vfs_rsys_compress(sys);
     if (sys->overflow) return VFSLAM_ERR_NUMERICAL;
     if (!*analysed) {
-        rc = vfs_lsq_analyze(L, S->config->linear_solver == VFSLAM_LINEAR_CHOLESKY, &sys->A,
-                             S->scratch, S->config);
+        rc = order ? vfs_lsq_analyze_ordered(L, sys, 3, order, gauge, S->config)
+                   : vfs_lsq_analyze(L, 0, sys, 3, S->scratch, S->config);
         *analysed = 1; /* vfs_lsq_free is due even when the analysis failed half-way */
         if (rc != VFSLAM_OK) return rc;
-        rc = vfs_heap_admit(S, vfs_size_add(vfs_lsq_predict(L, &sys->A),
+        rc = vfs_heap_admit(S, vfs_size_add(vfs_lsq_predict(L, sys),
                                             other_held ? vfs_lsq_held(other) : 0), "polish");
         if (rc != VFSLAM_OK) return rc;
     }
-    rc = vfs_lsq_factor(L, &sys->A);
+    rc = vfs_lsq_factor_solve(L, sys, dx);
     if (rc != VFSLAM_OK) return rc;
     vfs_note_lsq(st, L);
-    vfs_lsq_solve(L, vfs_rsys_rhs(sys, 0), dx);
     return VFSLAM_OK;
 }
 
@@ -164,6 +182,7 @@ int vfs_polish(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stats *st, vf
     vfs_rsys sys;
     vfs_lsq plain, damped;
     vfs_normal H;
+    vfs_order *order = budget ? budget->order : NULL; /* streaming: the node order kept between solves */
     double *dx, *colnorm, *damp, chi2, lambda = 0.0;
     vfslam_pose *trial;
     int assembled = 0;     /* H and g already assembled at pose (the decrement test did it) */
@@ -177,8 +196,7 @@ int vfs_polish(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stats *st, vf
     if (normal) {
         /* Cholesky: assemble J'WJ directly (normal_equations.c); the Jacobian is never stored */
         memset(&sys, 0, sizeof sys);
-        rc = budget && budget->order ? vfs_normal_analyze_kept(&H, S, gauge, "polish", budget->order)
-                                     : vfs_normal_analyze(&H, S, gauge, "polish");
+        rc = order ? vfs_normal_analyze_kept(&H, S, gauge, "polish", order) : vfs_normal_analyze(&H, S, gauge, "polish");
         if (rc != VFSLAM_OK) {
             rc = vfs_normal_error(S, rc, &H, "polish");
             vfs_normal_free(&H);
@@ -222,13 +240,12 @@ int vfs_polish(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stats *st, vf
             }
         } else if (build_system(S, pose, &sys, NULL, gauge), lambda > 0.0) {
             /* Levenberg-Marquardt rows sqrt(lambda) diag(J'J)^1/2 under the Jacobian */
-            vfs_rsys_compress(&sys);
-            column_scale(&sys.A, colnorm);
+            column_scale(&sys, colnorm);
             for (j = 0; j < cols; ++j) damp[j] = sqrt(lambda * colnorm[j]);
             build_system(S, pose, &sys, damp, gauge);
-            rc = step(S, &damped, &have_damped, &sys, dx, st, &plain, have_plain);
+            rc = step(S, &damped, &have_damped, &sys, dx, st, &plain, have_plain, order, gauge);
         } else {
-            rc = step(S, &plain, &have_plain, &sys, dx, st, &damped, have_damped);
+            rc = step(S, &plain, &have_plain, &sys, dx, st, &damped, have_damped, order, gauge);
         }
         if (rc != VFSLAM_OK) break;
         ++it;
@@ -259,6 +276,8 @@ int vfs_polish(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stats *st, vf
             if (decrease <= S->config->gn_relative_tolerance * chi2) break;
             if (normal && lambda_used == 0.0 && lambda == 0.0 &&
                 converged_on_last_factor(S, &H, pose, trial, dx, &chi2, gauge)) break;
+            if (!normal && lambda_used == 0.0 && lambda == 0.0 &&
+                converged_on_last_qr(S, &plain, &sys, pose, trial, dx, &chi2, gauge)) break;
             assembled = normal && lambda == 0.0 && lambda_used == 0.0;
         } else {
             /* no measurable change: already at the minimum (chi2 may be exactly 0), where the step
@@ -320,16 +339,14 @@ int vfs_polish_bytes(const vfs_stage *S, int georeferenced, size_t *bytes)
     rc = vfs_rsys_init(&sys, S->scratch, 3 * (int)m + 2 * g + cols, cols, 18 * (int)m + 2 * g + cols, 1);
     if (rc == VFSLAM_OK) {
         build_system(S, pose, &sys, NULL, gauge);
-        vfs_rsys_compress(&sys);
-        rc = vfs_lsq_analyze(&plain, 0, &sys.A, S->scratch, S->config);
+        rc = vfs_lsq_analyze(&plain, 0, &sys, 3, S->scratch, S->config);
     }
     if (rc == VFSLAM_OK) {
-        size_t p = vfs_lsq_predict(&plain, &sys.A);
+        size_t p = vfs_lsq_predict(&plain, &sys);
         build_system(S, pose, &sys, ones, gauge);
-        vfs_rsys_compress(&sys);
-        rc = vfs_lsq_analyze(&damped, 0, &sys.A, S->scratch, S->config);
+        rc = vfs_lsq_analyze(&damped, 0, &sys, 3, S->scratch, S->config);
         if (rc == VFSLAM_OK) {
-            size_t d = vfs_lsq_predict(&damped, &sys.A);
+            size_t d = vfs_lsq_predict(&damped, &sys);
             b = vfs_size_add(p, vfs_lsq_held(&damped));
             if (vfs_size_add(d, vfs_lsq_held(&plain)) > b) b = vfs_size_add(d, vfs_lsq_held(&plain));
             if (b > *bytes) *bytes = b;

@@ -60,7 +60,6 @@ static int seed_system(const vfs_stage *S, vfs_rsys *sys)
     }
     (void)vfs_gps_add_triangles(S, sys);
     if (sys->overflow) return vfs_stage_fail(S, VFSLAM_ERR_NUMERICAL, "seed: system larger than planned");
-    vfs_rsys_compress(sys);
     return VFSLAM_OK;
 }
 
@@ -69,7 +68,7 @@ int vfs_seed_bytes(const vfs_stage *S, size_t *bytes)
     vfs_rsys sys;
     size_t mark = S->scratch->used;
     int rc = seed_system(S, &sys);
-    if (rc == VFSLAM_OK) rc = vfs_lsq_bytes_once(S, &sys, 0, bytes);
+    if (rc == VFSLAM_OK) rc = vfs_lsq_bytes_once(S, &sys, 0, 4, bytes);
     S->scratch->used = mark;
     return rc;
 }
@@ -95,19 +94,18 @@ int vfs_solve_seed(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stats *st
     if (rc != VFSLAM_OK) return rc;
 
     /* the paper's solver: QR always (squaring this system would square its condition) */
-    rc = vfs_lsq_analyze(&qr, 0, &sys.A, sc, S->config);
-    if (rc == VFSLAM_OK && (rc = vfs_heap_admit(S, vfs_lsq_predict(&qr, &sys.A), "seed")) != VFSLAM_OK) {
+    rc = vfs_lsq_analyze(&qr, 0, &sys, 4, sc, S->config);
+    if (rc == VFSLAM_OK && (rc = vfs_heap_admit(S, vfs_lsq_predict(&qr, &sys), "seed")) != VFSLAM_OK) {
         vfs_lsq_free(&qr);
         return rc;
     }
-    if (rc == VFSLAM_OK) rc = vfs_lsq_factor(&qr, &sys.A);
+    if (rc == VFSLAM_OK) rc = vfs_lsq_factor_solve(&qr, &sys, x_rho);
     if (rc != VFSLAM_OK) {
         rc = vfs_lsq_error(S, rc, &qr, 4, "seed");
         vfs_lsq_free(&qr);
         return rc;
     }
     vfs_note_lsq(st, &qr);
-    vfs_lsq_solve(&qr, vfs_rsys_rhs(&sys, 0), x_rho);
     vfs_lsq_free(&qr);
     sc->used = above;
     p = vfs_scratch_alloc(sc, sizeof(double complex) * n);

@@ -27,16 +27,14 @@ int vfs_lsq_solve_once(const vfs_stage *S, vfs_rsys *sys, int use_cholesky, doub
     int rc;
     if (sys->overflow)
         return vfs_stage_fail(S, VFSLAM_ERR_NUMERICAL, "%s: system larger than planned", stage);
-    vfs_rsys_compress(sys);
-    rc = vfs_lsq_analyze(&L, use_cholesky, &sys->A, S->scratch, S->config);
-    if (rc == VFSLAM_OK && (rc = vfs_heap_admit(S, vfs_lsq_predict(&L, &sys->A), stage)) != VFSLAM_OK) {
+    rc = vfs_lsq_analyze(&L, use_cholesky, sys, unknowns_per_node, S->scratch, S->config);
+    if (rc == VFSLAM_OK && (rc = vfs_heap_admit(S, vfs_lsq_predict(&L, sys), stage)) != VFSLAM_OK) {
         vfs_lsq_free(&L);
         return rc; /* the limit's message is said */
     }
-    if (rc == VFSLAM_OK) rc = vfs_lsq_factor(&L, &sys->A);
+    if (rc == VFSLAM_OK) rc = vfs_lsq_factor_solve(&L, sys, x);
     if (rc == VFSLAM_OK) {
         vfs_note_lsq(st, &L);
-        vfs_lsq_solve(&L, vfs_rsys_rhs(sys, 0), x);
     } else {
         rc = vfs_lsq_error(S, rc, &L, unknowns_per_node, stage);
     }
@@ -44,16 +42,16 @@ int vfs_lsq_solve_once(const vfs_stage *S, vfs_rsys *sys, int use_cholesky, doub
     return rc;
 }
 
-int vfs_lsq_bytes_once(const vfs_stage *S, vfs_rsys *sys, int use_cholesky, size_t *bytes)
+int vfs_lsq_bytes_once(const vfs_stage *S, vfs_rsys *sys, int use_cholesky, int unknowns_per_node,
+                       size_t *bytes)
 {
     vfs_lsq L;
     int rc;
     size_t mark = S->scratch->used;
     if (sys->overflow) return VFSLAM_ERR_NUMERICAL;
-    vfs_rsys_compress(sys);
-    rc = vfs_lsq_analyze(&L, use_cholesky, &sys->A, S->scratch, S->config);
+    rc = vfs_lsq_analyze(&L, use_cholesky, sys, unknowns_per_node, S->scratch, S->config);
     if (rc == VFSLAM_OK) {
-        size_t b = vfs_lsq_predict(&L, &sys->A);
+        size_t b = vfs_lsq_predict(&L, sys);
         if (b > *bytes) *bytes = b;
     }
     vfs_lsq_free(&L);

@@ -24,6 +24,7 @@ int vfs_lsq_solve_once(const vfs_stage *S, vfs_rsys *sys, int use_cholesky, doub
 /* vfslam_solve_bytes: sys's analysis alone; *bytes becomes the larger of itself and what
  * vfs_lsq_solve_once would be predicted to hold.  The analysis is freed (and its scratch given
  * back) before returning.  Errors: OUT_OF_MEMORY, SCRATCH, NUMERICAL (sys overflowed). */
-int vfs_lsq_bytes_once(const vfs_stage *S, vfs_rsys *sys, int use_cholesky, size_t *bytes);
+int vfs_lsq_bytes_once(const vfs_stage *S, vfs_rsys *sys, int use_cholesky, int unknowns_per_node,
+                       size_t *bytes);
 
 #endif /* VFSLAM_SOLVE_STAGE_H */
