@@ -622,7 +622,7 @@ int vfs_qr_factor(vfs_qr *Q, const double *tx, const double *b)
             reflect(F, ld, q, Q->count[c], c, dot);
         }
         /* R's block row k with (Q'b)_k: the first bs rows, whole */
-        R = &Rx[(size_t)bs * ((size_t)bs * (size_t)Q->Rp[k] + (size_t)k)];
+        R = row_block(Q, k);
         memcpy(R, F, sizeof(double) * (size_t)bs * (size_t)ld);
         for (i = 0; i < bs; ++i) {
             double d = fabs(R[(size_t)i * ld + i]);
@@ -642,7 +642,7 @@ int vfs_qr_factor(vfs_qr *Q, const double *tx, const double *b)
     Q->nnz_r = (size_t)(bs * bs) * (size_t)Q->Rp[nb] - (size_t)(bs * (bs - 1) / 2) * (size_t)nb;
     for (t = 0; t < nb; ++t) {
         int w = Q->Rp[t + 1] - Q->Rp[t], ld = bs * w + 1, i;
-        const double *R = &Rx[(size_t)bs * ((size_t)bs * (size_t)Q->Rp[t] + (size_t)t)];
+        const double *R = row_block(Q, t);
         for (i = 0; i < bs; ++i)
             if (!(fabs(R[(size_t)i * ld + i]) > VFS_RANK_TOLERANCE * rmax)) {
                 Q->rank_column = bs * Q->perm[t] + i;
@@ -652,26 +652,39 @@ int vfs_qr_factor(vfs_qr *Q, const double *tx, const double *b)
     return VFSLAM_OK;
 }
 
-void vfs_qr_solve(const vfs_qr *Q, double *x)
+/* R's block row k with (Q'b)_k: bs rows of bs w + 1 values */
+static double *row_block(const vfs_qr *Q, int k)
+{
+    return &Q->Rx[(size_t)Q->bs * ((size_t)Q->bs * (size_t)Q->Rp[k] + (size_t)k)];
+}
+
+/* R y = z in the order, ancestors first; z is Q'b (R's last column) with `use_qtb`, else y's
+ * own values, overwritten */
+static void back_substitute(const vfs_qr *Q, double *y, int use_qtb)
 {
     int bs = Q->bs, t, i, j, c;
-    double *xp = Q->xp;
     for (t = Q->nb - 1; t >= 0; --t) {
         int k = Q->post[t], w = Q->Rp[k + 1] - Q->Rp[k], ld = bs * w + 1;
-        const double *R = &Q->Rx[(size_t)bs * ((size_t)bs * (size_t)Q->Rp[k] + (size_t)k)];
+        const double *R = row_block(Q, k);
         for (i = bs - 1; i >= 0; --i) {
             const double *row = &R[(size_t)i * ld];
-            double s = row[ld - 1];
-            for (j = i + 1; j < bs; ++j) s -= row[j] * xp[bs * k + j];
+            double s = use_qtb ? row[ld - 1] : y[bs * k + i];
+            for (j = i + 1; j < bs; ++j) s -= row[j] * y[bs * k + j];
             for (j = 1; j < w; ++j) {
-                const double *xb = &xp[bs * Q->Ri[Q->Rp[k] + j]];
-                for (c = 0; c < bs; ++c) s -= row[bs * j + c] * xb[c];
+                const double *yb = &y[bs * Q->Ri[Q->Rp[k] + j]];
+                for (c = 0; c < bs; ++c) s -= row[bs * j + c] * yb[c];
             }
-            xp[bs * k + i] = s / row[i];
+            y[bs * k + i] = s / row[i];
         }
     }
+}
+
+void vfs_qr_solve(const vfs_qr *Q, double *x)
+{
+    int t, c;
+    back_substitute(Q, Q->xp, 1);
     for (t = 0; t < Q->nb; ++t)
-        for (c = 0; c < bs; ++c) x[bs * Q->perm[t] + c] = xp[bs * t + c];
+        for (c = 0; c < Q->bs; ++c) x[Q->bs * Q->perm[t] + c] = Q->xp[Q->bs * t + c];
 }
 
 void vfs_qr_free(vfs_qr *Q)
@@ -694,7 +707,7 @@ double vfs_qr_seminormal(const vfs_qr *Q, const int *ti, const int *tj, const do
     /* R' y = g, descendants first: block k's y, then its share taken off its ancestors' g */
     for (t = 0; t < Q->nb; ++t) {
         int k = Q->post[t], w = Q->Rp[k + 1] - Q->Rp[k], ld = bs * w + 1;
-        const double *R = &Q->Rx[(size_t)bs * ((size_t)bs * (size_t)Q->Rp[k] + (size_t)k)];
+        const double *R = row_block(Q, k);
         double *yk = &y[bs * k];
         for (i = 0; i < bs; ++i) {
             double s = yk[i];
@@ -707,21 +720,7 @@ double vfs_qr_seminormal(const vfs_qr *Q, const int *ti, const int *tj, const do
                 for (i = 0; i < bs; ++i) ya[c] -= R[(size_t)i * ld + bs * j + c] * yk[i];
         }
     }
-    /* R x = y, ancestors first */
-    for (t = Q->nb - 1; t >= 0; --t) {
-        int k = Q->post[t], w = Q->Rp[k + 1] - Q->Rp[k], ld = bs * w + 1;
-        const double *R = &Q->Rx[(size_t)bs * ((size_t)bs * (size_t)Q->Rp[k] + (size_t)k)];
-        for (i = bs - 1; i >= 0; --i) {
-            const double *row = &R[(size_t)i * ld];
-            double s = y[bs * k + i];
-            for (j = i + 1; j < bs; ++j) s -= row[j] * y[bs * k + j];
-            for (j = 1; j < w; ++j) {
-                const double *xb = &y[bs * Q->Ri[Q->Rp[k] + j]];
-                for (c = 0; c < bs; ++c) s -= row[bs * j + c] * xb[c];
-            }
-            y[bs * k + i] = s / row[i];
-        }
-    }
+    back_substitute(Q, y, 0); /* R x = y */
     for (t = 0; t < Q->nb; ++t)
         for (c = 0; c < bs; ++c) {
             promised += 0.5 * x[bs * Q->perm[t] + c] * y[bs * t + c];
