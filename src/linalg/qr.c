@@ -492,6 +492,12 @@ size_t vfs_qr_workspace_bytes(const vfs_qr *Q)
     return Q->analysis_bytes > vfs_qr_numeric_bytes(Q) ? Q->analysis_bytes - vfs_qr_numeric_bytes(Q) : 0;
 }
 
+/* R's block row k with (Q'b)_k: bs rows of bs w + 1 values */
+static double *row_block(const vfs_qr *Q, int k)
+{
+    return &Q->Rx[(size_t)Q->bs * ((size_t)Q->bs * (size_t)Q->Rp[k] + (size_t)k)];
+}
+
 /* One Householder reflection on rows r0 .. r1 - 1 of column c of the row-major front F (ld
  * columns): zeroes the column below r0 and applies the reflection to the columns after c.  The
  * dot products v'F take the rows four at a time, so `dot` is passed over once per four rows. */
@@ -650,12 +656,6 @@ int vfs_qr_factor(vfs_qr *Q, const double *tx, const double *b)
             }
     }
     return VFSLAM_OK;
-}
-
-/* R's block row k with (Q'b)_k: bs rows of bs w + 1 values */
-static double *row_block(const vfs_qr *Q, int k)
-{
-    return &Q->Rx[(size_t)Q->bs * ((size_t)Q->bs * (size_t)Q->Rp[k] + (size_t)k)];
 }
 
 /* R y = z in the order, ancestors first; z is Q'b (R's last column) with `use_qtb`, else y's
