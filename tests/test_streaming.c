@@ -25,6 +25,7 @@
 
 #include "fault_alloc.h"
 #include "test_support.h"
+#include "core/internal.h"
 
 #define CITY_KEYFRAMES 400u
 
@@ -707,6 +708,70 @@ static void test_early_closure_held_and_retried(void **state)
 /* --- GPS in the stream ------------------------------------------------------------------------ */
 
 /* The batch reference with GPS: every keyframe, every edge, then every fix (local east/north). */
+/*
+ * Issue 15: a rejection carried over between whole-graph tests is re-examined at the updates
+ * themselves (a few a solve, round robin), so a closure the map could not hold when it came
+ * comes back as the map grows.  The city's first loop closure is moved 0.5 m: when the second
+ * closure tightens the map it fails the innovation test (dchi2 19, with few candidates the
+ * threshold is lower), and once more closures raise the map-wide threshold it passes.  It must
+ * come back at an update that ran no whole-graph cycle test, before the next one would have
+ * re-examined it (before this change it stayed out until then), and the batch solve of the
+ * whole stream must agree.
+ */
+static void test_rejected_closure_reexamined_between_cycle_tests(void **state)
+{
+    const vfslam_sim_graph *g = &g_city;
+    vfslam_t *slam = stream_handle(g, VFSLAM_POLICY_LOOP_CLOSURE, 1, 20.0), *batch;
+    uint32_t k, e = 0, target = UINT32_MAX, rejected_at = UINT32_MAX, back_at = UINT32_MAX;
+    uint32_t cycle_tests_between = 0;
+    vfslam_edge_status es;
+    (void)state;
+    for (k = 0; k < g->node_count; ++k) {
+        uint32_t tested_before = slam->cycle_test_edges;
+        int solved = 0;
+        vfslam_solve_stats st;
+        assert_code(vfslam_add_keyframe(slam, g->ids[k], 0.1 * (double)k), VFSLAM_OK);
+        for (; e < g->edge_count && newer_of(g, &g->edges[e]) == k; ++e) {
+            vfslam_edge edge = g->edges[e];
+            if (target == UINT32_MAX && is_closure(g, &edge)) {
+                target = vfslam_edge_count(slam);
+                edge.dx += 0.5;
+            }
+            assert_code(vfslam_add_edge(slam, &edge), VFSLAM_OK);
+        }
+        assert_code(vfslam_update(slam, &solved, &st), VFSLAM_OK);
+        if (!solved || target == UINT32_MAX) continue;
+        assert_code(vfslam_get_edge_status(slam, target, &es), VFSLAM_OK);
+        if (rejected_at == UINT32_MAX && es.verdict == VFSLAM_VERDICT_REJECTED_CHI2) rejected_at = k;
+        if (rejected_at != UINT32_MAX && k > rejected_at && back_at == UINT32_MAX) {
+            int whole_graph = slam->cycle_test_edges != tested_before;
+            if (es.verdict == VFSLAM_VERDICT_READMITTED || es.verdict == VFSLAM_VERDICT_ACCEPTED) {
+                assert_false(whole_graph); /* the update's own re-examination, not the whole-graph test */
+                back_at = k;
+            }
+            cycle_tests_between += (uint32_t)whole_graph;
+        }
+    }
+    if (rejected_at == UINT32_MAX || back_at == UINT32_MAX)
+        fail_msg("the moved closure (edge %u): rejected at keyframe %u, back at %u", target, rejected_at, back_at);
+    assert_int_equal(cycle_tests_between, 0);
+    assert_true(back_at - rejected_at <= 20); /* the next whole-graph test came ~60 keyframes later */
+    /* the batch solve of the same edges keeps it too */
+    batch = vt_track(vt_make(&slam->limits, &slam->config));
+    e = 0;
+    for (k = 0; k < g->node_count; ++k) assert_code(vfslam_add_keyframe(batch, g->ids[k], 0.1 * (double)k), VFSLAM_OK);
+    for (e = 0; e < g->edge_count; ++e) {
+        vfslam_edge edge = g->edges[e];
+        if (vfslam_edge_count(batch) == target) edge.dx += 0.5;
+        assert_code(vfslam_add_edge(batch, &edge), VFSLAM_OK);
+    }
+    assert_code(vfslam_solve(batch, NULL), VFSLAM_OK);
+    assert_code(vfslam_get_edge_status(batch, target, &es), VFSLAM_OK);
+    assert_true(es.verdict == VFSLAM_VERDICT_ACCEPTED || es.verdict == VFSLAM_VERDICT_READMITTED);
+    vt_release(batch);
+    vt_release(slam);
+}
+
 static vfslam_t *batch_solve_gps(const vfslam_sim_graph *g, vfslam_solve_stats *st)
 {
     vfslam_limits lim = vfslam_sim_limits(g);
@@ -1052,6 +1117,7 @@ int main(void)
         cmocka_unit_test_teardown(test_every_update_is_the_batch_solve, teardown),
         cmocka_unit_test_teardown(test_early_closure_held_and_retried, teardown),
         cmocka_unit_test_teardown(test_gps_interleaved, teardown),
+        cmocka_unit_test_teardown(test_rejected_closure_reexamined_between_cycle_tests, teardown),
         cmocka_unit_test_teardown(test_disconnected_keeps_last_poses, teardown),
         cmocka_unit_test_teardown(test_rejected_edge_does_not_stop_the_stream, teardown),
         cmocka_unit_test_teardown(test_budget_smaller_than_a_solve_still_converges, teardown),

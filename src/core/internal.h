@@ -188,6 +188,7 @@ struct vfslam {
     uint32_t solved_gps;                 /* GPS fixes at the last successful solve */
     int cycle_tested;                    /* the last solve's verdicts came from the §6 test */
     uint32_t cycle_test_edges;           /* edges at the last whole-graph §6 cycle test */
+    uint32_t reexamine_next;             /* the edge a streaming update re-examines from (solve.c) */
     vfs_georef georef;                   /* §5: committed with the last solve that had GPS */
     int georef_valid;
     vfslam_solve_stats last_stats;

@@ -69,8 +69,6 @@
 #define VFS_GNC_INNER 1
 #define VFS_REDUNDANCY_MIN 1e-9
 #define VFS_GNC_WEIGHT_MIN 1e-5
-/* at most this many edges to test: by solves against the factor, not the selected inverse */
-#define VFS_INNOVATION_BY_SOLVES 8
 
 /* eigen-decomposition of a symmetric 3x3 A (row-major) by cyclic Jacobi: values d, vectors the
  * columns of V */

@@ -17,6 +17,8 @@ struct vfs_normal; /* solve/normal_equations.h */
  * frame).  Heap: one factor and its selected inverse (admitted first).  Errors: SCRATCH,
  * OUT_OF_MEMORY, SOLVE_MEMORY_LIMIT, RANK_DEFICIENT, NUMERICAL (message set). */
 /* (dchi2 is -1 for a used edge with no redundancy left: a bridge, which no test can judge) */
+/* at most this many edges to test: by solves against the factor, not the selected inverse */
+#define VFS_INNOVATION_BY_SOLVES 8
 int vfs_innovation_chi2(const vfs_stage *S, const vfslam_pose *pose, const uint8_t *active,
                         const uint8_t *want, int gauge, double threshold,
                         struct vfs_normal *factored, float *dchi2);

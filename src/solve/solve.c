@@ -373,11 +373,16 @@ static int robust_polish(const vfs_stage *S, vfslam_pose *pose, uint8_t *active,
     return changes - (int)vfs_outliers_reconnect(S, active, checks);
 }
 
+/* Streaming: carried-over rejections re-examined at one update, round robin from *next, while
+ * the test stays on its solves against the factor (VFS_INNOVATION_BY_SOLVES). */
+#define VFS_REEXAMINE_PER_UPDATE 4
+
 /* the innovation test (solve/robust.c) and its verdicts (outliers/recheck.c): how many edges
- * changed use, or a negative error */
+ * changed use, or a negative error.  reexamine_next (a streaming update's, or NULL): where the
+ * round robin of re-examined rejections stands */
 static int innovation_recheck(const vfs_stage *S, const vfslam_pose *pose, uint8_t *active,
                               vfs_check *checks, const uint8_t *carried, int gauge,
-                              vfs_normal *factored)
+                              vfs_normal *factored, uint32_t *reexamine_next)
 {
     uint32_t m = S->graph->edge_count, k, tests = 0, fresh = 0;
     float *dchi2 = vfs_scratch_alloc(S->scratch, sizeof(float) * (m ? m : 1));
@@ -391,6 +396,22 @@ static int innovation_recheck(const vfs_stage *S, const vfslam_pose *pose, uint8
          * those a test of this solve changed are tested */
         want[k] = (uint8_t)(candidate && (!carried[k] || checks[k].robust));
         fresh += want[k];
+    }
+    /* a rejection carried over is judged again a few at a time, so that a closure the map could
+     * not hold when it came is re-examined as the map grows, at every update and not only at the
+     * whole-graph test (every quarter's growth): with R rejected, each within R / 4 updates */
+    if (reexamine_next && m > 0) {
+        uint32_t left = VFS_REEXAMINE_PER_UPDATE, scanned;
+        k = *reexamine_next < m ? *reexamine_next : 0;
+        for (scanned = 0; scanned < m && left > 0 && fresh < VFS_INNOVATION_BY_SOLVES; ++scanned) {
+            if (!want[k] && carried[k] && vfs_outlier_candidate(&checks[k]) && vfs_verdict_rejected(checks[k].verdict)) {
+                want[k] = 1;
+                ++fresh;
+                --left;
+            }
+            k = k + 1 < m ? k + 1 : 0;
+        }
+        *reexamine_next = k;
     }
     /* the leave-one-out identity holds at a least-squares optimum of the used edges: the full
      * method's; the linear methods' estimates are judged by e'Omega e as before */
@@ -619,7 +640,8 @@ static int solve_component(struct vfslam *slam, const vfs_stage *whole, const vf
                 slam->scratch.used = pose_mark;
             }
         }
-        rc = innovation_recheck(&S, pose, active, checks, carried, !st.georeferenced, &kept);
+        rc = innovation_recheck(&S, pose, active, checks, carried, !st.georeferenced, &kept,
+                                may_warm ? &slam->reexamine_next : NULL);
         if (rc < 0) goto fail;
         slam->scratch.used = pose_mark;
         if (rc == 0) break;
