@@ -77,6 +77,47 @@ static void polish_lowers_chi2_and_backends_agree(void **state)
     assert_true(fabs(qr.chi2_final - chol.chi2_final) <= 1e-8 * chol.chi2_final);
 }
 
+/* With outliers the two backends judge alike in a batch solve: every verdict and the optimum agree
+ * (tests/test_streaming.c holds the same in a stream, where the QR hands its R to the innovation
+ * test). */
+static void backends_judge_outliers_alike(void **state)
+{
+    vfslam_sim_config sc;
+    vfslam_sim_graph g;
+    vfslam_solve_stats st[2];
+    vfslam_t *slam[2];
+    vfslam_limits lim;
+    uint32_t k, rejected = 0;
+    int lin;
+    (void)state;
+    vfslam_sim_config_default(&sc);
+    sc.keyframes = 1500;
+    sc.seed = 31;
+    sc.false_loop_fraction = 0.2;
+    assert_int_equal(vfslam_sim_generate(&sc, &g), VFSLAM_OK);
+    lim = vfslam_sim_limits(&g);
+    for (lin = 0; lin < 2; ++lin) {
+        vfslam_config cfg;
+        vfslam_config_default(&cfg);
+        cfg.linear_solver = (vfslam_linear_solver)lin;
+        slam[lin] = vt_make(&lim, &cfg);
+        assert_int_equal(vfslam_sim_feed(&g, slam[lin], 0), VFSLAM_OK);
+        assert_int_equal(vfslam_solve(slam[lin], &st[lin]), VFSLAM_OK);
+    }
+    for (k = 0; k < g.edge_count; ++k) {
+        vfslam_edge_status a, b;
+        assert_int_equal(vfslam_get_edge_status(slam[0], k, &a), VFSLAM_OK);
+        assert_int_equal(vfslam_get_edge_status(slam[1], k, &b), VFSLAM_OK);
+        assert_int_equal(a.verdict, b.verdict);
+        rejected += a.verdict == VFSLAM_VERDICT_REJECTED_CYCLE || a.verdict == VFSLAM_VERDICT_REJECTED_CHI2;
+    }
+    assert_true(rejected > 0);
+    assert_true(fabs(st[0].chi2_final - st[1].chi2_final) <= 1e-9 * st[1].chi2_final);
+    vt_free(slam[0]);
+    vt_free(slam[1]);
+    vfslam_sim_free(&g);
+}
+
 /* The polished poses are a local minimum of the g2o objective: no coordinate move lowers it. */
 static void polish_ends_at_a_minimum(void **state)
 {
@@ -127,6 +168,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(exact_recovery_every_method_weighting_and_backend),
         cmocka_unit_test(polish_lowers_chi2_and_backends_agree),
+        cmocka_unit_test(backends_judge_outliers_alike),
         cmocka_unit_test(polish_ends_at_a_minimum),
     };
     return vt_run_group_tests(tests, NULL, NULL);

@@ -772,6 +772,67 @@ static void test_rejected_closure_reexamined_between_cycle_tests(void **state)
     vt_release(slam);
 }
 
+/* A stream with false closures through the QR backend: its polish hands R (R'R = H) to the
+ * innovation test at every update, the Cholesky polish its factor of H; after every solving update
+ * both have the same verdict on every edge, and the last solve the same chi2. */
+static void test_qr_stream_judges_as_cholesky(void **state)
+{
+    vfslam_sim_config sc;
+    vfslam_sim_graph g;
+    vfslam_t *slam[2];
+    stream s[2];
+    uint32_t k, e, rejected = 0, updates = 0;
+    int lin;
+    vfslam_solve_stats st[2];
+    double chi2[2] = {NAN, NAN};
+    (void)state;
+    vfslam_sim_config_default(&sc);
+    sc.keyframes = 600;
+    sc.grid_blocks = 4;
+    sc.loop_probability = 0.5;
+    sc.seed = 12;
+    sc.false_loop_fraction = 0.1;
+    assert_code(vfslam_sim_generate(&sc, &g), VFSLAM_OK);
+    for (lin = 0; lin < 2; ++lin) {
+        vfslam_limits lim = vfslam_sim_limits(&g);
+        vfslam_config cfg;
+        vfslam_config_default(&cfg);
+        cfg.linear_solver = lin == 0 ? VFSLAM_LINEAR_QR : VFSLAM_LINEAR_CHOLESKY;
+        slam[lin] = vt_track(vt_make(&lim, &cfg));
+        stream_init(&s[lin], &g);
+    }
+    for (k = 0; k < g.node_count; ++k) {
+        int solved[2] = {0, 0};
+        for (lin = 0; lin < 2; ++lin) {
+            (void)stream_next(&s[lin], slam[lin], 0);
+            assert_code(vfslam_update(slam[lin], &solved[lin], &st[lin]), VFSLAM_OK);
+        }
+        assert_int_equal(solved[0], solved[1]);
+        if (!solved[0]) continue;
+        ++updates;
+        chi2[0] = st[0].chi2_final;
+        chi2[1] = st[1].chi2_final;
+        for (e = 0; e < vfslam_edge_count(slam[0]); ++e) {
+            vfslam_edge_status a, b;
+            assert_code(vfslam_get_edge_status(slam[0], e, &a), VFSLAM_OK);
+            assert_code(vfslam_get_edge_status(slam[1], e, &b), VFSLAM_OK);
+            if (a.verdict != b.verdict)
+                fail_msg("keyframe %u, edge %u: QR verdict %d, Cholesky %d", k, e, (int)a.verdict, (int)b.verdict);
+        }
+    }
+    for (e = 0; e < vfslam_edge_count(slam[0]); ++e) {
+        vfslam_edge_status a;
+        assert_code(vfslam_get_edge_status(slam[0], e, &a), VFSLAM_OK);
+        rejected += a.verdict == VFSLAM_VERDICT_REJECTED_CYCLE || a.verdict == VFSLAM_VERDICT_REJECTED_CHI2;
+    }
+    assert_true(updates > 20);
+    assert_true(rejected > 0);
+    assert_rel(chi2[0], chi2[1], 1e-9, "last solve's chi2, QR against Cholesky");
+    vt_release(slam[0]);
+    vt_release(slam[1]);
+    vfslam_sim_free(&g);
+}
+
 static vfslam_t *batch_solve_gps(const vfslam_sim_graph *g, vfslam_solve_stats *st)
 {
     vfslam_limits lim = vfslam_sim_limits(g);
@@ -1118,6 +1179,7 @@ int main(void)
         cmocka_unit_test_teardown(test_early_closure_held_and_retried, teardown),
         cmocka_unit_test_teardown(test_gps_interleaved, teardown),
         cmocka_unit_test_teardown(test_rejected_closure_reexamined_between_cycle_tests, teardown),
+        cmocka_unit_test_teardown(test_qr_stream_judges_as_cholesky, teardown),
         cmocka_unit_test_teardown(test_disconnected_keeps_last_poses, teardown),
         cmocka_unit_test_teardown(test_rejected_edge_does_not_stop_the_stream, teardown),
         cmocka_unit_test_teardown(test_budget_smaller_than_a_solve_still_converges, teardown),

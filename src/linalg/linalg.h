@@ -75,6 +75,8 @@ typedef struct vfs_qr {
     size_t front_values, stack_values; /* doubles of the largest front and of the stack's peak */
     size_t own_values;           /* doubles of the largest block of a front's own rows */
     int deficient_column;        /* a column no row determines (structurally), or -1 */
+    cs_di *C;                    /* the permuted block pattern of A'A (upper, with the diagonal) */
+    cs_dis *S;                   /* cs_schol(0, C): the tree and R's block row counts (CSparse's) */
     size_t analysis_bytes;       /* CSparse's transient heap while the analysis orders (a bound) */
     void *symbolic, *pattern;    /* the analysis' two heap blocks */
     size_t symbolic_bytes, pattern_bytes;
@@ -98,9 +100,11 @@ size_t vfs_cs_multiply_bytes(const cs_di *A, const cs_di *B, const int *Cp);
 size_t vfs_cs_amd_bytes(int n, int nz);
 /* the symbolic analysis a cs_di_schol(order, .) of an n x n matrix leaves */
 size_t vfs_cs_schol_bytes(int n, int order);
-/* QR (qr.c): the analysis' two blocks, and the factorisation's one, at glibc's footprint */
+/* QR (qr.c) at glibc's footprint: the analysis' blocks (and the pattern and tree it keeps); the
+ * factorisation's at its peak (the factor and its workspace); what it holds between them */
 size_t vfs_qr_symbolic_bytes(const vfs_qr *qr);
 size_t vfs_qr_numeric_bytes(const vfs_qr *qr);
+size_t vfs_qr_held_bytes(const vfs_qr *qr);
 /* what the analysis' CSparse calls held beyond the factor's block (a bound; 0 when smaller) */
 size_t vfs_qr_workspace_bytes(const vfs_qr *qr);
 
@@ -114,6 +118,10 @@ int vfs_qr_analyze(vfs_qr *qr, int m, int n, int nnz, const int *ti, const int *
 /* R and Q'b for the entries' values tx (the analysed pattern) and b (length m); RANK_DEFICIENT
  * (rank_column set), NUMERICAL (not finite), OUT_OF_MEMORY (the factor's block, at the first) */
 int vfs_qr_factor(vfs_qr *qr, const double *tx, const double *b);
+
+/* R's block row k (permuted) of the last vfs_qr_factor: bs rows of bs w + 1 values over the
+ * blocks Ri[Rp[k] ..] (k first), the last column (Q'b)_k */
+const double *vfs_qr_row_block(const vfs_qr *qr, int k);
 
 /* x = argmin |A x - b| for the b of the last vfs_qr_factor (x: length n) */
 void vfs_qr_solve(const vfs_qr *qr, double *x);

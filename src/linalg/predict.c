@@ -81,7 +81,7 @@ static size_t schol_analysis_bytes(int n, int nz, int order)
 size_t vfs_lsq_held(const vfs_lsq *L)
 {
     int n;
-    if (!L->use_cholesky) return add(vfs_qr_symbolic_bytes(&L->qr), vfs_qr_numeric_bytes(&L->qr));
+    if (!L->use_cholesky) return vfs_qr_held_bytes(&L->qr); /* its workspace is freed after each */
     n = L->AtA->n;
     return add(add(vfs_cs_schol_bytes(n, 1), vfs_heap_block(vfs_chol_request(L->S, n))),
                add(vfs_cs_matrix_bytes(L->AT->n, L->AT->p[L->AT->n], 1, 0),

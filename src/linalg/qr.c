@@ -129,10 +129,13 @@ static int tree_of_blocks(vfs_qr *Q, int pairs, double *hnz)
     }
     *hnz = (double)C->p[nb];
     S = cs_di_schol(0, C); /* natural order: C is permuted already */
-    cs_di_spfree(C);
-    if (!S) return VFSLAM_ERR_OUT_OF_MEMORY;
+    if (!S) {
+        cs_di_spfree(C);
+        return VFSLAM_ERR_OUT_OF_MEMORY;
+    }
     post = cs_di_post(S->parent, nb);
     if (!post) {
+        cs_di_spfree(C);
         cs_di_sfree(S);
         return VFSLAM_ERR_OUT_OF_MEMORY;
     }
@@ -140,7 +143,11 @@ static int tree_of_blocks(vfs_qr *Q, int pairs, double *hnz)
     memcpy(Q->post, post, sizeof(int) * (size_t)nb);
     memcpy(Q->Rp, S->cp, sizeof(int) * (size_t)(nb + 1));
     cs_di_free(post);
-    cs_di_sfree(S);
+    /* kept: R' is the Cholesky factor of J'J on this pattern and tree (vfs_normal_from_qr) */
+    cs_di_spfree(Q->C);
+    cs_di_sfree(Q->S);
+    Q->C = C;
+    Q->S = S;
     return VFSLAM_OK;
 }
 
@@ -467,23 +474,36 @@ int vfs_qr_analyze(vfs_qr *Q, int m, int n, int nnz, const int *ti, const int *t
 
 size_t vfs_qr_symbolic_bytes(const vfs_qr *Q)
 {
-    return add(vfs_heap_block(Q->symbolic_bytes), Q->pattern ? vfs_heap_block(Q->pattern_bytes) : 0);
+    size_t b = add(vfs_heap_block(Q->symbolic_bytes), Q->pattern ? vfs_heap_block(Q->pattern_bytes) : 0);
+    /* the block pattern and its cs_schol, kept (CSparse's) */
+    if (Q->C) b = add(b, add(vfs_cs_matrix_bytes(Q->nb, Q->C->p[Q->nb], 1, 0), vfs_cs_schol_bytes(Q->nb, 0)));
+    return b;
 }
 
-/* the factorisation's one block: R with Q'b, A's values by rows, the largest front, the stack of
- * contributions at its peak, a row of dot products, the solution in the order, and the stack's
- * entries (offset and block) */
+/* the factor's block, kept between factorisations: R with Q'b and the solution in the order */
 static size_t numeric_request(const vfs_qr *Q)
 {
     size_t d = (size_t)Q->bs * ((size_t)Q->bs * (size_t)(Q->nb ? Q->Rp[Q->nb] : 0) + (size_t)Q->nb);
-    d += (size_t)Q->nnz + Q->front_values + Q->own_values + Q->stack_values + (size_t)Q->width_max +
-         (size_t)Q->n + 1;
+    return sizeof(double) * (d + (size_t)Q->n + 1);
+}
+
+/* a factorisation's workspace, freed when it ends: A's values by rows, the largest front, its own
+ * rows' block, the stack of contributions at its peak, a row of dot products, and the stack's
+ * entries (offset and block) */
+static size_t workspace_request(const vfs_qr *Q)
+{
+    size_t d = (size_t)Q->nnz + Q->front_values + Q->own_values + Q->stack_values + (size_t)Q->width_max;
     return sizeof(double) * d + sizeof(size_t) * (size_t)Q->nb + sizeof(int) * (size_t)Q->nb;
+}
+
+size_t vfs_qr_held_bytes(const vfs_qr *Q)
+{
+    return vfs_size_add(vfs_qr_symbolic_bytes(Q), vfs_heap_block(numeric_request(Q)));
 }
 
 size_t vfs_qr_numeric_bytes(const vfs_qr *Q)
 {
-    return vfs_heap_block(numeric_request(Q));
+    return vfs_size_add(vfs_heap_block(numeric_request(Q)), vfs_heap_block(workspace_request(Q)));
 }
 
 size_t vfs_qr_workspace_bytes(const vfs_qr *Q)
@@ -496,6 +516,11 @@ size_t vfs_qr_workspace_bytes(const vfs_qr *Q)
 static double *row_block(const vfs_qr *Q, int k)
 {
     return &Q->Rx[(size_t)Q->bs * ((size_t)Q->bs * (size_t)Q->Rp[k] + (size_t)k)];
+}
+
+const double *vfs_qr_row_block(const vfs_qr *Q, int k)
+{
+    return row_block(Q, k);
 }
 
 /* One Householder reflection on rows r0 .. r1 - 1 of column c of the row-major front F (ld
@@ -536,13 +561,14 @@ static void reflect(double *F, int ld, int r0, int r1, int c, double *dot)
     for (r = r0 + 1; r < r1; ++r) F[(size_t)r * ld + c] = 0.0;
 }
 
+static int factor_fronts(vfs_qr *Q, const double *tx, const double *b, void *work);
+
 int vfs_qr_factor(vfs_qr *Q, const double *tx, const double *b)
 {
-    int bs = Q->bs, nb = Q->nb, t, k, p, ne = 0, *entry_block;
-    size_t sp = 0, *entry_at;
-    double *Rx, *Ax, *F, *G, *stack, *dot, rmax = 0.0;
+    void *work;
+    int rc;
     Q->rank_column = -1;
-    if (nb == 0) return VFSLAM_OK;
+    if (Q->nb == 0) return VFSLAM_OK;
     if (Q->deficient_column >= 0) {
         Q->rank_column = Q->deficient_column;
         return VFSLAM_ERR_RANK_DEFICIENT;
@@ -551,18 +577,30 @@ int vfs_qr_factor(vfs_qr *Q, const double *tx, const double *b)
         Q->numeric_bytes = numeric_request(Q);
         Q->numeric = vfs_heap_alloc(Q->config, Q->numeric_bytes);
         if (!Q->numeric) return VFSLAM_ERR_OUT_OF_MEMORY;
-        Q->bytes = Q->numeric_bytes + Q->symbolic_bytes + Q->pattern_bytes;
+        Q->bytes = Q->numeric_bytes + workspace_request(Q) + Q->symbolic_bytes + Q->pattern_bytes;
+        Q->Rx = (double *)Q->numeric;
+        Q->xp = Q->Rx + (size_t)Q->bs * ((size_t)Q->bs * (size_t)Q->Rp[Q->nb] + (size_t)Q->nb);
     }
-    Rx = (double *)Q->numeric;
-    Ax = Rx + (size_t)bs * ((size_t)bs * (size_t)Q->Rp[nb] + (size_t)nb);
+    work = vfs_heap_alloc(Q->config, workspace_request(Q));
+    if (!work) return VFSLAM_ERR_OUT_OF_MEMORY;
+    rc = factor_fronts(Q, tx, b, work);
+    vfs_heap_free(Q->config, work);
+    return rc;
+}
+
+/* the fronts in postorder (vfs_qr_factor, on its workspace) */
+static int factor_fronts(vfs_qr *Q, const double *tx, const double *b, void *work)
+{
+    int bs = Q->bs, nb = Q->nb, t, k, p, ne = 0, *entry_block;
+    size_t sp = 0, *entry_at;
+    double *Ax, *F, *G, *stack, *dot, rmax = 0.0;
+    Ax = (double *)work;
     F = Ax + Q->nnz;
     G = F + Q->front_values;
     stack = G + Q->own_values;
     dot = stack + Q->stack_values;
-    Q->xp = dot + Q->width_max;
-    entry_at = (size_t *)(void *)(Q->xp + Q->n + 1);
+    entry_at = (size_t *)(void *)(dot + Q->width_max);
     entry_block = (int *)(void *)(entry_at + nb);
-    Q->Rx = Rx;
     for (p = 0; p < Q->nnz; ++p) Ax[p] = tx[Q->At_src[p]];
 
     for (t = 0; t < nb; ++t) {
@@ -689,6 +727,10 @@ void vfs_qr_solve(const vfs_qr *Q, double *x)
 
 void vfs_qr_free(vfs_qr *Q)
 {
+    cs_di_spfree(Q->C);
+    cs_di_sfree(Q->S);
+    Q->C = NULL;
+    Q->S = NULL;
     vfs_heap_free(Q->config, Q->numeric);
     vfs_heap_free(Q->config, Q->pattern);
     vfs_heap_free(Q->config, Q->symbolic);

@@ -368,3 +368,54 @@ void vfs_normal_free(vfs_normal *N)
     N->S = NULL;
     N->C = NULL;
 }
+
+size_t vfs_normal_from_qr_bytes(const vfs_qr *Q)
+{
+    return Q->S && Q->C ? vfs_heap_block(vfs_bchol_request(Q->S, Q->nb, 0, 3)) : 0;
+}
+
+int vfs_normal_from_qr(vfs_normal *N, const vfs_stage *S, int gauge, vfs_qr *Q)
+{
+    uint32_t m = S->graph->edge_count, k;
+    int nb = Q->nb, b, j, r, c, rc;
+    memset(N, 0, sizeof *N);
+    if (Q->bs != 3 || !Q->C || !Q->S || !Q->Rx || nb != (gauge ? (int)S->graph->node_count - 1 : (int)S->graph->node_count))
+        return VFSLAM_ERR_NUMERICAL;
+    N->gauge = gauge;
+    N->bs = 3;
+    N->blocks = nb;
+    N->n = 3 * nb;
+    N->failed_block = -1;
+    N->block_of = vfs_scratch_alloc(S->scratch, sizeof(int) * (size_t)nb);
+    N->g = vfs_scratch_alloc(S->scratch, sizeof(double) * (size_t)N->n);
+    N->w = vfs_scratch_alloc(S->scratch, sizeof(double) * (size_t)N->n);
+    if (!N->block_of || !N->g || !N->w) return VFSLAM_ERR_SCRATCH;
+    for (b = 0; b < nb; ++b) N->block_of[b] = Q->iperm[b];
+    for (k = 0; k < m; ++k) {
+        const vfs_edge_rec *E = &S->graph->edges[k];
+        if (vfs_graph_edge_used(S->graph, k) && vfs_pose_column(E->from, gauge) >= 0 &&
+            vfs_pose_column(E->to, gauge) >= 0)
+            ++N->pairs;
+    }
+    /* no room for H's values: nothing assembles H here (the factor is R's) */
+    rc = vfs_bchol_alloc(&N->F, Q->S, nb, 0, S->config);
+    if (rc != VFSLAM_OK) return rc;
+    N->C = Q->C;
+    N->S = Q->S;
+    Q->C = NULL;
+    Q->S = NULL;
+    /* L's column k is R's block row k transposed, blocks in the same order (k, then ascending) */
+    for (b = 0; b < nb; ++b) {
+        const double *R = vfs_qr_row_block(Q, b);
+        int p0 = N->F.Lp[b], w = N->F.Lp[b + 1] - p0, ld = 3 * w + 1;
+        for (j = 0; j < w; ++j) {
+            double *L = &N->F.Lx[9 * (size_t)(p0 + j)];
+            N->F.Li[p0 + j] = Q->Ri[Q->Rp[b] + j];
+            for (r = 0; r < 3; ++r)
+                for (c = 0; c < 3; ++c) L[3 * r + c] = j == 0 && c > r ? 0.0 : R[(size_t)c * ld + 3 * j + r];
+        }
+    }
+    N->bytes = N->F.bytes + (size_t)N->C->p[nb] * sizeof(int);
+    N->nnz_l = 9 * (size_t)N->S->cp[nb] - 3 * (size_t)nb;
+    return VFSLAM_OK;
+}

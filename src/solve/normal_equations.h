@@ -81,6 +81,16 @@ double vfs_normal_resolve(vfs_normal *N, double *dx);
 
 void vfs_normal_free(vfs_normal *N);
 
+/* The normal equations' factor from a QR of the polish's Jacobian (bs 3, the same edges and
+ * GPS factors, last factorised plain): R'R = J'J = H, so L = R' is H's block Cholesky factor in
+ * the QR's order.  N takes over the QR's block pattern and tree; its factor block comes from
+ * config.alloc, its index arrays from the scratch; the values are R's, so no normal equations
+ * are formed.  For the innovation test (vfs_budget.keep_factor).  Errors: SCRATCH,
+ * OUT_OF_MEMORY, NUMERICAL (not a polish's QR). */
+int vfs_normal_from_qr(vfs_normal *N, const vfs_stage *S, int gauge, vfs_qr *Q);
+/* the heap vfs_normal_from_qr allocates for an analysed QR (its factor block) */
+size_t vfs_normal_from_qr_bytes(const vfs_qr *Q);
+
 /* The error of a failed vfs_normal_analyze / vfs_normal_solve, its message prefixed by `stage`:
  * CAPACITY (scratch), OUT_OF_MEMORY (CSparse), RANK_DEFICIENT naming the node not determined. */
 int vfs_normal_error(const vfs_stage *S, int rc, const vfs_normal *N, const char *stage);

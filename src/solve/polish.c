@@ -175,6 +175,7 @@ static int step(const vfs_stage *S, vfs_lsq *L, int *analysed, vfs_rsys *sys, do
 int vfs_polish(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stats *st, vfs_budget *budget)
 {
     vfs_scratch *sc = S->scratch;
+    size_t polish_mark = sc->used;
     uint32_t n = S->graph->node_count, m = S->graph->edge_count;
     int gauge = !st->georeferenced, g = gauge ? 0 : (int)S->graph->gps_count;
     int cols = gauge ? 3 * (int)(n - 1) : 3 * (int)n, rc = VFSLAM_OK, it, j, have_plain = 0, have_damped = 0;
@@ -186,7 +187,7 @@ int vfs_polish(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stats *st, vf
     double *dx, *colnorm, *damp, chi2, lambda = 0.0;
     vfslam_pose *trial;
     int assembled = 0;     /* H and g already assembled at pose (the decrement test did it) */
-    int plain_factor = 0;  /* H's factor is of the undamped information (a covariance) */
+    int plain_factor = 0;  /* H's factor (R with QR) is of the undamped information (a covariance) */
     double lambda_used;
 
     if (cols == 0 || S->config->gn_max_iterations == 0) return VFSLAM_OK;
@@ -247,6 +248,7 @@ int vfs_polish(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stats *st, vf
         } else {
             rc = step(S, &plain, &have_plain, &sys, dx, st, &damped, have_damped, order, gauge);
         }
+        if (!normal) plain_factor = rc == VFSLAM_OK && lambda_used == 0.0;
         if (rc != VFSLAM_OK) break;
         ++it;
         apply_step(S, pose, dx, trial, gauge);
@@ -302,6 +304,24 @@ int vfs_polish(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stats *st, vf
         /* the caller's now (the innovation test reuses it): its arrays stay in the scratch */
         *budget->keep_factor = H;
         memset(&H, 0, sizeof H);
+    } else if (rc == VFSLAM_OK && !normal && plain_factor && have_plain && budget && budget->keep_factor && order) {
+        /* A streaming update's: R' is H's Cholesky factor, and the innovation test uses it
+         * instead of factorising H itself (a fifth of a QR stream's work).  A batch solve does
+         * not: there the test takes the whole selected inverse, which with R and L side by side
+         * would raise the solve's peak (city10000: 21.9 -> 27.4 MB).  The polish's own scratch
+         * (the system, its step and trial poses) is dead: the factor's arrays take its place,
+         * so the test needs no more scratch than after a Cholesky polish */
+        sc->used = polish_mark;
+        if (have_damped) vfs_lsq_free(&damped);
+        have_damped = 0;
+        rc = vfs_heap_admit(S, vfs_size_add(vfs_lsq_held(&plain), vfs_normal_from_qr_bytes(&plain.qr)), "polish");
+        if (rc == VFSLAM_OK) rc = vfs_normal_from_qr(budget->keep_factor, S, gauge, &plain.qr);
+        if (rc != VFSLAM_OK) {
+            vfs_normal_free(budget->keep_factor);
+            memset(budget->keep_factor, 0, sizeof *budget->keep_factor);
+            if (rc == VFSLAM_ERR_SCRATCH || rc == VFSLAM_ERR_OUT_OF_MEMORY || rc == VFSLAM_ERR_NUMERICAL)
+                rc = vfs_lsq_error(S, rc, &plain, 3, "polish");
+        }
     }
     vfs_normal_free(&H);
     if (have_plain) vfs_lsq_free(&plain);
@@ -347,8 +367,10 @@ int vfs_polish_bytes(const vfs_stage *S, int georeferenced, size_t *bytes)
         rc = vfs_lsq_analyze(&damped, 0, &sys, 3, S->scratch, S->config);
         if (rc == VFSLAM_OK) {
             size_t d = vfs_lsq_predict(&damped, &sys);
+            size_t handover = vfs_size_add(vfs_lsq_held(&plain), vfs_normal_from_qr_bytes(&plain.qr));
             b = vfs_size_add(p, vfs_lsq_held(&damped));
             if (vfs_size_add(d, vfs_lsq_held(&plain)) > b) b = vfs_size_add(d, vfs_lsq_held(&plain));
+            if (handover > b) b = handover; /* R handed to the innovation test (vfs_normal_from_qr) */
             if (b > *bytes) *bytes = b;
         }
     }
