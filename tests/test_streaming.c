@@ -142,6 +142,21 @@ static uint32_t stream_next(stream *s, vfslam_t *slam, int with_gps)
     return closures;
 }
 
+/* A small city with loop closures (half the revisits closed) and false ones as a fraction of the
+ * true ones */
+static void generate_city(vfslam_sim_graph *g, uint32_t keyframes, uint32_t blocks, uint64_t seed,
+                          double false_fraction)
+{
+    vfslam_sim_config sc;
+    vfslam_sim_config_default(&sc);
+    sc.keyframes = keyframes;
+    sc.grid_blocks = blocks;
+    sc.loop_probability = 0.5;
+    sc.seed = seed;
+    sc.false_loop_fraction = false_fraction;
+    assert_code(vfslam_sim_generate(&sc, g), VFSLAM_OK);
+}
+
 /* A clock that never moves (config.clock_ms): under TIME_BUDGET no solve is ever cut, so what a
  * test of the policy's schedule sees does not depend on how loaded the machine is (the cutting
  * itself is tested on a ticking clock: test_budget_smaller_than_a_solve_still_converges). */
@@ -468,7 +483,6 @@ static void test_last_streaming_solve_is_batch(void **state)
  */
 static void test_false_closures_stream_to_batch(void **state)
 {
-    vfslam_sim_config sc;
     vfslam_sim_graph g;
     vfslam_solve_stats st, bs;
     vfslam_t *slam, *batch;
@@ -476,13 +490,7 @@ static void test_false_closures_stream_to_batch(void **state)
     uint32_t k, n_false = 0;
     int solved = 0;
     (void)state;
-    vfslam_sim_config_default(&sc);
-    sc.keyframes = 600;
-    sc.grid_blocks = 5;
-    sc.loop_probability = 0.5;
-    sc.seed = 3;
-    sc.false_loop_fraction = 0.2;
-    assert_code(vfslam_sim_generate(&sc, &g), VFSLAM_OK);
+    generate_city(&g, 600, 5, 3, 0.2);
     for (k = 0; k < g.edge_count; ++k) n_false += g.edge_is_false[k];
     assert_true(n_false > 5);
     slam = stream_handle(&g, VFSLAM_POLICY_EVERY_N_KEYFRAMES, 20, 20.0);
@@ -777,7 +785,6 @@ static void test_rejected_closure_reexamined_between_cycle_tests(void **state)
  * both have the same verdict on every edge, and the last solve the same chi2. */
 static void test_qr_stream_judges_as_cholesky(void **state)
 {
-    vfslam_sim_config sc;
     vfslam_sim_graph g;
     vfslam_t *slam[2];
     stream s[2];
@@ -786,13 +793,7 @@ static void test_qr_stream_judges_as_cholesky(void **state)
     vfslam_solve_stats st[2];
     double chi2[2] = {NAN, NAN};
     (void)state;
-    vfslam_sim_config_default(&sc);
-    sc.keyframes = 600;
-    sc.grid_blocks = 4;
-    sc.loop_probability = 0.5;
-    sc.seed = 12;
-    sc.false_loop_fraction = 0.1;
-    assert_code(vfslam_sim_generate(&sc, &g), VFSLAM_OK);
+    generate_city(&g, 600, 4, 12, 0.1);
     for (lin = 0; lin < 2; ++lin) {
         vfslam_limits lim = vfslam_sim_limits(&g);
         vfslam_config cfg;
