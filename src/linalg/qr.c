@@ -1,5 +1,6 @@
 /*
- * §4 sparse QR, multifrontal in column blocks (linalg.h "vfs_qr"; DESIGN.md "Sparse QR").
+ * §4 sparse QR, multifrontal in column blocks (linalg.h "vfs_qr"; DESIGN.md "Deviation: the QR
+ * is the project's, multifrontal in node blocks").
  *
  * A's columns come `bs` to a node (a pose's x, y, theta; a virtual node's two complex numbers), so
  * the elimination works on the node graph: AMD on the block pattern of A'A orders the blocks, its
@@ -9,15 +10,17 @@
  * ancestors it reaches).  Householder reflections triangularise the front, right-hand side
  * included; its first bs rows are R's block row k with (Q'b)_k, the rest (upper trapezoidal) is k's
  * contribution to its parent.  The rows are sorted by their first column, so a reflection spans
- * only the rows that reach its column (the staircase): on these graphs a front costs about what
- * the same node's step of the block Cholesky does, where CSparse's left-looking cs_qr (one scalar
- * column at a time, Householder vectors kept) cost 25-90x the Cholesky of A'A.
+ * only the rows that reach its column (the staircase), and k's own rows are triangularised among
+ * themselves first, so a row that reaches only far blocks joins the staircase there.  A front of
+ * width W then costs about 8 W^2 flops against the block Cholesky's 3 W^2, where CSparse's
+ * left-looking cs_qr (one scalar column at a time, Householder vectors kept) cost 25-90x the
+ * Cholesky of A'A.
  *
  * Q is applied to b as the fronts are factorised and not kept, so a factorisation serves one
  * right-hand side (every caller solves one).  Which row pivots where is decided by the structure
  * alone, so the analysis' pass over the tree predicts every size the numeric pass uses, exactly:
- * R, the largest front and the peak of the contribution stack, one heap block for each of the
- * analysis and the factorisation, both from config.alloc.
+ * R, the largest front and the peak of the contribution stack.  The analysis' two blocks, the
+ * factor's and each factorisation's workspace come from config.alloc.
  */
 #include <math.h>
 #include <stdlib.h>
