@@ -438,6 +438,82 @@ static void many_random_false_closures_leave_the_clean_optimum(void **state)
     }
 }
 
+/* Vertigo's grouped protocol on simulated cities: false closures in groups of 10, (i + t) to
+ * (j + t) for t = 0 .. 9 with one transform a group, so a group agrees with itself and only the
+ * rest of the map refutes it; as many false closures as true ones.  Every false one rejected, no
+ * true one, and the clean optimum over what is kept. */
+static void grouped_false_closures_leave_the_clean_optimum(void **state)
+{
+    vfslam_sim_config sc;
+    vfslam_sim_graph g;
+    uint64_t seed;
+    (void)state;
+    for (seed = 1; seed <= 2; ++seed) {
+        vfslam_config cfg, keep;
+        vfslam_solve_stats st;
+        vt_graph spoiled;
+        vt_rng r = {200 + seed};
+        vfslam_t *slam, *clean;
+        uint32_t k, t, closures = 0, first_closure = 0, added, false_rejected = 0, true_rejected = 0;
+        double chi2_clean, chi2;
+        vfslam_sim_config_default(&sc);
+        sc.keyframes = 1200;
+        sc.seed = seed;
+        assert_int_equal(vfslam_sim_generate(&sc, &g), VFSLAM_OK);
+        for (k = 0; k < g.edge_count; ++k)
+            if (g.edges[k].sensor == VFSLAM_SENSOR_LOOP_CLOSURE && closures++ == 0) first_closure = k;
+        added = 10 * ((closures + 9) / 10);
+        graph_init(&spoiled, g.node_count, g.edge_count + added);
+        for (k = 0; k < g.node_count; ++k) spoiled.ids[k] = g.ids[k];
+        memcpy(spoiled.edges, g.edges, sizeof(vfslam_edge) * g.edge_count);
+        spoiled.m = g.edge_count;
+        while (spoiled.m < g.edge_count + added) {
+            uint32_t i = (uint32_t)(vt_uniform(&r) * (g.node_count - 10));
+            uint32_t j = (uint32_t)(vt_uniform(&r) * (g.node_count - 10));
+            double dx = 0.3 * vt_normal(&r), dy = 0.3 * vt_normal(&r), dth = 10.0 * VT_PI / 180.0 * vt_normal(&r);
+            if (i + 20 > j && j + 20 > i) continue; /* the two runs apart */
+            for (t = 0; t < 10; ++t) {
+                vfslam_edge *e = &spoiled.edges[spoiled.m++];
+                *e = g.edges[first_closure];
+                e->from_id = g.ids[i + t];
+                e->to_id = g.ids[j + t];
+                e->dx = dx;
+                e->dy = dy;
+                e->dtheta = dth;
+            }
+        }
+        vfslam_config_default(&keep);
+        keep.outliers = VFSLAM_OUTLIERS_KEEP;
+        {
+            vt_graph c = spoiled;
+            c.m = g.edge_count;
+            clean = vt_graph_solve(&c, &keep, &st);
+        }
+        assert_int_equal(vfslam_chi2(clean, &chi2_clean), VFSLAM_OK);
+        vfslam_config_default(&cfg);
+        slam = vt_graph_solve(&spoiled, &cfg, &st);
+        chi2 = 0.0;
+        for (k = 0; k < spoiled.m; ++k) {
+            vfslam_edge_status es;
+            assert_int_equal(vfslam_get_edge_status(slam, k, &es), VFSLAM_OK);
+            if (k >= g.edge_count) false_rejected += (uint32_t)is_rejected(es.verdict);
+            else true_rejected += (uint32_t)is_rejected(es.verdict);
+            if (!is_rejected(es.verdict)) chi2 += es.chi2;
+        }
+        print_message("city %u kf, seed %llu, %u closures + %u grouped false: %u false rejected, "
+                      "%u true rejected, %u iterations, %.0f ms\n", g.node_count,
+                      (unsigned long long)seed, closures, added, false_rejected, true_rejected,
+                      (unsigned)st.iterations, st.ms_total);
+        assert_int_equal(false_rejected, added);
+        assert_int_equal(true_rejected, 0);
+        assert_true(fabs(chi2 - chi2_clean) <= 1e-6 * chi2_clean);
+        vt_free(clean);
+        vt_free(slam);
+        vt_graph_free(&spoiled);
+        vfslam_sim_free(&g);
+    }
+}
+
 /* The same on a weak graph, where the cycle test cannot see every false closure and the robust
  * polish has to: a circle of 200 keyframes driven twice, 20 true closures between the laps, and
  * 60 random false closures.  Three seeds. */
@@ -1294,6 +1370,7 @@ int main(void)
         cmocka_unit_test(single_gross_false_closure_on_a_small_loop),
         cmocka_unit_test(one_long_loop_keeps_its_true_closure),
         cmocka_unit_test(many_random_false_closures_leave_the_clean_optimum),
+        cmocka_unit_test(grouped_false_closures_leave_the_clean_optimum),
         cmocka_unit_test(weak_ring_with_random_false_closures),
         cmocka_unit_test(keep_mode_rejects_nothing),
         cmocka_unit_test(verdicts_have_reasons),
