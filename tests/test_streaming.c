@@ -834,6 +834,56 @@ static void test_qr_stream_judges_as_cholesky(void **state)
     vfslam_sim_free(&g);
 }
 
+/*
+ * REGRESSION shortcut_after_unconnected_keyframes (found by fuzz_api_sequence): keyframes 3 and 4
+ * are joined to each other only, so a solve covers 1-2 and leaves 3-4 out.  Two new edges then
+ * give 3 and 4 poses (2->3, and the closure 2->4), each bringing a keyframe a pose, so
+ * vfslam_update's shortcut composed them onto the old optimum and called it solved: the edge 3->4
+ * kept no verdict and its residual was ignored.  The update must solve the whole graph.
+ */
+static void test_update_after_unconnected_keyframes_solves(void **state)
+{
+    vfslam_limits lim = {10, 10, 0, 0, 0};
+    vfslam_t *slam = vt_track(vt_make(&lim, NULL)), *batch = vt_track(vt_make(&lim, NULL));
+    const int64_t from[4] = {1, 3, 2, 2}, to[4] = {2, 4, 3, 4};
+    const double dx[4] = {1.0, 1.0, 1.0, 2.5};
+    vfslam_solve_stats st;
+    uint32_t k;
+    int solved = 0;
+    (void)state;
+    for (k = 1; k <= 4; ++k) {
+        assert_code(vfslam_add_keyframe(slam, (int64_t)k, 0.1 * k), VFSLAM_OK);
+        assert_code(vfslam_add_keyframe(batch, (int64_t)k, 0.1 * k), VFSLAM_OK);
+    }
+    for (k = 0; k < 4; ++k) {
+        vfslam_edge e = vt_edge(from[k], to[k], dx[k], 0.0, 0.0);
+        assert_code(vfslam_add_edge(batch, &e), VFSLAM_OK);
+        assert_code(vfslam_add_edge(slam, &e), VFSLAM_OK);
+        if (k == 1) {
+            assert_code(vfslam_solve(slam, &st), VFSLAM_OK);
+            assert_int_equal(st.nodes_unconnected, 2);
+        }
+    }
+    assert_code(vfslam_update(slam, &solved, &st), VFSLAM_OK);
+    assert_true(solved);
+    assert_code(vfslam_solve(batch, NULL), VFSLAM_OK);
+    for (k = 0; k < 4; ++k) {
+        vfslam_edge_status es;
+        assert_code(vfslam_get_edge_status(slam, k, &es), VFSLAM_OK);
+        assert_true(es.verdict != VFSLAM_VERDICT_UNCHECKED);
+    }
+    for (k = 1; k <= 4; ++k) {
+        vfslam_pose a, b;
+        vfslam_pose_source src;
+        assert_code(vfslam_get_pose(slam, (int64_t)k, &a, &src), VFSLAM_OK);
+        assert_int_equal(src, VFSLAM_POSE_SOLVED);
+        assert_code(vfslam_get_pose(batch, (int64_t)k, &b, NULL), VFSLAM_OK);
+        assert_true(fabs(a.x - b.x) < 1e-9 && fabs(a.y - b.y) < 1e-9 && fabs(wrap(a.theta - b.theta)) < 1e-9);
+    }
+    vt_release(batch);
+    vt_release(slam);
+}
+
 static vfslam_t *batch_solve_gps(const vfslam_sim_graph *g, vfslam_solve_stats *st)
 {
     vfslam_limits lim = vfslam_sim_limits(g);
@@ -1181,6 +1231,7 @@ int main(void)
         cmocka_unit_test_teardown(test_gps_interleaved, teardown),
         cmocka_unit_test_teardown(test_rejected_closure_reexamined_between_cycle_tests, teardown),
         cmocka_unit_test_teardown(test_qr_stream_judges_as_cholesky, teardown),
+        cmocka_unit_test_teardown(test_update_after_unconnected_keyframes_solves, teardown),
         cmocka_unit_test_teardown(test_disconnected_keeps_last_poses, teardown),
         cmocka_unit_test_teardown(test_rejected_edge_does_not_stop_the_stream, teardown),
         cmocka_unit_test_teardown(test_budget_smaller_than_a_solve_still_converges, teardown),

@@ -811,11 +811,15 @@ int vfslam_update(vfslam_t *slam, int *solved, vfslam_solve_stats *stats)
         return VFSLAM_OK;
     }
     if (slam->config.method == VFSLAM_METHOD_FULL && slam->has_solution && !slam->last_stats.budget_cut &&
-        slam->cycle_edges_since_solve == 0 &&
+        slam->cycle_edges_since_solve == 0 && slam->last_stats.nodes_unconnected == 0 &&
         slam->gps_count == slam->solved_gps && every_node_has_a_pose(slam)) {
         /* only edges that brought new keyframes since the last solve: each new pose is its edge
          * composed onto the old optimum, which leaves every residual as it was, so the
-         * propagated poses are the optimum of the larger graph too (no solve needed) */
+         * propagated poses are the optimum of the larger graph too (no solve needed).  Not when
+         * the last solve left keyframes out (issue 17): the edges among them were never solved,
+         * and the new edges that gave them poses do not make those residuals zero (found by the
+         * API-sequence fuzzer: after such an update an edge had no verdict and the poses were
+         * not the optimum) */
         uint32_t k;
         for (k = 0; k < slam->node_count; ++k) {
             slam->pose_source[k] = VFSLAM_POSE_SOLVED;
@@ -864,7 +868,16 @@ int vfslam_update(vfslam_t *slam, int *solved, vfslam_solve_stats *stats)
                     slam->last_stats.cycle_test_deferred = 1;
                     if (stats) stats->cycle_test_deferred = 1;
                 } else {
-                    rc = solve_internal(slam, stats, 1, 0);
+                    /* a refinement of a solve that is committed and complete: when it fails, the
+                     * first one's result stands and the update succeeded (the handle already holds
+                     * it: reporting the failure would say nothing changed; found by the
+                     * API-sequence fuzzer, a rank-deficient second polish) */
+                    vfslam_solve_stats first;
+                    if (stats) first = *stats;
+                    if (solve_internal(slam, stats, 1, 0) != VFSLAM_OK) {
+                        if (stats) *stats = first;
+                        vfs_clear_error(slam);
+                    }
                 }
                 break;
             }
