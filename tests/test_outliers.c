@@ -367,6 +367,47 @@ static void one_long_loop_keeps_its_true_closure(void **state)
  * closure's information), twice its true closures in number.  Every false closure is
  * rejected, no true one, and the map is the clean graph's optimum: the robust polish is not
  * dragged by the false closures the cycle test keeps. */
+/* The default solve of `spoiled` (the clean graph g's edges first, then `added` false ones)
+ * against the clean graph's optimum: every false closure rejected, no true one, and chi2 over the
+ * kept edges the clean optimum's to 1e-6. */
+static void judge_spoiled(const vfslam_sim_graph *g, vt_graph *spoiled, uint32_t added, uint64_t seed,
+                          uint32_t closures, const char *kind)
+{
+    vfslam_config cfg, keep;
+    vfslam_solve_stats st;
+    vfslam_t *slam, *clean;
+    uint32_t k, false_rejected = 0, true_rejected = 0;
+    double chi2_clean, chi2 = 0.0;
+    vfslam_config_default(&keep);
+    keep.outliers = VFSLAM_OUTLIERS_KEEP;
+    {
+        /* the clean graph's optimum */
+        vt_graph c = *spoiled;
+        c.m = g->edge_count;
+        clean = vt_graph_solve(&c, &keep, &st);
+    }
+    assert_int_equal(vfslam_chi2(clean, &chi2_clean), VFSLAM_OK);
+    vfslam_config_default(&cfg);
+    slam = vt_graph_solve(spoiled, &cfg, &st);
+    for (k = 0; k < spoiled->m; ++k) {
+        vfslam_edge_status es;
+        assert_int_equal(vfslam_get_edge_status(slam, k, &es), VFSLAM_OK);
+        if (k >= g->edge_count) false_rejected += (uint32_t)is_rejected(es.verdict);
+        else true_rejected += (uint32_t)is_rejected(es.verdict);
+        if (!is_rejected(es.verdict)) chi2 += es.chi2;
+    }
+    print_message("city %u kf, seed %llu, %u closures + %u %s false: %u false rejected, "
+                  "%u true rejected, %u iterations, %.0f ms\n", g->node_count,
+                  (unsigned long long)seed, closures, added, kind, false_rejected, true_rejected,
+                  (unsigned)st.iterations, st.ms_total);
+    assert_int_equal(false_rejected, added);
+    assert_int_equal(true_rejected, 0);
+    /* over the accepted (= clean) edges: the clean optimum */
+    assert_true(fabs(chi2 - chi2_clean) <= 1e-6 * chi2_clean);
+    vt_free(clean);
+    vt_free(slam);
+}
+
 static void many_random_false_closures_leave_the_clean_optimum(void **state)
 {
     vfslam_sim_config sc;
@@ -374,13 +415,9 @@ static void many_random_false_closures_leave_the_clean_optimum(void **state)
     uint64_t seed;
     (void)state;
     for (seed = 1; seed <= 2; ++seed) {
-        vfslam_config cfg, keep;
-        vfslam_solve_stats st;
         vt_graph spoiled;
         vt_rng r = {100 + seed};
-        vfslam_t *slam, *clean;
-        uint32_t k, closures = 0, first_closure = 0, added, false_rejected = 0, true_rejected = 0;
-        double chi2_clean, chi2;
+        uint32_t k, closures = 0, first_closure = 0, added;
         vfslam_sim_config_default(&sc);
         sc.keyframes = 1200;
         sc.seed = seed;
@@ -404,35 +441,7 @@ static void many_random_false_closures_leave_the_clean_optimum(void **state)
             e->dtheta = 10.0 * VT_PI / 180.0 * vt_normal(&r);
             spoiled.m++;
         }
-        vfslam_config_default(&keep);
-        keep.outliers = VFSLAM_OUTLIERS_KEEP;
-        {
-            /* the clean graph's optimum */
-            vt_graph c = spoiled;
-            c.m = g.edge_count;
-            clean = vt_graph_solve(&c, &keep, &st);
-        }
-        assert_int_equal(vfslam_chi2(clean, &chi2_clean), VFSLAM_OK);
-        vfslam_config_default(&cfg);
-        slam = vt_graph_solve(&spoiled, &cfg, &st);
-        chi2 = 0.0;
-        for (k = 0; k < spoiled.m; ++k) {
-            vfslam_edge_status es;
-            assert_int_equal(vfslam_get_edge_status(slam, k, &es), VFSLAM_OK);
-            if (k >= g.edge_count) false_rejected += (uint32_t)is_rejected(es.verdict);
-            else true_rejected += (uint32_t)is_rejected(es.verdict);
-            if (!is_rejected(es.verdict)) chi2 += es.chi2;
-        }
-        print_message("city %u kf, seed %llu, %u closures + %u random false: %u false rejected, "
-                      "%u true rejected, %u iterations, %.0f ms\n", g.node_count,
-                      (unsigned long long)seed, closures, added, false_rejected, true_rejected,
-                      (unsigned)st.iterations, st.ms_total);
-        assert_int_equal(false_rejected, added);
-        assert_int_equal(true_rejected, 0);
-        /* over the accepted (= clean) edges: the clean optimum */
-        assert_true(fabs(chi2 - chi2_clean) <= 1e-6 * chi2_clean);
-        vt_free(clean);
-        vt_free(slam);
+        judge_spoiled(&g, &spoiled, added, seed, closures, "random");
         vt_graph_free(&spoiled);
         vfslam_sim_free(&g);
     }
@@ -449,13 +458,9 @@ static void grouped_false_closures_leave_the_clean_optimum(void **state)
     uint64_t seed;
     (void)state;
     for (seed = 1; seed <= 2; ++seed) {
-        vfslam_config cfg, keep;
-        vfslam_solve_stats st;
         vt_graph spoiled;
         vt_rng r = {200 + seed};
-        vfslam_t *slam, *clean;
-        uint32_t k, t, closures = 0, first_closure = 0, added, false_rejected = 0, true_rejected = 0;
-        double chi2_clean, chi2;
+        uint32_t k, t, closures = 0, first_closure = 0, added;
         vfslam_sim_config_default(&sc);
         sc.keyframes = 1200;
         sc.seed = seed;
@@ -482,33 +487,7 @@ static void grouped_false_closures_leave_the_clean_optimum(void **state)
                 e->dtheta = dth;
             }
         }
-        vfslam_config_default(&keep);
-        keep.outliers = VFSLAM_OUTLIERS_KEEP;
-        {
-            vt_graph c = spoiled;
-            c.m = g.edge_count;
-            clean = vt_graph_solve(&c, &keep, &st);
-        }
-        assert_int_equal(vfslam_chi2(clean, &chi2_clean), VFSLAM_OK);
-        vfslam_config_default(&cfg);
-        slam = vt_graph_solve(&spoiled, &cfg, &st);
-        chi2 = 0.0;
-        for (k = 0; k < spoiled.m; ++k) {
-            vfslam_edge_status es;
-            assert_int_equal(vfslam_get_edge_status(slam, k, &es), VFSLAM_OK);
-            if (k >= g.edge_count) false_rejected += (uint32_t)is_rejected(es.verdict);
-            else true_rejected += (uint32_t)is_rejected(es.verdict);
-            if (!is_rejected(es.verdict)) chi2 += es.chi2;
-        }
-        print_message("city %u kf, seed %llu, %u closures + %u grouped false: %u false rejected, "
-                      "%u true rejected, %u iterations, %.0f ms\n", g.node_count,
-                      (unsigned long long)seed, closures, added, false_rejected, true_rejected,
-                      (unsigned)st.iterations, st.ms_total);
-        assert_int_equal(false_rejected, added);
-        assert_int_equal(true_rejected, 0);
-        assert_true(fabs(chi2 - chi2_clean) <= 1e-6 * chi2_clean);
-        vt_free(clean);
-        vt_free(slam);
+        judge_spoiled(&g, &spoiled, added, seed, closures, "grouped");
         vt_graph_free(&spoiled);
         vfslam_sim_free(&g);
     }

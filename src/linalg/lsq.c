@@ -37,8 +37,7 @@ int vfs_lsq_analyze(vfs_lsq *L, int use_cholesky, vfs_rsys *sys, int bs, vfs_scr
     L->use_cholesky = use_cholesky;
     L->config = config;
     L->failed_column = -1;
-    if (!use_cholesky)
-        return vfs_qr_analyze(&L->qr, sys->rows, sys->cols, sys->nnz, sys->ti, sys->tj, bs, NULL, 0, config);
+    if (!use_cholesky) return vfs_lsq_analyze_ordered(L, sys, bs, NULL, 0, config);
     vfs_rsys_compress(sys);
     rc = form_normal(L, A);
     if (rc != VFSLAM_OK) return rc;

@@ -100,6 +100,20 @@ size_t vfs_normal_predict(const vfs_normal *N)
     return held > order ? held : order;
 }
 
+/* used edges between two unknown nodes: the pattern's off-diagonal blocks (and the analysis' size) */
+static int used_pairs(const vfs_stage *S, int gauge)
+{
+    uint32_t k;
+    int pairs = 0;
+    for (k = 0; k < S->graph->edge_count; ++k) {
+        const vfs_edge_rec *E = &S->graph->edges[k];
+        if (vfs_graph_edge_used(S->graph, k) && vfs_pose_column(E->from, gauge) >= 0 &&
+            vfs_pose_column(E->to, gauge) >= 0)
+            ++pairs;
+    }
+    return pairs;
+}
+
 /* vfs_normal_symbolic, the blocks below kept_blocks ordered by `kept` (natural block -> permuted
  * block, a permutation of 0 .. kept_blocks - 1) and the others after them in natural order; with
  * kept NULL, by AMD */
@@ -179,12 +193,7 @@ static int symbolic_with(vfs_normal *N, const vfs_stage *S, int gauge, int bs, c
         rc = order_nodes(N, S, gauge);
         if (rc != VFSLAM_OK) return rc;
     }
-    for (k = 0; k < m; ++k) {
-        const vfs_edge_rec *E = &S->graph->edges[k];
-        if (vfs_graph_edge_used(S->graph, k) && vfs_pose_column(E->from, gauge) >= 0 &&
-            vfs_pose_column(E->to, gauge) >= 0)
-            ++N->pairs;
-    }
+    N->pairs = used_pairs(S, gauge);
 
     /* the permuted upper triangle of the node graph: every diagonal block, every edge's pair */
     T = cs_di_spalloc(N->blocks, N->blocks, N->blocks + (int)m + 1, 1, 1);
@@ -376,7 +385,6 @@ size_t vfs_normal_from_qr_bytes(const vfs_qr *Q)
 
 int vfs_normal_from_qr(vfs_normal *N, const vfs_stage *S, int gauge, vfs_qr *Q)
 {
-    uint32_t m = S->graph->edge_count, k;
     int nb = Q->nb, b, j, r, c, rc;
     memset(N, 0, sizeof *N);
     if (Q->bs != 3 || !Q->C || !Q->S || !Q->Rx || nb != (gauge ? (int)S->graph->node_count - 1 : (int)S->graph->node_count))
@@ -391,12 +399,7 @@ int vfs_normal_from_qr(vfs_normal *N, const vfs_stage *S, int gauge, vfs_qr *Q)
     N->w = vfs_scratch_alloc(S->scratch, sizeof(double) * (size_t)N->n);
     if (!N->block_of || !N->g || !N->w) return VFSLAM_ERR_SCRATCH;
     for (b = 0; b < nb; ++b) N->block_of[b] = Q->iperm[b];
-    for (k = 0; k < m; ++k) {
-        const vfs_edge_rec *E = &S->graph->edges[k];
-        if (vfs_graph_edge_used(S->graph, k) && vfs_pose_column(E->from, gauge) >= 0 &&
-            vfs_pose_column(E->to, gauge) >= 0)
-            ++N->pairs;
-    }
+    N->pairs = used_pairs(S, gauge);
     /* no room for H's values: nothing assembles H here (the factor is R's) */
     rc = vfs_bchol_alloc(&N->F, Q->S, nb, 0, S->config);
     if (rc != VFSLAM_OK) return rc;

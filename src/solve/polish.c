@@ -186,7 +186,7 @@ int vfs_polish(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stats *st, vf
     vfs_order *order = budget ? budget->order : NULL; /* streaming: the node order kept between solves */
     double *dx, *colnorm, *damp, chi2, lambda = 0.0;
     vfslam_pose *trial;
-    int assembled = 0;     /* H and g already assembled at pose (the decrement test did it) */
+    int assembled = 0;     /* the system already built at pose (the chord test did it) */
     int plain_factor = 0;  /* H's factor (R with QR) is of the undamped information (a covariance) */
     double lambda_used;
 
@@ -239,7 +239,8 @@ int vfs_polish(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stats *st, vf
                 st->qr_nnz_r = H.nnz_l;
                 st->qr_nnz_v = 0;
             }
-        } else if (build_system(S, pose, &sys, NULL, gauge), lambda > 0.0) {
+        } else if ((assembled ? (void)0 : build_system(S, pose, &sys, NULL, gauge)), assembled = 0,
+                   lambda > 0.0) {
             /* Levenberg-Marquardt rows sqrt(lambda) diag(J'J)^1/2 under the Jacobian */
             column_scale(&sys, colnorm);
             for (j = 0; j < cols; ++j) damp[j] = sqrt(lambda * colnorm[j]);
@@ -280,7 +281,8 @@ int vfs_polish(const vfs_stage *S, vfslam_pose *pose, vfslam_solve_stats *st, vf
                 converged_on_last_factor(S, &H, pose, trial, dx, &chi2, gauge)) break;
             if (!normal && lambda_used == 0.0 && lambda == 0.0 &&
                 converged_on_last_qr(S, &plain, &sys, pose, trial, dx, &chi2, gauge)) break;
-            assembled = normal && lambda == 0.0 && lambda_used == 0.0;
+            /* the chord test left the system built at pose (H and g, or the QR's rows) */
+            assembled = lambda == 0.0 && lambda_used == 0.0;
         } else {
             /* no measurable change: already at the minimum (chi2 may be exactly 0), where the step
              * is the last correction towards it, below chi2's rounding: take it and stop */
